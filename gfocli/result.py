@@ -1,0 +1,78 @@
+"""What a solve returns: forces, torques, residuals, cost, convergence data and a status."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+class Status(IntEnum):
+    """Outcome of one step's solve. The integer codes are stored in results files (a contract)."""
+
+    OPTIMAL = 0
+    MAX_ITERATIONS = 1
+    INFEASIBLE = 2
+    NUMERICAL_ERROR = 3
+
+    @property
+    def label(self) -> str:
+        return self.name.lower().replace("_", "-")
+
+    @classmethod
+    def codes(cls) -> dict[str, int]:
+        """``{"optimal": 0, ...}`` for the results file's attribute."""
+        return {s.label: int(s) for s in cls}
+
+
+@dataclass(frozen=True)
+class Limiting:
+    """What limits feasibility: the blocks of P whose smallest eigenvalue is (near) the worst one."""
+
+    contacts: tuple[int, ...] = ()
+    constraints: tuple[int, ...] = ()  # indices into the 2N torque constraints [lower; upper]
+
+    def describe(self, contact_names: tuple[str, ...], joint_names: tuple[str, ...], N: int) -> str:
+        parts = [f"contact {contact_names[i] if contact_names else i}" for i in self.contacts]
+        for k in self.constraints:
+            j, side = (k, "lower") if k < N else (k - N, "upper")
+            parts.append(f"joint {joint_names[j] if joint_names else j} ({side} limit)")
+        return ", ".join(parts) if parts else "nothing"
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """One step's solution.
+
+    ``c``, ``tau`` and ``tau_R`` are NaN when the step is infeasible: gfocli never returns made-up
+    forces. ``lambda_min`` is then the best smallest eigenvalue of P the initial-point search reached
+    (<= 0), and ``limiting`` says which contacts or joints held it down.
+    """
+
+    status: Status
+    c: Array  # (nm,) contact wrenches [N, N m]
+    tau: Array  # (N,) actuator torques [N m]
+    tau_R: Array  # (2N,) residuals [tau - tau_L; tau_H - tau] of every limit, active or not [N m]
+    objective: float  # Phi, eq. (18), with the active constraints
+    kkt_residual: float  # stopping measure (see the solver); NaN when not optimised
+    lambda_min: float  # smallest eigenvalue of P (active blocks)
+    iterations_initial: int  # initial-point iterations (eq. 27), or warm-start iterations
+    iterations: int  # optimisation iterations
+    solve_time: float  # wall time [s]
+    n_active: int  # active torque constraints
+    solver: str = ""
+    limiting: Limiting = field(default_factory=Limiting)
+    message: str = ""
+    info: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == Status.OPTIMAL
+
+    @property
+    def feasible(self) -> bool:
+        return self.status != Status.INFEASIBLE and bool(np.all(np.isfinite(self.c)))

@@ -1,0 +1,187 @@
+"""The initial point: the monotone minimum-eigenvalue flow of Section V (eqs. 26-27).
+
+Start from ``c'_0 = G^+ h_e``, which satisfies eq. (14) with the residuals of eq. (10); while
+``lambda_min(P) <= 0`` step ``xi(P_{k+1}) = xi(P_k) + beta_k Q xi(v v^T)`` with ``v`` the unit eigenvector
+of the smallest eigenvalue of ``P`` (it lives in one block) and ``beta_k`` from a line search maximising
+``lambda_min``. In c, ``Q xi(v v^T)`` is ``Pi grad_c lambda_block`` (see :mod:`.projection`).
+
+The flow is a projected sub-gradient ascent of a non-smooth concave function and can stall when two
+blocks trade places as the minimum; when it stalls or hits its iteration cap, the exact feasibility
+margin (:mod:`gfocli.feasibility`) decides: it either gives a strictly feasible point or certifies that
+none exists.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..contacts import pauli
+from ..cost import Cost
+from ..feasibility import binding, feasibility_margin
+from ..problem import GraspProblem
+from ..result import Limiting
+from .projection import FlowProjector
+
+Array = NDArray[np.float64]
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+@dataclass(frozen=True)
+class InitialPoint:
+    """Outcome of the initial-point search: ``c`` strictly feasible, or None with the best lambda_min."""
+
+    c: Array | None
+    lambda_min: float
+    iterations: int
+    method: str  # "flow" (eq. 27), "margin" (exact SOCP fallback), "warm" (previous step)
+    limiting: Limiting
+
+
+def lambda_min_along(p: Array, dp: Array, t: Array, dt: Array, beta: float) -> float:
+    """``lambda_min(P(c + beta d))`` from the blocks' Pauli coordinates and the torque residuals."""
+    lam = float(np.min(pauli.eig_min(p + beta * dp)))
+    if t.size:
+        lam = min(lam, float(np.min(t + beta * dt)))
+    return lam
+
+
+def maximise_lambda_min(
+    p: Array, dp: Array, t: Array, dt: Array, cap: float = math.inf, iters: int = 40
+) -> tuple[float, float]:
+    """Line search for beta maximising the concave ``min(lambda_min(P + beta D), cap)``.
+
+    The maximiser is bracketed by doubling, then found by golden section; when ``cap`` is reached on
+    the way up, the smallest beta reaching it is returned (bisection on the increasing side), so an
+    unbounded margin (no active torque limit) does not run away.
+    """
+
+    def f(beta: float) -> float:
+        return lambda_min_along(p, dp, t, dt, beta)
+
+    f0 = f(0.0)
+    scale_d = max(float(np.max(np.abs(dp), initial=0.0)), float(np.max(np.abs(dt), initial=0.0)))
+    if scale_d == 0:
+        return 0.0, f0
+    hi = max(abs(f0), 1e-9) / scale_d
+    lo, f_hi = 0.0, f(hi)
+    for _ in range(200):
+        if f_hi >= cap:
+            a, b = lo, hi  # f(a) < cap <= f(b): first crossing by bisection
+            for _ in range(60):
+                mid = 0.5 * (a + b)
+                if f(mid) >= cap:
+                    b = mid
+                else:
+                    a = mid
+            return b, f(b)
+        f_next = f(2.0 * hi)
+        if f_next <= f_hi:
+            break
+        lo, hi, f_hi = hi, 2.0 * hi, f_next
+    a, b = lo, 2.0 * hi
+    x1 = b - _GOLDEN * (b - a)
+    x2 = a + _GOLDEN * (b - a)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(iters):
+        if f1 < f2:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + _GOLDEN * (b - a)
+            f2 = f(x2)
+        else:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - _GOLDEN * (b - a)
+            f1 = f(x1)
+    beta, fb = (x1, f1) if f1 >= f2 else (x2, f2)
+    return (beta, fb) if fb > f0 else (0.0, f0)
+
+
+def force_scale(problem: GraspProblem, cost: Cost) -> float:
+    """A natural size of the contact forces [N]: the unloaded barrier optimum ``sqrt(w_bF mu / w_pf)``
+    or the load per contact, whichever is larger. The initial-point flow aims at a margin of a fraction
+    of it, enough to start the optimiser well inside the feasible set."""
+    unloaded = float(np.median(np.sqrt(cost.w_bF_mu / cost.w_pf)))
+    load = float(np.linalg.norm(problem.h_e[:3])) / problem.n
+    return max(unloaded, load)
+
+
+def minimum_eigen_flow(
+    problem: GraspProblem,
+    cost: Cost,
+    projector: FlowProjector,
+    c0: Array | None = None,
+    max_iter: int = 200,
+    target: float = 0.0,
+    cap: float | None = None,
+) -> tuple[Array, float, int]:
+    """Eq. (27) from ``c0`` (default ``G^+ h_e``) until ``lambda_min(P) > target`` or a stall.
+
+    Each line search maximises ``lambda_min`` up to ``cap`` (default: a tenth of :func:`force_scale`).
+
+    Returns the last point, its lambda_min and the iteration count.
+    """
+    c = np.linalg.pinv(problem.G) @ problem.h_e if c0 is None else np.array(c0, dtype=float)
+    cs = problem.contacts
+    n = cs.n
+    lam = cost.lambda_min(c)
+    if cap is None:
+        cap = 0.1 * force_scale(problem, cost)
+    k = 0
+    stall = 0
+    while k < max_iter and lam <= target:
+        p, t = cost.split(c)
+        cone_min = pauli.eig_min(p)
+        i_cone = int(np.argmin(cone_min))
+        # xi(v v^T) through its gradient form: grad_c lambda of the minimal block
+        if t.size and t.min() < cone_min[i_cone]:
+            j = int(np.argmin(t))
+            grad = cost.K[:, j].copy()
+        else:
+            g = np.zeros((n, 4))
+            g[i_cone] = 2.0 * pauli.min_eigvec_projector(p[i_cone : i_cone + 1])[0]
+            # d lambda_min / d p = (1, -u/|u|) = 2 * Pauli coordinates of v v^H
+            grad = cs.pauli_direction_to_c(g)
+        d = projector(grad)
+        if not np.any(d):
+            break
+        beta, lam_new = maximise_lambda_min(p, cs.to_pauli(d), t, cost.K.T @ d, cap=cap)
+        k += 1
+        if beta == 0.0 or lam_new <= lam + 1e-12 * max(1.0, abs(lam)):
+            stall += 1
+            if stall >= 3:
+                break
+            continue
+        stall = 0
+        c = c + beta * d
+        lam = lam_new
+    return c, lam, k
+
+
+def find_initial_point(
+    problem: GraspProblem,
+    cost: Cost,
+    projector: FlowProjector,
+    max_iter: int = 200,
+    use_margin_fallback: bool = True,
+) -> InitialPoint:
+    """A strictly feasible ``c``: the flow of eq. (27), then the exact margin if the flow stalls."""
+    c, lam, k = minimum_eigen_flow(problem, cost, projector, max_iter=max_iter)
+    if lam > 0:
+        return InitialPoint(c, lam, k, "flow", Limiting())
+    limiting_flow = binding(cost, c, lam, 1e-3)
+    if not use_margin_fallback:
+        return InitialPoint(None, lam, k, "flow", limiting_flow)
+    # the exact margin, capped at the flow's own target so that an unbounded margin (no active torque
+    # limit) gives a moderate squeeze rather than a huge one
+    cap = 0.1 * force_scale(problem, cost)
+    m = feasibility_margin(problem, cap=cap)
+    if m.c is not None and m.margin > 0:
+        lam_m = cost.lambda_min(m.c)
+        if lam_m > 0:
+            return InitialPoint(m.c, lam_m, k, "margin", Limiting())
+    best = m.margin if (m.c is not None and math.isfinite(m.margin)) else lam
+    return InitialPoint(None, best, k, "margin", m.limiting if m.c is not None else limiting_flow)

@@ -1,0 +1,101 @@
+"""Solver settings: what a scenario's ``solver:`` block and ``gfo run`` options set."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+from ..exceptions import SolverError
+
+#: solver methods by name: the paper's projected gradient flow, and the exact Newton barrier solver
+METHODS = ("gradient-flow", "newton")
+#: step rules of the gradient flow: Euler (24) and Dikin-type (25)
+STEP_RULES = ("euler", "dikin")
+#: default KKT tolerance per method: Newton converges quadratically, the flows linearly and reach the
+#: rounding floor of Phi (about 1e-8 in the relative projected gradient) first
+DEFAULT_TOL = {"gradient-flow": 1e-7, "newton": 1e-10}
+#: a solve whose line search can no longer decrease Phi (rounding) counts as optimal below this
+ROUNDING_TOL = 1e-7
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Settings of the per-step solve.
+
+    Args:
+        method: ``"gradient-flow"`` (the paper, Sections IV-V) or ``"newton"`` (exact, beyond the paper).
+        step_rule: ``"euler"`` (eq. 24) or ``"dikin"`` (eq. 25), gradient flow only.
+        tol: stopping tolerance on the KKT residual (see docs/maths.md) [-]; default per method
+            (:data:`DEFAULT_TOL`).
+        max_iter: iteration cap of the optimisation.
+        max_iter_initial: iteration cap of the initial-point flow (27).
+        sigma_tau: threshold of the dynamic torque-constraint selection in [0, 1] (Section VI-B);
+            ``None`` keeps every torque constraint active.
+        hysteresis: width of the hysteresis band of the selection [-].
+        warm_start: start each step from the previous one's solution (Section VI-C).
+        resolve_violations: after a solve with deactivated limits, activate any violated one and solve
+            again.
+        split: solve the two hands separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
+            pseudo-inverse load sharing, or ``None`` for the optimal dual-hand problem.
+        workers: worker processes for the split (1 or 2).
+        affine_decomposition: iterate on c with the decomposed projector (eq. 28) instead of Q (eq. 23).
+        dikin_normaliser: ``"step"`` (the P-norm of the projected step, a true Dikin step) or
+            ``"paper"`` (``||X||_P`` as printed in eq. 25; slow near the optimum).
+    """
+
+    method: str = "gradient-flow"
+    step_rule: str = "dikin"
+    tol: float | None = None
+    max_iter: int = 2000
+    max_iter_initial: int = 200
+    sigma_tau: float | None = None
+    hysteresis: float = 0.05
+    warm_start: bool = True
+    resolve_violations: bool = True
+    split: str | None = None
+    workers: int = 1
+    affine_decomposition: bool = False
+    dikin_normaliser: str = "step"
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise SolverError(f"unknown solver method {self.method!r}; expected one of {', '.join(METHODS)}")
+        if self.step_rule not in STEP_RULES:
+            raise SolverError(f"unknown step rule {self.step_rule!r}; expected one of {', '.join(STEP_RULES)}")
+        if self.tol is None:
+            object.__setattr__(self, "tol", DEFAULT_TOL[self.method])
+        if not (self.tol > 0):
+            raise SolverError(f"tol must be > 0, got {self.tol}")
+        if self.max_iter < 1 or self.max_iter_initial < 1:
+            raise SolverError("max_iter and max_iter_initial must be >= 1")
+        if self.sigma_tau is not None and not (0.0 <= self.sigma_tau <= 1.0):
+            raise SolverError(f"sigma_tau must be in [0, 1], got {self.sigma_tau}")
+        if not (0.0 <= self.hysteresis < 1.0):
+            raise SolverError(f"hysteresis must be in [0, 1), got {self.hysteresis}")
+        if self.split not in (None, "weighted", "plain"):
+            raise SolverError(f"split must be 'weighted', 'plain' or absent, got {self.split!r}")
+        if self.dikin_normaliser not in ("step", "paper"):
+            raise SolverError(f"dikin_normaliser must be 'step' or 'paper', got {self.dikin_normaliser!r}")
+        if self.workers not in (1, 2):
+            raise SolverError(f"workers must be 1 or 2, got {self.workers}")
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> SolverSettings:
+        """Settings from a mapping with the field names (``-`` and ``_`` both accepted)."""
+        known = set(cls.keys())
+        kwargs = {}
+        for key, value in data.items():
+            name = str(key).replace("-", "_")
+            if name not in known:
+                raise SolverError(f"unknown solver setting {key!r}; expected one of {', '.join(sorted(known))}")
+            kwargs[name] = value
+        return cls(**kwargs)
+
+    def updated(self, **changes: Any) -> SolverSettings:
+        """A copy with the non-None changes applied (CLI overrides)."""
+        return replace(self, **{k: v for k, v in changes.items() if v is not None})

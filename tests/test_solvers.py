@@ -1,0 +1,205 @@
+"""Solvers against hand-derived optima, physics checks, and an independent cvxpy formulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from problems import GRAVITY, frame_from_normal, pinch_optimum, pinch_problem, random_grasp
+from reference import reference_margin, reference_optimum
+from scipy.optimize import minimize_scalar
+
+from gfocli.contacts import ContactSet, pauli
+from gfocli.cost import Cost
+from gfocli.grasp import grasp_matrix
+from gfocli.problem import GraspProblem, Weights
+from gfocli.result import Status
+from gfocli.solvers import SolverSettings, solve
+
+SOLVERS = {
+    "newton": SolverSettings(method="newton"),
+    "euler": SolverSettings(method="gradient-flow", step_rule="euler", max_iter=20000),
+    "dikin": SolverSettings(method="gradient-flow", step_rule="dikin", max_iter=20000),
+}
+
+
+def assert_physics(problem: GraspProblem, result, rtol: float = 1e-9) -> None:
+    """Balance G c = h_e, strict friction cones, strict active torque limits, consistent outputs."""
+    c = result.c
+    scale = max(np.abs(problem.h_e).max(), 1.0)
+    np.testing.assert_allclose(problem.G @ c, problem.h_e, rtol=0, atol=rtol * scale)
+    assert np.all(pauli.eig_min(problem.contacts.to_pauli(c)) > 0), "a contact left its friction cone"
+    assert np.all(result.tau_R[problem.active] > 0), "an active torque limit is not strictly met"
+    np.testing.assert_allclose(result.tau, problem.J.T @ c + problem.tau_e, atol=1e-12)
+    assert result.lambda_min > 0
+    assert result.objective == pytest.approx(Cost(problem).value(c), rel=1e-12)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("model", ["pcwf", "sfc"])
+def test_two_finger_pinch_has_the_symmetric_optimum(solver, model):
+    mass, mu = 0.5, 0.5
+    problem = pinch_problem(model, mass=mass, mu=mu)
+    result = solve(problem, SOLVERS[solver])
+    assert result.status == Status.OPTIMAL
+    assert_physics(problem, result)
+    N = pinch_optimum(mass, mu)
+    for block in problem.contacts.blocks(result.c):
+        # frame x axis is up: each finger carries half the weight tangentially, squeezes with N
+        np.testing.assert_allclose(block[:3], [mass * GRAVITY / 2, 0.0, N], rtol=1e-6, atol=1e-8)
+        if model == "sfc":
+            assert abs(block[3]) < 1e-8  # no torsion by symmetry
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_three_finger_grasp_of_a_cylinder(solver):
+    """Three fingers at 120 deg around a vertical cylinder: each carries m g / 3, same squeeze N."""
+    mass, mu, radius = 0.3, 0.6, 0.035
+    angles = np.deg2rad([0.0, 120.0, 240.0])
+    pos = np.stack([radius * np.cos(angles), radius * np.sin(angles), np.zeros(3)], axis=1)
+    R = np.stack([frame_from_normal(-p, [0, 0, 1]) for p in pos])
+    cs = ContactSet(("pcwf",) * 3, [mu] * 3, [0.0] * 3)
+    G = grasp_matrix(cs, pos, R)
+    h_e = np.array([0, 0, mass * GRAVITY, 0, 0, 0])
+    problem = GraspProblem(cs, G, np.zeros((9, 0)), h_e, np.zeros(0), np.zeros(0), np.zeros(0))
+    result = solve(problem, SOLVERS[solver])
+    assert result.status == Status.OPTIMAL
+    assert_physics(problem, result)
+    s = (mass * GRAVITY / (3 * mu)) ** 2
+    N = minimize_scalar(
+        lambda N: 2 * N + 2 * mu * N / (N * N - s),
+        bounds=(np.sqrt(s) * 1.0001, 50),
+        method="bounded",
+        options={"xatol": 1e-12},
+    ).x
+    for block in cs.blocks(result.c):
+        np.testing.assert_allclose(block, [mass * GRAVITY / 3, 0.0, N], rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_pinch_with_torque_limits_trades_squeeze_for_torque_margin(solver):
+    """Joint torque 0.05 c_z against +-L: the optimum minimises the 1D cost with the torque barrier."""
+    mass, mu, L = 0.5, 0.5, 0.3
+    w = Weights(w_pf=1.0, w_pt=1.0, w_bF=1.0, w_bT=0.05)
+    problem = pinch_problem(mass=mass, mu=mu, limit=L, weights=w)
+    result = solve(problem, SOLVERS[solver])
+    assert result.status == Status.OPTIMAL
+    assert_physics(problem, result)
+    s = (mass * GRAVITY / (2 * mu)) ** 2
+
+    def phi(N: float) -> float:  # both fingers, both limits of both joints
+        tau = 0.05 * N
+        return 2 * (2 * N + 2 * mu * N / (N * N - s)) + 2 * (
+            2 * L + w.w_bT * 2 * L / (tau + L) + w.w_bT * 2 * L / (L - tau)
+        )
+
+    N = minimize_scalar(
+        phi, bounds=(np.sqrt(s) * 1.00001, L / 0.05 * 0.99999), method="bounded", options={"xatol": 1e-12}
+    ).x
+    unlimited = pinch_optimum(mass, mu)
+    for block in problem.contacts.blocks(result.c):
+        np.testing.assert_allclose(block[2], N, rtol=1e-6)
+        assert block[2] < unlimited  # the torque barrier pulls the squeeze down
+    assert result.objective == pytest.approx(phi(N), rel=1e-9)
+    free = solve(problem.without_torque_limits(), SOLVERS["newton"])
+    np.testing.assert_allclose(free.c[2], unlimited, rtol=1e-7)
+
+
+def test_infeasible_pinch_is_reported_not_invented():
+    # the squeeze needs c_z > m g / (2 mu) = 4.9 N, i.e. torque > 0.245 N m, against a 0.2 N m limit
+    problem = pinch_problem(mass=0.5, mu=0.5, limit=0.2)
+    result = solve(problem)
+    assert result.status == Status.INFEASIBLE
+    assert np.all(np.isnan(result.c)) and np.all(np.isnan(result.tau))
+    assert result.lambda_min < 0
+    assert result.limiting.constraints, "the binding torque limits must be named"
+    assert reference_margin(problem) < 0
+
+
+def test_warm_start_reaches_the_same_optimum():
+    rng = np.random.default_rng(5)
+    problem = random_grasp(rng, 6, "pcwf", N=12)
+    cold = solve(problem, SOLVERS["newton"])
+    warm = solve(problem, SOLVERS["newton"], c_start=cold.c * (1 + 1e-3 * rng.normal(size=cold.c.size)))
+    assert warm.info["initial_point"] == "warm" and warm.iterations_initial == 0
+    np.testing.assert_allclose(warm.c, cold.c, rtol=1e-6, atol=1e-9)
+
+
+# -- properties over random grasps ------------------------------------------------------------------
+
+grasps = st.builds(
+    lambda seed, n, model, sparse, limits: (
+        seed,
+        n,
+        model if not (n == 2 and model == "pcwf") else "sfc",
+        sparse,
+        limits,
+    ),
+    st.integers(0, 2**31 - 1),
+    st.integers(2, 12),
+    st.sampled_from(["pcwf", "sfc", "mixed"]),
+    st.booleans(),
+    st.sampled_from(["none", "random", "tight"]),
+)
+
+
+def make(spec) -> GraspProblem:
+    seed, n, model, sparse, limits = spec
+    if n == 2:
+        model = "sfc"
+    return random_grasp(np.random.default_rng(seed), n, model, N=max(2, 3 * n), sparse_J=sparse, limits=limits)
+
+
+@given(grasps)
+def test_newton_optimum_is_physical_and_matches_cvxpy(spec):
+    problem = make(spec)
+    result = solve(problem, SOLVERS["newton"])
+    assert result.status == Status.OPTIMAL, result.message
+    assert_physics(problem, result)
+    ref, _ = reference_optimum(problem)
+    # Phi is minimised over the same set: gfocli may only be (slightly) lower than an inexact reference
+    assert result.objective == pytest.approx(ref, rel=1e-6)
+    assert result.objective <= ref * (1 + 1e-9)
+
+
+@settings(max_examples=8)
+@given(grasps.filter(lambda s: s[1] <= 6))
+def test_euler_and_dikin_flows_agree(spec):
+    problem = make(spec)
+    a = solve(problem, SOLVERS["euler"])
+    b = solve(problem, SOLVERS["dikin"])
+    assert a.status == b.status == Status.OPTIMAL
+    assert_physics(problem, a)
+    assert_physics(problem, b)
+    assert a.objective == pytest.approx(b.objective, rel=1e-8)
+    newton = solve(problem, SOLVERS["newton"])
+    assert a.objective == pytest.approx(newton.objective, rel=1e-8)
+    np.testing.assert_allclose(a.c, b.c, rtol=1e-3, atol=1e-4 * np.abs(newton.c).max())
+
+
+@given(st.integers(0, 2**31 - 1), st.integers(3, 10), st.floats(2.0, 60.0))
+def test_infeasible_verdicts_agree_with_an_socp(seed, n, overload):
+    """Limits around a feasible point, then the load multiplied: the verdict must match cvxpy's."""
+    rng = np.random.default_rng(seed)
+    base = random_grasp(rng, n, "pcwf", N=2 * n, limits="random")
+    problem = GraspProblem(
+        base.contacts,
+        base.G,
+        base.J,
+        base.h_e * overload,
+        base.tau_e,
+        base.tau_L,
+        base.tau_H,
+        weights=base.weights,
+    )
+    margin = reference_margin(problem)
+    assume(abs(margin) > 1e-6)
+    result = solve(problem, SOLVERS["newton"])
+    if margin > 0:
+        assert result.status == Status.OPTIMAL
+        assert_physics(problem, result)
+    else:
+        assert result.status == Status.INFEASIBLE
+        assert np.all(np.isnan(result.c))
+        assert result.lambda_min == pytest.approx(margin, rel=1e-4, abs=1e-7)
