@@ -179,6 +179,8 @@ class LineFunction:
         self.e = self.dz**2 - np.einsum("ij,ij->i", du, du)
         self.lin = 2.0 * float(cost.w_pf @ self.dz) + float(cost.w_pt @ dt)
         self.w2 = 2.0 * cost.w_bF_mu
+        self.wdt = cost.w_bT_r * dt
+        self.wdt2 = 2.0 * cost.w_bT_r * dt * dt
 
     def alpha_max(self) -> float:
         """Largest a with ``P(c + a' d) > 0`` for all ``a' < a`` (inf when the ray stays feasible)."""
@@ -197,8 +199,8 @@ class LineFunction:
         D = self.d0 + a * (2.0 * self.b + a * self.e)
         D1 = 2.0 * (self.b + a * self.e)
         t = self.t + a * self.dt
-        cones = np.sum(self.w2 * (self.dz * D - Z * D1) / (D * D))
-        return float(self.lin + cones - np.sum(self.cost.w_bT_r * self.dt / (t * t)))
+        cones = self.w2 @ ((self.dz * D - Z * D1) / (D * D))
+        return float(self.lin + cones - self.wdt @ (1.0 / (t * t)))
 
     def curvature(self, a: float) -> float:
         """``phi''(a)``: with ``N = dz D - Z D'`` and ``N' = -Z D''``, ``(N' D - 2 N D') / D^3``."""
@@ -206,7 +208,7 @@ class LineFunction:
         D = self.d0 + a * (2.0 * self.b + a * self.e)
         D1 = 2.0 * (self.b + a * self.e)
         Nn = self.dz * D - Z * D1
-        N1 = -Z * 2.0 * self.e
+        N1 = -2.0 * self.e * Z
         t = self.t + a * self.dt
-        cones = np.sum(self.w2 * (N1 * D - 2.0 * Nn * D1) / D**3)
-        return float(cones + np.sum(2.0 * self.cost.w_bT_r * self.dt**2 / t**3))
+        cones = self.w2 @ ((N1 * D - 2.0 * Nn * D1) / (D * D * D))
+        return float(cones + self.wdt2 @ (1.0 / (t * t * t)))

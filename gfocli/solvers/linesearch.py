@@ -10,11 +10,12 @@ from ..cost import LineFunction
 BOUNDARY_FRACTION = 0.99
 
 
-def minimise_on_interval(line: LineFunction, a_hi: float, rtol: float = 1e-4, max_iter: int = 60) -> float:
+def minimise_on_interval(line: LineFunction, a_hi: float, rtol: float = 1e-3, max_iter: int = 50) -> float:
     """Minimiser of the convex ``phi`` on ``[0, a_hi]`` (``a_hi`` inside the feasible set).
 
-    ``phi'`` is increasing; its root is bracketed and found by Newton steps safeguarded by bisection.
-    Returns 0 when ``phi'(0) >= 0`` (no descent).
+    ``phi'`` is increasing; its root is bracketed and found by Newton steps safeguarded by bisection,
+    to ``|phi'(a)| <= rtol |phi'(0)|`` (an exact line search to three digits of the slope). Returns 0
+    when ``phi'(0) >= 0`` (no descent).
     """
     s0 = line.slope(0.0)
     if not s0 < 0:
@@ -23,14 +24,17 @@ def minimise_on_interval(line: LineFunction, a_hi: float, rtol: float = 1e-4, ma
     if s_hi <= 0:
         return a_hi
     lo, hi = 0.0, a_hi
-    a = 0.5 * a_hi
+    # secant guess from the two end slopes, then safeguarded Newton
+    a = a_hi * (-s0) / (s_hi - s0)
     for _ in range(max_iter):
         s = line.slope(a)
+        if abs(s) <= rtol * -s0:
+            return a
         if s > 0:
             hi = a
         else:
             lo = a
-        if hi - lo <= rtol * hi:
+        if hi - lo <= 1e-12 * hi:
             break
         curv = line.curvature(a)
         a_new = a - s / curv if curv > 0 and math.isfinite(curv) else 0.5 * (lo + hi)

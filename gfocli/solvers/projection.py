@@ -29,7 +29,7 @@ Array = NDArray[np.float64]
 class FlowProjector:
     """``Pi`` of the module docstring for one problem: ``dc = Pi @ r``."""
 
-    def __init__(self, problem: GraspProblem, cost: Cost | None = None):
+    def __init__(self, problem: GraspProblem, cost: Cost | None = None, G_pinv: Array | None = None):
         cost = cost or Cost(problem)
         K = cost.K
         H = np.diag(1.0 / problem.contacts.metric()) + K @ K.T
@@ -42,7 +42,7 @@ class FlowProjector:
         self.matrix: Array = Hinv - HinvGt @ psd_solve(problem.G @ HinvGt, HinvGt.T)
         self.matrix = 0.5 * (self.matrix + self.matrix.T)
         self.K = K
-        self.G_pinv: Array = np.linalg.pinv(problem.G)
+        self.G_pinv: Array = np.linalg.pinv(problem.G) if G_pinv is None else G_pinv
 
     def __call__(self, r: Array) -> Array:
         return self.matrix @ r

@@ -63,9 +63,7 @@ class SolverSettings:
             raise SolverError(f"unknown solver method {self.method!r}; expected one of {', '.join(METHODS)}")
         if self.step_rule not in STEP_RULES:
             raise SolverError(f"unknown step rule {self.step_rule!r}; expected one of {', '.join(STEP_RULES)}")
-        if self.tol is None:
-            object.__setattr__(self, "tol", DEFAULT_TOL[self.method])
-        if not (self.tol > 0):
+        if self.tol is not None and not (self.tol > 0):
             raise SolverError(f"tol must be > 0, got {self.tol}")
         if self.max_iter < 1 or self.max_iter_initial < 1:
             raise SolverError("max_iter and max_iter_initial must be >= 1")
@@ -79,6 +77,11 @@ class SolverSettings:
             raise SolverError(f"dikin_normaliser must be 'step' or 'paper', got {self.dikin_normaliser!r}")
         if self.workers not in (1, 2):
             raise SolverError(f"workers must be 1 or 2, got {self.workers}")
+
+    @property
+    def tolerance(self) -> float:
+        """The KKT tolerance in force: ``tol``, or the method's default when unset."""
+        return DEFAULT_TOL[self.method] if self.tol is None else float(self.tol)
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:

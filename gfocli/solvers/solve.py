@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -30,34 +31,47 @@ def rebalance(problem: GraspProblem, c: Array, G_pinv: Array) -> Array:
 
 
 def solve(
-    problem: GraspProblem, settings: SolverSettings | None = None, c_start: Array | None = None
+    problem: GraspProblem,
+    settings: SolverSettings | None = None,
+    c_start: Array | Sequence[Array] | None = None,
 ) -> SolveResult:
     """Optimal contact wrenches of one step (eqs. 18-27), or an infeasible verdict.
 
     Args:
         problem: the step.
         settings: solver settings (method, step rule, tolerances).
-        c_start: a previous solution to warm-start from; used when, moved onto ``G c = h_e``, it is
-            strictly feasible, else the initial-point flow (27) runs.
+        c_start: a previous solution to warm-start from, or several candidates in order of preference;
+            the first that, moved onto ``G c = h_e``, is strictly feasible is used; when none is, the
+            initial-point flow (27) runs.
     """
     settings = settings or SolverSettings()
     t0 = time.perf_counter()
     label = solver_label(settings)
     cost = Cost(problem)
-    try:
-        projector = FlowProjector(problem, cost)
-        G_pinv = projector.G_pinv
-    except (ProblemError, np.linalg.LinAlgError) as err:
-        return _failed(problem, Status.NUMERICAL_ERROR, str(err), t0, label)
+    G_pinv = np.linalg.pinv(problem.G)
+    projector: FlowProjector | None = None
+
+    def flow_projector() -> FlowProjector:  # the flows and the initial point need it; Newton does not
+        nonlocal projector
+        if projector is None:
+            projector = FlowProjector(problem, cost, G_pinv)
+        return projector
 
     init_iters, init_method = 0, "warm"
     c0 = None
-    if c_start is not None and np.all(np.isfinite(c_start)):
-        c_try = rebalance(problem, np.asarray(c_start, dtype=float), G_pinv)
+    candidates = [] if c_start is None else [c_start] if isinstance(c_start, np.ndarray) else list(c_start)
+    for cand in candidates:
+        if cand is None or not np.all(np.isfinite(cand)):
+            continue
+        c_try = rebalance(problem, np.asarray(cand, dtype=float), G_pinv)
         if cost.is_interior(c_try):
             c0 = c_try
+            break
     if c0 is None:
-        ip = find_initial_point(problem, cost, projector, max_iter=settings.max_iter_initial)
+        try:
+            ip = find_initial_point(problem, cost, flow_projector(), max_iter=settings.max_iter_initial)
+        except ProblemError as err:
+            return _failed(problem, Status.NUMERICAL_ERROR, str(err), t0, label)
         init_iters, init_method = ip.iterations, ip.method
         if ip.c is None:
             return _failed(
@@ -69,11 +83,11 @@ def solve(
         c0 = ip.c
 
     if settings.method == "newton":
-        it: Iterate = newton(problem, cost, c0, tol=settings.tol, max_iter=settings.max_iter)
+        it: Iterate = newton(problem, cost, c0, tol=settings.tolerance, max_iter=settings.max_iter)
     else:
         it = gradient_flow(
-            cost, projector, c0, step_rule=settings.step_rule, tol=settings.tol, max_iter=settings.max_iter,
-            dikin_normaliser=settings.dikin_normaliser,
+            cost, flow_projector(), c0, step_rule=settings.step_rule, tol=settings.tolerance,
+            max_iter=settings.max_iter, dikin_normaliser=settings.dikin_normaliser,
         )
     c = it.c
     c_bal = rebalance(problem, c, G_pinv)

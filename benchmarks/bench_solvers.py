@@ -1,0 +1,139 @@
+"""Per-step solve time of gfocli's solvers on random bottle-like grasps, against cvxpy + Clarabel.
+
+Usage: python benchmarks/bench_solvers.py [--grasps K] [--steps S] [--json FILE]
+
+For n = 6 and n = 10 contacts on a cylinder (two hands: thumbs opposing fingers), N = 30 hand joints with
+block-sparse J (each contact moved by its own finger's joints), every torque constraint active:
+- cold: K random grasps, each solved from scratch (initial point + optimisation);
+- warm: a sequence of S steps of one grasp whose load turns slowly (as a bottle does when poured), each
+  step warm-started from the previous one, as ``gfo run`` does.
+The baseline is cvxpy + Clarabel on the same problems (the tr_inv / inv_pos formulation of eq. 18),
+timed in the same run. The machine is shared: read the ratios, not the absolute numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from problems import GRAVITY, frame_from_normal  # noqa: E402
+from reference import reference_optimum  # noqa: E402
+
+from gfocli.contacts import ContactSet  # noqa: E402
+from gfocli.feasibility import feasibility_margin  # noqa: E402
+from gfocli.grasp import grasp_matrix  # noqa: E402
+from gfocli.problem import GraspProblem, Weights  # noqa: E402
+from gfocli.solvers import SolverSettings, solve  # noqa: E402
+
+SOLVERS = {
+    "newton": SolverSettings(method="newton"),
+    "flow-euler": SolverSettings(method="gradient-flow", step_rule="euler", max_iter=20000),
+    "flow-dikin": SolverSettings(method="gradient-flow", step_rule="dikin", max_iter=20000),
+}
+
+
+def bottle_grasp(rng: np.random.Generator, n: int, N: int = 30, load_angle: float = 0.0) -> GraspProblem:
+    """n contacts on a cylinder (radius 35 mm): per hand a thumb and fingers opposite it."""
+    per_hand = n // 2
+    radius = 0.035
+    pos, normals = [], []
+    for hand, side in (("right", 1.0), ("left", -1.0)):
+        heights = np.linspace(-0.05, 0.05, per_hand - 1) + rng.normal(scale=0.004, size=per_hand - 1)
+        ang_f = np.deg2rad(90 * side + rng.normal(scale=8, size=per_hand - 1))
+        ang_t = np.deg2rad(-90 * side + rng.normal(scale=8))
+        for a, h in [(ang_t, side * 0.03)] + list(zip(ang_f, heights, strict=True)):
+            p = np.array([radius * np.cos(a), radius * np.sin(a), h])
+            pos.append(p)
+            normals.append(-np.array([np.cos(a), np.sin(a), 0.0]))
+    pos, normals = np.array(pos), np.array(normals)
+    R = np.stack([frame_from_normal(nv, [0, 0, 1]) for nv in normals])
+    hands = ("right",) * per_hand + ("left",) * per_hand
+    cs = ContactSet(("pcwf",) * n, np.full(n, 0.6), np.zeros(n), hands=hands)
+    G = grasp_matrix(cs, pos, R)
+    J = np.zeros((cs.nm, N))
+    for i, joints in enumerate(np.array_split(np.arange(N), n)):
+        J[3 * i : 3 * i + 3, joints] = rng.normal(scale=0.03, size=(3, joints.size))
+    mass = 0.6
+    g = np.array([0.0, np.sin(load_angle), -np.cos(load_angle)]) * GRAVITY
+    h_e = np.concatenate([-mass * g, np.zeros(3)])
+    tau_e = rng.normal(scale=0.005, size=N)
+    w = Weights(w_pf=1.0, w_pt=1.0, w_bF=1.0, w_bT=0.01)
+    free = GraspProblem(cs, G, J, h_e, tau_e, np.full(N, -np.inf), np.full(N, np.inf), weights=w)
+    tau = free.torque(feasibility_margin(free, cap=2.0).c)
+    lim = np.maximum(np.abs(tau) * 2.0, 0.075)
+    return GraspProblem(cs, G, J, h_e, tau_e, -lim, lim, weights=w)
+
+
+def timed_reference(problem: GraspProblem) -> float:
+    t0 = time.perf_counter()
+    reference_optimum(problem)
+    return time.perf_counter() - t0
+
+
+def stats(values: list[float]) -> dict[str, float]:
+    a = np.asarray(values, dtype=float)
+    return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)), "max": float(a.max())}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--grasps", type=int, default=10)
+    ap.add_argument("--steps", type=int, default=50)
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args()
+    rows = []
+    for n in (6, 10):
+        rng = np.random.default_rng(n)
+        cold = [bottle_grasp(rng, n) for _ in range(args.grasps)]
+        seq_rng = np.random.default_rng(100 + n)
+        base_seed = int(seq_rng.integers(2**31))
+        warm_seq = [
+            bottle_grasp(np.random.default_rng(base_seed), n, load_angle=np.deg2rad(135) * k / max(args.steps - 1, 1))
+            for k in range(args.steps)
+        ]
+        ref_cold = [timed_reference(p) for p in cold]
+        ref_warm = [timed_reference(p) for p in warm_seq]
+        rows.append({"n": n, "solver": "cvxpy+clarabel", "mode": "cold", **_ms(ref_cold), "iters": None})
+        rows.append({"n": n, "solver": "cvxpy+clarabel", "mode": "warm", **_ms(ref_warm), "iters": None})
+        for name, settings in SOLVERS.items():
+            times, iters, bad = [], [], 0
+            for p in cold:
+                r = solve(p, settings)
+                times.append(r.solve_time)
+                iters.append(r.iterations_initial + r.iterations)
+                bad += not r.ok
+            rows.append({"n": n, "solver": name, "mode": "cold", **_ms(times), "iters": stats(iters), "not_optimal": bad})
+            times, iters, bad, prev = [], [], 0, None
+            for p in warm_seq:
+                r = solve(p, settings, c_start=prev)
+                prev = r.c if r.feasible else None
+                times.append(r.solve_time)
+                iters.append(r.iterations_initial + r.iterations)
+                bad += not r.ok
+            rows.append({"n": n, "solver": name, "mode": "warm", **_ms(times), "iters": stats(iters), "not_optimal": bad})
+    base = {(r["n"], r["mode"]): r["median_ms"] for r in rows if r["solver"] == "cvxpy+clarabel"}
+    print(f"{'n':>3} {'solver':<16} {'mode':<5} {'median ms':>10} {'p90 ms':>9} {'x clarabel':>10} "
+          f"{'iters med':>9} {'iters p90':>9} {'not opt':>7}")
+    for r in rows:
+        it = r["iters"] or {}
+        ratio = r["median_ms"] / base[(r["n"], r["mode"])]
+        print(f"{r['n']:>3} {r['solver']:<16} {r['mode']:<5} {r['median_ms']:>10.3f} {r['p90_ms']:>9.3f} {ratio:>10.3f} "
+              f"{it.get('median', float('nan')):>9.0f} {it.get('p90', float('nan')):>9.0f} {r.get('not_optimal', 0):>7}")
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2))
+
+
+def _ms(times: list[float]) -> dict[str, float]:
+    s = stats(times)
+    return {"median_ms": 1e3 * s["median"], "p90_ms": 1e3 * s["p90"]}
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,102 @@
+"""Solving the steps of a trajectory in order: warm starts and the dynamic torque-constraint selection
+carried from one step to the next (Section VI-B, VI-C)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..problem import GraspProblem
+from ..result import SolveResult
+from .base import Array
+from .settings import SolverSettings
+from .solve import solve
+
+
+def select_constraints(
+    residuals: Array, tau_range: Array, sigma_tau: float, hysteresis: float, previous: NDArray[np.bool_] | None
+) -> NDArray[np.bool_]:
+    """Active torque constraints for the next step from this step's residuals (Section VI-B).
+
+    For each joint only the nearer limit can be active, and only when it is close enough:
+    ``p = 1 - 2 tau_R,near / tau_r`` in [0, 1] (0 at mid-range, 1 at the limit) must reach ``sigma_tau``.
+    ``sigma_tau = 0`` keeps the nearer limit of every joint (half of the 2N), ``sigma_tau = 1`` none but
+    limits already reached. A constraint active at the previous step stays active until ``p`` falls below
+    ``sigma_tau - hysteresis`` (no chattering).
+    """
+    N = tau_range.size
+    lower, upper = residuals[:N], residuals[N:]
+    near_lower = lower <= upper
+    near = np.where(near_lower, lower, upper)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = np.clip(1.0 - 2.0 * near / tau_range, 0.0, 1.0)
+    finite = np.isfinite(tau_range)
+    on = finite & (p >= sigma_tau) if sigma_tau < 1 else finite & (near <= 0)
+    active = np.concatenate([on & near_lower, on & ~near_lower])
+    if previous is not None:
+        keep = finite & (p >= sigma_tau - hysteresis)
+        active |= previous & np.concatenate([keep & near_lower, keep & ~near_lower])
+    return active
+
+
+class SequenceSolver:
+    """Solves consecutive steps, carrying warm starts and the active torque constraints.
+
+    - Warm start (``warm_start``): the start of step j is the linear prediction ``2 c_{j-1} - c_{j-2}``
+      of the optimum's motion when both previous steps were feasible, else ``c_{j-1}``, else the
+      initial-point flow (27). The prediction matters for the gradient flows: they converge linearly and
+      at 1 kHz the optimum moves mostly along their slow directions, which the prediction follows.
+      Every candidate is checked for strict feasibility before use (:func:`gfocli.solvers.solve`).
+    - Dynamic constraint selection (``sigma_tau``): the active set of step j comes from the residuals
+      of step j-1 (:func:`select_constraints`); the first step has every constraint active. After each
+      solve every limit is checked; with ``resolve_violations`` a violated inactive limit is activated
+      and the step solved again (``result.info["resolves"]`` counts these).
+    """
+
+    def __init__(self, settings: SolverSettings):
+        self.settings = settings
+        self._history: list[Array] = []
+        self._active: NDArray[np.bool_] | None = None
+
+    def reset(self) -> None:
+        """Forget the previous steps (the next step starts from the initial point, all limits active)."""
+        self._history.clear()
+        self._active = None
+
+    def candidates(self) -> list[Array]:
+        """Warm-start candidates for the next step, best first."""
+        if not self.settings.warm_start or not self._history:
+            return []
+        last = self._history[-1]
+        if len(self._history) >= 2:
+            return [2.0 * last - self._history[-2], last]
+        return [last]
+
+    def solve(self, problem: GraspProblem) -> SolveResult:
+        s = self.settings
+        selecting = s.sigma_tau is not None and problem.n_active > 0
+        if selecting and self._active is not None and self._active.shape == problem.active.shape:
+            problem = problem.with_active(self._active & problem.active)
+        limited = np.concatenate([np.isfinite(problem.tau_L), np.isfinite(problem.tau_H)])
+        result = solve(problem, s, self.candidates())
+        resolves = 0
+        while selecting and s.resolve_violations and result.feasible:
+            violated = limited & ~problem.active & ~(result.tau_R > 0)
+            if not np.any(violated):
+                break
+            problem = problem.with_active(problem.active | violated)
+            result = solve(problem, s, [result.c, *self.candidates()])
+            resolves += 1
+        if selecting:
+            result = replace(result, info={**result.info, "resolves": resolves})
+        if result.feasible and result.c.shape == (problem.nm,):
+            self._history = [*self._history[-1:], np.asarray(result.c)]
+            if selecting:
+                self._active = select_constraints(
+                    result.tau_R, problem.tau_range, float(s.sigma_tau), s.hysteresis, problem.active
+                )
+        else:
+            self.reset()
+        return result
