@@ -1,0 +1,446 @@
+"""Per-step grasp problems from a scenario: robot kinematics and dynamics along the trajectory.
+
+For step k at time t_k with joint state (q, qd, qdd) and object pose (R_o, p_o) in the world:
+
+- contact i sits on robot frame f_i (placement R_f, p_f) at ``p_i = p_f + R_f offset_i``; its inward
+  normal ``z_i`` is a robot-frame axis (``R_f a``), an object-frame direction (``R_o d``) or points towards
+  an object-frame point; ``x_i`` is the robot frame's x axis projected on the tangent plane (its y axis
+  when x is along the normal), ``y_i = z_i x x_i``; ``R_ci = [x_i y_i z_i]`` (world);
+- G (eq. 1) from the contact points and frames relative to the object frame, ``R_o^T (p_i - p_o)`` and
+  ``R_o^T R_ci``;
+- J (eq. 4), rows of contact i: ``R_ci^T J_p,i`` (the contact-frame linear velocity of the finger's
+  contact point) and, for SFC, ``z_i^T J_w,i`` (its angular velocity about the normal), restricted to the
+  N torque-limited hand joints;
+- tau_e = ``M qdd + C qd + g`` of the whole robot on those joints; h_e from :mod:`gfocli.wrench`.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from collections.abc import Iterator
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from .contacts import ContactSet
+from .exceptions import RobotModelError, ScenarioError
+from .grasp import grasp_matrix, grasp_rank, skew
+from .problem import GraspProblem, Weights
+from .robot import KinematicState, RobotModel
+from .scenario import HANDS, Scenario
+from .trajectory import Trajectory, constant, load, uniform_times
+from .wrench import ObjectMotion, scheduled_wrench, table_wrench
+
+Array = NDArray[np.float64]
+
+#: below this norm the projected x axis is degenerate and the robot frame's y axis is used
+_TANGENT_EPS = 1e-6
+
+
+def load_robot(scenario: Scenario) -> RobotModel:
+    """The scenario's robot model (RobotModelError re-raised as a ScenarioError at ``robot``)."""
+    spec = scenario.robot
+    try:
+        if spec.example_robot_data is not None:
+            return RobotModel.from_example_robot_data(spec.example_robot_data)
+        assert spec.urdf is not None  # the scenario gives exactly one of urdf / example_robot_data
+        return RobotModel.from_urdf(spec.urdf, package_dirs=spec.package_dirs, couplings=spec.couplings)
+    except RobotModelError as err:
+        key = "robot.example_robot_data" if spec.example_robot_data is not None else "robot.urdf"
+        if spec.couplings and "coupl" in str(err):
+            key = "robot.couplings"
+        raise scenario.error(key, str(err)) from None
+
+
+class ProblemBuilder:
+    """The per-step problems of a scenario. Loads the robot and the trajectory once.
+
+    Attributes:
+        scenario: the scenario.
+        robot: the robot model.
+        trajectory: the joint trajectory at the step times (with velocities and accelerations).
+        times: step times (T,) [s]; steps: T.
+        contact_set: the n contacts.
+        joint_names: the N torque-limited hand joints (independent): the right hand's, then the left
+            hand's, each in robot order.
+        joint_hands: ``"right"`` / ``"left"`` per joint (``""`` where a joint serves no contact).
+        h_e: the object wrench at every step (T, 6) [N, N m], object frame.
+        object_position, object_rotation: object pose in the world at every step, (T, 3), (T, 3, 3).
+    """
+
+    def __init__(self, scenario: Scenario, robot: RobotModel | None = None):
+        self.scenario = scenario
+        self.robot = robot if robot is not None else load_robot(scenario)
+        g = np.asarray(scenario.wrench.gravity, dtype=float)  # the robot's tau_e feels the same gravity
+        self.robot.model.gravity = pin.Motion(np.concatenate([g, np.zeros(3)]))
+        self._check_frames()
+        self.trajectory = self._trajectory()
+        self.times = self.trajectory.times
+        # with_derivatives filled these in
+        self._qd: Array = np.asarray(self.trajectory.qd)
+        self._qdd: Array = np.asarray(self.trajectory.qdd)
+        self.steps = int(self.times.size)
+        contacts = scenario.contacts
+        self.contact_set = ContactSet(
+            models=tuple(c.model for c in contacts),
+            mu=np.array([c.mu for c in contacts]),
+            mu_t=np.array([c.mu_t for c in contacts]),
+            names=tuple(c.name for c in contacts),
+            hands=tuple(c.hand for c in contacts),
+        )
+        self._sfc = np.array([c.model == "sfc" for c in contacts])
+        self._offsets = np.array([c.offset for c in contacts], dtype=float)
+        self._frame_names = tuple(c.frame for c in contacts)
+        kinds = np.array([c.normal.kind for c in contacts])
+        self._normal_kinds = (kinds == "axis", kinds == "object", kinds == "point")
+        self._normal_vectors = np.array([c.normal.vector for c in contacts], dtype=float)
+        offs = self.contact_set.offsets[:-1]
+        self._force_rows = (offs[:, None] + np.arange(3)[None, :]).ravel()
+        self._torsion_rows = offs[self._sfc] + 3
+        state0 = self.robot.compute(self.trajectory.q[0], self._qd[0], self._qdd[0])
+        self._columns, self.joint_names, self.joint_hands = self._hand_joints(state0)
+        self.N = len(self.joint_names)
+        self._tau_L, self._tau_H = self._limits()
+        self.weights = self._weights()
+        self.object_position, self.object_rotation, self.h_e = self._object_and_wrench()
+        self._cache: dict[int, GraspProblem] = {}
+        self._check_rank()
+
+    # ------------------------------------------------------------------ set-up
+    def _check_frames(self) -> None:
+        names = self.robot.frame_names()
+        wanted = [(f"{c.key}.frame", c.frame) for c in self.scenario.contacts]
+        if self.scenario.object.pose.source == "frame":
+            wanted.append(("object.frame", self.scenario.object.pose.frame or ""))
+        for key, frame in wanted:
+            if not self.robot.has_frame(frame):
+                close = difflib.get_close_matches(frame, names, n=3, cutoff=0.5)
+                hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+                raise self.scenario.error(key, f"robot {self.robot.name!r} has no frame {frame!r}{hint}")
+
+    def _trajectory(self) -> Trajectory:
+        spec = self.scenario.trajectory
+        joints = self.robot.joint_names
+        if spec.file is not None:
+            try:
+                traj = load(spec.file, joints)
+            except ScenarioError as err:
+                raise self.scenario.error("trajectory.file", str(err)) from None
+        else:
+            q = self.robot.neutral()
+            for pattern, value in spec.q:
+                rx = re.compile(pattern)
+                hits = [j for j, n in enumerate(joints) if rx.fullmatch(n)]
+                if not hits:
+                    raise self.scenario.error(
+                        f"trajectory.q[{pattern!r}]",
+                        f"pattern matches no independent joint of the robot{_hint(pattern, joints)}",
+                    )
+                q[hits] = value
+            traj = constant(joints, q, spec.duration, spec.dt)
+        if self.scenario.dt is not None and traj.T > 1:
+            if spec.derivatives == "savgol":
+                traj = self._derive(traj)
+            traj = traj.resampled(uniform_times(traj.times[0], traj.times[-1], self.scenario.dt))
+        traj = self._derive(traj)
+        self._full_trajectory = traj
+        if self.scenario.steps is not None:
+            traj = traj.head(self.scenario.steps)
+        return traj
+
+    def _derive(self, traj: Trajectory) -> Trajectory:
+        spec = self.scenario.trajectory
+        try:
+            return traj.with_derivatives(spec.derivatives, spec.window, spec.order)
+        except ValueError as err:
+            raise self.scenario.error("trajectory.derivatives", str(err)) from None
+
+    def _hand_joints(
+        self, state: KinematicState
+    ) -> tuple[NDArray[np.int64], tuple[str, ...], tuple[str, ...]]:
+        """The torque-limited joints: ``hand_joints`` patterns, or the joints each hand's contact frames
+        depend on that are not shared by all of that hand's contacts (the arm and torso are)."""
+        joints = self.robot.joint_names
+        depends: dict[str, list[set[int]]] = {"right": [], "left": []}
+        for c in self.scenario.contacts:
+            Jp = state.point_jacobian(c.frame)
+            Jw = state.angular_jacobian(c.frame)
+            moved = np.any(Jp != 0, axis=0) | np.any(Jw != 0, axis=0)
+            depends[c.hand].append({int(j) for j in np.flatnonzero(moved)})
+        per_hand: dict[str, set[int]] = {}
+        for hand, sets in depends.items():
+            per_hand[hand] = (set().union(*sets) - _intersection(sets)) if sets else set()
+        if self.scenario.hand_joints is not None:
+            selected: set[int] = set()
+            for i, pattern in enumerate(self.scenario.hand_joints):
+                rx = re.compile(pattern)
+                hits = {j for j, n in enumerate(joints) if rx.fullmatch(n)}
+                if not hits:
+                    dependent = [n for n in self.robot.all_joint_names if rx.fullmatch(n)]
+                    why = (f"; it matches only coupled joints ({', '.join(dependent[:3])})" if dependent
+                           else _hint(pattern, joints))
+                    raise self.scenario.error(
+                        f"hand_joints[{i}]", f"pattern {pattern!r} matches no independent joint{why}"
+                    )
+                selected |= hits
+            cols = np.array(sorted(selected), dtype=np.int64)
+        else:
+            for hand, sets in depends.items():
+                if len(sets) == 1:
+                    raise self.scenario.error(
+                        "contacts",
+                        f"the {hand} hand has a single contact, so its joints cannot be told from the arm's: "
+                        "list the torque-limited joints in 'hand_joints'",
+                    )
+            cols = np.array(sorted(per_hand["right"] | per_hand["left"]), dtype=np.int64)
+            if cols.size == 0:
+                raise self.scenario.error(
+                    "contacts", "the contact frames depend on no hand joint; list them in 'hand_joints'"
+                )
+        common = {h: _intersection(sets) if sets else set()
+                  for h, sets in depends.items()}
+        hands = [self._joint_hand(int(j), per_hand, common) for j in cols]
+        # the paper's block order J = diag(J_r, J_l): right-hand joints, then left, robot order within
+        order = sorted(range(cols.size), key=lambda i: ((*HANDS, "").index(hands[i]), int(cols[i])))
+        cols = cols[order]
+        return cols, tuple(joints[j] for j in cols), tuple(hands[i] for i in order)
+
+    def _joint_hand(self, j: int, per_hand: dict[str, set[int]], common: dict[str, set[int]]) -> str:
+        """The hand a joint belongs to: one whose contacts it moves, else the hand whose arm (the joints
+        shared by all of its contacts) carries it, else the only hand with contacts; "" if unknown."""
+        for hand in HANDS:
+            if j in per_hand[hand]:
+                return hand
+        used = [h for h in HANDS if any(c.hand == h for c in self.scenario.contacts)]
+        model = getattr(self.robot, "model", None)
+        if model is not None:
+            try:
+                jid = model.getJointId(self.robot.joint_names[j])
+                ancestors = {model.names[a] for a in model.supports[jid]}
+            except (AttributeError, IndexError, RuntimeError):
+                ancestors = set()
+            names = self.robot.joint_names
+            owners = [h for h in used if common[h] and {names[a] for a in common[h]} <= ancestors]
+            if len(owners) == 1:
+                return owners[0]
+        return used[0] if len(used) == 1 else ""
+
+    def _limits(self) -> tuple[Array, Array]:
+        spec = self.scenario.torque_limits
+        if spec.default == "urdf":
+            effort = self.robot.effort_limits()[self._columns]
+            lo, hi = -effort, effort.copy()
+        else:
+            lo = np.full(self.N, float(spec.default[0]))
+            hi = np.full(self.N, float(spec.default[1]))
+        for rule in spec.joints:
+            rx = re.compile(rule.pattern)
+            mask = np.array([bool(rx.fullmatch(n)) for n in self.joint_names], dtype=bool)
+            if not mask.any():
+                raise self.scenario.error(
+                    rule.key,
+                    f"pattern {rule.pattern!r} matches none of the {self.N} torque-limited joints"
+                    f"{_hint(rule.pattern, self.joint_names)}",
+                )
+            lo[mask], hi[mask] = rule.lower, rule.upper
+        lo.setflags(write=False)
+        hi.setflags(write=False)
+        return lo, hi
+
+    def _weights(self) -> Weights:
+        w = self.scenario.weights
+        n, N = self.contact_set.n, self.N
+        for name, sizes in (("w_pf", (n,)), ("w_bF", (n,)), ("w_bT", (N,)), ("w_pt", (2 * N,))):
+            v = np.asarray(getattr(w, name))
+            if v.ndim and v.shape != sizes:
+                what = {"w_pf": "contact", "w_bF": "contact", "w_bT": "joint", "w_pt": "torque constraint"}
+                raise self.scenario.error(
+                    f"weights.{name}",
+                    f"expected one value or {sizes[0]} (one per {what[name]}), got {v.size}",
+                )
+        return w
+
+    def _object_and_wrench(self) -> tuple[Array, Array, Array]:
+        """Object pose at every step and h_e, computed over the whole trajectory (before the steps cap,
+        so that the derivatives at the last kept step are not end-of-data ones)."""
+        sc = self.scenario
+        traj = self._full_trajectory
+        pose = sc.object.pose
+        T = traj.T
+        if pose.source == "trajectory":
+            if not traj.has_object_pose:
+                raise sc.error(
+                    "object.pose",
+                    "the trajectory has no object pose (HDF5 object_position/object_quaternion, or CSV "
+                    "object_x.. columns); give a constant pose or a robot frame",
+                )
+            position = np.asarray(traj.object_position, dtype=float)
+            rotation = Rotation.from_quat(traj.object_quaternion).as_matrix()
+        elif pose.source == "constant":
+            position = np.broadcast_to(pose.position, (T, 3)).copy()
+            rotation = np.broadcast_to(pose.rotation, (T, 3, 3)).copy()
+        else:
+            position = np.empty((T, 3))
+            rotation = np.empty((T, 3, 3))
+            for k in range(T):
+                R_f, p_f = self.robot.compute(traj.q[k]).placement(pose.frame or "")
+                position[k] = p_f + R_f @ pose.position
+                rotation[k] = R_f @ pose.rotation
+        spec = sc.trajectory
+        if sc.wrench.table_times is not None and sc.wrench.table_values is not None:
+            h_e = table_wrench(sc.wrench.table_times, sc.wrench.table_values, traj.times)
+        else:
+            if pose.source == "constant" or not sc.wrench.inertial:
+                motion = ObjectMotion.at_rest(traj.times, position[0], rotation[0])
+                motion = ObjectMotion(traj.times, position, rotation, motion.acceleration, motion.omega_b,
+                                      motion.omega_dot_b)
+            else:
+                motion = ObjectMotion.from_poses(traj.times, position, rotation, spec.derivatives,
+                                                 spec.window, spec.order)
+            obj = sc.object
+            h_e = scheduled_wrench(
+                motion, obj.mass, obj.com, obj.inertia, sc.wrench.gravity, sc.wrench.inertial
+            )
+        keep = self.steps
+        out = []
+        for a in (position[:keep], rotation[:keep], h_e[:keep]):
+            a = np.ascontiguousarray(a)
+            a.setflags(write=False)
+            out.append(a)
+        return out[0], out[1], out[2]
+
+    def _check_rank(self) -> None:
+        positions, rotations, _, _ = self._kinematics(0)
+        G = grasp_matrix(self.contact_set, positions, rotations)
+        r = grasp_rank(G)
+        if r < 6:
+            raise self.scenario.error(
+                "contacts",
+                f"the grasp map G has rank {r} < 6 at step 0 (t = {self.times[0]:g} s): contacts "
+                f"{', '.join(self.contact_set.names)} cannot balance every object wrench (no force closure "
+                "is possible); add contacts or move them apart",
+            )
+
+    # ------------------------------------------------------------------ per step
+    def q(self, k: int) -> Array:
+        """Independent joint positions at step k (n_ind,)."""
+        return self.trajectory.q[k]
+
+    def object_pose(self, k: int) -> tuple[Array, Array]:
+        """(R (3, 3), p (3,) [m]) of the object frame in the world at step k."""
+        return self.object_rotation[k], self.object_position[k]
+
+    def tau_limits(self) -> tuple[Array, Array]:
+        """(tau_L, tau_H) (N,) [N m]: the same at every step."""
+        return self._tau_L, self._tau_H
+
+    def contact_frames(self, state: KinematicState, k: int) -> tuple[Array, Array]:
+        """World contact points (n, 3) [m] and contact frames (n, 3, 3) at step k."""
+        points, frames, _ = self._frames(state, k)
+        return points, frames
+
+    def _frames(self, state: KinematicState, k: int) -> tuple[Array, Array, Array]:
+        """Contact points (n, 3), contact frames (n, 3, 3) and the robot frames' rotations (n, 3, 3),
+        world; vectorised over the contacts."""
+        R_o, p_o = self.object_rotation[k], self.object_position[k]
+        placements = [state.placement(f) for f in self._frame_names]
+        R_f = np.array([pl[0] for pl in placements])
+        p_f = np.array([pl[1] for pl in placements])
+        points = p_f + np.einsum("nij,nj->ni", R_f, self._offsets)
+        z = np.empty_like(points)
+        axis, obj, pt = self._normal_kinds
+        z[axis] = np.einsum("nij,nj->ni", R_f[axis], self._normal_vectors[axis])
+        z[obj] = self._normal_vectors[obj] @ R_o.T
+        if pt.any():
+            d = p_o + self._normal_vectors[pt] @ R_o.T - points[pt]
+            norm = np.linalg.norm(d, axis=1)
+            if np.any(norm < 1e-12):
+                c = [c for c, m in zip(self.scenario.contacts, pt, strict=True) if m][int(np.argmin(norm))]
+                raise self.scenario.error(
+                    f"{c.key}.normal", f"at step {k} the contact point is on the normal's target point"
+                )
+            z[pt] = d / norm[:, None]
+        # tangent x: the robot frame's x axis on the tangent plane, its y axis where x is the normal
+        x = R_f[:, :, 0] - np.einsum("ni,ni->n", R_f[:, :, 0], z)[:, None] * z
+        nx = np.linalg.norm(x, axis=1)
+        bad = nx < _TANGENT_EPS
+        if bad.any():
+            y_f = R_f[bad, :, 1]
+            x[bad] = y_f - np.einsum("ni,ni->n", y_f, z[bad])[:, None] * z[bad]
+            nx[bad] = np.linalg.norm(x[bad], axis=1)
+        x /= nx[:, None]
+        frames = np.stack([x, _cross(z, x), z], axis=2)
+        return points, frames, R_f
+
+    def _kinematics(self, k: int) -> tuple[Array, Array, Array, Array]:
+        """(positions (n, 3), rotations (n, 3, 3)) in the object frame, J (nm, N), tau_e (N,)."""
+        traj = self.trajectory
+        state = self.robot.compute(traj.q[k], self._qd[k], self._qdd[k])
+        points, frames, R_f = self._frames(state, k)
+        cols = self._columns
+        Jv = np.array([state.point_jacobian(f)[:, cols] for f in self._frame_names])  # (n, 3, N)
+        Jw = np.array([state.angular_jacobian(f)[:, cols] for f in self._frame_names])
+        # velocity of the contact point p_f + r: v_f + w x r = Jv - S(r) Jw
+        r = np.einsum("nij,nj->ni", R_f, self._offsets)
+        Jp = Jv - skew(r) @ Jw
+        J = np.zeros((self.contact_set.nm, self.N))
+        J[self._force_rows] = (np.swapaxes(frames, 1, 2) @ Jp).reshape(-1, self.N)
+        if self._sfc.any():
+            J[self._torsion_rows] = np.einsum("ni,nij->nj", frames[self._sfc, :, 2], Jw[self._sfc])
+        R_o, p_o = self.object_rotation[k], self.object_position[k]
+        positions = (points - p_o) @ R_o  # rows: R_o^T (p_i - p_o)
+        rotations = np.einsum("ji,njk->nik", R_o, frames)  # R_o^T R_ci
+        return positions, rotations, J, state.tau[cols]
+
+    def problem(self, k: int) -> GraspProblem:
+        """The grasp problem of step k."""
+        if not 0 <= k < self.steps:
+            raise IndexError(f"step {k} out of range 0..{self.steps - 1}")
+        cached = self._cache.get(k)
+        if cached is not None:
+            return cached
+        positions, rotations, J, tau_e = self._kinematics(k)
+        G = grasp_matrix(self.contact_set, positions, rotations)
+        prob = GraspProblem(
+            contacts=self.contact_set, G=G, J=J, h_e=self.h_e[k], tau_e=tau_e,
+            tau_L=self._tau_L, tau_H=self._tau_H, weights=self.weights, joint_names=self.joint_names,
+        )
+        if len(self._cache) >= 2:  # a warm start looks one step back; keep no more
+            self._cache.pop(next(iter(self._cache)))
+        self._cache[k] = prob
+        return prob
+
+    def iter_problems(self, start: int = 0, stop: int | None = None) -> Iterator[GraspProblem]:
+        """The problems of steps start..stop-1, in order."""
+        for k in range(start, self.steps if stop is None else min(stop, self.steps)):
+            yield self.problem(k)
+
+    def contact_points(self, k: int) -> tuple[Array, Array]:
+        """World contact points (n, 3) [m] and contact frames (n, 3, 3) at step k (for reports)."""
+        traj = self.trajectory
+        state = self.robot.compute(traj.q[k], self._qd[k], self._qdd[k])
+        return self.contact_frames(state, k)
+
+
+def _intersection(sets: list[set[int]]) -> set[int]:
+    out = set(sets[0])
+    for s in sets[1:]:
+        out &= s
+    return out
+
+
+def _cross(a: Array, b: Array) -> Array:
+    """Row-wise cross products of (n, 3) arrays (np.cross is slow on small arrays)."""
+    return np.stack([
+        a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+        a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+        a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
+    ], axis=1)
+
+
+def _hint(pattern: str, names: tuple[str, ...] | list[str]) -> str:
+    close = difflib.get_close_matches(pattern, list(names), n=3, cutoff=0.4)
+    return f"; closest joints: {', '.join(close)}" if close else ""

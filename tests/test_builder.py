@@ -1,0 +1,322 @@
+"""ProblemBuilder: per-step G, J, tau_e, h_e and limits from a scenario, against independent computations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+from test_scenario import BALL_CENTRE, BASE_YAML, _check_error, _line_of, write_tiny_hand
+
+from gfocli.builder import ProblemBuilder
+from gfocli.exceptions import ScenarioError
+from gfocli.grasp import grasp_rank
+from gfocli.problem import GraspProblem
+from gfocli.scenario import Scenario
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = REPO / "scenarios"
+
+
+def strict_feasibility(problem: GraspProblem, cap: float = 1.0) -> float:
+    """max t s.t. G c = h_e, ||c_xy|| <= mu (c_z - t) per contact (and |c_t| <= mu_t (c_z - t) for SFC),
+    tau_L + t <= J^T c + tau_e <= tau_H - t (finite limits), t <= cap; an independent cvxpy formulation."""
+    cp = pytest.importorskip("cvxpy")
+    cs = problem.contacts
+    c = cp.Variable(cs.nm)
+    t = cp.Variable()
+    cons = [problem.G @ c == problem.h_e, t <= cap]
+    for i in range(cs.n):
+        o = int(cs.offsets[i])
+        mu = float(cs.mu[i])
+        cons.append(cp.norm(c[o : o + 2]) <= mu * (c[o + 2] - t))
+        if cs.m[i] == 4:
+            cons.append(cp.abs(c[o + 3]) <= float(cs.mu_t[i]) * (c[o + 2] - t))
+    tau = problem.J.T @ c + problem.tau_e
+    lo, hi = np.isfinite(problem.tau_L), np.isfinite(problem.tau_H)
+    if lo.any():
+        cons.append(tau[lo] >= problem.tau_L[lo] + t)
+    if hi.any():
+        cons.append(tau[hi] <= problem.tau_H[hi] - t)
+    prob = cp.Problem(cp.Maximize(t), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return float(t.value) if prob.status == "optimal" else -np.inf
+
+
+@pytest.fixture
+def tiny(tmp_path) -> ProblemBuilder:
+    return ProblemBuilder(Scenario.load(write_tiny_hand(tmp_path)))
+
+
+def test_sizes_hand_joints_and_limits(tiny):
+    b = tiny
+    assert b.steps == 11 and b.times.shape == (11,)
+    # the arm joint moves every contact: not a hand joint; a_j3 follows a_j2 (mimic): not independent
+    assert b.joint_names == ("a_j1", "a_j2", "b_j1", "b_j2", "c_j1", "c_j2")
+    assert b.joint_hands == ("right",) * 6
+    lo, hi = b.tau_limits()
+    np.testing.assert_allclose(hi, [1.5, 1.5, 2, 2, 2, 2])
+    np.testing.assert_allclose(lo, -hi)
+    p = b.problem(3)
+    assert (p.n, p.nm, p.N) == (3, 9, 6)
+    assert p.G.shape == (6, 9) and p.J.shape == (9, 6) and p.tau_e.shape == (6,)
+    assert grasp_rank(p.G) == 6
+    assert p.joint_names == b.joint_names
+    assert b.problem(3) is p  # cached for a warm start
+    assert len(list(b.iter_problems(2, 5))) == 3
+
+
+def test_grasp_map_geometry_and_static_wrench(tiny):
+    b = tiny
+    p = b.problem(0)
+    R_o, p_o = b.object_pose(0)
+    np.testing.assert_allclose(p_o, BALL_CENTRE)
+    points, frames = b.contact_points(0)
+    for i in range(3):
+        # G's force block is the contact frame in the object frame; its z axis points at the centre
+        Ri = p.G[:3, 3 * i : 3 * i + 3]
+        np.testing.assert_allclose(Ri, R_o.T @ frames[i], atol=1e-12)
+        inward = (p_o - points[i]) / np.linalg.norm(p_o - points[i])
+        np.testing.assert_allclose(frames[i][:, 2], inward, atol=1e-12)
+        np.testing.assert_allclose(frames[i].T @ frames[i], np.eye(3), atol=1e-12)
+        assert np.linalg.det(frames[i]) == pytest.approx(1.0)
+    m, r = 0.2, np.array([0, 0, 0.01])
+    f = np.array([0, 0, m * 9.81])
+    np.testing.assert_allclose(p.h_e, np.concatenate([f, np.cross(r, f)]), atol=1e-12)
+
+
+@pytest.mark.parametrize("model", ["pcwf", "sfc"])
+def test_contact_jacobian_against_finite_differences(tmp_path, model):
+    text = BASE_YAML.replace(
+        "    frame: a_tip\n    mu: 0.6\n",
+        f"    frame: a_tip\n    model: {model}\n    mu_t: 0.01\n    mu: 0.6\n    offset: [0.002, -0.001, 0.003]\n",
+    )
+    b = ProblemBuilder(Scenario.load(write_tiny_hand(tmp_path, text)))
+    robot = b.robot
+    cols = [robot.joint_index(n) for n in b.joint_names]
+    eps = 1e-6
+    for k in (0, 7):
+        p = b.problem(k)
+        q = b.q(k)
+        state = robot.compute(q)
+        _, frames = b.contact_frames(state, k)
+        R_tip = state.placement("a_tip")[0]
+        for col, j in enumerate(cols):
+            dq = np.zeros_like(q)
+            dq[j] = eps
+            plus, minus = robot.compute(q + dq), robot.compute(q - dq)
+            pp, _ = b.contact_frames(plus, k)
+            pm, _ = b.contact_frames(minus, k)
+            for i in range(3):
+                o = int(p.contacts.offsets[i])
+                expected = frames[i].T @ (pp[i] - pm[i]) / (2 * eps)
+                np.testing.assert_allclose(p.J[o : o + 3, col], expected, atol=1e-8)
+            if model == "sfc":
+                dR = plus.placement("a_tip")[0] @ minus.placement("a_tip")[0].T
+                omega = Rotation.from_matrix(dR).as_rotvec() / (2 * eps)
+                assert p.J[3, col] == pytest.approx(frames[0][:, 2] @ omega, abs=1e-7)
+        assert R_tip.shape == (3, 3)
+
+
+def test_tau_e_is_the_robot_dynamics_on_the_hand_joints(tiny):
+    b = tiny
+    k = 4
+    traj = b.trajectory
+    state = b.robot.compute(traj.q[k], traj.qd[k], traj.qdd[k])
+    cols = [b.robot.joint_index(n) for n in b.joint_names]
+    np.testing.assert_allclose(b.problem(k).tau_e, state.tau[cols], atol=1e-14)
+    assert np.any(np.abs(b.problem(k).tau_e) > 1e-4)  # finger weights are felt
+
+
+def test_first_step_strictly_feasible(tiny):
+    assert strict_feasibility(tiny.problem(0)) > 0
+
+
+def test_explicit_hand_joints_resampling_and_steps_cap(tmp_path):
+    text = BASE_YAML.replace("name: tiny\n", 'name: tiny\nhand_joints: ["a_.*", "b_j2"]\ndt: 0.004\nsteps: 9\n')
+    b = ProblemBuilder(Scenario.load(write_tiny_hand(tmp_path, text)))
+    assert b.joint_names == ("a_j1", "a_j2", "b_j2")
+    assert b.steps == 9
+    np.testing.assert_allclose(b.times, 0.004 * np.arange(9), atol=1e-15)
+    # the trajectory is 0.05 sin(2 t + i): the spline resampling and derivatives follow it
+    i = b.robot.joint_index("b_j1")
+    t = b.times
+    np.testing.assert_allclose(b.trajectory.q[:, i], 0.05 * np.sin(2 * t + 3), atol=1e-7)
+    np.testing.assert_allclose(b.trajectory.qd[:, i], 0.1 * np.cos(2 * t + 3), atol=1e-4)
+    assert b.problem(8).J.shape == (9, 3)
+
+
+def test_scenario_couplings_remove_independent_joints(tmp_path):
+    text = BASE_YAML.replace(
+        "  urdf: tiny.urdf", "  urdf: tiny.urdf\n  couplings:\n    c_j2: {joint: b_j2, multiplier: -1.0}"
+    )
+    (tmp_path / "tiny.urdf").write_text("")
+    path = write_tiny_hand(tmp_path, text)
+    # the trajectory has a c_j2 column, which is no longer an independent joint
+    csv = (tmp_path / "traj.csv").read_text().splitlines()
+    (tmp_path / "traj.csv").write_text("\n".join(",".join(r.split(",")[:-1]) for r in csv) + "\n")
+    b = ProblemBuilder(Scenario.load(path))
+    assert b.joint_names == ("a_j1", "a_j2", "b_j1", "b_j2", "c_j1")
+    assert b.problem(0).J.shape == (9, 5)
+
+
+def test_object_attached_to_a_frame_and_generated_trajectory(tmp_path):
+    text = BASE_YAML.replace(
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}", "  frame: palm\n  pose: {position: [0.0, 0.0, 0.07]}"
+    )
+    text = text.replace(
+        "trajectory:\n  file: traj.csv",
+        "trajectory:\n  generator: constant\n  q: {arm_j: 0.5}\n  duration: 0.2\n  dt: 0.05",
+    )
+    b = ProblemBuilder(Scenario.load(write_tiny_hand(tmp_path, text)))
+    assert b.steps == 5
+    R_o, p_o = b.object_pose(2)
+    np.testing.assert_allclose(p_o, BALL_CENTRE, atol=1e-12)
+    np.testing.assert_allclose(R_o, Rotation.from_euler("z", 0.5).as_matrix(), atol=1e-12)
+    f = R_o.T @ [0, 0, 0.2 * 9.81]
+    np.testing.assert_allclose(b.h_e[2, :3], f, atol=1e-9)
+    assert strict_feasibility(b.problem(0)) > 0
+
+
+BUILD_CASES = [
+    # (replace, by, key, line marker, message part)
+    ("    frame: b_tip", "    frame: b_tipp", "contacts[1].frame", "frame: b_tipp", "did you mean 'b_tip'"),
+    (
+        "name: tiny\n",
+        'name: tiny\nhand_joints: ["a_.*", "d_j1"]\n',
+        "hand_joints[1]",
+        "hand_joints",
+        "matches no independent joint",
+    ),
+    ("name: tiny\n", 'name: tiny\nhand_joints: ["a_j3"]\n', "hand_joints[0]", "hand_joints", "coupled"),
+    ('    "a_.*": 1.5', '    "x_.*": 1.5', "torque_limits.joints['x_.*']", '"x_.*"', "matches none"),
+    (
+        "  - name: c\n    frame: c_tip\n    mu: 0.6\n    normal: {point: [0, 0, 0]}\n",
+        "",
+        "contacts",
+        "contacts:",
+        "rank 5 < 6",
+    ),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}",
+        "  pose: trajectory",
+        "object.pose",
+        "pose: trajectory",
+        "no object pose",
+    ),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}",
+        "  frame: palmm",
+        "object.frame",
+        "frame: palmm",
+        "did you mean 'palm'",
+    ),
+    ("  w_pf: 1.0", "  w_pf: [1.0, 2.0]", "weights.w_pf", "w_pf", "one per contact"),
+    ("  urdf: tiny.urdf", "  urdf: traj.csv", "robot.urdf", "urdf: traj.csv", "not valid XML"),
+    (
+        "  urdf: tiny.urdf",
+        "  urdf: tiny.urdf\n  couplings:\n    b_j2: {joint: c_j22}",
+        "robot.couplings",
+        "couplings:",
+        "c_j22",
+    ),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "key", "marker", "part"), BUILD_CASES, ids=[c[2] for c in BUILD_CASES])
+def test_bad_scenario_found_by_the_builder(tmp_path, old, new, key, marker, part):
+    assert old in BASE_YAML
+    text = BASE_YAML.replace(old, new, 1)
+    path = write_tiny_hand(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        ProblemBuilder(Scenario.load(path))
+    _check_error(info.value, path, key, _line_of(text, marker), part)
+
+
+# -- shipped scenarios ------------------------------------------------------------------------------------
+def test_allegro_pinch_loads_and_its_first_step_is_feasible():
+    b = ProblemBuilder(Scenario.load(SCENARIOS / "allegro-pinch.yaml"))
+    p = b.problem(0)
+    assert (p.n, p.N) == (3, 12)
+    assert grasp_rank(p.G) == 6
+    assert strict_feasibility(p) > 0
+    assert strict_feasibility(b.problem(b.steps - 1)) > 0  # heavier at the end
+
+
+CASE_STUDY = [("bottle-pouring-n10.yaml", 10), ("bottle-pouring-n6.yaml", 6)]
+
+
+def _case_study(name: str) -> ProblemBuilder:
+    path = SCENARIOS / name
+    if not path.is_file():
+        pytest.skip(f"{name} not shipped yet")
+    try:
+        return ProblemBuilder(Scenario.load(path))
+    except ScenarioError as err:
+        if "not found" in str(err):
+            pytest.skip(f"case-study data missing: {err}")
+        raise
+
+
+@pytest.mark.parametrize(("name", "n"), CASE_STUDY)
+def test_case_study_scenarios_build_problems_of_the_right_sizes(name, n):
+    b = _case_study(name)
+    assert b.contact_set.n == n and b.contact_set.hands[: n // 2] == ("right",) * (n // 2)
+    assert len(b.joint_names) == 30
+    for k in (0, b.steps // 2, b.steps - 1):
+        p = b.problem(k)
+        assert p.G.shape == (6, 3 * n) and p.J.shape == (3 * n, 30)
+        assert grasp_rank(p.G) == 6
+        assert np.all(np.isfinite(p.tau_e)) and np.all(p.tau_H > p.tau_L)
+    lo, hi = b.tau_limits()
+    thumb = np.array(["thumb" in j for j in b.joint_names])
+    np.testing.assert_allclose(hi[thumb], 0.5)
+    np.testing.assert_allclose(hi[~thumb], 0.075 if n == 10 else 0.125)
+
+
+@pytest.mark.parametrize(("name", "n"), CASE_STUDY)
+def test_case_study_first_step_is_strictly_feasible(name, n):
+    b = _case_study(name)
+    assert strict_feasibility(b.problem(0)) > 0
+
+
+@pytest.mark.parametrize(("name", "n"), CASE_STUDY)
+def test_case_study_contacts_stay_on_the_bottle(name, n):
+    """The fingertips follow the data's fixed contact points and normals: G is constant (the paper)."""
+    import h5py
+
+    b = _case_study(name)
+    with h5py.File(b.scenario.trajectory.file) as fh:
+        points = fh["contact_points_object"][()]
+        normals = fh["contact_normals_object"][()]
+        frames = [f.decode() if isinstance(f, bytes) else str(f) for f in fh["contact_frames"][()]]
+    assert frames == [c.frame for c in b.scenario.contacts]
+    G0 = b.problem(0).G
+    for k in np.linspace(0, b.steps - 1, 7).astype(int):
+        p = b.problem(int(k))
+        for i in range(n):
+            np.testing.assert_allclose(p.G[:3, 3 * i + 2], normals[i], atol=1e-6)  # R_i e_z
+            np.testing.assert_allclose(p.G[3:, 3 * i + 2], np.cross(points[i], normals[i]), atol=1e-6)
+        np.testing.assert_allclose(p.G, G0, atol=1e-8)
+    # at rest at t = 0: minus the weight, about the bottle's centre
+    mass = float(b.scenario.object.mass(b.times[0]))
+    f = np.array([0, 0, mass * 9.81])
+    r = b.scenario.object.com(b.times[0])
+    np.testing.assert_allclose(b.h_e[0], np.concatenate([f, np.cross(r, f)]), atol=1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "n"), CASE_STUDY)
+def test_case_study_every_hundredth_step_is_strictly_feasible(name, n):
+    b = _case_study(name)
+    margins = [strict_feasibility(b.problem(k)) for k in range(0, b.steps, 100)]
+    assert min(margins) > 0
+
+
+def test_wrench_table_gives_h_e(tmp_path):
+    path = write_tiny_hand(tmp_path, BASE_YAML.replace("trajectory:\n", "wrench: {table: w.csv}\ntrajectory:\n"))
+    (tmp_path / "w.csv").write_text("t,fx,fy,fz,mx,my,mz\n0,0,0,1,0,0,0\n0.1,0,0,3,0,0,0.01\n")
+    b = ProblemBuilder(Scenario.load(path))
+    np.testing.assert_allclose(b.h_e[:, 2], 1 + 20 * b.times, atol=1e-12)
+    np.testing.assert_allclose(b.problem(5).h_e, [0, 0, 2, 0, 0, 0.005], atol=1e-12)
