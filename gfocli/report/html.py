@@ -1,0 +1,90 @@
+"""One self-contained HTML report: run attributes, summary tables, figures as base64 PNG data URIs."""
+
+from __future__ import annotations
+
+import base64
+import html
+from collections.abc import Sequence
+from pathlib import Path
+
+from .summary import Summary, state_line, summary_rows
+
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 72em; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; vertical-align: top; }
+th { background: #f3f3f3; }
+.banner { background: #fff3cd; border: 1px solid #e0b000; padding: 0.6em 1em; margin: 0.5em 0;
+          font-weight: bold; }
+figure { margin: 1em 0 2em; }
+figure img { max-width: 100%; }
+figcaption { color: #555; }
+pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; }
+"""
+
+
+def _e(x: object) -> str:
+    return html.escape(str(x))
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    head = "".join(f"<th>{_e(h)}</th>" for h in header)
+    body = "".join(
+        "<tr>" + f"<th>{_e(r[0])}</th>" + "".join(f"<td>{_e(c)}</td>" for c in r[1:]) + "</tr>" for r in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def data_uri(png: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(png.read_bytes()).decode("ascii")
+
+
+def render(
+    summaries: Sequence[Summary],
+    scenarios: Sequence[str],
+    figures: Sequence[tuple[Path, str]],
+    title: str = "gfocli report",
+) -> str:
+    """The HTML text. ``scenarios`` holds each run's scenario YAML; ``figures`` (png, caption) pairs."""
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{_e(title)}</title><style>{_STYLE}</style></head><body>",
+        f"<h1>{_e(title)}</h1>",
+    ]
+    for s in summaries:
+        if s.partial:
+            parts.append(
+                f'<div class="banner">Partial results: {_e(s.label)} ({_e(s.path)}) holds {s.steps_done} of '
+                f"{s.steps_total} steps; the run was interrupted before it finished.</div>"
+            )
+    labels = [s.label for s in summaries]
+    parts.append("<h2>Runs</h2>")
+    parts.append(
+        _table(
+            ["", *labels],
+            [
+                ["file", *(s.path for s in summaries)],
+                ["scenario", *(s.scenario or "-" for s in summaries)],
+                ["solver", *(s.solver or "-" for s in summaries)],
+                ["created (UTC)", *(s.created_utc for s in summaries)],
+                ["gfocli version", *(s.gfocli_version for s in summaries)],
+                ["state", *(state_line(s) for s in summaries)],
+            ],
+        )
+    )
+    parts.append("<h2>Summary</h2>")
+    rows = [summary_rows(s) for s in summaries]
+    parts.append(_table(["quantity", *labels], [[k, *(r[i][1] for r in rows)] for i, (k, _) in
+                                                 enumerate(rows[0])]))
+    parts.append("<h2>Figures</h2>")
+    for png, caption in figures:
+        parts.append(
+            f'<figure><img src="{data_uri(png)}" alt="{_e(caption)}"><figcaption>{_e(caption)}'
+            f"</figcaption></figure>"
+        )
+    parts.append("<h2>Scenarios</h2>")
+    for s, text in zip(summaries, scenarios, strict=True):
+        parts.append(f"<details><summary>{_e(s.label)}</summary><pre>{_e(text)}</pre></details>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"

@@ -1,0 +1,223 @@
+"""The numbers of a run: what ``gfo report`` prints and tabulates (statistics over every step)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..result import Status
+from ..results import HANDS, ResultsFile
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Stats:
+    """Order statistics of a per-step quantity over the steps where it is finite (NaN when none is)."""
+
+    min: float = np.nan
+    median: float = np.nan
+    p90: float = np.nan
+    max: float = np.nan
+    count: int = 0
+
+    @classmethod
+    def of(cls, values: NDArray[Any]) -> Stats:
+        v = np.asarray(values, dtype=np.float64).ravel()
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            return cls()
+        lo, med, p90, hi = np.percentile(v, [0, 50, 90, 100])
+        return cls(float(lo), float(med), float(p90), float(hi), int(v.size))
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Summary of one results file.
+
+    Norms are taken per step over all contacts (the stacked ``c``) and all joints; infeasible steps (NaN)
+    are left out of the statistics. Residual torques ``[tau - tau_L; tau_H - tau]`` count only limited
+    joints; a violation is a residual < 0.
+    """
+
+    label: str
+    path: str
+    scenario: str
+    solver: str
+    created_utc: str
+    gfocli_version: str
+    steps_done: int
+    steps_total: int
+    complete: bool
+    status_counts: dict[str, int]
+    wrench_norm: Stats  # [N, N m]
+    torque_norm: Stats  # [N m]
+    min_residual: float  # [N m], over every step and limited joint
+    min_residual_per_hand: dict[str, float]  # [N m]
+    violation_steps: int  # steps with a residual < 0
+    violation_joints: int  # joints with a residual < 0 at some step
+    violating_joints: tuple[str, ...]
+    load_sharing: dict[str, Stats]  # [-]
+    solve_time_ms: Stats  # [ms]
+    iterations: Stats
+    iterations_initial: Stats
+    active_constraints: Stats
+    units: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def partial(self) -> bool:
+        return not self.complete
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values (JSON-ready; NaN stays NaN)."""
+        d = asdict(self)
+        d["partial"] = self.partial
+        return d
+
+
+def min_residual_per_step(residual: Array) -> Array:
+    """Smallest residual torque of each step over the limited joints (T,) [N m]; NaN when there is none."""
+    if residual.shape[1] == 0:
+        return np.full(residual.shape[0], np.nan)
+    out = np.where(np.isfinite(residual), residual, np.inf).min(axis=1)
+    out[np.isinf(out)] = np.nan  # no limited joint, or an infeasible step (NaN residuals)
+    return out
+
+
+def hand_joint_masks(results: ResultsFile) -> dict[str, NDArray[np.bool_]]:
+    """Joints of each hand (N,) from the file's ``joint/hand`` (a joint of both hands counts for both);
+    joints with no recorded hand fall back to their name (``right...`` / ``left...``)."""
+    labels = results.joint_hands
+    names = results.joint_names
+    out = {}
+    for hand in HANDS:
+        out[hand] = np.array(
+            [lab in (hand, "both") or (lab == "" and n.lower().startswith(hand)) for lab, n in
+             zip(labels, names, strict=True)],
+            dtype=bool,
+        )
+    return out
+
+
+def _min(values: NDArray[Any]) -> float:
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.min()) if v.size else float("nan")
+
+
+def summarise(results: ResultsFile, label: str | None = None) -> Summary:
+    """The summary of a results file (statistics over every stored step, never subsampled)."""
+    T = results.steps_done
+    N = len(results.joint_names)
+    status = results.status
+    counts = {s.label: int(np.count_nonzero(status == int(s))) for s in Status}
+    unknown = int(T - sum(counts.values()))
+    if unknown:
+        counts["unknown"] = unknown
+    c = results.c
+    tau = results.torque
+    residual = results.residual
+    finite = np.isfinite(residual)
+    violated = finite & (residual < 0)
+    per_joint = violated[:, :N] | violated[:, N:]
+    bad_joints = np.flatnonzero(per_joint.any(axis=0))
+    masks = hand_joint_masks(results)
+    per_hand = {h: _min(residual[:, np.concatenate([m, m])]) for h, m in masks.items()}
+    ls = results.load_sharing
+    sfc = any(m == "sfc" for m in results.contact_models)
+    return Summary(
+        label=label if label is not None else results.path.stem,
+        path=str(results.path),
+        scenario=results.scenario_name,
+        solver=results.solver,
+        created_utc=results.created_utc,
+        gfocli_version=results.gfocli_version,
+        steps_done=T,
+        steps_total=results.steps_total,
+        complete=results.complete,
+        status_counts=counts,
+        wrench_norm=Stats.of(np.linalg.norm(c, axis=1)),
+        torque_norm=Stats.of(np.linalg.norm(tau, axis=1)),
+        min_residual=_min(residual),
+        min_residual_per_hand=per_hand,
+        violation_steps=int(np.count_nonzero(violated.any(axis=1))),
+        violation_joints=int(bad_joints.size),
+        violating_joints=tuple(results.joint_names[j] for j in bad_joints),
+        load_sharing={h: Stats.of(ls[:, i]) for i, h in enumerate(HANDS)},
+        solve_time_ms=Stats.of(results.solve_time * 1e3),
+        iterations=Stats.of(results.iterations),
+        iterations_initial=Stats.of(results.iterations_initial),
+        active_constraints=Stats.of(results.active_constraints),
+        units={
+            "wrench_norm": "N, N m" if sfc else "N", "torque_norm": "N m", "min_residual": "N m",
+            "load_sharing": "-", "solve_time_ms": "ms",
+        },
+    )
+
+
+def _g(x: float) -> str:
+    return "nan" if not np.isfinite(x) else f"{x:.4g}"
+
+
+def _i(x: float) -> str:
+    return "nan" if not np.isfinite(x) else f"{x:.0f}"
+
+
+def state_line(s: Summary) -> str:
+    """``1000/1000 steps, complete`` or ``3/10 steps, PARTIAL (interrupted)``."""
+    state = "complete" if s.complete else "PARTIAL (the run did not finish)"
+    return f"{s.steps_done}/{s.steps_total} steps, {state}"
+
+
+def summary_rows(s: Summary) -> list[tuple[str, str]]:
+    """(quantity, value) rows: the terminal text and the HTML table show the same numbers."""
+    u = s.units
+    status = ", ".join(f"{k} {v}" for k, v in s.status_counts.items())
+    hands = ", ".join(f"{h} {_g(v)}" for h, v in s.min_residual_per_hand.items())
+    viol = f"{s.violation_steps} steps, {s.violation_joints} joints"
+    if s.violating_joints:
+        names = ", ".join(s.violating_joints[:5]) + (" ..." if len(s.violating_joints) > 5 else "")
+        viol += f" ({names})"
+
+    def mmm(st: Stats) -> str:
+        return f"min {_g(st.min)}  median {_g(st.median)}  max {_g(st.max)}"
+
+    return [
+        ("steps", state_line(s)),
+        ("status", status),
+        (f"contact wrench norm [{u['wrench_norm']}]", mmm(s.wrench_norm)),
+        ("joint torque norm [N m]", mmm(s.torque_norm)),
+        ("min residual torque [N m]", f"{_g(s.min_residual)} (per hand: {hands})"),
+        ("limit violations (residual < 0)", viol),
+        *[(f"load sharing, {h} hand [-]", mmm(st)) for h, st in s.load_sharing.items()],
+        (
+            "solve time per step [ms]",
+            f"median {_g(s.solve_time_ms.median)}  p90 {_g(s.solve_time_ms.p90)}  max {_g(s.solve_time_ms.max)}",
+        ),
+        (
+            "iterations",
+            f"median {_i(s.iterations.median)}  max {_i(s.iterations.max)}  (initial point: median "
+            f"{_i(s.iterations_initial.median)}, max {_i(s.iterations_initial.max)})",
+        ),
+        (
+            "active torque constraints",
+            f"median {_i(s.active_constraints.median)}  max {_i(s.active_constraints.max)}",
+        ),
+    ]
+
+
+def format_summary(summary: Summary) -> str:
+    """The summary as aligned text for the terminal."""
+    s = summary
+    head = f"{s.label}: {s.path}"
+    meta = f"scenario {s.scenario or '-'}, solver {s.solver or '-'}, created {s.created_utc}"
+    rows = summary_rows(s)
+    width = max(len(k) for k, _ in rows)
+    lines = [head, "  " + meta]
+    if s.partial:
+        lines.append(f"  WARNING: partial results, {s.steps_done} of {s.steps_total} steps")
+    lines += [f"  {k:<{width}}  {v}" for k, v in rows]
+    return "\n".join(lines)

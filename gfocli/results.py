@@ -1,0 +1,840 @@
+"""The HDF5 results file: one row per time step of a run (writer and reader).
+
+The layout is a contract documented in ``docs/results.md``. The writer keeps completed steps in memory and
+writes them in blocks; between two flushes it makes no HDF5 call at all, so a process killed at any moment
+outside a flush leaves the file exactly as it was at the last flush: readable, with ``steps_done`` telling
+how many rows are valid.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import signal
+import threading
+import time as _time
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from types import FrameType, TracebackType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import __version__
+from .contacts import ContactSet
+from .exceptions import GfoError, ResultsFileError
+from .problem import GraspProblem, Weights
+from .result import SolveResult, Status
+
+Array = NDArray[np.float64]
+
+#: the two hands of the load-sharing coefficients, in the column order of ``load_sharing``
+HANDS = ("right", "left")
+
+#: root attributes every results file has
+ROOT_ATTRIBUTES = (
+    "gfocli_version", "scenario_yaml", "created_utc", "solver", "steps_total", "steps_done", "complete",
+)
+
+#: datasets with one row per time step that every results file has
+STEP_DATASETS = (
+    "time",
+    "contact/wrench",
+    "joint/tau_lower",
+    "joint/tau_upper",
+    "joint/torque",
+    "joint/residual",
+    "problem/active",
+    "solver/status",
+    "solver/objective",
+    "solver/iterations",
+    "solver/iterations_initial",
+    "solver/time",
+    "solver/kkt_residual",
+    "solver/active_constraints",
+    "solver/lambda_min",
+    "load_sharing",
+)
+
+#: per-step datasets written only with ``store_problem=True``: enough to re-solve any step
+PROBLEM_DATASETS = ("problem/grasp_matrix", "problem/jacobian", "problem/tau_external", "problem/wrench")
+
+#: static datasets (no time axis)
+STATIC_DATASETS = (
+    "contact/name", "contact/hand", "contact/model", "contact/mu", "contact/mu_t", "joint/name", "joint/hand",
+)
+
+REQUIRED_DATASETS = STATIC_DATASETS + STEP_DATASETS
+
+#: the weights stored as attributes of the ``problem`` group
+WEIGHT_NAMES = ("w_pf", "w_pt", "w_bF", "w_bT")
+
+# The file is written in HDF5's single-writer/multiple-reader (SWMR) mode from the first step on: SWMR
+# orders the metadata writes so that the file on disk is consistent at every moment (a concurrent reader,
+# or the reader after a kill -9, sees the state of the last flush) and it never reuses the space of a chunk
+# that the on-disk metadata may still point to. Without it, a kill during a flush was seen to leave chunk
+# addresses past the end of the file. SWMR needs the 1.10 file format.
+_LIBVER = "latest"
+_CHUNK_BYTES = 4 << 20  # cap on a chunk's size [B], for large problems
+_GZIP_LEVEL = 1  # level 4 compresses J 2 % better at ~20 % more time
+
+
+@dataclass(frozen=True)
+class _Spec:
+    """One per-step dataset: row shape, dtype, units, whether it is gzip-compressed."""
+
+    row: tuple[int, ...]
+    dtype: type
+    units: str
+    compress: bool = False
+    description: str = ""
+
+    @property
+    def fill(self) -> Any:
+        if self.dtype is np.float64:
+            return np.nan
+        if self.dtype is np.bool_:
+            return False
+        return -1
+
+
+def _utc_now() -> str:
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _str_array(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
+    import h5py
+
+    return np.array(list(values), dtype=h5py.string_dtype())
+
+
+def joint_hands(contacts: ContactSet, J: Array, joint_names: tuple[str, ...]) -> NDArray[np.bool_]:
+    """Which hand each joint belongs to, (2, N) bool over :data:`HANDS`.
+
+    A joint belongs to a hand when its column of J is nonzero on a row of one of that hand's contacts
+    (a joint moving contacts of both hands belongs to both). A joint that moves no contact falls back to its
+    name: ``right...`` or ``left...``.
+    """
+    rows = np.array([contacts.c_mask(contacts.hand_mask(hand)) for hand in HANDS], dtype=np.float64)
+    return _joint_hands(J, rows, _hands_by_name(joint_names, J.shape[1]))
+
+
+def _hands_by_name(joint_names: tuple[str, ...], N: int) -> NDArray[np.bool_]:
+    out = np.zeros((2, N), dtype=bool)
+    for j, name in enumerate(joint_names):
+        for h, hand in enumerate(HANDS):
+            out[h, j] = name.lower().startswith(hand)
+    return out
+
+
+def _joint_hands(J: Array, hand_rows: Array, by_name: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``hand_rows`` (2, nm) is 1 on the rows of c of each hand's contacts."""
+    out = (hand_rows @ np.abs(J)) > 0
+    free = ~(out[0] | out[1])
+    if free.any():
+        out[:, free] = by_name[:, free]
+    return out
+
+
+def load_sharing(residual: Array, hands: NDArray[np.bool_]) -> Array:
+    """Load-sharing coefficients ``delta_h / (delta_r + delta_l)`` (2,) [-], Section VI-D, eq. (35).
+
+    Args:
+        residual: residual torques ``[tau - tau_L; tau_H - tau]`` (2N,) [N m], infinite where a joint is
+            unlimited.
+        hands: joint-to-hand masks (2, N) over :data:`HANDS`.
+
+    ``delta_h`` is the minimum residual torque over the limited joints of hand h; both coefficients are NaN
+    when a hand has no limited joint or the residuals are NaN (infeasible step).
+    """
+    N = hands.shape[1]
+    per_joint = np.minimum(residual[:N], residual[N:])
+    delta = np.where(hands, per_joint, np.inf).min(axis=1)  # NaN residuals propagate
+    total = delta[0] + delta[1]
+    if not np.isfinite(total) or total == 0:
+        return np.full(2, np.nan)
+    return delta / total
+
+
+class ResultsWriter:
+    """Writes a run's results file step by step (layout: ``docs/results.md``).
+
+    Args:
+        path: file to write; parent directories are created, an existing file is overwritten. The file is
+            written in place, so partial output is visible while the run goes on.
+        scenario_text: the full scenario YAML, stored as the root attribute ``scenario_yaml``.
+        solver_name: root attribute ``solver``.
+        contacts: the n contacts of the run (fixed over the run).
+        joint_names: names of the N actuated joints.
+        steps_total: number of time steps the run will write, T.
+        store_problem: also store G, J, tau_e, h_e per step (gzip-compressed), so that any step can be
+            re-solved from the file alone.
+        flush_every_steps: write buffered rows and flush the file at least every this many steps.
+        flush_every_seconds: ... and at least this often [s] (checked at each ``write_step``).
+
+    Use it as a context manager: leaving the block normally closes the file as complete (when every step
+    was written); leaving it by an exception (KeyboardInterrupt from SIGINT, or SIGTERM, which the block
+    turns into ``SystemExit(143)`` when no other handler is installed) closes it as partial with every
+    completed step. A process killed outright (SIGKILL) leaves the steps of the last flush.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        scenario_text: str,
+        solver_name: str,
+        contacts: ContactSet,
+        joint_names: tuple[str, ...] | list[str],
+        steps_total: int,
+        store_problem: bool = True,
+        flush_every_steps: int = 200,
+        flush_every_seconds: float = 5.0,
+    ):
+        import h5py
+
+        if steps_total < 0:
+            raise ValueError(f"steps_total must be >= 0, got {steps_total}")
+        if flush_every_steps < 1:
+            raise ValueError(f"flush_every_steps must be >= 1, got {flush_every_steps}")
+        self.path = Path(path)
+        self.contacts = contacts
+        self.joint_names = tuple(joint_names)
+        self.steps_total = int(steps_total)
+        self.store_problem = bool(store_problem)
+        self.flush_every_steps = int(flush_every_steps)
+        self.flush_every_seconds = float(flush_every_seconds)
+
+        n, nm, N = contacts.n, contacts.nm, len(self.joint_names)
+        self._m = int(contacts.m.max()) if n else 3
+        self._specs = self._make_specs(n, nm, N)
+        # where each entry of c goes in a (n, m_max) row: PCWF contacts leave their 4th slot at 0
+        self._wrench_index = np.concatenate(
+            [i * self._m + np.arange(int(mi)) for i, mi in enumerate(contacts.m)]
+        ).astype(np.int64) if n else np.zeros(0, dtype=np.int64)
+        self._by_name = _hands_by_name(self.joint_names, N)
+        self._hand_rows = np.array([contacts.c_mask(contacts.hand_mask(h)) for h in HANDS], dtype=np.float64)
+        self._joint_hands = np.zeros((2, N), dtype=bool)  # union over steps, stored as joint/hand
+        self._joint_hands_written: NDArray[np.bool_] | None = None
+        self._weights: Weights | None = None
+        self._weights_constant = True
+
+        rows = self.flush_every_steps
+        self._buf: dict[str, NDArray[Any]] = {
+            name: np.full((rows, *s.row), s.fill, dtype=s.dtype) for name, s in self._specs.items()
+        }
+        # only the real entries of each contact are ever written: the padding of PCWF contacts stays 0
+        self._buf["contact/wrench"][:] = 0.0
+        self._count = 0  # steps received
+        self._flushed = 0  # steps on disk
+        self._closed = False
+        self._last_flush = _time.monotonic()
+        self._old_sigterm: Any = None
+
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = h5py.File(self.path, "w", libver=_LIBVER, rdcc_nbytes=64 << 20)
+        except OSError as err:
+            raise ResultsFileError(f"{self.path}: cannot create results file: {err}") from err
+        try:
+            self._layout(h5py, scenario_text, solver_name)
+        except BaseException:
+            self._file.close()
+            raise
+
+    def _layout(self, h5py: Any, scenario_text: str, solver_name: str) -> None:
+        """Attributes, static data, pre-allocated per-step datasets; then SWMR mode."""
+        contacts = self.contacts
+        n, N = contacts.n, len(self.joint_names)
+        f = self._file
+        self._datasets: dict[str, Any] = {}
+        f.attrs["gfocli_version"] = __version__
+        f.attrs["scenario_yaml"] = scenario_text
+        f.attrs["created_utc"] = _utc_now()
+        f.attrs["solver"] = solver_name
+        f.attrs["steps_total"] = np.int64(self.steps_total)
+        f.attrs["steps_done"] = np.int64(0)
+        f.attrs["complete"] = False
+        f.attrs["store_problem"] = self.store_problem
+        self._static("contact/name", _str_array(contacts.names), "-", "contact names")
+        self._static("contact/hand", _str_array(contacts.hands), "-", "hand of each contact")
+        self._static("contact/model", _str_array(contacts.models), "-", "contact model (pcwf, sfc)")
+        self._static("contact/mu", np.asarray(contacts.mu, dtype=np.float64), "-", "friction coefficient")
+        self._static(
+            "contact/mu_t", np.asarray(contacts.mu_t, dtype=np.float64), "m",
+            "torsional friction coefficient (1 for pcwf contacts, unused)",
+        )
+        self._static("joint/name", _str_array(self.joint_names), "-", "actuated joint names")
+        # fixed-length strings: rewritten during the run, in place
+        hand_dtype = h5py.string_dtype("ascii", 5)
+        self._static(
+            "joint/hand", np.array([b""] * N, dtype=hand_dtype), "-", "hand of each joint: right, left, both or ''"
+        )
+        for name, s in self._specs.items():
+            # one chunk per flush block, so that a chunk is written once in a run flushed by steps
+            chunk_rows = max(1, min(self.flush_every_steps, _CHUNK_BYTES // max(1, int(np.prod(s.row)) * 8)))
+            ds = f.create_dataset(
+                name, shape=(self.steps_total, *s.row), maxshape=(None, *s.row), dtype=s.dtype,
+                chunks=(chunk_rows, *s.row), fillvalue=s.fill,
+                **({"compression": "gzip", "compression_opts": _GZIP_LEVEL, "shuffle": True}
+                   if s.compress else {}),
+            )
+            ds.attrs["units"] = s.units
+            if s.description:
+                ds.attrs["description"] = s.description
+            self._datasets[name] = ds
+        st = f["solver/status"]
+        codes = Status.codes()
+        st.attrs["names"] = _str_array(list(codes))
+        st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
+        f["load_sharing"].attrs["hands"] = _str_array(list(HANDS))
+        # weights: known at the first step; stored at their full sizes, so that they are written in place
+        self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
+        for name, shape in self._weight_shapes.items():
+            f["problem"].attrs[name] = np.full(shape, np.nan)
+        f["problem"].attrs["weights_constant"] = True
+        # From here on only data and fixed-size attribute values are written (what SWMR allows).
+        f.swmr_mode = True
+        f.flush()
+
+    # -- layout --------------------------------------------------------------------------------------
+    def _make_specs(self, n: int, nm: int, N: int) -> dict[str, _Spec]:
+        f8, i4, i8, b = np.float64, np.int32, np.int64, np.bool_
+        specs = {
+            "time": _Spec((), f8, "s", description="time of the step"),
+            "contact/wrench": _Spec(
+                (n, self._m), f8, "N, N m",
+                description="contact-frame wrench c_i = [c_x, c_y, c_z(, c_t)]; pcwf contacts padded with 0",
+            ),
+            "joint/tau_lower": _Spec((N,), f8, "N m", description="lower torque limit tau_L (-inf: none)"),
+            "joint/tau_upper": _Spec((N,), f8, "N m", description="upper torque limit tau_H (inf: none)"),
+            "joint/torque": _Spec((N,), f8, "N m", description="tau = J^T c + tau_e, eq. (4)"),
+            "joint/residual": _Spec((2 * N,), f8, "N m", description="[tau - tau_L, tau_H - tau], eq. (10)"),
+        }
+        if self.store_problem:
+            specs |= {
+                "problem/grasp_matrix": _Spec(
+                    (6, nm), f8, "- (rows 0-2), m (rows 3-5)", True, "grasp map G, eq. (1)"
+                ),
+                "problem/jacobian": _Spec(
+                    (nm, N), f8, "m (force rows), - (torsion rows)", True, "hand Jacobian J, eq. (4)"
+                ),
+                "problem/tau_external": _Spec((N,), f8, "N m", True, "tau_e = M qdd + C qd + g, eq. (4)"),
+                "problem/wrench": _Spec((6,), f8, "N, N m", True, "h_e, the wrench G c must equal, eq. (1)"),
+            }
+        specs |= {
+            "problem/active": _Spec(
+                (2 * N,), b, "-", description="active torque constraints [lower; upper]"
+            ),
+            "solver/status": _Spec((), i4, "-", description="status code, see the attributes names/codes"),
+            "solver/objective": _Spec((), f8, "-", description="Phi, eq. (18)"),
+            "solver/iterations": _Spec((), i8, "-", description="optimisation iterations"),
+            "solver/iterations_initial": _Spec((), i8, "-", description="initial-point iterations"),
+            "solver/time": _Spec((), f8, "s", description="wall time of the step's solve"),
+            "solver/kkt_residual": _Spec((), f8, "-", description="stopping measure of the solver"),
+            "solver/active_constraints": _Spec(
+                (), i8, "-", description="number of active torque constraints"
+            ),
+            "solver/lambda_min": _Spec((), f8, "N, N m", description="smallest eigenvalue of P"),
+            "load_sharing": _Spec(
+                (2,), f8, "-", description="delta_h / (delta_r + delta_l) for the right and left hands"
+            ),
+        }
+        return specs
+
+    def _static(self, name: str, data: NDArray[Any], units: str, description: str) -> None:
+        ds = self._file.create_dataset(name, data=data)
+        ds.attrs["units"] = units
+        ds.attrs["description"] = description
+
+    # -- writing -------------------------------------------------------------------------------------
+    @property
+    def steps_written(self) -> int:
+        """Steps received by :meth:`write_step` so far."""
+        return self._count
+
+    @property
+    def steps_flushed(self) -> int:
+        """Steps on disk (the file's ``steps_done``)."""
+        return self._flushed
+
+    def write_step(self, k: int, time: float, problem: GraspProblem, result: SolveResult) -> None:
+        """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s]."""
+        if self._closed:
+            raise ValueError(f"{self.path}: results file is closed")
+        if k != self._count:
+            raise ValueError(f"steps must be written in order: expected step {self._count}, got {k}")
+        if k >= self.steps_total:
+            raise ValueError(f"step {k} is beyond steps_total = {self.steps_total}")
+        b = self._buf
+        i = k - self._flushed
+        infeasible = result.status == Status.INFEASIBLE
+        b["time"][i] = time
+        b["contact/wrench"][i].reshape(-1)[self._wrench_index] = np.nan if infeasible else result.c
+        b["joint/tau_lower"][i] = problem.tau_L
+        b["joint/tau_upper"][i] = problem.tau_H
+        residual = b["joint/residual"][i]
+        if infeasible:
+            b["joint/torque"][i] = np.nan
+            residual[:] = np.nan
+        else:
+            b["joint/torque"][i] = result.tau
+            residual[:] = result.tau_R
+        J = problem.J
+        if self.store_problem:
+            b["problem/grasp_matrix"][i] = problem.G
+            b["problem/jacobian"][i] = J
+            b["problem/tau_external"][i] = problem.tau_e
+            b["problem/wrench"][i] = problem.h_e
+        b["problem/active"][i] = problem.active
+        b["solver/status"][i] = int(result.status)
+        b["solver/objective"][i] = result.objective
+        b["solver/iterations"][i] = result.iterations
+        b["solver/iterations_initial"][i] = result.iterations_initial
+        b["solver/time"][i] = result.solve_time
+        b["solver/kkt_residual"][i] = result.kkt_residual
+        b["solver/active_constraints"][i] = result.n_active
+        b["solver/lambda_min"][i] = result.lambda_min
+        hands = _joint_hands(J, self._hand_rows, self._by_name)
+        self._joint_hands |= hands
+        b["load_sharing"][i] = load_sharing(residual, hands)
+        if self._weights is None:
+            self._store_weights(problem.weights)
+        elif self._weights_constant and problem.weights is not self._weights:
+            self._weights_constant = _same_weights(problem.weights, self._weights)
+        self._count += 1
+        if (
+            self._count - self._flushed >= self.flush_every_steps
+            or _time.monotonic() - self._last_flush >= self.flush_every_seconds
+        ):
+            self.flush()
+
+    def _store_weights(self, weights: Weights) -> None:
+        self._weights = weights
+        attrs = self._file["problem"].attrs
+        for name, shape in self._weight_shapes.items():
+            value = np.asarray(getattr(weights, name), dtype=np.float64)
+            try:
+                attrs.modify(name, np.broadcast_to(value, shape))
+            except ValueError as err:
+                raise ValueError(f"weight {name} of shape {value.shape} does not fit {shape}") from err
+
+    def flush(self) -> None:
+        """Write the buffered steps, update ``steps_done`` and flush the file to the OS."""
+        if self._closed:
+            return
+        a, z = self._flushed, self._count
+        f = self._file
+        if z > a:
+            for name, buf in self._buf.items():
+                self._datasets[name][a:z] = buf[: z - a]
+        written = self._joint_hands_written
+        if written is None or not np.array_equal(self._joint_hands, written):
+            labels = [
+                "both" if r and lft else "right" if r else "left" if lft else ""
+                for r, lft in zip(self._joint_hands[0], self._joint_hands[1], strict=True)
+            ]
+            f["joint/hand"][:] = np.array(labels, dtype="S5")
+            self._joint_hands_written = self._joint_hands.copy()
+        if not self._weights_constant:
+            f["problem"].attrs.modify("weights_constant", False)
+        # data first, then the count: a kill between the two flushes leaves the previous count
+        f.flush()
+        f.attrs.modify("steps_done", np.int64(z))
+        f.flush()
+        self._flushed = z
+        self._last_flush = _time.monotonic()
+
+    def close(self, complete: bool = True) -> None:
+        """Flush and close. The file is marked complete only if ``complete`` and every step was written."""
+        if self._closed:
+            return
+        try:
+            self.flush()
+            self._file.attrs.modify("complete", bool(complete) and self._count == self.steps_total)
+        finally:
+            self._closed = True
+            self._file.close()
+
+    # -- context manager -----------------------------------------------------------------------------
+    def __enter__(self) -> ResultsWriter:
+        if (
+            threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+        ):
+            self._old_sigterm = signal.signal(signal.SIGTERM, _sigterm_to_exit)
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        try:
+            self.close(complete=exc_type is None)
+        finally:
+            if self._old_sigterm is not None:
+                signal.signal(signal.SIGTERM, self._old_sigterm)
+                self._old_sigterm = None
+
+
+def _sigterm_to_exit(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _same_weights(a: Weights, b: Weights) -> bool:
+    for k in WEIGHT_NAMES:
+        x, y = getattr(a, k), getattr(b, k)
+        if x is y or (isinstance(x, float) and isinstance(y, float) and x == y):
+            continue
+        if not np.array_equal(np.asarray(x), np.asarray(y)):
+            return False
+    return True
+
+
+# ---------------------------------------------------------------------------------------------------------
+# reading
+
+
+class ResultsFile:
+    """A results file opened for reading; per-step arrays are truncated to ``steps_done``.
+
+    Open it with :func:`open_results`. Arrays are read on first access and cached; the problem data
+    (G, J, ...) are read one step at a time by :meth:`problem`.
+    """
+
+    def __init__(self, path: str | Path):
+        import h5py
+
+        self.path = Path(path)
+        where = str(self.path)
+        if not self.path.exists():
+            raise ResultsFileError(f"{where}: no such file")
+        if self.path.is_dir():
+            raise ResultsFileError(f"{where}: is a directory, not a results file")
+        try:
+            self._file = h5py.File(self.path, "r")
+        except OSError as err:
+            # a file whose writer was killed keeps its SWMR-writer flag: open it as a SWMR reader
+            try:
+                self._file = h5py.File(self.path, "r", swmr=True)
+            except OSError:
+                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({err})") from err
+        try:
+            self._check()
+        except BaseException:
+            self._file.close()
+            raise
+
+    def _check(self) -> None:
+        f, where = self._file, str(self.path)
+        if "gfocli_version" not in f.attrs:
+            raise ResultsFileError(f"{where}: not a gfocli results file (no 'gfocli_version' attribute)")
+        missing = [a for a in ROOT_ATTRIBUTES if a not in f.attrs]
+        if missing:
+            raise ResultsFileError(f"{where}: missing root attributes: {', '.join(missing)}")
+        missing = [d for d in REQUIRED_DATASETS if d not in f]
+        if missing:
+            raise ResultsFileError(f"{where}: missing datasets: {', '.join(missing)}")
+        done = int(f.attrs["steps_done"])
+        short = [d for d in STEP_DATASETS if f[d].shape[0] < done and not _constant_limits(f, d)]
+        if short:
+            raise ResultsFileError(f"{where}: fewer rows than steps_done = {done} in: {', '.join(short)}")
+
+    # -- file ----------------------------------------------------------------------------------------
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> ResultsFile:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "complete" if self.complete else "partial"
+        return f"ResultsFile({str(self.path)!r}, {self.steps_done}/{self.steps_total} steps, {state})"
+
+    # -- attributes ----------------------------------------------------------------------------------
+    @cached_property
+    def attrs(self) -> dict[str, Any]:
+        """Root attributes as Python values."""
+        return {k: _py(v) for k, v in self._file.attrs.items()}
+
+    @property
+    def gfocli_version(self) -> str:
+        return str(self.attrs["gfocli_version"])
+
+    @property
+    def scenario_yaml(self) -> str:
+        return str(self.attrs["scenario_yaml"])
+
+    @property
+    def created_utc(self) -> str:
+        return str(self.attrs["created_utc"])
+
+    @property
+    def solver(self) -> str:
+        return str(self.attrs["solver"])
+
+    @property
+    def steps_total(self) -> int:
+        return int(self.attrs["steps_total"])
+
+    @property
+    def steps_done(self) -> int:
+        return int(self.attrs["steps_done"])
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.attrs["complete"])
+
+    @property
+    def partial(self) -> bool:
+        """True when the run did not finish (interrupted or killed): fewer steps than planned."""
+        return not self.complete
+
+    @property
+    def has_problem(self) -> bool:
+        """Whether G, J, tau_e, h_e were stored (``store_problem=True``)."""
+        return all(d in self._file for d in PROBLEM_DATASETS)
+
+    @cached_property
+    def scenario_name(self) -> str:
+        """The scenario's ``name:`` key, or ``""``."""
+        try:
+            import yaml
+
+            data = yaml.safe_load(self.scenario_yaml)
+        except Exception:  # a report must not fail on a scenario it does not need to understand
+            return ""
+        return str(data.get("name", "")) if isinstance(data, dict) else ""
+
+    # -- data ----------------------------------------------------------------------------------------
+    def read(self, name: str) -> NDArray[Any]:
+        """Any dataset by its path; per-step datasets truncated to ``steps_done``."""
+        if name not in self._file:
+            raise ResultsFileError(f"{self.path}: no dataset {name!r}")
+        ds = self._file[name]
+        if ds.dtype.kind == "O" or _is_string(ds):
+            return np.array(ds.asstr()[()], dtype=object)
+        if (name in STEP_DATASETS or name in PROBLEM_DATASETS) and not _constant_limits(self._file, name):
+            return ds[: self.steps_done]
+        return ds[()]
+
+    def units(self, name: str) -> str:
+        return str(_py(self._file[name].attrs.get("units", "")))
+
+    def _cached(self, name: str) -> NDArray[Any]:
+        cache = self.__dict__.setdefault("_arrays", {})
+        if name not in cache:
+            a = self.read(name)
+            a.setflags(write=False)
+            cache[name] = a
+        return cache[name]
+
+    @property
+    def contact_names(self) -> tuple[str, ...]:
+        return tuple(self._cached("contact/name"))
+
+    @property
+    def contact_hands(self) -> tuple[str, ...]:
+        return tuple(self._cached("contact/hand"))
+
+    @property
+    def contact_models(self) -> tuple[str, ...]:
+        return tuple(self._cached("contact/model"))
+
+    @property
+    def mu(self) -> Array:
+        return self._cached("contact/mu")
+
+    @property
+    def mu_t(self) -> Array:
+        return self._cached("contact/mu_t")
+
+    @cached_property
+    def contacts(self) -> ContactSet:
+        """The run's contact set, rebuilt."""
+        try:
+            return ContactSet(
+                models=self.contact_models, mu=self.mu, mu_t=self.mu_t, names=self.contact_names,
+                hands=self.contact_hands,
+            )
+        except GfoError as err:
+            raise ResultsFileError(f"{self.path}: invalid contact data: {err}") from err
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(self._cached("joint/name"))
+
+    @property
+    def joint_hands(self) -> tuple[str, ...]:
+        """Hand of each joint: ``right``, ``left``, ``both`` or ``""`` (see ``docs/results.md``)."""
+        return tuple(self._cached("joint/hand"))
+
+    @property
+    def time(self) -> Array:
+        """(T,) [s]"""
+        return self._cached("time")
+
+    @property
+    def wrench(self) -> Array:
+        """Contact wrenches (T, n, m) [N, N m]."""
+        return self._cached("contact/wrench")
+
+    @property
+    def c(self) -> Array:
+        """Stacked contact wrenches c (T, nm) [N, N m], without the padding of PCWF contacts."""
+        T, n, m = self.wrench.shape
+        w = self.wrench.reshape(T, n * m)
+        idx = [i * m + j for i, mi in enumerate(self.contacts.m) for j in range(int(mi))]
+        return w[:, idx]
+
+    @property
+    def torque(self) -> Array:
+        """Joint torques (T, N) [N m]."""
+        return self._cached("joint/torque")
+
+    @property
+    def residual(self) -> Array:
+        """Residual torques (T, 2N) [N m]."""
+        return self._cached("joint/residual")
+
+    @property
+    def tau_lower(self) -> Array:
+        """Lower torque limits (T, N) [N m] (a stored (N,) vector is broadcast)."""
+        return self._limits("joint/tau_lower")
+
+    @property
+    def tau_upper(self) -> Array:
+        """Upper torque limits (T, N) [N m]."""
+        return self._limits("joint/tau_upper")
+
+    def _limits(self, name: str) -> Array:
+        a = self._file[name]
+        if a.ndim == 1:
+            return np.broadcast_to(a[()], (self.steps_done, a.shape[0]))
+        return self._cached(name)
+
+    @property
+    def active(self) -> NDArray[np.bool_]:
+        """Active torque constraints (T, 2N)."""
+        return self._cached("problem/active")
+
+    @property
+    def status(self) -> NDArray[np.int32]:
+        """Status codes (T,); see :class:`gfocli.result.Status`."""
+        return self._cached("solver/status")
+
+    @property
+    def status_codes(self) -> dict[str, int]:
+        """``{label: code}`` as stored with ``solver/status``."""
+        ds = self._file["solver/status"]
+        names = [str(_py(x)) for x in ds.attrs["names"]]
+        return dict(zip(names, (int(c) for c in ds.attrs["codes"]), strict=True))
+
+    @property
+    def objective(self) -> Array:
+        return self._cached("solver/objective")
+
+    @property
+    def iterations(self) -> NDArray[np.int64]:
+        return self._cached("solver/iterations")
+
+    @property
+    def iterations_initial(self) -> NDArray[np.int64]:
+        return self._cached("solver/iterations_initial")
+
+    @property
+    def solve_time(self) -> Array:
+        """Wall time of each step's solve (T,) [s]."""
+        return self._cached("solver/time")
+
+    @property
+    def kkt_residual(self) -> Array:
+        return self._cached("solver/kkt_residual")
+
+    @property
+    def active_constraints(self) -> NDArray[np.int64]:
+        return self._cached("solver/active_constraints")
+
+    @property
+    def lambda_min(self) -> Array:
+        return self._cached("solver/lambda_min")
+
+    @property
+    def load_sharing(self) -> Array:
+        """Load-sharing coefficients (T, 2) of the right and left hands [-]."""
+        return self._cached("load_sharing")
+
+    @cached_property
+    def weights(self) -> Weights:
+        """The cost weights (of the first step; see ``problem.attrs['weights_constant']``)."""
+        a = self._file["problem"].attrs
+        vals: dict[str, Any] = {}
+        for k in WEIGHT_NAMES:
+            v = np.asarray(a[k], dtype=np.float64) if k in a else np.array(np.nan)
+            if np.any(np.isnan(v)):
+                raise ResultsFileError(f"{self.path}: no weights stored (no step was written)")
+            # stored at full size; a uniform weight reads back as the scalar it usually was
+            vals[k] = float(v.flat[0]) if v.size and np.all(v == v.flat[0]) else v
+        return Weights(**vals)
+
+    def problem(self, k: int) -> GraspProblem:
+        """The grasp problem of step ``k``, rebuilt from the stored data, ready to be re-solved."""
+        if not self.has_problem:
+            raise ResultsFileError(
+                f"{self.path}: the problem data were not stored (run written with store_problem=False)"
+            )
+        if not 0 <= k < self.steps_done:
+            raise ResultsFileError(
+                f"{self.path}: no step {k} (the file holds steps 0..{self.steps_done - 1})"
+            )
+        f = self._file
+        lower, upper = f["joint/tau_lower"], f["joint/tau_upper"]
+        try:
+            return GraspProblem(
+                contacts=self.contacts,
+                G=f["problem/grasp_matrix"][k],
+                J=f["problem/jacobian"][k],
+                h_e=f["problem/wrench"][k],
+                tau_e=f["problem/tau_external"][k],
+                tau_L=lower[k] if lower.ndim == 2 else lower[()],
+                tau_H=upper[k] if upper.ndim == 2 else upper[()],
+                weights=self.weights,
+                active=f["problem/active"][k],
+                joint_names=self.joint_names,
+            )
+        except GfoError as err:
+            raise ResultsFileError(f"{self.path}: step {k}: stored problem is invalid: {err}") from err
+
+
+def _constant_limits(f: Any, name: str) -> bool:
+    """Torque limits stored once, (N,), rather than per step."""
+    return name in ("joint/tau_lower", "joint/tau_upper") and f[name].ndim == 1
+
+
+def _is_string(ds: Any) -> bool:
+    import h5py
+
+    return h5py.check_string_dtype(ds.dtype) is not None
+
+
+def _py(v: Any) -> Any:
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def open_results(path: str | Path) -> ResultsFile:
+    """Open a results file for reading (a context manager). Raises ResultsFileError with a one-line
+    message when the file is missing, not HDF5, not a gfocli file or lacks required datasets."""
+    return ResultsFile(path)
+
+
+__all__ = [
+    "HANDS", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
+    "ResultsFile", "ResultsWriter", "joint_hands", "load_sharing", "open_results",
+]

@@ -1,0 +1,453 @@
+"""The HDF5 results file: layout, round trip, partial and killed runs, error messages."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+import gfocli
+from gfocli.contacts import ContactSet
+from gfocli.exceptions import ResultsFileError
+from gfocli.grasp import grasp_matrix
+from gfocli.problem import GraspProblem, Weights
+from gfocli.result import SolveResult, Status
+from gfocli.results import (
+    PROBLEM_DATASETS,
+    REQUIRED_DATASETS,
+    ResultsWriter,
+    joint_hands,
+    load_sharing,
+    open_results,
+)
+
+REPO = Path(gfocli.__file__).resolve().parent.parent
+SCENARIO = "name: synthetic squeeze\nrobot: none\n"
+JOINTS = ("r_j0", "r_j1", "l_j0", "l_j1", "left_wrist")
+# right contact at +x pushing along -x, left contact at -x pushing along +x; frame x axis = object z
+ROTATIONS = np.array(
+    [
+        [[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]],
+        [[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]],
+    ]
+)
+POSITIONS = np.array([[0.05, 0.0, 0.0], [-0.05, 0.0, 0.0]])
+INFEASIBLE_STEP = 4
+
+
+def contacts() -> ContactSet:
+    return ContactSet(
+        models=("pcwf", "pcwf"),
+        mu=np.array([0.5, 0.7]),
+        mu_t=np.array([1.0, 1.0]),
+        names=("right_thumb", "left_thumb"),
+        hands=("right", "left"),
+    )
+
+
+def synthetic_step(k: int) -> tuple[GraspProblem, SolveResult]:
+    """Step k of a two-contact squeeze: known wrenches, a J whose blocks separate the hands, and joint
+    ``left_wrist`` that moves no contact (its hand comes from its name)."""
+    cs = contacts()
+    c = np.array([1.0, 0.1 * k, 5.0 + 0.1 * k, 1.0, -0.1 * k, 5.0 + 0.1 * k])
+    G = grasp_matrix(cs, POSITIONS, ROTATIONS)
+    J = np.zeros((6, 5))
+    J[0:3, 0:2] = [[0.01, 0.02], [0.0, 0.01], [0.03, 0.01 + 0.001 * k]]
+    J[3:6, 2:4] = [[0.02, 0.01], [0.01, 0.0], [0.02, 0.03]]
+    tau_e = np.array([0.01, -0.02, 0.0, 0.01, 0.5]) + 0.001 * k
+    tau_L = np.array([-1.0, -1.0, -0.4, -0.4, -10.0])
+    tau_H = np.array([1.0, 1.0, 0.4, 0.4, 10.0])
+    problem = GraspProblem(
+        contacts=cs,
+        G=G,
+        J=J,
+        h_e=G @ c,
+        tau_e=tau_e,
+        tau_L=tau_L,
+        tau_H=tau_H,
+        weights=Weights(w_pf=1.0, w_pt=1.0, w_bF=np.array([1.0, 2.0]), w_bT=0.01),
+        joint_names=JOINTS,
+    )
+    if k == INFEASIBLE_STEP:
+        nan = np.full(6, np.nan)
+        result = SolveResult(
+            status=Status.INFEASIBLE,
+            c=nan,
+            tau=np.full(5, np.nan),
+            tau_R=np.full(10, np.nan),
+            objective=np.nan,
+            kkt_residual=np.nan,
+            lambda_min=-0.3,
+            iterations_initial=50,
+            iterations=0,
+            solve_time=2e-3,
+            n_active=10,
+            solver="test",
+        )
+    else:
+        result = SolveResult(
+            status=Status.OPTIMAL if k % 3 else Status.MAX_ITERATIONS,
+            c=c,
+            tau=problem.torque(c),
+            tau_R=problem.residuals(c),
+            objective=10.0 + k,
+            kkt_residual=1e-9,
+            lambda_min=0.1 + k,
+            iterations_initial=k,
+            iterations=2 * k + 1,
+            solve_time=1e-3 * (k + 1),
+            n_active=10,
+            solver="test",
+        )
+    return problem, result
+
+
+def write_synthetic(path: Path, steps: int = 10, done: int | None = None, **kw) -> Path:
+    done = steps if done is None else done
+    writer = ResultsWriter(
+        path,
+        scenario_text=SCENARIO,
+        solver_name="test",
+        contacts=contacts(),
+        joint_names=JOINTS,
+        steps_total=steps,
+        **kw,
+    )
+    for k in range(done):
+        writer.write_step(k, 0.01 * k, *synthetic_step(k))
+    writer.close(complete=done == steps)
+    return path
+
+
+@pytest.fixture
+def run_file(tmp_path: Path) -> Path:
+    return write_synthetic(tmp_path / "sub" / "run.h5")
+
+
+SHAPES = {
+    "time": (10,),
+    "contact/name": (2,),
+    "contact/hand": (2,),
+    "contact/model": (2,),
+    "contact/mu": (2,),
+    "contact/mu_t": (2,),
+    "contact/wrench": (10, 2, 3),
+    "joint/name": (5,),
+    "joint/hand": (5,),
+    "joint/tau_lower": (10, 5),
+    "joint/tau_upper": (10, 5),
+    "joint/torque": (10, 5),
+    "joint/residual": (10, 10),
+    "problem/grasp_matrix": (10, 6, 6),
+    "problem/jacobian": (10, 6, 5),
+    "problem/tau_external": (10, 5),
+    "problem/wrench": (10, 6),
+    "problem/active": (10, 10),
+    "solver/status": (10,),
+    "solver/objective": (10,),
+    "solver/iterations": (10,),
+    "solver/iterations_initial": (10,),
+    "solver/time": (10,),
+    "solver/kkt_residual": (10,),
+    "solver/active_constraints": (10,),
+    "solver/lambda_min": (10,),
+    "load_sharing": (10, 2),
+}
+
+
+def test_layout_shapes_dtypes_units(run_file: Path) -> None:
+    assert set(SHAPES) == set(REQUIRED_DATASETS) | set(PROBLEM_DATASETS)
+    with h5py.File(run_file, "r") as f:
+        for name, shape in SHAPES.items():
+            ds = f[name]
+            assert ds.shape == shape, name
+            assert "units" in ds.attrs, name
+            if h5py.check_string_dtype(ds.dtype) is not None:
+                continue
+            if name in ("solver/status", "solver/iterations", "solver/iterations_initial", "solver/active_constraints"):
+                assert ds.dtype.kind == "i", name
+            elif name == "problem/active":
+                assert ds.dtype == np.bool_
+            else:
+                assert ds.dtype == np.float64, name
+        assert f["time"].attrs["units"] == "s"
+        assert f["joint/torque"].attrs["units"] == "N m"
+        assert f["problem/jacobian"].compression == "gzip"
+        codes = dict(zip(f["solver/status"].attrs["names"].astype(str), f["solver/status"].attrs["codes"], strict=True))
+        assert codes == Status.codes()
+        attrs = dict(f.attrs)
+        assert attrs["scenario_yaml"] == SCENARIO
+        assert attrs["solver"] == "test"
+        assert attrs["steps_total"] == 10 and attrs["steps_done"] == 10 and bool(attrs["complete"])
+        assert attrs["gfocli_version"] == gfocli.__version__
+        assert attrs["created_utc"].endswith("Z")
+
+
+def test_values_round_trip(run_file: Path) -> None:
+    with open_results(run_file) as r:
+        assert r.complete and not r.partial and r.steps_done == 10
+        assert r.contact_names == ("right_thumb", "left_thumb")
+        assert r.contact_hands == ("right", "left")
+        assert r.joint_names == JOINTS
+        # J-based hands; left_wrist moves no contact and falls back to its name
+        assert r.joint_hands == ("right", "right", "left", "left", "left")
+        assert r.scenario_name == "synthetic squeeze"
+        np.testing.assert_array_equal(r.time, 0.01 * np.arange(10))
+        for k in range(10):
+            problem, result = synthetic_step(k)
+            if k == INFEASIBLE_STEP:
+                assert r.status[k] == Status.INFEASIBLE
+                assert np.all(np.isnan(r.c[k])) and np.all(np.isnan(r.torque[k]))
+                assert np.all(np.isnan(r.load_sharing[k]))
+                continue
+            np.testing.assert_array_equal(r.c[k], result.c)
+            np.testing.assert_array_equal(r.wrench[k].ravel(), result.c)
+            np.testing.assert_allclose(r.torque[k], problem.J.T @ result.c + problem.tau_e, atol=1e-15)
+            np.testing.assert_allclose(r.residual[k], problem.residuals(result.c), atol=1e-15)
+            assert r.status[k] == result.status
+            assert r.iterations[k] == 2 * k + 1 and r.iterations_initial[k] == k
+            assert r.solve_time[k] == pytest.approx(1e-3 * (k + 1))
+            assert r.objective[k] == 10.0 + k and r.lambda_min[k] == 0.1 + k
+            assert r.active_constraints[k] == 10
+            # load sharing from the minimum residual of each hand's limited joints
+            tau = problem.torque(result.c)
+            per_joint = np.minimum(tau - problem.tau_L, problem.tau_H - tau)
+            d_r, d_l = per_joint[:2].min(), per_joint[2:].min()
+            np.testing.assert_allclose(r.load_sharing[k], [d_r / (d_r + d_l), d_l / (d_r + d_l)])
+            # balance: the stored wrenches satisfy G c = h_e
+            np.testing.assert_allclose(problem.G @ r.c[k], problem.h_e, atol=1e-12)
+
+
+def test_problem_round_trip(run_file: Path) -> None:
+    with open_results(run_file) as r:
+        assert r.has_problem
+        for k in (0, 7):
+            ref, _ = synthetic_step(k)
+            p = r.problem(k)
+            for name in ("G", "J", "tau_e", "h_e", "tau_L", "tau_H", "active"):
+                np.testing.assert_array_equal(getattr(p, name), getattr(ref, name), err_msg=name)
+            assert p.joint_names == ref.joint_names
+            assert p.contacts.names == ref.contacts.names and p.contacts.models == ref.contacts.models
+            np.testing.assert_array_equal(p.contacts.mu, ref.contacts.mu)
+            assert p.weights.w_pf == 1.0 and p.weights.w_bT == 0.01
+            np.testing.assert_array_equal(p.weights.w_bF, [1.0, 2.0])
+        with pytest.raises(ResultsFileError, match="no step 10"):
+            r.problem(10)
+
+
+def test_without_problem(tmp_path: Path) -> None:
+    path = write_synthetic(tmp_path / "lean.h5", store_problem=False)
+    with open_results(path) as r:
+        assert not r.has_problem
+        assert r.active.shape == (10, 10)
+        with pytest.raises(ResultsFileError, match="store_problem=False"):
+            r.problem(0)
+    with h5py.File(path, "r") as f:
+        assert not any(d in f for d in PROBLEM_DATASETS)
+
+
+def test_partial_close(tmp_path: Path) -> None:
+    path = write_synthetic(tmp_path / "partial.h5", steps=10, done=3)
+    with open_results(path) as r:
+        assert r.partial and not r.complete
+        assert r.steps_done == 3 and r.steps_total == 10
+        assert r.time.shape == (3,) and r.wrench.shape == (3, 2, 3) and r.residual.shape == (3, 10)
+
+
+def test_context_manager_on_exception(tmp_path: Path) -> None:
+    path = tmp_path / "interrupted.h5"
+    with pytest.raises(KeyboardInterrupt):
+        with ResultsWriter(
+            path,
+            scenario_text=SCENARIO,
+            solver_name="test",
+            contacts=contacts(),
+            joint_names=JOINTS,
+            steps_total=10,
+            flush_every_steps=100,
+        ) as w:
+            for k in range(5):
+                w.write_step(k, 0.01 * k, *synthetic_step(k))
+            raise KeyboardInterrupt
+    with open_results(path) as r:
+        assert r.partial and r.steps_done == 5
+
+
+def test_flush_by_steps_and_order(tmp_path: Path) -> None:
+    w = ResultsWriter(
+        tmp_path / "f.h5",
+        scenario_text=SCENARIO,
+        solver_name="test",
+        contacts=contacts(),
+        joint_names=JOINTS,
+        steps_total=10,
+        flush_every_steps=4,
+        flush_every_seconds=1e9,
+    )
+    for k in range(6):
+        w.write_step(k, 0.01 * k, *synthetic_step(k))
+    assert w.steps_flushed == 4
+    with pytest.raises(ValueError, match="in order"):
+        w.write_step(7, 0.07, *synthetic_step(7))
+    w.close(False)
+
+
+def test_helpers() -> None:
+    problem, result = synthetic_step(1)
+    hands = joint_hands(problem.contacts, problem.J, JOINTS)
+    assert hands.tolist() == [[True, True, False, False, False], [False, False, True, True, True]]
+    # a hand without limited joints gives NaN coefficients
+    only_right = np.array([[True] * 5, [False] * 5])
+    assert np.all(np.isnan(load_sharing(result.tau_R, only_right)))
+
+
+def test_overwrite_existing(tmp_path: Path) -> None:
+    path = tmp_path / "again.h5"
+    path.write_text("old")
+    write_synthetic(path, steps=2)
+    with open_results(path) as r:
+        assert r.steps_done == 2
+
+
+# -- errors ------------------------------------------------------------------------------------------------
+def test_error_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(ResultsFileError, match=r"nope\.h5: no such file"):
+        open_results(tmp_path / "nope.h5")
+
+
+def test_error_not_hdf5(tmp_path: Path) -> None:
+    path = tmp_path / "text.h5"
+    path.write_text("not hdf5")
+    with pytest.raises(ResultsFileError, match=r"text\.h5: not an HDF5 file") as info:
+        open_results(path)
+    assert "\n" not in str(info.value)
+
+
+def test_error_not_gfocli(tmp_path: Path) -> None:
+    path = tmp_path / "other.h5"
+    with h5py.File(path, "w") as f:
+        f["x"] = np.zeros(3)
+    with pytest.raises(ResultsFileError, match=r"other\.h5: not a gfocli results file"):
+        open_results(path)
+
+
+def test_error_missing_dataset(run_file: Path) -> None:
+    with h5py.File(run_file, "a") as f:
+        del f["joint/torque"]
+        del f["solver/time"]
+    with pytest.raises(ResultsFileError, match=r"missing datasets: joint/torque, solver/time"):
+        open_results(run_file)
+
+
+# -- interrupted processes -----------------------------------------------------------------------------------
+CHILD = textwrap.dedent(
+    """
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from pathlib import Path
+    from test_results import JOINTS, SCENARIO, contacts, synthetic_step
+    from gfocli.results import ResultsWriter
+
+    with ResultsWriter(Path({path!r}), scenario_text=SCENARIO, solver_name="test", contacts=contacts(),
+                       joint_names=JOINTS, steps_total={steps}, flush_every_steps=5,
+                       flush_every_seconds=1e9) as w:
+        for k in range({steps}):
+            w.write_step(k, 0.01 * k, *synthetic_step(k))
+            print(k, w.steps_flushed, flush=True)
+            time.sleep({pause})
+    """
+)
+
+
+def run_child(
+    tmp_path: Path, sig: int, kill_after: int, pause: float = 0.02, steps: int = 1000
+) -> tuple[Path, int, int]:
+    """Start a writer in a subprocess, send ``sig`` once it has written ``kill_after + 1`` steps; return the
+    file, the steps written and the steps flushed at that moment."""
+    path = tmp_path / f"child_{sig}.h5"
+    code = CHILD.format(tests=str(Path(__file__).parent), path=str(path), pause=pause, steps=steps)
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env=env)
+    assert proc.stdout is not None
+    written = flushed = 0
+    for line in proc.stdout:
+        k, flushed = map(int, line.split())
+        written = k + 1
+        if k == kill_after:
+            proc.send_signal(sig)
+            break
+    proc.stdout.close()
+    proc.wait(timeout=30)
+    return path, written, flushed
+
+
+def check_rows(path: Path, steps: int) -> None:
+    with open_results(path) as r:
+        assert r.partial and r.steps_done == steps
+        for k in range(steps):
+            _, result = synthetic_step(k)
+            if result.feasible:
+                np.testing.assert_array_equal(r.c[k], result.c)
+            assert r.time[k] == 0.01 * k
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_keeps_every_completed_step(tmp_path: Path, sig: int) -> None:
+    path, written, _ = run_child(tmp_path, sig, kill_after=12)
+    # the signal lands during the sleep after step 12, or at the latest during step 13's write
+    with open_results(path) as r:
+        assert r.steps_done in (written, written + 1)
+        check_rows(path, r.steps_done)
+
+
+def test_sigkill_keeps_steps_up_to_last_flush(tmp_path: Path) -> None:
+    path, written, flushed = run_child(tmp_path, signal.SIGKILL, kill_after=12)
+    assert written == 13 and flushed == 10
+    check_rows(path, flushed)
+
+
+def test_sigkill_in_tight_loop(tmp_path: Path) -> None:
+    """Killed at an arbitrary moment of a busy writer: readable, rows consistent with steps_done."""
+    path, _, flushed = run_child(tmp_path, signal.SIGKILL, kill_after=300, pause=0.0, steps=10**6)
+    with open_results(path) as r:
+        assert r.steps_done >= flushed
+        check_rows(path, r.steps_done)
+
+
+def write_mixed(path: Path) -> tuple[Path, np.ndarray, np.ndarray]:
+    """One step of a grasp with an SFC and a PCWF contact; returns the file, c and G."""
+    cs = ContactSet(models=("sfc", "pcwf"), mu=np.array([0.5, 0.5]), mu_t=np.array([0.01, 1.0]),
+                    names=("right_pad", "left_tip"), hands=("right", "left"))
+    G = grasp_matrix(cs, POSITIONS, ROTATIONS)
+    J = np.zeros((7, 2))
+    J[:4, 0] = [0.01, 0.02, 0.03, 1.0]
+    J[4:, 1] = [0.01, 0.0, 0.02]
+    c = np.array([0.2, 0.1, 5.0, 0.01, -0.2, 0.1, 5.0])
+    problem = GraspProblem(contacts=cs, G=G, J=J, h_e=G @ c, tau_e=np.zeros(2), tau_L=-np.ones(2),
+                           tau_H=np.ones(2), joint_names=("a", "b"))
+    result = SolveResult(status=Status.OPTIMAL, c=c, tau=problem.torque(c), tau_R=problem.residuals(c),
+                         objective=1.0, kkt_residual=0.0, lambda_min=1.0, iterations_initial=0, iterations=1,
+                         solve_time=1e-4, n_active=4)
+    with ResultsWriter(path, scenario_text="", solver_name="t", contacts=cs, joint_names=("a", "b"),
+                       steps_total=1) as w:
+        w.write_step(0, 0.0, problem, result)
+    return path, c, G
+
+
+def test_mixed_grasp_padding(tmp_path: Path) -> None:
+    """An SFC and a PCWF contact: wrenches padded to m = 4, the PCWF contact's c_t slot is 0."""
+    path, c, G = write_mixed(tmp_path / "mixed.h5")
+    with open_results(path) as r:
+        assert r.wrench.shape == (1, 2, 4)
+        np.testing.assert_array_equal(r.wrench[0], [[0.2, 0.1, 5.0, 0.01], [-0.2, 0.1, 5.0, 0.0]])
+        np.testing.assert_array_equal(r.c[0], c)
+        assert r.joint_hands == ("right", "left")
+        assert r.contact_models == ("sfc", "pcwf")
+        np.testing.assert_array_equal(r.problem(0).G, G)
