@@ -1,0 +1,383 @@
+"""The ``gfo`` command line: a thin click layer over :mod:`gfocli.pipeline` and :mod:`gfocli.report`.
+
+Exit codes: 0 success; 1 some step infeasible or not converged (``run``) or not feasible (``check``);
+2 bad input (any :class:`~gfocli.exceptions.GfoError`, and click's usage errors); 3 internal error;
+130 interrupted (Ctrl-C, SIGTERM). Errors are one line on stderr; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import click
+
+from . import __version__, pipeline
+from .exceptions import GfoError
+from .result import SolveResult, Status
+from .solvers import METHODS, STEP_RULES
+
+EXIT_OK = 0
+EXIT_STEPS_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = pipeline.EXIT_INTERRUPTED
+
+
+@dataclass(frozen=True)
+class _Config:
+    verbosity: int  # 0 quiet, 1 normal, 2+ verbose
+    debug: bool
+
+
+def _config(ctx: click.Context) -> _Config:
+    obj = ctx.find_object(_Config)
+    return obj if obj is not None else _Config(1, False)
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(line.strip() for line in str(err).splitlines() if line.strip())
+    return text or type(err).__name__
+
+
+class _GfoGroup(click.Group):
+    """The top-level group: turns errors into one line on stderr and an exit code (once, for every
+    subcommand)."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
+            raise
+        except GfoError as err:
+            if _config(ctx).debug or ctx.params.get("debug"):
+                raise
+            click.echo(f"gfo: error: {_one_line(err)}", err=True)
+            ctx.exit(EXIT_BAD_INPUT)
+        except KeyboardInterrupt:
+            if _config(ctx).debug or ctx.params.get("debug"):
+                raise
+            click.echo("gfo: interrupted", err=True)
+            ctx.exit(EXIT_INTERRUPTED)
+        except Exception as err:
+            if _config(ctx).debug or ctx.params.get("debug"):
+                raise
+            click.echo(
+                f"gfo: internal error: {type(err).__name__}: {_one_line(err)}; "
+                "run with --debug for the traceback",
+                err=True,
+            )
+            ctx.exit(EXIT_INTERNAL)
+
+
+@click.group(
+    cls=_GfoGroup,
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
+    epilog="""\b
+Examples:
+  gfo check feasibility scenarios/bottle-pouring-n10.yaml
+  gfo run scenarios/bottle-pouring-n10.yaml
+  gfo report scenarios/bottle-pouring-n10.h5""",
+)
+@click.version_option(__version__, "--version", prog_name="gfo", message="%(prog)s %(version)s")
+@click.option("-v", "--verbose", count=True, help="More output (repeat for more).")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary; errors only.")
+@click.option("--debug", is_flag=True, help="Show the full traceback of an error.")
+@click.pass_context
+def cli(ctx: click.Context, verbose: int, quiet: bool, debug: bool) -> None:
+    """Grasping force optimisation for multi-arm robots with multifingered hands.
+
+    Computes the contact wrenches of every time step of a scenario's trajectory (Lippiello, Siciliano,
+    Villani, IEEE T-RO 2013), writes them to an HDF5 results file and reports on them.
+    """
+    ctx.obj = _Config(verbosity=0 if quiet else 1 + verbose, debug=debug)
+
+
+def main() -> None:
+    """Console-script entry point (``gfo``)."""
+    cli(prog_name="gfo")
+
+
+# -- progress --------------------------------------------------------------------------------------------
+class _Progress:
+    """A progress bar on stderr, only when stderr is a terminal and not quiet."""
+
+    def __init__(self, enabled: bool, label: str):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.label = label
+        self._bar: Any = None
+
+    def start(self, total: int) -> None:
+        if not self.enabled or total <= 0:
+            return
+        self._bar = click.progressbar(
+            length=total, label=self.label, file=sys.stderr, show_pos=True, show_eta=True,
+            item_show_func=lambda t: None if t is None else f"t = {t:.3f} s",
+        )
+        self._bar.__enter__()
+
+    def step(self, t: float) -> None:
+        if self._bar is not None:
+            self._bar.update(1, current_item=t)
+
+    def finish(self) -> None:
+        if self._bar is not None:
+            bar, self._bar = self._bar, None
+            bar.__exit__(None, None, None)
+
+
+# -- gfo run ---------------------------------------------------------------------------------------------
+_SCENARIO = click.Path(path_type=Path)
+
+
+@cli.command(
+    short_help="Solve every step of a scenario; write the results file.",
+    epilog="""\b
+Examples:
+  gfo run scenarios/bottle-pouring-n10.yaml
+  gfo run scenarios/bottle-pouring-n10.yaml -o runs/newton.h5 --solver newton --steps 100
+  gfo run scenarios/allegro-pinch.yaml --no-torque-limits --no-warm-start""",
+)
+@click.argument("scenario", type=_SCENARIO)
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+    help="Results file [default: next to the scenario, SCENARIO with .h5].",
+)
+@click.option("--solver", "method", type=click.Choice(METHODS), help="Solver method.")
+@click.option("--step-rule", type=click.Choice(STEP_RULES), help="Gradient-flow step: eq. (24) or (25).")
+@click.option("--tol", type=click.FloatRange(min=0, min_open=True), help="Stopping tolerance [-].")
+@click.option("--max-iter", type=click.IntRange(min=1), help="Iteration cap per step.")
+@click.option(
+    "--sigma-tau", type=click.FloatRange(0.0, 1.0),
+    help="Threshold of the dynamic torque-constraint selection (Section VI-B).",
+)
+@click.option("--no-warm-start", is_flag=True, help="Start every step from the initial-point flow (27).")
+@click.option("--no-torque-limits", is_flag=True, help="Solve with every torque constraint inactive.")
+@click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Solve the first K steps only.")
+@click.option("--no-store-problem", is_flag=True, help="Do not store G, J, tau_e, h_e per step.")
+@click.option(
+    "--flush-every", type=click.IntRange(min=1), default=200, show_default=True, metavar="STEPS",
+    help="Put completed steps on disk at least every STEPS steps (and every 5 s).",
+)
+@click.pass_context
+def run(
+    ctx: click.Context,
+    scenario: Path,
+    output: Path | None,
+    method: str | None,
+    step_rule: str | None,
+    tol: float | None,
+    max_iter: int | None,
+    sigma_tau: float | None,
+    no_warm_start: bool,
+    no_torque_limits: bool,
+    steps: int | None,
+    no_store_problem: bool,
+    flush_every: int,
+) -> None:
+    """Solve every step of SCENARIO's trajectory and write the results file.
+
+    Each step is warm-started from the last feasible one. Infeasible or unconverged steps are recorded
+    with their status and the run goes on. The options override the scenario's solver block. An
+    interrupted run (Ctrl-C, SIGTERM) leaves a readable file with every completed step.
+
+    Exit status: 0 every step optimal, 1 some step infeasible or not converged, 2 bad input,
+    130 interrupted.
+    """
+    cfg = _config(ctx)
+    sc = pipeline.load_scenario(scenario)
+    settings = pipeline.solver_settings(
+        sc, method=method, step_rule=step_rule, tol=tol, max_iter=max_iter, sigma_tau=sigma_tau,
+        warm_start=False if no_warm_start else None,
+    )
+    out = output if output is not None else pipeline.default_output(scenario)
+    if out.resolve() == Path(scenario).resolve():
+        raise GfoError(f"{out}: the results file would overwrite the scenario; pass -o")
+    options = pipeline.RunOptions(
+        output=out, steps=steps, torque_limits=not no_torque_limits, store_problem=not no_store_problem,
+        flush_every_steps=flush_every,
+    )
+    progress = _Progress(cfg.verbosity >= 1, sc.name)
+
+    def on_step(k: int, t: float, result: SolveResult) -> None:
+        progress.step(t)
+        if cfg.verbosity >= 2 and result.status != Status.OPTIMAL:
+            msg = f": {result.message}" if result.message else ""
+            click.echo(f"step {k} (t = {t:.4g} s): {Status(result.status).label}{msg}", err=True)
+
+    try:
+        stats = pipeline.run(sc, settings, options, on_start=progress.start, on_step=on_step)
+    finally:
+        progress.finish()
+    if stats.interrupted:
+        click.echo(
+            f"gfo: interrupted: saved {stats.steps_done} of {stats.steps_total} steps to {stats.output} "
+            "(partial)",
+            err=True,
+        )
+        ctx.exit(EXIT_INTERRUPTED)
+    if cfg.verbosity >= 1:
+        click.echo(format_run_summary(sc.name, stats))
+    ctx.exit(EXIT_OK if stats.all_optimal else EXIT_STEPS_FAILED)
+
+
+def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
+    """The few lines ``gfo run`` prints at the end."""
+    order = [s.label for s in Status]
+    counts = ", ".join(
+        f"{stats.status_counts[s]} {s}" for s in sorted(stats.status_counts, key=order.index)
+    )
+    lines = [
+        f"{name}: {stats.steps_done} steps solved with {stats.solver} -> {stats.output}",
+        f"  status: {counts or 'no steps'}",
+    ]
+    for status in sorted(stats.not_optimal, key=order.index):
+        ranges = stats.not_optimal[status]
+        lines.append(f"  {status} at t = {pipeline.format_ranges(ranges)}")
+    lines.append(
+        f"  time: {stats.wall_time:.2f} s (building problems {stats.build_time:.2f} s, "
+        f"solving {stats.solve_time:.2f} s, writing {stats.write_time:.2f} s)"
+    )
+    return "\n".join(lines)
+
+
+# -- gfo check -------------------------------------------------------------------------------------------
+@cli.group(
+    epilog="""\b
+Examples:
+  gfo check feasibility scenarios/bottle-pouring-n10.yaml
+  gfo check feasibility scenarios/bottle-pouring-n10.yaml --json --steps 50""",
+)
+def check() -> None:
+    """Check a scenario before running it."""
+
+
+@check.command(
+    "feasibility",
+    short_help="Feasibility margin of every step, and what binds.",
+    epilog="""\b
+Examples:
+  gfo check feasibility scenarios/bottle-pouring-n10.yaml
+  gfo check feasibility scenarios/allegro-pinch.yaml --json > margins.json""",
+)
+@click.argument("scenario", type=_SCENARIO)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
+@click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Check the first K steps only.")
+@click.option("--no-torque-limits", is_flag=True, help="Check the friction cones alone.")
+@click.pass_context
+def feasibility(
+    ctx: click.Context, scenario: Path, as_json: bool, steps: int | None, no_torque_limits: bool
+) -> None:
+    """Feasibility margin of every step of SCENARIO, and what binds.
+
+    The margin is the largest t such that some contact wrenches balance the load with every friction
+    cone block and every torque residual >= t [N | N m] (the paper's lambda_min(P) maximised exactly);
+    a step is feasible when its margin is > 0. The binding contacts and joints are those at the margin.
+
+    Exit status: 0 feasible at every step, 1 not, 2 bad input, 130 interrupted.
+    """
+    cfg = _config(ctx)
+    sc = pipeline.load_scenario(scenario)
+    progress = _Progress(cfg.verbosity >= 1 and not as_json, f"{sc.name} feasibility")
+    try:
+        report = pipeline.check_feasibility(
+            sc, steps=steps, torque_limits=not no_torque_limits, on_start=progress.start,
+            on_step=lambda k, t, m: progress.step(t),
+        )
+    finally:
+        progress.finish()
+    if report.interrupted:
+        click.echo(
+            f"gfo: interrupted after {len(report.steps)} of {report.steps_total} steps", err=True
+        )
+        ctx.exit(EXIT_INTERRUPTED)
+    if as_json:
+        click.echo(json.dumps(report.to_json(), indent=2, allow_nan=False))
+    elif cfg.verbosity >= 1:
+        click.echo(format_feasibility(sc.name, report, per_step=cfg.verbosity >= 2))
+    ctx.exit(EXIT_OK if report.feasible else EXIT_STEPS_FAILED)
+
+
+def _margin_text(m: float) -> str:
+    if m == float("inf"):
+        return "unbounded"
+    if m == float("-inf"):
+        return "-inf (no wrenches balance the load)"
+    return f"{m:.4g}"
+
+
+def format_feasibility(name: str, report: pipeline.FeasibilityReport, per_step: bool = False) -> str:
+    """The text ``gfo check feasibility`` prints."""
+    n = len(report.steps)
+    lines = [f"{name}: {report.feasible_steps} of {n} steps feasible"]
+    w = report.worst
+    if w is not None:
+        binding = ", ".join(w.binding) if w.binding else "nothing"
+        status = "" if w.status in ("solved", "unbounded", "balance-infeasible") else f" [{w.status}]"
+        lines.append(
+            f"  worst step: t = {w.t:.4g} s (step {w.k}), margin {_margin_text(w.margin)} [N | N m]{status}"
+        )
+        lines.append(f"  binding there: {binding}")
+    failing = report.failing_ranges
+    if failing:
+        lines.append(f"  infeasible at t = {pipeline.format_ranges(failing)}")
+    if per_step:
+        lines.append(f"  {'step':>6} {'t [s]':>10} {'margin':>12}  binding")
+        for s in report.steps:
+            lines.append(
+                f"  {s.k:>6} {s.t:>10.4g} {_margin_text(s.margin):>12}  {', '.join(s.binding) or '-'}"
+            )
+    return "\n".join(lines)
+
+
+# -- gfo report ------------------------------------------------------------------------------------------
+@cli.command(
+    short_help="Summarise results files; write figures and an HTML report.",
+    epilog="""\b
+Examples:
+  gfo report scenarios/bottle-pouring-n10.h5
+  gfo report runs/euler.h5 runs/dikin.h5 --label Euler --label Dikin --out runs/compare""",
+)
+@click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+    help="Folder for the figures and the HTML report [default: <first results stem>-report/ beside it].",
+)
+@click.option(
+    "--label", "labels", multiple=True, metavar="NAME",
+    help="Name of each results file in the report, once per file, in order.",
+)
+@click.pass_context
+def report(
+    ctx: click.Context, results: tuple[Path, ...], out_dir: Path | None, labels: tuple[str, ...]
+) -> None:
+    """Summarise one or more results files and write figures and an HTML report.
+
+    Prints a summary of each file (a partial file from an interrupted run says so), writes the figures
+    and one HTML report comparing the files to --out, and prints their paths.
+    """
+    from .results import open_results
+
+    cfg = _config(ctx)
+    if labels and len(labels) != len(results):
+        raise click.UsageError(f"got {len(labels)} --label for {len(results)} results files")
+    for path in results:  # every file readable before any figure is drawn
+        open_results(path).close()
+    from .report import format_summary, make_report
+
+    out = out_dir if out_dir is not None else pipeline.default_report_dir(results[0])
+    made = make_report(list(results), out, labels=list(labels) if labels else None)
+    if cfg.verbosity >= 1:
+        for summary in made.summaries:
+            click.echo(format_summary(summary))
+            click.echo()
+        for fig in made.figures:
+            click.echo(f"figure: {fig}")
+        click.echo(f"report: {made.html}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,513 @@
+"""The run loop behind ``gfo run`` and ``gfo check feasibility``: scenario -> problems -> solver -> results.
+
+No click here: the CLI (:mod:`gfocli.cli`) parses options, shows progress and prints; this module does the
+work and returns plain data (:class:`RunStats`, :class:`FeasibilityReport`).
+
+Interruption: :func:`run` turns SIGTERM into :class:`KeyboardInterrupt` while it runs, so Ctrl-C and
+``kill`` both end the loop the same way: the results writer is closed as partial with every completed step
+(``steps_done``) and :func:`run` returns with ``RunStats.interrupted`` set.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .result import Limiting, SolveResult, Status
+
+if TYPE_CHECKING:
+    from .contacts import ContactSet
+    from .feasibility import Margin
+    from .problem import GraspProblem
+    from .scenario import Scenario
+    from .solvers import SolverSettings
+
+Array = NDArray[np.float64]
+
+#: exit code of an interrupted run (128 + SIGINT), as shells report it
+EXIT_INTERRUPTED = 130
+
+
+class Builder(Protocol):
+    """What the pipeline needs from :class:`gfocli.builder.ProblemBuilder` (tests pass stand-ins)."""
+
+    @property
+    def times(self) -> Array: ...
+
+    @property
+    def steps(self) -> int: ...
+
+    @property
+    def contact_set(self) -> ContactSet: ...
+
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+
+    def problem(self, k: int) -> GraspProblem: ...
+
+
+# -- inputs ----------------------------------------------------------------------------------------------
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file (raises :class:`~gfocli.exceptions.ScenarioError`)."""
+    from . import scenario as _scenario
+
+    loader = getattr(_scenario, "load_scenario", None)
+    if loader is not None:
+        return loader(path)
+    return _scenario.Scenario.load(path)
+
+
+def make_builder(scenario: Scenario) -> Builder:
+    """The per-step problem builder of a scenario (loads the robot model: the slow part of building)."""
+    from .builder import ProblemBuilder
+
+    return ProblemBuilder(scenario)
+
+
+def solver_settings(scenario: Scenario, **overrides: Any) -> SolverSettings:
+    """The scenario's solver settings with the CLI's overrides (None: keep the scenario's value).
+
+    An unset tolerance follows the method in force (``SolverSettings.tolerance``).
+    """
+    return scenario.solver.updated(**overrides)
+
+
+def default_output(scenario_path: str | Path) -> Path:
+    """Results file next to the scenario, named after it: ``scenarios/x.yaml`` -> ``scenarios/x.h5``."""
+    return Path(scenario_path).with_suffix(".h5")
+
+
+def default_report_dir(results_path: str | Path) -> Path:
+    """Report folder next to the (first) results file: ``runs/x.h5`` -> ``runs/x-report/``."""
+    p = Path(results_path)
+    return p.with_name(f"{p.stem}-report")
+
+
+def step_count(builder: Builder, steps: int | None) -> int:
+    """Steps to process: the builder's, capped at ``steps`` (the first K)."""
+    total = int(builder.steps)
+    return total if steps is None else max(0, min(int(steps), total))
+
+
+# -- step ranges -----------------------------------------------------------------------------------------
+def index_ranges(indices: Sequence[int]) -> list[tuple[int, int]]:
+    """Runs of consecutive step indices, ``[0, 1, 2, 5, 7, 8] -> [(0, 2), (5, 5), (7, 8)]``."""
+    out: list[tuple[int, int]] = []
+    for k in sorted(int(i) for i in indices):
+        if out and k == out[-1][1] + 1:
+            out[-1] = (out[-1][0], k)
+        else:
+            out.append((k, k))
+    return out
+
+
+def time_ranges(times: Sequence[float] | Array, indices: Sequence[int]) -> list[tuple[float, float]]:
+    """Time intervals ``(t_first, t_last)`` [s] of the runs of consecutive steps in ``indices``."""
+    t = np.asarray(times, dtype=float)
+    return [(float(t[a]), float(t[b])) for a, b in index_ranges(indices)]
+
+
+def format_ranges(ranges: Sequence[tuple[float, float]], limit: int = 8) -> str:
+    """``t = 0.1-0.35, 0.8 s`` style text; at most ``limit`` ranges, then ``(+N more)``."""
+    parts = [f"{a:.4g}" if a == b else f"{a:.4g}-{b:.4g}" for a, b in ranges[:limit]]
+    text = ", ".join(parts) + " s"
+    if len(ranges) > limit:
+        text += f" (+{len(ranges) - limit} more ranges)"
+    return text
+
+
+# -- signals ---------------------------------------------------------------------------------------------
+class Interrupts:
+    """SIGINT and SIGTERM both raise :class:`KeyboardInterrupt`, except inside :meth:`deferred` blocks,
+    where the signal waits until the block ends (main thread only; elsewhere a no-op).
+
+    The results writer must not be cut in the middle of a flush: it would write a half-reset buffer on
+    close. Writes therefore run in a deferred block, and the interrupt lands between two steps.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.pending: int | None = None
+        self._depth = 0
+        self._old: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: FrameType | None) -> None:
+        if self._depth:
+            self.pending = signum
+        else:
+            raise KeyboardInterrupt(f"signal {signum}")
+
+    def __enter__(self) -> Interrupts:
+        if threading.current_thread() is threading.main_thread():
+            self._old = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, handler in self._old.items():
+            signal.signal(s, handler)
+        self._old = {}
+
+    @contextmanager
+    def deferred(self, raise_pending: bool = True) -> Iterator[None]:
+        """Hold signals in the block; then raise KeyboardInterrupt if one came (and ``raise_pending``)."""
+        self._depth += 1
+        try:
+            yield
+        finally:
+            self._depth -= 1
+        if self._depth == 0 and self.pending is not None and raise_pending:
+            signum, self.pending = self.pending, None
+            raise KeyboardInterrupt(f"signal {signum}")
+
+
+# -- gfo run ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RunOptions:
+    """What ``gfo run`` sets besides the solver settings.
+
+    Args:
+        output: results file to write.
+        steps: process only the first ``steps`` steps (None: all).
+        torque_limits: False solves with every torque constraint inactive (friction cones only).
+        store_problem: store G, J, tau_e, h_e per step in the results file.
+        flush_every_steps, flush_every_seconds: how often the writer puts completed steps on disk.
+    """
+
+    output: Path
+    steps: int | None = None
+    torque_limits: bool = True
+    store_problem: bool = True
+    flush_every_steps: int = 200
+    flush_every_seconds: float = 5.0
+
+
+@dataclass(frozen=True)
+class RunStats:
+    """What a run did.
+
+    Args:
+        output: the results file.
+        solver: solver label stored in the file (``gradient-flow/dikin``, ``newton``).
+        steps_total: steps the run set out to solve.
+        steps_done: steps solved and saved (``steps_total`` unless interrupted).
+        status_counts: status label -> number of steps, over the saved steps.
+        not_optimal: status label -> time ranges ``(t0, t1)`` [s] of the steps with that status, for every
+            status but optimal.
+        not_optimal_steps: indices of the saved steps that are not optimal.
+        interrupted: the run was stopped by SIGINT/SIGTERM; the file is partial.
+        build_time: wall time spent building problems (scenario, robot model, kinematics) [s].
+        solve_time: wall time in the solver [s].
+        write_time: wall time writing the results file [s].
+        wall_time: total wall time of :func:`run` [s].
+    """
+
+    output: Path
+    solver: str
+    steps_total: int
+    steps_done: int
+    status_counts: dict[str, int]
+    not_optimal: dict[str, list[tuple[float, float]]]
+    not_optimal_steps: tuple[int, ...]
+    interrupted: bool
+    build_time: float
+    solve_time: float
+    write_time: float
+    wall_time: float
+
+    @property
+    def all_optimal(self) -> bool:
+        """Every saved step optimal, and every planned step saved."""
+        return not self.not_optimal_steps and self.steps_done == self.steps_total
+
+    @property
+    def other_time(self) -> float:
+        """Wall time not in building, solving or writing (progress display, bookkeeping) [s]."""
+        return max(0.0, self.wall_time - self.build_time - self.solve_time - self.write_time)
+
+
+StepCallback = Callable[[int, float, SolveResult], None]
+
+
+def run(
+    scenario: Scenario,
+    settings: SolverSettings,
+    options: RunOptions,
+    *,
+    on_step: StepCallback | None = None,
+    on_start: Callable[[int], None] | None = None,
+    builder: Builder | None = None,
+) -> RunStats:
+    """Solve every step of ``scenario`` and write the results file as it goes.
+
+    Each step is warm-started from the last feasible step's wrenches when ``settings.warm_start``.
+    Infeasible and unconverged steps are recorded with their status; the run goes on.
+
+    Args:
+        scenario: the validated scenario (its text is stored in the file).
+        settings: solver settings (the scenario's, with the CLI's overrides).
+        options: output file, step cap, torque limits, storage.
+        on_step: called after each saved step with ``(k, t, result)`` (progress display).
+        on_start: called once with the number of steps, before the first solve.
+        builder: the problem builder; default :func:`make_builder` (``scenario``).
+
+    Returns:
+        The run's :class:`RunStats`; ``interrupted`` is set when SIGINT/SIGTERM stopped it, in which case
+        the file holds every completed step and is marked partial.
+    """
+    from .results import ResultsWriter
+    from .solvers import solver_label
+    from .solvers.sequence import SequenceSolver
+
+    t_start = time.perf_counter()
+    build = solve_t = write = 0.0
+    label = solver_label(settings)
+    counts: dict[str, int] = {}
+    bad: dict[str, list[int]] = {}
+    statuses: list[Status] = []
+    interrupted = False
+    with Interrupts() as interrupts:
+        t0 = time.perf_counter()
+        try:
+            if builder is None:
+                builder = make_builder(scenario)
+            total = step_count(builder, options.steps)
+            times = np.asarray(builder.times, dtype=float)
+            contacts = builder.contact_set
+            joint_names = tuple(builder.joint_names)
+        except KeyboardInterrupt:
+            return RunStats(options.output, label, 0, 0, {}, {}, (), True,
+                            time.perf_counter() - t0, 0.0, 0.0, time.perf_counter() - t_start)
+        build += time.perf_counter() - t0
+
+        writer = None
+        sequence = SequenceSolver(settings)
+        try:
+            t0 = time.perf_counter()
+            with interrupts.deferred():
+                writer = ResultsWriter(
+                    options.output,
+                    scenario_text=scenario.text,
+                    solver_name=label,
+                    contacts=contacts,
+                    joint_names=joint_names,
+                    steps_total=total,
+                    store_problem=options.store_problem,
+                    flush_every_steps=options.flush_every_steps,
+                    flush_every_seconds=options.flush_every_seconds,
+                )
+            write += time.perf_counter() - t0
+            if on_start is not None:
+                on_start(total)
+            for k in range(total):
+                t0 = time.perf_counter()
+                problem = builder.problem(k)
+                if not options.torque_limits:
+                    problem = problem.without_torque_limits()
+                t1 = time.perf_counter()
+                result = sequence.solve(problem)
+                t2 = time.perf_counter()
+                build += t1 - t0
+                solve_t += t2 - t1
+                with interrupts.deferred():  # a step is written whole, and a flush is never cut short
+                    writer.write_step(k, float(times[k]), problem, result)
+                    statuses.append(Status(result.status))
+                    write += time.perf_counter() - t2
+                if on_step is not None:
+                    on_step(k, float(times[k]), result)
+        except KeyboardInterrupt:
+            interrupted = True
+        except BaseException:
+            if writer is not None:
+                with interrupts.deferred(raise_pending=False):
+                    _close_quietly(writer)
+            raise
+        if writer is None:  # interrupted while the file was being created
+            return RunStats(options.output, label, total, 0, {}, {}, (), True,
+                            build, 0.0, write, time.perf_counter() - t_start)
+        t0 = time.perf_counter()
+        with interrupts.deferred(raise_pending=False):
+            writer.close(complete=not interrupted)
+        write += time.perf_counter() - t0
+        done = writer.steps_flushed
+        del statuses[done:]
+
+    for k, status in enumerate(statuses):
+        counts[status.label] = counts.get(status.label, 0) + 1
+        if status != Status.OPTIMAL:
+            bad.setdefault(status.label, []).append(k)
+    not_optimal = {s: time_ranges(times, ks) for s, ks in bad.items()}
+    bad_steps = tuple(sorted(k for ks in bad.values() for k in ks))
+    return RunStats(
+        output=Path(options.output),
+        solver=label,
+        steps_total=total,
+        steps_done=done,
+        status_counts=counts,
+        not_optimal=not_optimal,
+        not_optimal_steps=bad_steps,
+        interrupted=interrupted,
+        build_time=build,
+        solve_time=solve_t,
+        write_time=write,
+        wall_time=time.perf_counter() - t_start,
+    )
+
+
+def _close_quietly(writer: Any) -> None:
+    try:
+        writer.close(complete=False)
+    except Exception:  # the original error matters more than a failed close
+        pass
+
+
+# -- gfo check feasibility -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StepMargin:
+    """Feasibility margin of one step.
+
+    Args:
+        k: step index; t: its time [s].
+        margin: largest t with every cone block and active torque residual >= t [N | N m]; ``inf`` when
+            unbounded, ``-inf`` when the balance G c = h_e cannot hold, NaN when the conic solver failed.
+        status: ``solved``, ``unbounded``, ``balance-infeasible`` or ``solver: ...``.
+        binding: the contacts and torque limits that bind at the margin (``contact tip_1``,
+            ``joint j3 (upper limit)``).
+    """
+
+    k: int
+    t: float
+    margin: float
+    status: str
+    binding: tuple[str, ...]
+
+    @property
+    def feasible(self) -> bool:
+        return self.margin > 0
+
+
+@dataclass(frozen=True)
+class FeasibilityReport:
+    """Margins of every checked step, with the derived summary."""
+
+    steps: tuple[StepMargin, ...]
+    steps_total: int
+    interrupted: bool = False
+    time: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def feasible_steps(self) -> int:
+        return sum(s.feasible for s in self.steps)
+
+    @property
+    def feasible(self) -> bool:
+        return self.feasible_steps == len(self.steps) and not self.interrupted
+
+    @property
+    def worst(self) -> StepMargin | None:
+        """The step of the smallest margin (a failed conic solve counts as the worst)."""
+        if not self.steps:
+            return None
+        return min(self.steps, key=lambda s: (-math.inf, s.k) if math.isnan(s.margin) else (s.margin, s.k))
+
+    @property
+    def failing_ranges(self) -> list[tuple[float, float]]:
+        ts = [s.t for s in self.steps]
+        return time_ranges(ts, [i for i, s in enumerate(self.steps) if not s.feasible])
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``--json`` object; non-finite margins are ``null`` (their ``status`` says why)."""
+        w = self.worst
+        return {
+            "steps": len(self.steps),
+            "feasible_steps": self.feasible_steps,
+            "feasible": self.feasible,
+            "worst": None if w is None else _step_json(w, index=True),
+            "failing_ranges": [[a, b] for a, b in self.failing_ranges],
+            "per_step": [_step_json(s) for s in self.steps],
+        }
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _step_json(s: StepMargin, index: bool = False) -> dict[str, Any]:
+    d: dict[str, Any] = {"step": s.k} if index else {}
+    d |= {"t": s.t, "margin": _finite_or_none(s.margin), "status": s.status, "binding": list(s.binding)}
+    return d
+
+
+def binding_names(
+    limiting: Limiting, contact_names: tuple[str, ...], joint_names: tuple[str, ...], N: int
+) -> tuple[str, ...]:
+    """One label per binding contact or torque limit (:meth:`Limiting.describe`, item by item)."""
+    items = [Limiting(contacts=(i,)) for i in limiting.contacts]
+    items += [Limiting(constraints=(k,)) for k in limiting.constraints]
+    return tuple(item.describe(contact_names, joint_names, N) for item in items)
+
+
+MarginCallback = Callable[[int, float, "Margin"], None]
+
+
+def check_feasibility(
+    scenario: Scenario,
+    *,
+    steps: int | None = None,
+    torque_limits: bool = True,
+    on_step: MarginCallback | None = None,
+    on_start: Callable[[int], None] | None = None,
+    builder: Builder | None = None,
+) -> FeasibilityReport:
+    """The exact feasibility margin (:func:`gfocli.feasibility.feasibility_margin`) of every step.
+
+    An interruption (Ctrl-C, SIGTERM) returns the steps checked so far with ``interrupted`` set.
+    """
+    from .feasibility import feasibility_margin
+
+    t_start = time.perf_counter()
+    out: list[StepMargin] = []
+    interrupted = False
+    total = 0
+    with Interrupts():
+        try:
+            if builder is None:
+                builder = make_builder(scenario)
+            total = step_count(builder, steps)
+            times = np.asarray(builder.times, dtype=float)
+            names = tuple(builder.contact_set.names)
+            joints = tuple(builder.joint_names)
+            if on_start is not None:
+                on_start(total)
+            for k in range(total):
+                problem = builder.problem(k)
+                if not torque_limits:
+                    problem = problem.without_torque_limits()
+                m = feasibility_margin(problem)
+                binding = binding_names(m.limiting, names, joints or problem.joint_names, problem.N)
+                out.append(StepMargin(k, float(times[k]), float(m.margin), m.status, binding))
+                if on_step is not None:
+                    on_step(k, float(times[k]), m)
+        except KeyboardInterrupt:
+            interrupted = True
+    return FeasibilityReport(tuple(out), total, interrupted, time.perf_counter() - t_start)
+
+
+__all__ = [
+    "EXIT_INTERRUPTED", "Builder", "FeasibilityReport", "Interrupts", "RunOptions", "RunStats", "StepMargin",
+    "binding_names", "check_feasibility", "default_output", "default_report_dir", "format_ranges",
+    "index_ranges", "load_scenario", "make_builder", "solver_settings", "run", "step_count",
+    "time_ranges",
+]

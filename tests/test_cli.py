@@ -1,0 +1,693 @@
+"""The ``gfo`` command line: commands, exit codes, files written, error text, interruption.
+
+Two kinds of tests:
+
+- with a stand-in problem builder (:class:`PinchBuilder`, a two-finger pinch whose load varies in time,
+  from ``tests/problems.py``), patched in for :func:`gfocli.pipeline.make_builder`: these exercise the
+  CLI and the run loop without a robot model, and always run;
+- on the shipped scenarios (``scenarios/allegro-pinch.yaml``, ``scenarios/bottle-pouring-n*.yaml``) through
+  the real builder: skipped, with the reason, when the scenario or ``gfocli/builder.py`` is missing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from gfocli import __version__, pipeline
+from gfocli.cli import cli, format_run_summary
+from gfocli.result import Status
+from gfocli.solvers import SolverSettings
+
+sys.path.insert(0, str(Path(__file__).parent))
+from problems import pinch_problem  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = REPO / "scenarios"
+DT = 0.01
+
+
+# -- a stand-in builder ----------------------------------------------------------------------------------
+class PinchBuilder:
+    """T steps of the pinch of ``tests/problems.py``; the mass varies smoothly in time [kg], and the
+    torque limits of the steps in ``infeasible`` are far too small to hold it."""
+
+    joint_names = ("finger_l", "finger_r")
+
+    def __init__(self, steps: int = 12, infeasible: tuple[int, ...] = (), delay: float = 0.0):
+        self.steps = steps
+        self.times = DT * np.arange(steps)
+        self.infeasible = set(infeasible)
+        self.delay = delay
+        self.contact_set = self.problem(0).contacts
+
+    def problem(self, k: int):
+        if self.delay:
+            time.sleep(self.delay)
+        mass = 0.5 + 0.1 * np.sin(2 * np.pi * self.times[k])
+        limit = 0.01 if k in self.infeasible else 1.0
+        return replace(pinch_problem(mass=mass, limit=limit), joint_names=self.joint_names)
+
+
+MINI_SCENARIO = """\
+name: mini-pinch
+robot:
+  example_robot_data: none-needed
+object:
+  mass: 0.5
+  pose: {position: [0, 0, 0], rpy: [0, 0, 0]}
+contacts:
+  - {name: left_tip, frame: left_tip, mu: 0.5, normal: {axis: z}}
+  - {name: right_tip, frame: right_tip, mu: 0.5, normal: {axis: z}}
+trajectory:
+  generator: constant
+  duration: 0.1
+solver:
+  method: gradient-flow
+  step_rule: dikin
+"""
+
+
+@pytest.fixture
+def mini(tmp_path: Path) -> Path:
+    """A scenario file that validates; its problems come from the patched-in builder."""
+    path = tmp_path / "mini.yaml"
+    path.write_text(MINI_SCENARIO)
+    return path
+
+
+@pytest.fixture
+def use_builder(monkeypatch: pytest.MonkeyPatch):
+    """Patch in a :class:`PinchBuilder` with the given arguments for the scenario loaded by the CLI."""
+
+    def use(**kwargs):
+        monkeypatch.setattr(pipeline, "make_builder", lambda scenario: PinchBuilder(**kwargs))
+
+    return use
+
+
+def invoke(*args: str, **kwargs):
+    return CliRunner().invoke(cli, [str(a) for a in args], **kwargs)
+
+
+def one_line_error(result) -> str:
+    """The stderr of a failed command, asserted to be one ``gfo: error:`` line."""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("gfo: error: "), lines[0]
+    return lines[0]
+
+
+def read(path: Path, name: str) -> np.ndarray:
+    with h5py.File(path, "r") as f:
+        return f[name][: int(f.attrs["steps_done"])]
+
+
+def attrs(path: Path) -> dict:
+    with h5py.File(path, "r") as f:
+        return dict(f.attrs)
+
+
+# -- the group -------------------------------------------------------------------------------------------
+def test_version():
+    result = invoke("--version")
+    assert result.exit_code == 0
+    assert result.stdout.strip() == f"gfo {__version__}"
+
+
+@pytest.mark.parametrize(
+    "args", [[], ["run"], ["check"], ["check", "feasibility"], ["report"]], ids=lambda a: " ".join(a) or "gfo"
+)
+def test_help_has_an_example(args):
+    result = invoke(*args, "--help")
+    assert result.exit_code == 0
+    assert "Examples:" in result.stdout and "gfo " in result.stdout.split("Examples:")[1]
+
+
+def test_usage_errors_exit_2(mini):
+    assert invoke("run").exit_code == 2  # missing argument
+    assert invoke("run", mini, "--solver", "simplex").exit_code == 2
+    assert invoke("run", mini, "--steps", "0").exit_code == 2
+    assert invoke("frobnicate").exit_code == 2
+
+
+# -- gfo run ---------------------------------------------------------------------------------------------
+def test_run_all_optimal(mini, use_builder):
+    use_builder(steps=12)
+    result = invoke("run", mini)
+    assert result.exit_code == 0, result.output
+    out = mini.with_suffix(".h5")  # default: next to the scenario, named after it
+    assert out.exists()
+    a = attrs(out)
+    assert a["steps_done"] == a["steps_total"] == 12 and bool(a["complete"])
+    assert a["scenario_yaml"] == MINI_SCENARIO
+    assert a["solver"] == "gradient-flow/dikin"
+    assert np.all(read(out, "solver/status") == Status.OPTIMAL)
+    np.testing.assert_allclose(read(out, "time"), DT * np.arange(12))
+    # balance G c = h_e, from the stored problem, for every step
+    c = read(out, "contact/wrench").reshape(12, -1)
+    G, h_e = read(out, "problem/grasp_matrix"), read(out, "problem/wrench")
+    assert np.max(np.abs(np.einsum("kij,kj->ki", G, c) - h_e)) < 1e-8
+    assert "mini-pinch: 12 steps solved with gradient-flow/dikin" in result.stdout
+    assert "status: 12 optimal" in result.stdout
+    assert "building problems" in result.stdout and "solving" in result.stdout and "writing" in result.stdout
+
+
+def test_run_options_override_the_scenario(mini, use_builder, tmp_path):
+    use_builder(steps=20)
+    out = tmp_path / "sub" / "newton.h5"
+    result = invoke(
+        "run",
+        mini,
+        "-o",
+        out,
+        "--solver",
+        "newton",
+        "--steps",
+        "5",
+        "--no-store-problem",
+        "--tol",
+        "1e-9",
+        "--no-torque-limits",
+    )
+    assert result.exit_code == 0, result.output
+    a = attrs(out)
+    assert a["solver"] == "newton" and a["steps_total"] == a["steps_done"] == 5
+    with h5py.File(out, "r") as f:
+        assert "problem/grasp_matrix" not in f
+        assert not np.any(f["problem/active"][:5])  # --no-torque-limits: no active constraint
+    assert "5 steps solved with newton" in result.stdout
+
+
+def test_run_infeasible_steps_exit_1(mini, use_builder):
+    use_builder(steps=12, infeasible=(3, 4, 5, 8))
+    result = invoke("run", mini)
+    assert result.exit_code == 1, result.output
+    out = mini.with_suffix(".h5")
+    status = read(out, "solver/status")
+    assert list(np.flatnonzero(status == Status.INFEASIBLE)) == [3, 4, 5, 8]
+    assert np.all(np.isnan(read(out, "contact/wrench")[[3, 4, 5, 8]]))
+    assert np.all(status[[0, 1, 2, 6, 7, 9, 10, 11]] == Status.OPTIMAL)  # the run went on
+    assert bool(attrs(out)["complete"])
+    assert "status: 8 optimal, 4 infeasible" in result.stdout
+    assert "infeasible at t = 0.03-0.05, 0.08 s" in result.stdout
+
+
+def test_run_quiet_prints_nothing(mini, use_builder):
+    use_builder(steps=3)
+    result = invoke("-q", "run", mini)
+    assert result.exit_code == 0
+    assert result.stdout == "" and result.stderr == ""
+
+
+def test_run_warm_start(mini, use_builder, tmp_path):
+    use_builder(steps=6)
+    warm, cold = tmp_path / "warm.h5", tmp_path / "cold.h5"
+    assert invoke("run", mini, "-o", warm).exit_code == 0
+    assert invoke("run", mini, "-o", cold, "--no-warm-start").exit_code == 0
+    # a warm start skips the initial-point flow after the first step
+    assert np.all(read(warm, "solver/iterations_initial")[1:] == 0)
+    assert np.all(read(cold, "solver/iterations_initial") > 0)
+    np.testing.assert_allclose(read(warm, "contact/wrench"), read(cold, "contact/wrench"), atol=1e-6)
+
+
+def test_run_missing_file_exit_2(tmp_path):
+    result = invoke("run", tmp_path / "nope.yaml")
+    assert result.exit_code == 2
+    line = one_line_error(result)
+    assert "nope.yaml" in line and "cannot read" in line
+
+
+def test_run_bad_key_exit_2(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(MINI_SCENARIO.replace("contacts:", "contactz:"))
+    result = invoke("run", path)
+    assert result.exit_code == 2
+    line = one_line_error(result)
+    assert "contactz" in line and "bad.yaml" in line
+    assert not path.with_suffix(".h5").exists()
+
+
+def test_run_bad_solver_setting_exit_2(mini, use_builder):
+    use_builder(steps=3)
+    mini.write_text(MINI_SCENARIO.replace("step_rule: dikin", "step_rule: dikin\n  tol: -1"))
+    result = invoke("run", mini)
+    assert result.exit_code == 2
+    assert "tol" in one_line_error(result)
+
+
+def test_internal_error_exit_3_and_debug(mini, monkeypatch):
+    def broken(scenario):
+        raise RuntimeError("kaputt")
+
+    monkeypatch.setattr(pipeline, "make_builder", broken)
+    result = invoke("run", mini)
+    assert result.exit_code == 3
+    lines = result.stderr.strip().splitlines()
+    assert lines == ["gfo: internal error: RuntimeError: kaputt; run with --debug for the traceback"]
+    result = invoke("--debug", "run", mini)
+    assert isinstance(result.exception, RuntimeError)  # --debug lets the traceback through
+
+
+def test_gfo_error_with_debug_raises(tmp_path):
+    from gfocli.exceptions import ScenarioError
+
+    result = invoke("--debug", "run", tmp_path / "nope.yaml")
+    assert isinstance(result.exception, ScenarioError)
+
+
+# -- the run loop ----------------------------------------------------------------------------------------
+def test_pipeline_interrupt_keeps_completed_steps(mini, tmp_path):
+    """A KeyboardInterrupt inside the loop (what SIGINT/SIGTERM raise) closes the file as partial."""
+    scenario = pipeline.load_scenario(mini)
+    out = tmp_path / "partial.h5"
+
+    def stop_after_7(k, t, result):
+        if k == 6:
+            raise KeyboardInterrupt
+
+    stats = pipeline.run(
+        scenario,
+        SolverSettings(),
+        pipeline.RunOptions(out, flush_every_steps=3),
+        on_step=stop_after_7,
+        builder=PinchBuilder(steps=20),
+    )
+    assert stats.interrupted and stats.steps_done == 7 and stats.steps_total == 20
+    assert not stats.all_optimal
+    a = attrs(out)
+    assert a["steps_done"] == 7 and not bool(a["complete"])
+    pipeline.run(
+        scenario, SolverSettings(), pipeline.RunOptions(tmp_path / "full.h5", steps=7), builder=PinchBuilder(steps=20)
+    )
+    np.testing.assert_allclose(
+        read(out, "contact/wrench"), read(tmp_path / "full.h5", "contact/wrench"), rtol=0, atol=1e-9
+    )
+
+
+def test_signal_during_a_write_waits_for_the_step(mini, tmp_path, monkeypatch):
+    """SIGINT arriving while a step is written (here: the flush of steps 3-5) lands after the write."""
+    from gfocli.results import ResultsWriter
+
+    write_step = ResultsWriter.write_step
+
+    def write_step_then_signal(self, k, t, problem, result):
+        if k == 5:
+            signal.raise_signal(signal.SIGINT)  # handled (deferred) before the write below starts
+        write_step(self, k, t, problem, result)
+
+    monkeypatch.setattr(ResultsWriter, "write_step", write_step_then_signal)
+    out, full = tmp_path / "partial.h5", tmp_path / "full.h5"
+    scenario = pipeline.load_scenario(mini)
+    stats = pipeline.run(
+        scenario, SolverSettings(), pipeline.RunOptions(out, flush_every_steps=3), builder=PinchBuilder(steps=20)
+    )
+    assert stats.interrupted and stats.steps_done == 6 and stats.status_counts == {"optimal": 6}
+    assert attrs(out)["steps_done"] == 6
+    monkeypatch.setattr(ResultsWriter, "write_step", write_step)
+    pipeline.run(scenario, SolverSettings(), pipeline.RunOptions(full, steps=6), builder=PinchBuilder(steps=20))
+    np.testing.assert_allclose(read(out, "contact/wrench"), read(full, "contact/wrench"), rtol=0, atol=1e-9)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_run_stats_and_summary(mini, tmp_path):
+    scenario = pipeline.load_scenario(mini)
+    stats = pipeline.run(
+        scenario,
+        SolverSettings(),
+        pipeline.RunOptions(tmp_path / "r.h5"),
+        builder=PinchBuilder(steps=10, infeasible=(0, 9)),
+    )
+    assert stats.steps_done == stats.steps_total == 10 and not stats.interrupted
+    assert stats.status_counts == {"optimal": 8, "infeasible": 2}
+    assert stats.not_optimal == {"infeasible": [(0.0, 0.0), (0.09, 0.09)]}
+    assert stats.not_optimal_steps == (0, 9)
+    assert min(stats.build_time, stats.solve_time, stats.write_time) > 0
+    assert stats.build_time + stats.solve_time + stats.write_time <= stats.wall_time
+    text = format_run_summary("x", stats)
+    assert "infeasible at t = 0, 0.09 s" in text
+
+
+def test_solver_overrides(mini):
+    from gfocli.solvers.settings import DEFAULT_TOL
+
+    sc = pipeline.load_scenario(mini)
+    s = pipeline.solver_settings(sc, method="newton", step_rule=None, tol=None, warm_start=False)
+    assert s.method == "newton" and s.tol == DEFAULT_TOL["newton"] and not s.warm_start
+    assert s.step_rule == "dikin"  # not given: the scenario's
+    assert pipeline.solver_settings(sc, method="newton", tol=1e-5).tol == 1e-5
+    mini.write_text(MINI_SCENARIO.replace("step_rule: dikin", "step_rule: dikin\n  tol: 1.0e-6"))
+    sc = pipeline.load_scenario(mini)
+    assert pipeline.solver_settings(sc, method="newton").tol == 1e-6  # the scenario's own tol stays
+
+
+def test_ranges():
+    assert pipeline.index_ranges([8, 0, 1, 2, 5, 7]) == [(0, 2), (5, 5), (7, 8)]
+    assert pipeline.index_ranges([]) == []
+    assert pipeline.time_ranges([0.0, 0.1, 0.2, 0.3], [1, 2]) == [(0.1, 0.2)]
+    assert pipeline.format_ranges([(0.1, 0.2), (0.5, 0.5)]) == "0.1-0.2, 0.5 s"
+    assert pipeline.default_output("scenarios/x.yaml") == Path("scenarios/x.h5")
+    assert pipeline.default_report_dir("runs/x.h5") == Path("runs/x-report")
+
+
+# -- interruption by a signal, in a subprocess -----------------------------------------------------------
+DRIVER = """\
+import sys
+sys.path[:0] = [{repo!r}, {tests!r}]
+from gfocli import pipeline
+from test_cli import PinchBuilder
+pipeline.make_builder = lambda scenario: PinchBuilder(steps={steps}, delay={delay})
+from gfocli.cli import main
+sys.argv = ["gfo"] + sys.argv[1:]
+main()
+"""
+
+
+def _steps_done_while_written(path: Path) -> int:
+    """``steps_done`` of a file another process is writing (as a SWMR reader, or without file locking
+    if the writer is not in SWMR mode yet); 0 when it cannot be read at this moment."""
+    for kwargs in ({"swmr": True}, {"locking": False}):
+        try:
+            with h5py.File(path, "r", **kwargs) as f:
+                return int(f.attrs["steps_done"])
+        except (OSError, KeyError, ValueError):  # created but not yet flushed, or mid-flush
+            continue
+    return 0
+
+
+def _wait_for_steps(proc: subprocess.Popen, out: Path, timeout: float = 60.0) -> int:
+    """Poll the results file (read-only, without HDF5 file locking) until it shows steps_done > 0."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        if out.exists():
+            done = _steps_done_while_written(out)
+            if done > 0:
+                return done
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("no steps on disk in time")
+
+
+def _interrupt(cmd: list[str], out: Path, sig: int, env: dict | None = None) -> tuple[int, str]:
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+    try:
+        _wait_for_steps(proc, out)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_leaves_readable_partial_file(mini, tmp_path, sig):
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=100_000, delay=0.002))
+    out = tmp_path / "interrupted.h5"
+    code, stderr = _interrupt(
+        [sys.executable, str(driver), "run", str(mini), "-o", str(out), "--flush-every", "5"], out, sig
+    )
+    assert code == 130, stderr
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        done = rf.steps_done
+        assert 0 < done < 100_000 and rf.partial and rf.steps_total == 100_000
+        c = rf.read("contact/wrench")
+    assert f"saved {done} of 100000 steps" in stderr
+    # the completed steps are those of a full run of as many steps
+    full = tmp_path / "full.h5"
+    scenario = pipeline.load_scenario(mini)
+    pipeline.run(scenario, SolverSettings(), pipeline.RunOptions(full, steps=done), builder=PinchBuilder(steps=100_000))
+    np.testing.assert_allclose(c, read(full, "contact/wrench"), rtol=0, atol=1e-9)
+
+
+# -- gfo check feasibility -------------------------------------------------------------------------------
+def test_check_feasible(mini, use_builder):
+    use_builder(steps=8)
+    result = invoke("check", "feasibility", mini)
+    assert result.exit_code == 0, result.output
+    assert "mini-pinch: 8 of 8 steps feasible" in result.stdout
+    assert "worst step: t = " in result.stdout
+    assert "binding there: contact left_tip, contact right_tip" in result.stdout
+
+
+def test_check_infeasible_text_and_json(mini, use_builder):
+    use_builder(steps=10, infeasible=(2, 3, 7))
+    result = invoke("check", "feasibility", mini)
+    assert result.exit_code == 1, result.output
+    assert "7 of 10 steps feasible" in result.stdout
+    assert "infeasible at t = 0.02-0.03, 0.07 s" in result.stdout
+    assert "joint finger_l (upper limit)" in result.stdout
+
+    result = invoke("check", "feasibility", mini, "--json", "--steps", "5")
+    assert result.exit_code == 1
+    data = json.loads(result.stdout)
+    assert data["steps"] == 5 and data["feasible_steps"] == 3 and data["feasible"] is False
+    assert data["failing_ranges"] == [[0.02, 0.03]]
+    assert data["worst"]["step"] in (2, 3) and data["worst"]["margin"] < 0
+    assert len(data["per_step"]) == 5
+    for k, s in enumerate(data["per_step"]):
+        assert s["t"] == pytest.approx(DT * k)
+        assert (s["margin"] > 0) == (k not in (2, 3))
+        assert s["status"] == "solved"
+        assert "contact left_tip" in s["binding"]
+    # the margin of a pinch with tiny limits: the torque limits bind
+    assert "joint finger_r (upper limit)" in data["per_step"][2]["binding"]
+
+
+def test_check_verbose_table_and_quiet(mini, use_builder):
+    use_builder(steps=4, infeasible=(1,))
+    result = invoke("-v", "-v", "check", "feasibility", mini)
+    assert result.exit_code == 1
+    rows = [line.split() for line in result.stdout.splitlines() if line.strip()[:1].isdigit()]
+    assert [int(r[0]) for r in rows] == [0, 1, 2, 3]
+    assert float(rows[1][2]) < 0 < float(rows[0][2])
+    result = invoke("-q", "check", "feasibility", mini)
+    assert result.exit_code == 1 and result.stdout == ""
+
+
+def test_run_verbose_names_the_failing_steps(mini, use_builder):
+    use_builder(steps=4, infeasible=(2,))
+    result = invoke("-vv", "run", mini)
+    assert result.exit_code == 1
+    assert "step 2 (t = 0.02 s): infeasible: no strictly feasible contact wrenches" in result.stderr
+
+
+def test_check_missing_file_exit_2(tmp_path):
+    result = invoke("check", "feasibility", tmp_path / "nope.yaml", "--json")
+    assert result.exit_code == 2
+    assert "nope.yaml" in one_line_error(result)
+    assert result.stdout == ""
+
+
+# -- gfo report ------------------------------------------------------------------------------------------
+def _report_available() -> bool:
+    try:
+        from gfocli.report import format_summary, make_report, summarise  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_report = pytest.mark.skipif(not _report_available(), reason="gfocli/report/ is not there yet")
+
+
+@needs_report
+def test_report_writes_html_and_png(mini, use_builder, tmp_path):
+    use_builder(steps=10, infeasible=(4,))
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    assert invoke("run", mini, "-o", a).exit_code == 1
+    assert invoke("run", mini, "-o", b, "--solver", "newton").exit_code == 1
+    result = invoke("report", a, b, "--label", "dikin", "--label", "newton")
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "a-report"  # default: next to the first file
+    htmls = list(out.glob("*.html"))
+    pngs = list(out.rglob("*.png"))
+    assert len(htmls) == 1 and pngs
+    assert str(htmls[0]) in result.stdout
+    assert all(str(p) in result.stdout for p in pngs)
+
+    other = tmp_path / "elsewhere"
+    result = invoke("report", a, "--out", other)
+    assert result.exit_code == 0, result.output
+    assert list(other.glob("*.html")) and list(other.rglob("*.png"))
+
+
+@needs_report
+def test_report_partial_file(mini, tmp_path):
+    out = tmp_path / "partial.h5"
+
+    def stop(k, t, result):
+        if k == 4:
+            raise KeyboardInterrupt
+
+    pipeline.run(
+        pipeline.load_scenario(mini),
+        SolverSettings(),
+        pipeline.RunOptions(out),
+        on_step=stop,
+        builder=PinchBuilder(steps=20),
+    )
+    result = invoke("report", out)
+    assert result.exit_code == 0, result.output
+    assert "partial" in result.stdout.lower()
+
+
+def test_report_errors_exit_2(tmp_path):
+    result = invoke("report", tmp_path / "missing.h5")
+    assert result.exit_code == 2
+    assert "missing.h5" in one_line_error(result)
+    not_h5 = tmp_path / "x.h5"
+    not_h5.write_text("hello")
+    result = invoke("report", not_h5)
+    assert result.exit_code == 2
+    one_line_error(result)
+    assert invoke("report", not_h5, "--label", "a", "--label", "b").exit_code == 2
+
+
+# -- the shipped scenarios, through the real builder ------------------------------------------------------
+def _needs(*names: str):
+    missing = [n for n in names if not (SCENARIOS / n).exists()]
+    if not (REPO / "gfocli" / "builder.py").exists():
+        missing.append("gfocli/builder.py")
+    return pytest.mark.skipif(bool(missing), reason=f"not there yet: {', '.join(missing)}")
+
+
+def _first_scenario(longest: bool = False) -> Path | None:
+    names = ("allegro-pinch.yaml", "bottle-pouring-n6.yaml", "bottle-pouring-n10.yaml")
+    for name in reversed(names) if longest else names:
+        if (SCENARIOS / name).exists():
+            return SCENARIOS / name
+    return None
+
+
+needs_real = pytest.mark.skipif(
+    _first_scenario() is None or not (REPO / "gfocli" / "builder.py").exists(),
+    reason="no shipped scenario (scenarios/allegro-pinch.yaml, bottle-pouring-n*.yaml) or no gfocli/builder.py yet",
+)
+
+PATH_KEYS = (("robot", "urdf"), ("trajectory", "file"), ("wrench", "table"))
+
+
+def _copy_scenario(src: Path, dst: Path, edit=None) -> Path:
+    """Copy a scenario elsewhere with its relative file paths made absolute, optionally edited."""
+    data = yaml.safe_load(src.read_text())
+    for block, key in PATH_KEYS:
+        value = (data.get(block) or {}).get(key)
+        if isinstance(value, str) and not Path(value).is_absolute():
+            data[block][key] = str((src.parent / value).resolve())
+    dirs = (data.get("robot") or {}).get("package_dirs")
+    if dirs:
+        dirs = [dirs] if isinstance(dirs, str) else dirs
+        data["robot"]["package_dirs"] = [str((src.parent / d).resolve()) for d in dirs]
+    if edit:
+        edit(data)
+    dst.write_text(yaml.safe_dump(data, sort_keys=False))
+    return dst
+
+
+@needs_real
+def test_real_run_few_steps(tmp_path):
+    src = _first_scenario()
+    out = tmp_path / "real.h5"
+    result = invoke("run", src, "-o", out, "--steps", "5")
+    assert result.exit_code in (0, 1), result.output
+    a = attrs(out)
+    assert a["steps_done"] == 5 and bool(a["complete"])
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        assert (result.exit_code == 0) == bool(np.all(rf.status == Status.OPTIMAL))
+        for k in np.flatnonzero(rf.status == Status.OPTIMAL):
+            problem = rf.problem(int(k))
+            scale = max(1.0, float(np.max(np.abs(problem.h_e))))
+            assert np.max(np.abs(problem.G @ rf.c[k] - problem.h_e)) < 1e-6 * scale  # balance, eq. (1)
+            assert np.all(problem.residuals(rf.c[k])[problem.active] > 0)  # strictly inside the limits
+
+
+@needs_real
+def test_real_tiny_torque_limits_exit_1(tmp_path):
+    def squash(data):
+        data["torque_limits"] = {"default": 1e-6}
+
+    path = _copy_scenario(_first_scenario(), tmp_path / "weak.yaml", squash)
+    result = invoke("run", path, "--steps", "3")
+    assert result.exit_code == 1, result.output
+    assert np.all(read(path.with_suffix(".h5"), "solver/status") == Status.INFEASIBLE)
+    assert "infeasible at t = " in result.stdout
+
+    result = invoke("check", "feasibility", path, "--steps", "3", "--json")
+    assert result.exit_code == 1
+    data = json.loads(result.stdout)
+    assert data["feasible_steps"] == 0 and data["failing_ranges"]
+
+
+@needs_real
+def test_real_bad_key(tmp_path):
+    def typo(data):
+        data["trajectorie"] = data.pop("trajectory")
+
+    path = _copy_scenario(_first_scenario(), tmp_path / "typo.yaml", typo)
+    result = invoke("check", "feasibility", path)
+    assert result.exit_code == 2
+    assert "trajectorie" in one_line_error(result)
+
+
+@needs_real
+def test_real_check_feasibility(tmp_path):
+    result = invoke("check", "feasibility", _first_scenario(), "--steps", "3", "--json")
+    assert result.exit_code in (0, 1), result.output
+    data = json.loads(result.stdout)
+    assert data["steps"] == 3 and len(data["per_step"]) == 3
+
+
+@needs_real
+@pytest.mark.slow
+def test_real_sigint_partial_file_matches_full_run(tmp_path):
+    src = _first_scenario(longest=True)
+    out = tmp_path / "interrupted.h5"
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code, stderr = _interrupt(
+        [sys.executable, "-m", "gfocli.cli", "run", str(src), "-o", str(out), "--flush-every", "2"],
+        out,
+        signal.SIGINT,
+        env=env,
+    )
+    if code == 0:
+        pytest.skip("the run finished before the interrupt; the scenario is too short for this test")
+    assert code == 130, stderr
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        done = rf.steps_done
+        assert done > 0 and rf.partial
+        c = rf.read("contact/wrench")
+    full = tmp_path / "full.h5"
+    result = invoke("run", src, "-o", full, "--steps", str(done))
+    assert result.exit_code in (0, 1), result.output
+    np.testing.assert_allclose(c, read(full, "contact/wrench"), rtol=0, atol=1e-9)
+
+
+def test_mini_scenario_text_is_valid():
+    """The stand-in scenario is valid YAML for the real loader (guards the tests above)."""
+    from gfocli.scenario import Scenario
+
+    sc = Scenario.from_text(textwrap.dedent(MINI_SCENARIO), "mini.yaml")
+    assert sc.name == "mini-pinch"
