@@ -363,12 +363,20 @@ class ProblemBuilder:
                     f"{c.key}.normal", f"at step {k} the contact point is on the normal's target point"
                 )
             z[pt] = d / norm[:, None]
-        # tangent x: the robot frame's x axis on the tangent plane, its y axis where x is the normal
-        x = R_f[:, :, 0] - np.einsum("ni,ni->n", R_f[:, :, 0], z)[:, None] * z
+        # tangent x: a hint axis projected on the tangent plane. A normal fixed in the object frame takes
+        # the object's z axis (x where z is the normal), so that a contact fixed on the object has a
+        # fixed contact frame and G is constant however the finger rolls; a normal along a robot-frame
+        # axis takes the robot frame's x axis (y where x is the normal).
+        in_object = obj | pt
+        hint = R_f[:, :, 0].copy()
+        fallback = R_f[:, :, 1].copy()
+        hint[in_object] = R_o[:, 2]
+        fallback[in_object] = R_o[:, 0]
+        x = hint - np.einsum("ni,ni->n", hint, z)[:, None] * z
         nx = np.linalg.norm(x, axis=1)
         bad = nx < _TANGENT_EPS
         if bad.any():
-            y_f = R_f[bad, :, 1]
+            y_f = fallback[bad]
             x[bad] = y_f - np.einsum("ni,ni->n", y_f, z[bad])[:, None] * z[bad]
             nx[bad] = np.linalg.norm(x[bad], axis=1)
         x /= nx[:, None]

@@ -347,12 +347,12 @@ def test_solver_overrides(mini):
 
     sc = pipeline.load_scenario(mini)
     s = pipeline.solver_settings(sc, method="newton", step_rule=None, tol=None, warm_start=False)
-    assert s.method == "newton" and s.tol == DEFAULT_TOL["newton"] and not s.warm_start
+    assert s.method == "newton" and s.tolerance == DEFAULT_TOL["newton"] and not s.warm_start
     assert s.step_rule == "dikin"  # not given: the scenario's
-    assert pipeline.solver_settings(sc, method="newton", tol=1e-5).tol == 1e-5
+    assert pipeline.solver_settings(sc, method="newton", tol=1e-5).tolerance == 1e-5
     mini.write_text(MINI_SCENARIO.replace("step_rule: dikin", "step_rule: dikin\n  tol: 1.0e-6"))
     sc = pipeline.load_scenario(mini)
-    assert pipeline.solver_settings(sc, method="newton").tol == 1e-6  # the scenario's own tol stays
+    assert pipeline.solver_settings(sc, method="newton").tolerance == 1e-6  # the scenario's own tol stays
 
 
 def test_ranges():

@@ -61,6 +61,7 @@ def gradient_flow(
     for k in range(max_iter + 1):
         grad = cost.gradient(c)
         d = projector(-grad)
+        d -= projector.G_pinv @ (problem.G @ d)  # balance-exact direction (see newton.py)
         slope = float(grad @ d)
         floor = not slope < -1e-15 * max(abs(phi), 1.0)  # no descent left above rounding
         # the residual costs an nm-size factorisation: check it every few steps, at a floor, at the end

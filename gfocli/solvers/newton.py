@@ -40,13 +40,27 @@ def newton_direction(problem: GraspProblem, cost: Cost, c: Array) -> tuple[Array
     return d, g
 
 
-def newton(problem: GraspProblem, cost: Cost, c0: Array, tol: float = 1e-8, max_iter: int = 100) -> Iterate:
-    """Damped Newton from a strictly feasible ``c0`` until the KKT residual is below tol."""
+def newton(
+    problem: GraspProblem,
+    cost: Cost,
+    c0: Array,
+    tol: float = 1e-10,
+    max_iter: int = 100,
+    G_pinv: Array | None = None,
+) -> Iterate:
+    """Damped Newton from a strictly feasible ``c0`` until the KKT residual is below tol.
+
+    Each direction is projected onto ``G dc = 0`` once more with ``G^+``: near the optimum the gradient is
+    dominated by ``G^T nu`` (the load), so a rounding-level balance error in the direction, times the
+    large multiplier, would otherwise swamp the true slope and stop the line search early.
+    """
+    G_pinv = np.linalg.pinv(problem.G) if G_pinv is None else G_pinv
     c = np.array(c0, dtype=float)
     phi = cost.value(c)
     kkt = math.inf
     for k in range(max_iter + 1):
         d, g = newton_direction(problem, cost, c)
+        d -= G_pinv @ (problem.G @ d)
         kkt = kkt_residual(cost, c, g)
         if kkt <= tol:
             return Iterate(c, phi, kkt, k, True)

@@ -83,7 +83,9 @@ def solve(
         c0 = ip.c
 
     if settings.method == "newton":
-        it: Iterate = newton(problem, cost, c0, tol=settings.tolerance, max_iter=settings.max_iter)
+        it: Iterate = newton(
+            problem, cost, c0, tol=settings.tolerance, max_iter=settings.max_iter, G_pinv=G_pinv
+        )
     else:
         it = gradient_flow(
             cost, flow_projector(), c0, step_rule=settings.step_rule, tol=settings.tolerance,
