@@ -45,7 +45,8 @@ class SequenceSolver:
     """Solves consecutive steps, carrying warm starts and the active torque constraints.
 
     - Warm start (``warm_start``): the start of step j is the linear prediction ``2 c_{j-1} - c_{j-2}``
-      of the optimum's motion when both previous steps were feasible, else ``c_{j-1}``, else the
+      of the optimum's motion when both previous steps were feasible (``predictor``), else ``c_{j-1}``,
+      else the self-evaluation walk of eqs. (29)-(33) from step j-1 (``self_evaluation``), else the
       initial-point flow (27). The prediction matters for the gradient flows: they converge linearly and
       at 1 kHz the optimum moves mostly along their slow directions, which the prediction follows.
       Every candidate is checked for strict feasibility before use (:func:`gfocli.solvers.solve`).
@@ -59,18 +60,20 @@ class SequenceSolver:
         self.settings = settings
         self._history: list[Array] = []
         self._active: NDArray[np.bool_] | None = None
+        self._previous: GraspProblem | None = None
 
     def reset(self) -> None:
         """Forget the previous steps (the next step starts from the initial point, all limits active)."""
         self._history.clear()
         self._active = None
+        self._previous = None
 
     def candidates(self) -> list[Array]:
         """Warm-start candidates for the next step, best first."""
         if not self.settings.warm_start or not self._history:
             return []
         last = self._history[-1]
-        if len(self._history) >= 2:
+        if len(self._history) >= 2 and self.settings.predictor:
             return [2.0 * last - self._history[-2], last]
         return [last]
 
@@ -80,19 +83,23 @@ class SequenceSolver:
         if selecting and self._active is not None and self._active.shape == problem.active.shape:
             problem = problem.with_active(self._active & problem.active)
         limited = np.concatenate([np.isfinite(problem.tau_L), np.isfinite(problem.tau_H)])
-        result = solve(problem, s, self.candidates())
+        previous = None
+        if s.warm_start and self._history and self._previous is not None:
+            previous = (self._previous, self._history[-1])
+        result = solve(problem, s, self.candidates(), previous)
         resolves = 0
         while selecting and s.resolve_violations and result.feasible:
             violated = limited & ~problem.active & ~(result.tau_R > 0)
             if not np.any(violated):
                 break
             problem = problem.with_active(problem.active | violated)
-            result = solve(problem, s, [result.c, *self.candidates()])
+            result = solve(problem, s, [result.c, *self.candidates()], previous)
             resolves += 1
         if selecting:
             result = replace(result, info={**result.info, "resolves": resolves})
         if result.feasible and result.c.shape == (problem.nm,):
             self._history = [*self._history[-1:], np.asarray(result.c)]
+            self._previous = problem
             if selecting:
                 self._active = select_constraints(
                     result.tau_R, problem.tau_range, float(s.sigma_tau), s.hysteresis, problem.active

@@ -34,6 +34,10 @@ class SolverSettings:
             ``None`` keeps every torque constraint active.
         hysteresis: width of the hysteresis band of the selection [-].
         warm_start: start each step from the previous one's solution (Section VI-C).
+        predictor: with warm_start, try the linear prediction ``2 c_{j-1} - c_{j-2}`` first.
+        self_evaluation: with warm_start, when the previous solution is not strictly feasible, walk to
+            the new step by the initial-point self-evaluation of eqs. (29)-(33) before falling back to
+            the initial-point flow (27).
         resolve_violations: after a solve with deactivated limits, activate any violated one and solve
             again.
         split: solve the two hands separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
@@ -52,6 +56,8 @@ class SolverSettings:
     sigma_tau: float | None = None
     hysteresis: float = 0.05
     warm_start: bool = True
+    predictor: bool = True
+    self_evaluation: bool = True
     resolve_violations: bool = True
     split: str | None = None
     workers: int = 1

@@ -17,6 +17,7 @@ from .gradient_flow import gradient_flow
 from .initial_point import find_initial_point
 from .newton import newton
 from .projection import FlowProjector
+from .self_evaluation import self_evaluate
 from .settings import SolverSettings
 
 
@@ -34,6 +35,7 @@ def solve(
     problem: GraspProblem,
     settings: SolverSettings | None = None,
     c_start: Array | Sequence[Array] | None = None,
+    previous: tuple[GraspProblem, Array] | None = None,
 ) -> SolveResult:
     """Optimal contact wrenches of one step (eqs. 18-27), or an infeasible verdict.
 
@@ -41,8 +43,10 @@ def solve(
         problem: the step.
         settings: solver settings (method, step rule, tolerances).
         c_start: a previous solution to warm-start from, or several candidates in order of preference;
-            the first that, moved onto ``G c = h_e``, is strictly feasible is used; when none is, the
-            initial-point flow (27) runs.
+            the first that, moved onto ``G c = h_e``, is strictly feasible is used.
+        previous: the previous step's problem and optimum; when no candidate is strictly feasible the
+            self-evaluation of eqs. (29)-(33) walks from it (``settings.self_evaluation``). When that
+            fails too, the initial-point flow (27) runs.
     """
     settings = settings or SolverSettings()
     t0 = time.perf_counter()
@@ -67,12 +71,19 @@ def solve(
         if cost.is_interior(c_try):
             c0 = c_try
             break
+    if c0 is None and previous is not None and settings.self_evaluation:
+        se = self_evaluate(
+            problem, previous[0], previous[1], settings.method, settings.step_rule, settings.max_iter_initial
+        )
+        init_iters += se.iterations
+        if se.c is not None:
+            c0, init_method = se.c, "self-evaluation"
     if c0 is None:
         try:
             ip = find_initial_point(problem, cost, flow_projector(), max_iter=settings.max_iter_initial)
         except ProblemError as err:
             return _failed(problem, Status.NUMERICAL_ERROR, str(err), t0, label)
-        init_iters, init_method = ip.iterations, ip.method
+        init_iters, init_method = init_iters + ip.iterations, ip.method
         if ip.c is None:
             return _failed(
                 problem, Status.INFEASIBLE,
