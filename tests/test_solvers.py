@@ -208,3 +208,39 @@ def test_infeasible_verdicts_agree_with_an_socp(seed, n, overload):
         assert result.status == Status.INFEASIBLE
         assert np.all(np.isnan(result.c))
         assert result.lambda_min == pytest.approx(margin, rel=1e-4, abs=1e-7)
+
+
+@pytest.mark.parametrize("step_rule", ["euler", "dikin"])
+@pytest.mark.parametrize("limits", ["none", "random"])
+def test_affine_decomposition_flow(step_rule, limits):
+    """Eq. (28): iterating on c with Qbar keeps the balance and the limits and approaches the optimum.
+
+    Without torque constraints Qbar is Q and the flow converges. With them, Qbar's direction turns
+    orthogonal to the gradient before the optimum (its fixed point is not eq. (23)'s): the flow stops
+    with no descent left, about 1e-7 above the optimal cost, and says so in its status.
+    """
+    problem = random_grasp(np.random.default_rng(21), 5, "pcwf", N=10, limits=limits)
+    settings = SolverSettings(method="gradient-flow", step_rule=step_rule, affine_decomposition=True, max_iter=20000)
+    result = solve(problem, settings)
+    assert_physics(problem, result)
+    best = solve(problem, SOLVERS["newton"]).objective
+    if limits == "none":
+        assert result.status == Status.OPTIMAL
+        assert result.objective == pytest.approx(best, rel=1e-9)
+    else:
+        assert result.status in (Status.OPTIMAL, Status.MAX_ITERATIONS)
+        assert best <= result.objective <= best * (1 + 1e-6)
+
+
+def test_decomposed_projector_matches_Q_without_torque_limits():
+    """With no torque constraint, Qbar is the c-part of Q exactly (both are the M_G projection)."""
+    from gfocli.solvers.projection import DecomposedProjector, FlowProjector
+
+    problem = random_grasp(np.random.default_rng(8), 6, "mixed", N=12, limits="none")
+    c = solve(problem, SOLVERS["newton"]).c * 1.1
+    c = c + np.linalg.pinv(problem.G) @ (problem.h_e - problem.G @ c)
+    cost = Cost(problem)
+    xi = cost.xi_X(c)
+    a = DecomposedProjector(problem, cost).project_xi(xi)
+    b = FlowProjector(problem, cost).project_xi(xi)
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(b).max())

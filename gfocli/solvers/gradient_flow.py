@@ -23,7 +23,7 @@ import numpy as np
 from ..cost import Cost
 from .base import Array, Iterate, kkt_residual
 from .linesearch import exact_step
-from .projection import FlowProjector
+from .projection import DecomposedProjector, FlowProjector
 from .settings import ROUNDING_TOL
 
 #: iterations between evaluations of the KKT residual
@@ -46,7 +46,7 @@ def x_norm(cost: Cost, c: Array) -> float:
 
 def gradient_flow(
     cost: Cost,
-    projector: FlowProjector,
+    projector: FlowProjector | DecomposedProjector,
     c0: Array,
     step_rule: str = "dikin",
     tol: float = 1e-6,
@@ -60,7 +60,7 @@ def gradient_flow(
     problem = cost.problem
     for k in range(max_iter + 1):
         grad = cost.gradient(c)
-        d = projector(-grad)
+        d = projector.project_xi(cost.xi_X(c)) if projector.uses_xi else projector(-grad)
         d -= projector.G_pinv @ (problem.G @ d)  # balance-exact direction (see newton.py)
         slope = float(grad @ d)
         floor = not slope < -1e-15 * max(abs(phi), 1.0)  # no descent left above rounding

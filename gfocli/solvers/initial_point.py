@@ -24,7 +24,7 @@ from ..cost import Cost
 from ..feasibility import binding, feasibility_margin
 from ..problem import GraspProblem
 from ..result import Limiting
-from .projection import FlowProjector
+from .projection import DecomposedProjector, FlowProjector
 
 Array = NDArray[np.float64]
 
@@ -112,7 +112,7 @@ def force_scale(problem: GraspProblem, cost: Cost) -> float:
 def minimum_eigen_flow(
     problem: GraspProblem,
     cost: Cost,
-    projector: FlowProjector,
+    projector: FlowProjector | DecomposedProjector,
     c0: Array | None = None,
     max_iter: int = 200,
     target: float = 0.0,
@@ -136,16 +136,16 @@ def minimum_eigen_flow(
         p, t = cost.split(c)
         cone_min = pauli.eig_min(p)
         i_cone = int(np.argmin(cone_min))
-        # xi(v v^T) through its gradient form: grad_c lambda of the minimal block
+        # xi(v v^T) of the minimal block: e_j for a torque residual; for a cone block M_G grad_c lambda,
+        # with d lambda_min / d p = (1, -u/|u|) = 2 * (Pauli coordinates of v v^H)
+        xi_v = np.zeros(cs.nm + t.size)
         if t.size and t.min() < cone_min[i_cone]:
-            j = int(np.argmin(t))
-            grad = cost.K[:, j].copy()
+            xi_v[cs.nm + int(np.argmin(t))] = 1.0
         else:
             g = np.zeros((n, 4))
             g[i_cone] = 2.0 * pauli.min_eigvec_projector(p[i_cone : i_cone + 1])[0]
-            # d lambda_min / d p = (1, -u/|u|) = 2 * Pauli coordinates of v v^H
-            grad = cs.pauli_direction_to_c(g)
-        d = projector(grad)
+            xi_v[: cs.nm] = cs.metric() * cs.pauli_direction_to_c(g)
+        d = projector.project_xi(xi_v)
         if not np.any(d):
             break
         beta, lam_new = maximise_lambda_min(p, cs.to_pauli(d), t, cost.K.T @ d, cap=cap)
@@ -164,7 +164,7 @@ def minimum_eigen_flow(
 def find_initial_point(
     problem: GraspProblem,
     cost: Cost,
-    projector: FlowProjector,
+    projector: FlowProjector | DecomposedProjector,
     max_iter: int = 200,
     use_margin_fallback: bool = True,
 ) -> InitialPoint:

@@ -29,6 +29,8 @@ Array = NDArray[np.float64]
 class FlowProjector:
     """``Pi`` of the module docstring for one problem: ``dc = Pi @ r``."""
 
+    uses_xi = False
+
     def __init__(self, problem: GraspProblem, cost: Cost | None = None, G_pinv: Array | None = None):
         cost = cost or Cost(problem)
         K = cost.K
@@ -44,8 +46,41 @@ class FlowProjector:
         self.K = K
         self.G_pinv: Array = np.linalg.pinv(problem.G) if G_pinv is None else G_pinv
 
+        self.inv_metric = 1.0 / problem.contacts.metric()
+
     def __call__(self, r: Array) -> Array:
+        """``dc = Pi r`` for a c-space gradient ``r``."""
         return self.matrix @ r
+
+    def project_xi(self, v: Array) -> Array:
+        """c-part of ``Q v`` for a vector ``v = [v_c; v_t]`` of xi-space (eq. 23)."""
+        nm = self.matrix.shape[0]
+        return self.matrix @ (self.inv_metric * v[:nm] + self.K @ v[nm:])
+
+
+class DecomposedProjector:
+    """The affine constraint decomposition of eq. (28): ``dc = Qbar v`` for ``v`` in xi-space.
+
+    ``Qbar = (I - G# G) [I 0] (I - A_tau# A_tau)``. It keeps ``G dc = 0`` and is a descent direction, but
+    it is *not* the c-part of eq. (23)'s ``Q v`` when torque constraints are active (the two projections
+    use different metrics; they differ by about 1 % on the case study): the flow it drives converges to
+    the same optimum along another path. ``I - G# G`` is cached across steps while G stays the same
+    (the paper's constant-grasp case).
+    """
+
+    uses_xi = True
+
+    def __init__(self, problem: GraspProblem, cost: Cost | None = None, G_pinv: Array | None = None):
+        self.cost = cost or Cost(problem)
+        self.K = self.cost.K
+        self.matrix = decomposed_Qbar(problem, cached_grasp_projector(problem.G, problem.contacts.metric()))
+        self.G_pinv: Array = np.linalg.pinv(problem.G) if G_pinv is None else G_pinv
+
+    def project_xi(self, v: Array) -> Array:
+        return self.matrix @ v
+
+    def __call__(self, r: Array) -> Array:
+        raise TypeError("the decomposed projector acts on xi-space vectors: use project_xi")
 
 
 def psd_solve(S: Array, B: Array, rcond: float = 1e-12) -> Array:
@@ -91,3 +126,17 @@ def grasp_projector(G: Array, M_G: Array) -> Array:
     """``I - G# G`` with ``G# = M_G G^T (G M_G G^T)^-1`` (eq. 46): projects onto ``G dc = 0``."""
     MGt = M_G[:, None] * G.T
     return np.eye(G.shape[1]) - MGt @ psd_solve(G @ MGt, G)
+
+
+_GRASP_PROJECTORS: dict[tuple[bytes, bytes], Array] = {}
+
+
+def cached_grasp_projector(G: Array, M_G: Array) -> Array:
+    """:func:`grasp_projector`, computed once per distinct (G, M_G) (a few are kept)."""
+    key = (G.tobytes(), M_G.tobytes())
+    out = _GRASP_PROJECTORS.get(key)
+    if out is None:
+        if len(_GRASP_PROJECTORS) >= 8:
+            _GRASP_PROJECTORS.pop(next(iter(_GRASP_PROJECTORS)))
+        out = _GRASP_PROJECTORS[key] = grasp_projector(G, M_G)
+    return out

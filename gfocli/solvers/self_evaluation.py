@@ -30,7 +30,6 @@ from .gradient_flow import gradient_flow
 from .newton import newton
 from .projection import FlowProjector
 
-
 #: fraction of the admissible gamma increase taken at each update of eq. (32)
 BACKOFF = 0.5
 #: optimiser steps at each virtual point, eq. (33)

@@ -16,7 +16,7 @@ from .base import Array, Iterate
 from .gradient_flow import gradient_flow
 from .initial_point import find_initial_point
 from .newton import newton
-from .projection import FlowProjector
+from .projection import DecomposedProjector, FlowProjector
 from .self_evaluation import self_evaluate
 from .settings import SolverSettings
 
@@ -53,12 +53,13 @@ def solve(
     label = solver_label(settings)
     cost = Cost(problem)
     G_pinv = np.linalg.pinv(problem.G)
-    projector: FlowProjector | None = None
+    projector: FlowProjector | DecomposedProjector | None = None
 
-    def flow_projector() -> FlowProjector:  # the flows and the initial point need it; Newton does not
+    def flow_projector() -> FlowProjector | DecomposedProjector:  # for the flows and the initial point
         nonlocal projector
         if projector is None:
-            projector = FlowProjector(problem, cost, G_pinv)
+            kind = DecomposedProjector if settings.affine_decomposition else FlowProjector
+            projector = kind(problem, cost, G_pinv)
         return projector
 
     init_iters, init_method = 0, "warm"
@@ -94,9 +95,7 @@ def solve(
         c0 = ip.c
 
     if settings.method == "newton":
-        it: Iterate = newton(
-            problem, cost, c0, tol=settings.tolerance, max_iter=settings.max_iter, G_pinv=G_pinv
-        )
+        it: Iterate = newton(problem, cost, c0, tol=settings.tolerance, max_iter=settings.max_iter)
     else:
         it = gradient_flow(
             cost, flow_projector(), c0, step_rule=settings.step_rule, tol=settings.tolerance,

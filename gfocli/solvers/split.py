@@ -6,11 +6,20 @@ map, each hand then solves its own problem for its share, and the two solutions 
 - ``delta_r``, ``delta_l``: the minimum residual torque of each hand's joints at the previous step
   (equal sharing at the first step and after a step whose residuals are unknown);
 - eq. (34) ``W_G = diag((delta_r + delta_l)/delta_r I_{n_r m}, (delta_r + delta_l)/delta_l I_{n_l m})``;
-- eq. (35) ``G#_W = W_G^-1 G^T (G W_G^-1 G^T)^-1``, ``c' = G#_W h_e`` (it minimises ``c^T W_G c`` on
-  ``G c = h_e``), and hand h's share ``h_h = G_h c'_h``, so that ``h_r + h_l = h_e``;
+- eq. (35) ``G#_W = W_G^-1 G^T (G W_G^-1 G^T)^-1``;
+- the split point, the paper's warm start (29) with ``G#_W`` in place of ``G#`` ("a suitable weighted
+  pseudoinverse of the grasp matrix in (29)"): ``c' = (I - G#_W G) c_prev + G#_W h_e``, ``c_prev`` the
+  previous step's composed solution, so the change of the load is shared in the ratio of the hands'
+  torque margins while the internal (squeezing) forces between the hands are kept; hand h's share is
+  ``h_h = G_h c'_h`` (``h_r + h_l = h_e``). At the first step (and after an infeasible one) ``c_prev``
+  is the dual-hand solution of the step: the paper's "initial common solution".
 - hand h's problem: its contacts, ``G_h``, ``J_h`` (its rows and its joints), ``tau_e``, the limits,
-  active flags and weights of its joints, and ``h_e = h_h``. ``G_h`` alone may have rank < 6; ``h_h`` is
-  in its range by construction, which is all the core needs.
+  active flags and weights of its joints, and ``h_e = h_h``; ``c'_h`` is one of its warm starts. ``G_h``
+  alone may have rank < 6; ``h_h`` is in its range by construction.
+
+``keep_internal=False`` gives the split without the null-space term, ``c' = G#_W h_e``: it has no
+internal force between the hands, and in the bottle case studies (each hand's contacts push the bottle
+towards the other hand: a hand alone cannot squeeze it) every hand problem is then infeasible.
 
 ``split="plain"`` uses ``W_G = I`` (the plain pseudo-inverse, the paper's comparison). The composed
 ``c = [c_r; c_l]`` balances the load and keeps every active limit of both hands, but it is not the
@@ -47,7 +56,7 @@ from .base import Array
 from .projection import psd_solve
 from .sequence import SequenceSolver
 from .settings import SolverSettings
-from .solve import solver_label
+from .solve import solve, solver_label
 
 #: how bad a hand's status is, for the status of the composed step (worst wins)
 _SEVERITY = {Status.OPTIMAL: 0, Status.MAX_ITERATIONS: 1, Status.NUMERICAL_ERROR: 2, Status.INFEASIBLE: 3}
@@ -93,15 +102,24 @@ def load_shares(residuals: Array, hands: NDArray[np.bool_], tau_range: Array) ->
     return float(delta[0] / total), float(delta[1] / total)
 
 
-def weighted_split(G: Array, h_e: Array, c_masks: tuple[Array, Array], shares: tuple[float, float]) -> Array:
-    """``c' = G#_W h_e`` of eq. (35) with ``W_G^-1 = diag(s_r I, s_l I)``, ``s_h`` the shares (nm,).
+def weighted_split(
+    G: Array,
+    h_e: Array,
+    c_masks: tuple[NDArray[np.bool_], NDArray[np.bool_]],
+    shares: tuple[float, float],
+    c_prev: Array | None = None,
+) -> Array:
+    """The split point ``c' = (I - G#_W G) c_prev + G#_W h_e`` (nm,), eqs. (29), (34)-(35).
 
-    ``W_G^-1 = (delta_h / (delta_r + delta_l))`` on hand h's entries is eq. (34) inverted; the Gram
-    matrix is inverted with a pseudo-inverse (exact when ``h_e`` is in the range of G).
+    ``G#_W = W_G^-1 G^T (G W_G^-1 G^T)^-1`` with ``W_G^-1 = diag(s_r I, s_l I)``, ``s_h`` the shares
+    ``delta_h / (delta_r + delta_l)`` (eq. 34 inverted). ``c_prev`` None gives ``c' = G#_W h_e``. The
+    Gram matrix is inverted with a pseudo-inverse (exact when ``h_e`` is in the range of G).
     """
     w_inv = np.where(c_masks[0], shares[0], 0.0) + np.where(c_masks[1], shares[1], 0.0)
     WGt = w_inv[:, None] * G.T
-    return WGt @ psd_solve(G @ WGt, h_e)
+    if c_prev is None:
+        return WGt @ psd_solve(G @ WGt, h_e)
+    return c_prev + WGt @ psd_solve(G @ WGt, h_e - G @ c_prev)
 
 
 @dataclass(frozen=True)
@@ -136,6 +154,24 @@ def _restrict_weights(weights: Weights, contact_mask: NDArray[np.bool_], joints:
     )
 
 
+class _HandSequence(SequenceSolver):
+    """A hand's :class:`SequenceSolver` that also tries the split point ``c'_h`` as a warm start (after
+    its own predictions; first when it has none)."""
+
+    seed: Array | None = None
+
+    def candidates(self) -> list[Array]:
+        own = super().candidates()
+        return [*own, self.seed] if self.seed is not None else own
+
+    def solve_from(self, problem: GraspProblem, seed: Array | None) -> SolveResult:
+        self.seed = seed
+        try:
+            return self.solve(problem)
+        finally:
+            self.seed = None
+
+
 class SplitSolver:
     """Solves consecutive steps with the single-hand split of Section VI-D (eqs. 34-35).
 
@@ -144,6 +180,8 @@ class SplitSolver:
             when unset) or ``"plain"`` load sharing, ``settings.workers`` 1 (both hands in this process,
             one after the other) or 2 (two worker processes, the hands at the same time). Each hand is
             solved with these settings by its own :class:`SequenceSolver`.
+        keep_internal: share the load with the warm-start form (29) that keeps the previous step's
+            internal forces (default); False shares ``c' = G#_W h_e`` alone (see the module docstring).
 
     The result of a step composes the hands' solutions: ``c = [c_r; c_l]``; ``tau`` and ``tau_R`` over
     every joint; ``objective`` = Phi of the composed c on the dual-hand problem as given;
@@ -160,8 +198,10 @@ class SplitSolver:
     stop the worker processes.
     """
 
-    def __init__(self, settings: SolverSettings):
+    def __init__(self, settings: SolverSettings, *, keep_internal: bool = True):
         self.settings = settings
+        self.keep_internal = keep_internal
+        self._c_prev: Array | None = None
         self.mode = settings.split or "weighted"
         self.hand_settings = replace(settings, split=None, workers=1)
         self.label = f"split-{self.mode}/{solver_label(settings)}"
@@ -171,12 +211,12 @@ class SplitSolver:
         self._layouts: tuple[_HandLayout, _HandLayout] | None = None
         self._weights_key: tuple[Weights, object] | None = None
         self._hand_weights: tuple[Weights, Weights] | None = None
-        self._local: dict[str, SequenceSolver] = {}
+        self._local: dict[str, _HandSequence] = {}
         self._workers: dict[str, _Worker] = {}
         if settings.workers == 2:
             self._workers = {hand: _Worker(self.hand_settings, hand) for hand in HANDS}
         else:
-            self._local = {hand: SequenceSolver(self.hand_settings) for hand in HANDS}
+            self._local = {hand: _HandSequence(self.hand_settings) for hand in HANDS}
 
     # -- lifetime ------------------------------------------------------------------------------------
     def close(self) -> None:
@@ -202,6 +242,7 @@ class SplitSolver:
     def reset(self) -> None:
         """Forget the previous steps: equal load sharing, and each hand starts from its initial point."""
         self._shares = None
+        self._c_prev = None
         for s in self._local.values():
             s.reset()
         for w in self._workers.values():
@@ -242,11 +283,12 @@ class SplitSolver:
         return self._layouts
 
     def hand_problems(
-        self, problem: GraspProblem, shares: tuple[float, float]
-    ) -> tuple[tuple[GraspProblem, GraspProblem], tuple[Array, Array]]:
-        """The two hands' problems for the load shares ``shares``, and their wrenches ``h_r``, ``h_l``."""
+        self, problem: GraspProblem, shares: tuple[float, float], c_prev: Array | None = None
+    ) -> tuple[tuple[GraspProblem, GraspProblem], tuple[Array, Array], Array]:
+        """The two hands' problems for the load shares ``shares`` from the previous composed solution
+        ``c_prev`` (:func:`weighted_split`), their wrenches ``h_r``, ``h_l``, and the split point c'."""
         layouts = self.layouts(problem)
-        c_split = weighted_split(problem.G, problem.h_e, (layouts[0].rows, layouts[1].rows), shares)
+        c_split = weighted_split(problem.G, problem.h_e, (layouts[0].rows, layouts[1].rows), shares, c_prev)
         N = problem.N
         wkey = self._weights_key
         if wkey is None or wkey[0] is not problem.weights or wkey[1] is not layouts or not self._hand_weights:
@@ -269,24 +311,44 @@ class SplitSolver:
                 )
             )
             wrenches.append(h_h)
-        return (problems[0], problems[1]), (wrenches[0], wrenches[1])
+        return (problems[0], problems[1]), (wrenches[0], wrenches[1]), c_split
 
     def solve(self, problem: GraspProblem) -> SolveResult:
         """Solve one step with the split; the next step's load sharing comes from this step's residuals."""
         t0 = time.perf_counter()
         shares = self.shares
-        problems, wrenches = self.hand_problems(problem, shares)
+        layouts = self.layouts(problem)
+        c_prev = self._c_prev if self._c_prev is not None and self._c_prev.shape == (problem.nm,) else None
+        start = ""
+        if self.keep_internal and c_prev is None:
+            # the initial common solution (Section VI-D): the dual-hand problem, solved once
+            common = solve(problem, self.hand_settings)
+            if not common.feasible:
+                return replace(
+                    common, solver=self.label, solve_time=time.perf_counter() - t0,
+                    message=f"single-hand split: no dual-hand starting solution: {common.message}",
+                    info={**common.info, "load_sharing": shares, "initial_solution": "dual-hand"},
+                )
+            c_prev, start = common.c, "dual-hand"
+        problems, wrenches, c_split = self.hand_problems(problem, shares, c_prev)
+        seeds = [c_split[lay.rows] for lay in layouts]
         if self._workers:
-            for hand, p in zip(HANDS, problems, strict=True):
-                self._workers[hand].submit(p)
+            for hand, p, seed in zip(HANDS, problems, seeds, strict=True):
+                self._workers[hand].submit(p, seed)
             results = tuple(self._workers[hand].result() for hand in HANDS)
         else:
-            results = tuple(self._local[hand].solve(p) for hand, p in zip(HANDS, problems, strict=True))
+            results = tuple(
+                self._local[hand].solve_from(p, seed) for hand, p, seed in zip(HANDS, problems, seeds, strict=True)
+            )
         result = self._compose(problem, problems, results, shares, wrenches, t0)  # type: ignore[arg-type]
+        if start:
+            result = replace(result, info={**result.info, "initial_solution": start})
         if result.feasible:
             self._shares = load_shares(result.tau_R, self._owner_masks(problem), problem.tau_range)
+            self._c_prev = result.c
         else:
             self._shares = None
+            self._c_prev = None
         return result
 
     # -- composing -----------------------------------------------------------------------------------
@@ -390,7 +452,8 @@ def _merge_limiting(N: int, parts: list[tuple[_HandLayout, Limiting]]) -> Limiti
 def _worker_main(conn: Connection, settings: SolverSettings) -> None:
     """A hand's worker: a :class:`SequenceSolver` kept across steps, driven through ``conn``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and closes us
-    solver = SequenceSolver(settings)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited through fork
+    solver = _HandSequence(settings)
     while True:
         try:
             kind, payload = conn.recv()
@@ -402,7 +465,7 @@ def _worker_main(conn: Connection, settings: SolverSettings) -> None:
             solver.reset()
             continue
         try:
-            reply: tuple[str, Any] = ("ok", solver.solve(payload))
+            reply: tuple[str, Any] = ("ok", solver.solve_from(*payload))
         except Exception as err:  # the parent re-raises it with the hand named
             reply = ("error", f"{type(err).__name__}: {err}")
         conn.send(reply)
@@ -413,7 +476,10 @@ class _Worker:
 
     def __init__(self, settings: SolverSettings, hand: str):
         self.hand = hand
-        ctx = multiprocessing.get_context("spawn")  # no fork of a process that may hold locks or threads
+        # fork where there is one: no re-import of the caller's __main__ (spawn would run an unguarded
+        # script again) and a fast start; the worker touches no lock the parent may hold (it only solves)
+        methods = multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         self._conn, child = ctx.Pipe(duplex=True)
         self._process = ctx.Process(
             target=_worker_main, args=(child, settings), name=f"gfo-split-{hand}", daemon=True
@@ -422,11 +488,11 @@ class _Worker:
         child.close()
         self._pending = False
 
-    def submit(self, problem: GraspProblem) -> None:
+    def submit(self, problem: GraspProblem, seed: Array | None = None) -> None:
         if self._pending:
             raise SolverError(f"split worker of the {self.hand} hand: a step is already pending")
         try:
-            self._conn.send(("solve", problem))
+            self._conn.send(("solve", (problem, seed)))
         except (OSError, BrokenPipeError) as err:
             raise SolverError(f"split worker of the {self.hand} hand is gone: {err}") from err
         self._pending = True
