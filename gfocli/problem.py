@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -135,6 +136,16 @@ class GraspProblem:
     def without_torque_limits(self) -> GraspProblem:
         """The same problem with no torque constraint active (friction cones only)."""
         return replace(self, active=np.zeros(2 * self.N, dtype=bool))
+
+    # -- the balance, eq. (1) -------------------------------------------------------------------------
+    @cached_property
+    def G_pinv(self) -> Array:
+        """``G^+`` (nm, 6), computed once per problem."""
+        return np.linalg.pinv(self.G)
+
+    def rebalance(self, c: Array) -> Array:
+        """``c + G^+ (h_e - G c)``: the nearest point on the balance ``G c = h_e`` (eq. 1)."""
+        return c + self.G_pinv @ (self.h_e - self.G @ c)
 
     # -- torque residuals, eqs. (4), (9)-(10) ----------------------------------------------------------
     @property

@@ -54,35 +54,35 @@ def test_A_xi_equals_b_on_any_wrench_that_balances():
     np.testing.assert_allclose(np.diag(P)[2 * p.n :].real, p.residuals(c)[p.active])
 
 
+def dense_weights(p: GraspProblem) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonals of W_p and W_b (eq. 20) for the dense P, from the scalar weights of random_grasp."""
+    w, cs = p.weights, p.contacts
+    Wb = np.concatenate([np.repeat(w.w_bF * cs.mu, 2), w.w_bT * np.concatenate([p.tau_range] * 2)[p.active]])
+    Wp = np.concatenate([np.full(2 * cs.n, w.w_pf), np.full(p.n_active, w.w_pt)])
+    return Wp, Wb
+
+
 def test_cost_is_eq18_on_the_dense_P():
     p = random_grasp(rng, 4, "mixed", N=6)
     c = solve(p, NEWTON).c
-    cost = Cost(p)
     P = p.P(c)
-    w = p.weights
-    cs = p.contacts
-    Wb = np.concatenate([np.repeat(w.w_bF * cs.mu, 2), w.w_bT * np.concatenate([p.tau_range] * 2)[p.active]])
-    Wp = np.concatenate([np.full(2 * cs.n, w.w_pf), np.full(p.n_active, w.w_pt)])
+    Wp, Wb = dense_weights(p)
     phi = np.trace(np.diag(Wp) @ P + np.diag(Wb) @ np.linalg.inv(P)).real
-    assert cost.value(c) == pytest.approx(phi, rel=1e-12)
+    assert Cost(p).value(c) == pytest.approx(phi, rel=1e-12)
 
 
 def test_xi_of_X_is_M_times_minus_the_partial_gradient():
     """xi(X) with X = P^-1 W_b P^-1 - W_p equals M (-grad) in xi-space (eq. 23's M = H H^T)."""
     p = random_grasp(rng, 4, "mixed", N=6)
     c = solve(p, NEWTON).c
-    cost = Cost(p)
     P = p.P(c)
-    cs = p.contacts
-    Wb = np.concatenate(
-        [np.repeat(p.weights.w_bF * cs.mu, 2), p.weights.w_bT * np.concatenate([p.tau_range] * 2)[p.active]]
-    )
-    Wp = np.concatenate([np.full(2 * cs.n, p.weights.w_pf), np.full(p.n_active, p.weights.w_pt)])
+    Wp, Wb = dense_weights(p)
     Pinv = np.linalg.inv(P)
     X = Pinv @ np.diag(Wb) @ Pinv - np.diag(Wp)
-    F = np.stack([X[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(cs.n)])
-    xi_dense = np.concatenate([cs.extract(F), np.diag(X)[2 * cs.n :].real])
-    np.testing.assert_allclose(cost.xi_X(c), xi_dense, rtol=1e-10, atol=1e-12)
+    n = p.contacts.n
+    F = np.stack([X[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(n)])
+    xi_dense = np.concatenate([p.contacts.extract(F), np.diag(X)[2 * n :].real])
+    np.testing.assert_allclose(Cost(p).xi_X(c), xi_dense, rtol=1e-10, atol=1e-12)
 
 
 def test_reduced_projection_equals_the_papers_Q():

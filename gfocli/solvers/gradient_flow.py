@@ -61,7 +61,7 @@ def gradient_flow(
     for k in range(max_iter + 1):
         grad = cost.gradient(c)
         d = projector.project_xi(cost.xi_X(c)) if projector.uses_xi else projector(-grad)
-        d -= projector.G_pinv @ (problem.G @ d)  # balance-exact direction (see newton.py)
+        d -= problem.G_pinv @ (problem.G @ d)  # balance-exact direction (docs/maths.md)
         slope = float(grad @ d)
         floor = not slope < -1e-15 * max(abs(phi), 1.0)  # no descent left above rounding
         # the residual costs an nm-size factorisation: check it every few steps, at a floor, at the end
@@ -81,7 +81,7 @@ def gradient_flow(
             a = exact_step(cost.line(c, d))
         c_new = c + a * d
         # keep G c = h_e to rounding (the flow keeps it in exact arithmetic)
-        c_bal = c_new + projector.G_pinv @ (problem.h_e - problem.G @ c_new)
+        c_bal = problem.rebalance(c_new)
         if cost.is_interior(c_bal):
             c_new = c_bal
         phi_new = cost.value(c_new)

@@ -124,7 +124,7 @@ def minimum_eigen_flow(
 
     Returns the last point, its lambda_min and the iteration count.
     """
-    c = np.linalg.pinv(problem.G) @ problem.h_e if c0 is None else np.array(c0, dtype=float)
+    c = problem.G_pinv @ problem.h_e if c0 is None else np.array(c0, dtype=float)
     cs = problem.contacts
     n = cs.n
     lam = cost.lambda_min(c)

@@ -31,7 +31,7 @@ class FlowProjector:
 
     uses_xi = False
 
-    def __init__(self, problem: GraspProblem, cost: Cost | None = None, G_pinv: Array | None = None):
+    def __init__(self, problem: GraspProblem, cost: Cost | None = None):
         cost = cost or Cost(problem)
         K = cost.K
         H = np.diag(1.0 / problem.contacts.metric()) + K @ K.T
@@ -44,7 +44,6 @@ class FlowProjector:
         self.matrix: Array = Hinv - HinvGt @ psd_solve(problem.G @ HinvGt, HinvGt.T)
         self.matrix = 0.5 * (self.matrix + self.matrix.T)
         self.K = K
-        self.G_pinv: Array = np.linalg.pinv(problem.G) if G_pinv is None else G_pinv
 
         self.inv_metric = 1.0 / problem.contacts.metric()
 
@@ -70,11 +69,10 @@ class DecomposedProjector:
 
     uses_xi = True
 
-    def __init__(self, problem: GraspProblem, cost: Cost | None = None, G_pinv: Array | None = None):
+    def __init__(self, problem: GraspProblem, cost: Cost | None = None):
         self.cost = cost or Cost(problem)
         self.K = self.cost.K
         self.matrix = decomposed_Qbar(problem, cached_grasp_projector(problem.G, problem.contacts.metric()))
-        self.G_pinv: Array = np.linalg.pinv(problem.G) if G_pinv is None else G_pinv
 
     def project_xi(self, v: Array) -> Array:
         return self.matrix @ v

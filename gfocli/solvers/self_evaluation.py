@@ -61,10 +61,6 @@ def virtual_problem(previous: GraspProblem, current: GraspProblem, gamma: float)
     )
 
 
-def _moved(problem: GraspProblem, c: Array) -> Array:
-    return c + np.linalg.pinv(problem.G) @ (problem.h_e - problem.G @ c)
-
-
 def self_evaluate(
     current: GraspProblem,
     previous: GraspProblem,
@@ -84,7 +80,7 @@ def self_evaluate(
     for k in range(max_iter):
         # eq. (32): the largest gamma in (gamma, 1] with P(c', tau') > 0
         virt = virtual_problem(previous, current, 1.0)
-        c_try = _moved(virt, c)
+        c_try = virt.rebalance(c)
         if Cost(virt).is_interior(c_try):
             return SelfEvaluation(c_try, k, (*gammas, 1.0))
         lo, hi = gamma, 1.0
@@ -92,7 +88,7 @@ def self_evaluate(
         for _ in range(bisections):
             mid = 0.5 * (lo + hi)
             virt = virtual_problem(previous, current, mid)
-            c_mid = _moved(virt, c)
+            c_mid = virt.rebalance(c)
             if Cost(virt).is_interior(c_mid):
                 lo, c_lo = mid, c_mid
             else:
@@ -103,7 +99,7 @@ def self_evaluate(
         gamma = gamma + BACKOFF * (lo - gamma)
         gammas.append(gamma)
         virt = virtual_problem(previous, current, gamma)
-        c_virt = _moved(virt, c)
+        c_virt = virt.rebalance(c)
         # eq. (33): steps of the optimiser at the virtual point move it away from the boundary
         cost = Cost(virt)
         if method == "newton":

@@ -26,11 +26,6 @@ def solver_label(settings: SolverSettings) -> str:
     return f"gradient-flow/{settings.step_rule}" if settings.method == "gradient-flow" else settings.method
 
 
-def rebalance(problem: GraspProblem, c: Array, G_pinv: Array) -> Array:
-    """``c + G^+ (h_e - G c)``: the nearest point on the balance ``G c = h_e`` (eq. 1)."""
-    return c + G_pinv @ (problem.h_e - problem.G @ c)
-
-
 def solve(
     problem: GraspProblem,
     settings: SolverSettings | None = None,
@@ -52,14 +47,13 @@ def solve(
     t0 = time.perf_counter()
     label = solver_label(settings)
     cost = Cost(problem)
-    G_pinv = np.linalg.pinv(problem.G)
     projector: FlowProjector | DecomposedProjector | None = None
 
     def flow_projector() -> FlowProjector | DecomposedProjector:  # for the flows and the initial point
         nonlocal projector
         if projector is None:
             kind = DecomposedProjector if settings.affine_decomposition else FlowProjector
-            projector = kind(problem, cost, G_pinv)
+            projector = kind(problem, cost)
         return projector
 
     init_iters, init_method = 0, "warm"
@@ -68,7 +62,7 @@ def solve(
     for cand in candidates:
         if cand is None or not np.all(np.isfinite(cand)):
             continue
-        c_try = rebalance(problem, np.asarray(cand, dtype=float), G_pinv)
+        c_try = problem.rebalance(np.asarray(cand, dtype=float))
         if cost.is_interior(c_try):
             c0 = c_try
             break
@@ -102,7 +96,7 @@ def solve(
             max_iter=settings.max_iter, dikin_normaliser=settings.dikin_normaliser,
         )
     c = it.c
-    c_bal = rebalance(problem, c, G_pinv)
+    c_bal = problem.rebalance(c)
     if cost.is_interior(c_bal):
         c = c_bal
     objective = cost.value(c)
