@@ -8,7 +8,8 @@ block-sparse J (each contact moved by its own finger's joints), every torque con
 - warm: a sequence of S steps of one grasp whose load turns slowly (as a bottle does when poured), each
   step warm-started from the previous one, as ``gfo run`` does.
 The baseline is cvxpy + Clarabel on the same problems (the tr_inv / inv_pos formulation of eq. 18),
-timed in the same run. The machine is shared: read the ratios, not the absolute numbers.
+timed in the same run: its wall time (cvxpy's compilation included) and Clarabel's own solve time
+(``clarabel-only``, the baseline of the ratio column: median time over Clarabel's median). The machine is shared: read the ratios, not the absolute numbers.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def bottle_grasp(rng: np.random.Generator, n: int, N: int = 30, load_angle: floa
     per_hand = n // 2
     radius = 0.035
     pos, normals = [], []
-    for hand, side in (("right", 1.0), ("left", -1.0)):
+    for side in (1.0, -1.0):  # right hand, then left
         heights = np.linspace(-0.05, 0.05, per_hand - 1) + rng.normal(scale=0.004, size=per_hand - 1)
         ang_f = np.deg2rad(90 * side + rng.normal(scale=8, size=per_hand - 1))
         ang_t = np.deg2rad(-90 * side + rng.normal(scale=8))
@@ -71,10 +72,12 @@ def bottle_grasp(rng: np.random.Generator, n: int, N: int = 30, load_angle: floa
     return GraspProblem(cs, G, J, h_e, tau_e, -lim, lim, weights=w)
 
 
-def timed_reference(problem: GraspProblem) -> float:
+def timed_reference(problem: GraspProblem) -> tuple[float, float]:
+    """Wall time of cvxpy + Clarabel (compilation included) and Clarabel's own solve time [s]."""
+    stats: dict = {}
     t0 = time.perf_counter()
-    reference_optimum(problem)
-    return time.perf_counter() - t0
+    reference_optimum(problem, stats)
+    return time.perf_counter() - t0, float(stats.get("solve_time") or float("nan"))
 
 
 def stats(values: list[float]) -> dict[str, float]:
@@ -94,14 +97,15 @@ def main() -> None:
         cold = [bottle_grasp(rng, n) for _ in range(args.grasps)]
         seq_rng = np.random.default_rng(100 + n)
         base_seed = int(seq_rng.integers(2**31))
+        angle = np.deg2rad(135.0)
         warm_seq = [
-            bottle_grasp(np.random.default_rng(base_seed), n, load_angle=np.deg2rad(135) * k / max(args.steps - 1, 1))
+            bottle_grasp(np.random.default_rng(base_seed), n, load_angle=angle * k / max(args.steps - 1, 1))
             for k in range(args.steps)
         ]
-        ref_cold = [timed_reference(p) for p in cold]
-        ref_warm = [timed_reference(p) for p in warm_seq]
-        rows.append({"n": n, "solver": "cvxpy+clarabel", "mode": "cold", **_ms(ref_cold), "iters": None})
-        rows.append({"n": n, "solver": "cvxpy+clarabel", "mode": "warm", **_ms(ref_warm), "iters": None})
+        for mode, probs in (("cold", cold), ("warm", warm_seq)):
+            ref = [timed_reference(p) for p in probs]
+            for solver, times in (("cvxpy+clarabel", [r[0] for r in ref]), ("clarabel-only", [r[1] for r in ref])):
+                rows.append({"n": n, "solver": solver, "mode": mode, **_ms(times), "iters": None})
         for name, settings in SOLVERS.items():
             times, iters, bad = [], [], 0
             for p in cold:
@@ -109,7 +113,7 @@ def main() -> None:
                 times.append(r.solve_time)
                 iters.append(r.iterations_initial + r.iterations)
                 bad += not r.ok
-            rows.append({"n": n, "solver": name, "mode": "cold", **_ms(times), "iters": stats(iters), "not_optimal": bad})
+            rows.append(_row(n, name, "cold", times, iters, bad))
             times, iters, bad, prev = [], [], 0, None
             for p in warm_seq:
                 r = solve(p, settings, c_start=prev)
@@ -117,17 +121,23 @@ def main() -> None:
                 times.append(r.solve_time)
                 iters.append(r.iterations_initial + r.iterations)
                 bad += not r.ok
-            rows.append({"n": n, "solver": name, "mode": "warm", **_ms(times), "iters": stats(iters), "not_optimal": bad})
-    base = {(r["n"], r["mode"]): r["median_ms"] for r in rows if r["solver"] == "cvxpy+clarabel"}
+            rows.append(_row(n, name, "warm", times, iters, bad))
+    base = {(r["n"], r["mode"]): r["median_ms"] for r in rows if r["solver"] == "clarabel-only"}
     print(f"{'n':>3} {'solver':<16} {'mode':<5} {'median ms':>10} {'p90 ms':>9} {'x clarabel':>10} "
           f"{'iters med':>9} {'iters p90':>9} {'not opt':>7}")
     for r in rows:
         it = r["iters"] or {}
         ratio = r["median_ms"] / base[(r["n"], r["mode"])]
-        print(f"{r['n']:>3} {r['solver']:<16} {r['mode']:<5} {r['median_ms']:>10.3f} {r['p90_ms']:>9.3f} {ratio:>10.3f} "
-              f"{it.get('median', float('nan')):>9.0f} {it.get('p90', float('nan')):>9.0f} {r.get('not_optimal', 0):>7}")
+        print(
+            f"{r['n']:>3} {r['solver']:<16} {r['mode']:<5} {r['median_ms']:>10.3f} {r['p90_ms']:>9.3f} {ratio:>10.3f} "
+            f"{it.get('median', float('nan')):>9.0f} {it.get('p90', float('nan')):>9.0f} {r.get('not_optimal', 0):>7}"
+        )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
+
+
+def _row(n: int, solver: str, mode: str, times: list[float], iters: list[int], bad: int) -> dict:
+    return {"n": n, "solver": solver, "mode": mode, **_ms(times), "iters": stats(iters), "not_optimal": bad}
 
 
 def _ms(times: list[float]) -> dict[str, float]:

@@ -21,8 +21,11 @@ def _blocks(problem: GraspProblem, c: cp.Variable):
         yield c[o + 2], u
 
 
-def reference_optimum(problem: GraspProblem) -> tuple[float, np.ndarray]:
-    """min Phi(c) s.t. G c = h_e with tr_inv / inv_pos barriers (eq. 18-20), Clarabel."""
+def reference_optimum(problem: GraspProblem, stats: dict | None = None) -> tuple[float, np.ndarray]:
+    """min Phi(c) s.t. G c = h_e with tr_inv / inv_pos barriers (eq. 18-20), Clarabel.
+
+    ``stats``, when given, receives Clarabel's own ``solve_time`` [s] (without cvxpy's compilation).
+    """
     cs, w = problem.contacts, problem.weights
     c = cp.Variable(problem.nm)
     w_pf = np.broadcast_to(w.w_pf, (cs.n,))
@@ -48,6 +51,8 @@ def reference_optimum(problem: GraspProblem) -> tuple[float, np.ndarray]:
         terms.append(w_pt[k] * resid[k] + wb[k] * cp.inv_pos(resid[k]))
     prob = cp.Problem(cp.Minimize(cp.sum(cp.hstack(terms))), [problem.G @ c == problem.h_e])
     prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12, max_iter=400)
+    if stats is not None:
+        stats["solve_time"] = prob.solver_stats.solve_time
     return float(prob.value), np.asarray(c.value)
 
 
