@@ -20,6 +20,9 @@ from .exceptions import GfoError
 from .result import SolveResult, Status
 from .solvers import METHODS, STEP_RULES
 
+#: load sharing of the single-hand split (``--split``)
+SPLITS = ("weighted", "plain")
+
 EXIT_OK = 0
 EXIT_STEPS_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -139,7 +142,8 @@ _SCENARIO = click.Path(path_type=Path)
 Examples:
   gfo run scenarios/bottle-pouring-n10.yaml
   gfo run scenarios/bottle-pouring-n10.yaml -o runs/newton.h5 --solver newton --steps 100
-  gfo run scenarios/allegro-pinch.yaml --no-torque-limits --no-warm-start""",
+  gfo run scenarios/allegro-pinch.yaml --no-torque-limits --no-warm-start
+  gfo run scenarios/bottle-pouring-n10.yaml --split weighted --workers 2""",
 )
 @click.argument("scenario", type=_SCENARIO)
 @click.option(
@@ -155,6 +159,15 @@ Examples:
     help="Threshold of the dynamic torque-constraint selection (Section VI-B).",
 )
 @click.option("--no-warm-start", is_flag=True, help="Start every step from the initial-point flow (27).")
+@click.option(
+    "--split", type=click.Choice(SPLITS),
+    help="Solve each hand separately for its share of the load (Section VI-D): weighted (eqs. 34-35) or "
+    "plain pseudo-inverse load sharing.",
+)
+@click.option(
+    "--workers", type=click.Choice(("1", "2")), callback=lambda ctx, param, v: None if v is None else int(v),
+    help="With --split: 2 solves the two hands at the same time in two worker processes.",
+)
 @click.option("--no-torque-limits", is_flag=True, help="Solve with every torque constraint inactive.")
 @click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Solve the first K steps only.")
 @click.option("--no-store-problem", is_flag=True, help="Do not store G, J, tau_e, h_e per step.")
@@ -173,6 +186,8 @@ def run(
     max_iter: int | None,
     sigma_tau: float | None,
     no_warm_start: bool,
+    split: str | None,
+    workers: int | None,
     no_torque_limits: bool,
     steps: int | None,
     no_store_problem: bool,
@@ -191,8 +206,10 @@ def run(
     sc = pipeline.load_scenario(scenario)
     settings = pipeline.solver_settings(
         sc, method=method, step_rule=step_rule, tol=tol, max_iter=max_iter, sigma_tau=sigma_tau,
-        warm_start=False if no_warm_start else None,
+        warm_start=False if no_warm_start else None, split=split, workers=workers,
     )
+    if settings.workers == 2 and not settings.split:
+        raise click.UsageError("--workers 2 needs --split (or split: in the scenario's solver block)")
     out = output if output is not None else pipeline.default_output(scenario)
     if out.resolve() == Path(scenario).resolve():
         raise GfoError(f"{out}: the results file would overwrite the scenario; pass -o")
@@ -331,6 +348,79 @@ def format_feasibility(name: str, report: pipeline.FeasibilityReport, per_step: 
                 f"  {s.k:>6} {s.t:>10.4g} {_margin_text(s.margin):>12}  {', '.join(s.binding) or '-'}"
             )
     return "\n".join(lines)
+
+
+# -- gfo bench -------------------------------------------------------------------------------------------
+@cli.group(
+    epilog="""\b
+Examples:
+  gfo bench table1 --steps 500
+  gfo bench table1 --solver newton --scenario n6 --steps 2000 --json table1.json""",
+)
+def bench() -> None:
+    """Re-measure the paper's timings on this machine."""
+
+
+@bench.command(
+    "table1",
+    short_help="Time per step of every Table I case on the case studies; flops of Q and Qbar.",
+    epilog="""\b
+Examples:
+  gfo bench table1 --steps 500 --json /tmp/table1.json
+  gfo bench table1 --solver newton --scenario n6""",
+)
+@click.option(
+    "--steps", type=click.IntRange(min=1), default=1000, show_default=True, metavar="K",
+    help="Solve the first K steps of each trajectory.",
+)
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
+@click.option(
+    "--solver", "method", type=click.Choice(METHODS), default="gradient-flow", show_default=True,
+    help="gradient-flow: the paper's flow with Dikin steps (eq. 25); newton: the exact solver.",
+)
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts.",
+)
+@click.option(
+    "--scenario-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
+    help="Folder with bottle-pouring-n10.yaml and -n6.yaml [default: the repository's scenarios/].",
+)
+@click.pass_context
+def table1(
+    ctx: click.Context, steps: int, json_path: Path | None, method: str, which: str, scenario_dir: Path | None
+) -> None:
+    """Table I re-measured: mean and median solve time per step of each case, beside the paper.
+
+    Each case study's problems are built once; every case (all constraints, sigma_tau = 0, 0.5, 0.8, no
+    torque constraints, no warm start, the weighted single-hand split with one and with two worker
+    processes) solves the same steps, and only the solves are timed. Also prints the flops of forming Q
+    (eq. 23), Qbar (eq. 28) and gfocli's reduced projector for n = 10, N = 30 (Section VII-B).
+    """
+    from . import bench as _bench
+
+    cfg = _config(ctx)
+    scenarios = ("n10", "n6") if which == "both" else (which,)
+
+    def on_case(row: _bench.CaseRow) -> None:
+        if cfg.verbosity >= 1:
+            click.echo(
+                f"  {row.scenario} {row.case}: mean {row.mean_ms:.3f} ms, median {row.median_ms:.3f} ms "
+                f"({row.steps} steps)",
+                err=True,
+            )
+
+    rows = _bench.table1(
+        steps=steps, method=method, scenarios=scenarios, scenario_dir=scenario_dir, on_case=on_case
+    )
+    if json_path is not None:
+        json_path.write_text(json.dumps([r.to_json() for r in rows], indent=2, allow_nan=False) + "\n")
+    if cfg.verbosity >= 1:
+        click.echo(_bench.format_table(rows))
+        click.echo()
+        click.echo(_bench.format_flops())
+        if json_path is not None:
+            click.echo(f"rows: {json_path}")
 
 
 # -- gfo report ------------------------------------------------------------------------------------------

@@ -267,12 +267,12 @@ def run(
         the file holds every completed step and is marked partial.
     """
     from .results import ResultsWriter
-    from .solvers import solver_label
     from .solvers.sequence import SequenceSolver
+    from .solvers.split import SplitSolver, step_solver_label
 
     t_start = time.perf_counter()
     build = solve_t = write = 0.0
-    label = solver_label(settings)
+    label = step_solver_label(settings)
     counts: dict[str, int] = {}
     bad: dict[str, list[int]] = {}
     statuses: list[Status] = []
@@ -292,7 +292,7 @@ def run(
         build += time.perf_counter() - t0
 
         writer = None
-        sequence = SequenceSolver(settings)
+        sequence = SplitSolver(settings) if settings.split else SequenceSolver(settings)
         try:
             t0 = time.perf_counter()
             with interrupts.deferred():
@@ -333,6 +333,9 @@ def run(
                 with interrupts.deferred(raise_pending=False):
                     _close_quietly(writer)
             raise
+        finally:
+            if isinstance(sequence, SplitSolver):  # its worker processes
+                sequence.close()
         if writer is None:  # interrupted while the file was being created
             return RunStats(options.output, label, total, 0, {}, {}, (), True,
                             build, 0.0, write, time.perf_counter() - t_start)

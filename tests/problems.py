@@ -129,3 +129,53 @@ def random_grasp(
     tau = base.torque(m.c)
     slack = rng.uniform(0.02, 0.2, size=(2, N)) if limits == "random" else np.full((2, N), 1e-3)
     return GraspProblem(cs, G, J, h_e, tau_e, tau - slack[0], tau + slack[1], weights=weights)
+
+
+def two_hand_box(
+    load_angle: float = 0.0,
+    mass: float = 0.6,
+    mu: float = 0.8,
+    slack: float = 0.15,
+    joints_per_finger: int = 2,
+    seed: int = 7,
+    model: str = "pcwf",
+) -> GraspProblem:
+    """A box (half sizes 0.12 x 0.05 x 0.04 m) held by two hands, each pinching one end between two
+    fingertips on the front and back faces (y = -/+ 0.05 m, x = +0.1 m right hand, -0.1 m left hand).
+
+    Contacts: right_front, right_back, left_front, left_back (hands set). Each fingertip is moved by its
+    own finger's ``joints_per_finger`` joints (J block-sparse, so each joint belongs to one hand); joint
+    names ``<contact>_j<k>`` (``right_front_j0``...). The weight (``mass`` [kg]) is carried by friction; ``load_angle``
+    [rad] turns gravity about the box's x axis, and the centre of mass sits 1 cm towards the right hand,
+    so the load is not symmetric. A hand alone has rank(G_h) = 5 (no moment about the line through its
+    two contacts). Torque limits: ``tau* -/+ slack * (1 + |tau*|/0.1)`` around the torques of the
+    strictly feasible point of the exact margin, so the problem is feasible with limits that matter.
+    """
+    rng = np.random.default_rng(seed)
+    names = ("right_front", "right_back", "left_front", "left_back")
+    hands = ("right", "right", "left", "left")
+    positions = np.array([[0.1, -0.05, 0.0], [0.1, 0.05, 0.0], [-0.1, -0.05, 0.0], [-0.1, 0.05, 0.0]])
+    normals = np.array([[0, 1.0, 0], [0, -1.0, 0], [0, 1.0, 0], [0, -1.0, 0]])
+    rotations = np.stack([frame_from_normal(nv, [0, 0, 1]) for nv in normals])
+    cs = ContactSet((model,) * 4, np.full(4, mu), np.full(4, 0.01), names=names, hands=hands)
+    com = np.array([0.01, 0.0, 0.0])
+    positions = positions - com  # G about the centre of mass
+    G = grasp_matrix(cs, positions, rotations)
+    N = 4 * joints_per_finger
+    J = np.zeros((cs.nm, N))
+    joint_names = []
+    for i in range(4):
+        cols = slice(i * joints_per_finger, (i + 1) * joints_per_finger)
+        rows = slice(int(cs.offsets[i]), int(cs.offsets[i + 1]))
+        J[rows, cols] = rng.normal(scale=0.04, size=(cs.m[i], joints_per_finger))
+        joint_names += [f"{names[i]}_j{k}" for k in range(joints_per_finger)]
+    g = np.array([0.0, np.sin(load_angle), -np.cos(load_angle)]) * GRAVITY
+    h_e = np.concatenate([-mass * g, np.zeros(3)])
+    tau_e = rng.normal(scale=0.005, size=N)
+    weights = Weights(w_pf=1.0, w_pt=1.0, w_bF=1.0, w_bT=0.01)
+    ref = GraspProblem(cs, G, J, np.array([0, 0, mass * GRAVITY, 0, 0, 0]), tau_e, np.full(N, -np.inf),
+                       np.full(N, np.inf), weights=weights, joint_names=tuple(joint_names))
+    tau = ref.torque(feasibility_margin(ref, cap=2.0).c)  # limits fixed by the upright load
+    width = slack * (1.0 + np.abs(tau) / 0.1)
+    return GraspProblem(cs, G, J, h_e, tau_e, tau - width, tau + width, weights=weights,
+                        joint_names=tuple(joint_names))

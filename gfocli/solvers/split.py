@@ -11,8 +11,10 @@ map, each hand then solves its own problem for its share, and the two solutions 
   pseudoinverse of the grasp matrix in (29)"): ``c' = (I - G#_W G) c_prev + G#_W h_e``, ``c_prev`` the
   previous step's composed solution, so the change of the load is shared in the ratio of the hands'
   torque margins while the internal (squeezing) forces between the hands are kept; hand h's share is
-  ``h_h = G_h c'_h`` (``h_r + h_l = h_e``). At the first step (and after an infeasible one) ``c_prev``
-  is the dual-hand solution of the step: the paper's "initial common solution".
+  ``h_h = G_h c'_h`` (``h_r + h_l = h_e``). At the first step, and after a step that is not optimal
+  (a hand infeasible or not converged), ``c_prev`` is the dual-hand solution of the step: the paper's
+  "initial common solution". Only the *change* of the load is shared by ``W_G``: the hands' shares of
+  the load carried so far stay, so over a long trajectory the split drifts from the dual-hand optimum.
 - hand h's problem: its contacts, ``G_h``, ``J_h`` (its rows and its joints), ``tau_e``, the limits,
   active flags and weights of its joints, and ``h_e = h_h``; ``c'_h`` is one of its warm starts. ``G_h``
   alone may have rank < 6; ``h_h`` is in its range by construction.
@@ -36,6 +38,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import signal
 import time
 from dataclasses import dataclass, replace
@@ -194,8 +197,9 @@ class SplitSolver:
     a sigma_tau selection, ``resolves`` (summed).
 
     An infeasible hand problem makes the step infeasible (NaN forces, the hand named in the message); the
-    solver never falls back to the dual-hand problem. Use as a context manager, or call :meth:`close`, to
-    stop the worker processes.
+    step's result is never replaced by the dual-hand one. The *next* step after a step that is not
+    optimal splits the dual-hand solution of that next step afresh (as the first step does). Use as a
+    context manager, or call :meth:`close`, to stop the worker processes.
     """
 
     def __init__(self, settings: SolverSettings, *, keep_internal: bool = True):
@@ -265,6 +269,9 @@ class SplitSolver:
             return self._layouts
         cs = problem.contacts
         owner = joint_hands(cs, problem.J, problem.joint_names)  # (2, N)
+        # a joint that moves no contact and names no hand: its torque is tau_e whatever the forces; it
+        # goes with the first hand's problem so that its limits are still checked
+        owner[0] |= ~(owner[0] | owner[1])
         both = np.flatnonzero(owner[0] & owner[1])
         if both.size:
             names = ", ".join(problem._joint_label(int(j)) for j in both[:5])
@@ -307,7 +314,7 @@ class SplitSolver:
                 GraspProblem(
                     contacts=lay.contacts, G=G_h, J=problem.J[lay.rows][:, j], h_e=h_h, tau_e=problem.tau_e[j],
                     tau_L=problem.tau_L[j], tau_H=problem.tau_H[j], weights=weights,
-                    active=problem.active[_constraint_index(j, N)], joint_names=names,
+                    active=np.asarray(problem.active)[_constraint_index(j, N)], joint_names=names,
                 )
             )
             wrenches.append(h_h)
@@ -345,10 +352,11 @@ class SplitSolver:
             result = replace(result, info={**result.info, "initial_solution": start})
         if result.feasible:
             self._shares = load_shares(result.tau_R, self._owner_masks(problem), problem.tau_range)
-            self._c_prev = result.c
         else:
             self._shares = None
-            self._c_prev = None
+        # a hand that did not converge (or had no solution) is a share it can barely carry: the next
+        # step splits the dual-hand solution afresh instead of carrying this split on
+        self._c_prev = result.c if result.ok else None
         return result
 
     # -- composing -----------------------------------------------------------------------------------
@@ -449,13 +457,20 @@ def _merge_limiting(N: int, parts: list[tuple[_HandLayout, Limiting]]) -> Limiti
 
 
 # -- worker processes ------------------------------------------------------------------------------------
-def _worker_main(conn: Connection, settings: SolverSettings) -> None:
-    """A hand's worker: a :class:`SequenceSolver` kept across steps, driven through ``conn``."""
+def _worker_main(conn: Connection, settings: SolverSettings, parent: int) -> None:
+    """A hand's worker: a :class:`SequenceSolver` kept across steps, driven through ``conn``.
+
+    It ends on ``close``, when the pipe closes, or when its parent process is gone (a sibling worker may
+    hold a copy of the parent's pipe end, so a killed parent does not always close the pipe).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and closes us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited through fork
     solver = _HandSequence(settings)
     while True:
         try:
+            while not conn.poll(1.0):
+                if os.getppid() != parent:
+                    return
             kind, payload = conn.recv()
         except (EOFError, OSError):
             return
@@ -479,10 +494,10 @@ class _Worker:
         # fork where there is one: no re-import of the caller's __main__ (spawn would run an unguarded
         # script again) and a fast start; the worker touches no lock the parent may hold (it only solves)
         methods = multiprocessing.get_all_start_methods()
-        ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        ctx: Any = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         self._conn, child = ctx.Pipe(duplex=True)
         self._process = ctx.Process(
-            target=_worker_main, args=(child, settings), name=f"gfo-split-{hand}", daemon=True
+            target=_worker_main, args=(child, settings, os.getpid()), name=f"gfo-split-{hand}", daemon=True
         )
         self._process.start()
         child.close()

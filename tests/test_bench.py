@@ -1,0 +1,82 @@
+"""``gfo bench table1``: the rows, the JSON file, the paper's numbers, and the flop counts."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from gfocli import bench
+from gfocli.cli import cli
+from gfocli.solvers import SolverSettings
+
+KEYS = {"scenario", "case", "mean_ms", "median_ms", "steps", "violations"}
+
+
+def test_table1_cli_writes_every_case(tmp_path: Path) -> None:
+    out = tmp_path / "out.json"
+    res = CliRunner().invoke(
+        cli, ["bench", "table1", "--steps", "20", "--json", str(out), "--scenario", "n6", "--solver", "newton"]
+    )
+    assert res.exit_code == 0, res.output
+    rows = json.loads(out.read_text())
+    assert [r["case"] for r in rows] == list(bench.CASES)
+    for r in rows:
+        assert KEYS <= set(r)
+        assert r["scenario"] == "n6"
+        assert r["steps"] == 20
+        assert r["mean_ms"] > 0 and r["median_ms"] > 0
+        assert r["not_optimal"] == 0, r
+    by_case = {r["case"]: r for r in rows}
+    for case in ("sigma0", "sigma0.5", "sigma0.8"):  # re-solve on: no limit is left violated
+        assert by_case[case]["violations"] == 0
+        assert by_case[case]["resolves"] is not None
+    assert by_case["all"]["violations"] == 0
+    assert by_case["all"]["ratio"] == pytest.approx(1.0)
+    assert by_case["all"]["paper_ms"] == 6.64
+    assert by_case["sigma0.5"]["paper_ratio"] == pytest.approx(1.53 / 6.64)
+    assert by_case["split"]["paper_ratio"] == 0.5 and by_case["split"]["paper_approx"]
+    assert by_case["split-2workers"]["solver"] == "split-weighted/newton"
+    assert "Table I, n = 6" in res.output
+    assert "Mflop" in res.output and "3.54" in res.output
+
+
+def test_case_settings() -> None:
+    base = SolverSettings(method="gradient-flow", step_rule="dikin", sigma_tau=0.3, warm_start=False)
+    s = {case: bench.case_settings(base, case) for case in bench.CASES}
+    assert s["all"].sigma_tau is None and s["all"].warm_start and s["all"].split is None
+    assert s["sigma0"].sigma_tau == 0.0 and s["sigma0.8"].sigma_tau == 0.8
+    assert s["sigma0.5"].resolve_violations
+    assert not s["all-cold"].warm_start
+    assert (s["split"].split, s["split"].workers) == ("weighted", 1)
+    assert (s["split-2workers"].split, s["split-2workers"].workers) == ("weighted", 2)
+    assert all(v.method == "gradient-flow" and v.step_rule == "dikin" for v in s.values())
+    with pytest.raises(ValueError, match="unknown case"):
+        bench.case_settings(base, "sigma")
+
+
+def test_flop_counts() -> None:
+    f = bench.flop_counts(n=10, N=30, m=3)
+    p, q = 66, 90  # A is (6 + 2N) x (nm + 2N)
+    expected_Q = p * q + 2 * p * p * q + p**3 / 3 + 2 * p * p * q + 2 * q * q * p + q * q
+    assert f["Q"]["total"] == pytest.approx(expected_Q)
+    assert f["Qbar-constant-G"]["total"] < f["Qbar"]["total"] < f["Q"]["total"]
+    assert f["FlowProjector"]["total"] < 0.1 * f["Q"]["total"]
+    text = bench.format_flops()
+    assert "3.02" in text and "3.01" in text
+
+
+def test_ratios_follow_the_all_row() -> None:
+    rows = [
+        bench.CaseRow("n10", case, mean, mean, 5, 0, 0, 0, None, 1.0, 1.0, float("nan"),
+                      bench.PAPER_MS["n10"].get(case), None, case in bench.PAPER_APPROX_RATIO, "x")
+        for case, mean in (("all", 2.0), ("sigma0", 1.0), ("split", 3.0))
+    ]
+    out = {r.case: r for r in bench.with_ratios(rows)}
+    assert out["sigma0"].ratio == pytest.approx(0.5)
+    assert out["sigma0"].paper_ratio == pytest.approx(18.1 / 23.7)
+    assert out["split"].ratio == pytest.approx(1.5)
+    assert out["split"].paper_ratio == 0.5
+    assert "0.500~" in bench.format_table(list(out.values()))
