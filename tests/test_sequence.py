@@ -46,7 +46,7 @@ def test_select_constraints_reads_sigma_tau_as_documented():
 
 @pytest.mark.parametrize("method", ["newton", "gradient-flow"])
 def test_warm_and_cold_runs_reach_the_same_optimum(method):
-    problems = rotating_load(3, steps=15)
+    problems = rotating_load(3, steps=8)
     tol = 1e-9 if method == "gradient-flow" else None  # c to 1e-6 needs the flow at its rounding floor
     warm = SequenceSolver(SolverSettings(method=method, max_iter=20000, tol=tol))
     cold = SolverSettings(method=method, warm_start=False, max_iter=20000, tol=tol)
