@@ -9,7 +9,8 @@ block-sparse J (each contact moved by its own finger's joints), every torque con
   step warm-started from the previous one, as ``gfo run`` does.
 The baseline is cvxpy + Clarabel on the same problems (the tr_inv / inv_pos formulation of eq. 18),
 timed in the same run: its wall time (cvxpy's compilation included) and Clarabel's own solve time
-(``clarabel-only``, the baseline of the ratio column: median time over Clarabel's median). The machine is shared: read the ratios, not the absolute numbers.
+(``clarabel-only``, the baseline of the ratio column: median time over Clarabel's median).
+The machine is shared: read the ratios, not the absolute numbers.
 """
 
 from __future__ import annotations

@@ -63,7 +63,8 @@ class GraspProblem:
     tau_L: Array
     tau_H: Array
     weights: Weights = field(default_factory=Weights)
-    active: NDArray[np.bool_] | None = None
+    # None at construction means every finite limit; always an array after __post_init__
+    active: NDArray[np.bool_] = None  # type: ignore[assignment]
     joint_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
@@ -131,7 +132,7 @@ class GraspProblem:
 
     def with_active(self, active: NDArray[np.bool_] | None) -> GraspProblem:
         """The same problem with another set of active torque constraints (None: every finite limit)."""
-        return replace(self, active=active)
+        return replace(self, active=active)  # type: ignore[arg-type]  # None: every finite limit
 
     def without_torque_limits(self) -> GraspProblem:
         """The same problem with no torque constraint active (friction cones only)."""
@@ -141,7 +142,7 @@ class GraspProblem:
     @cached_property
     def G_pinv(self) -> Array:
         """``G^+`` (nm, 6), computed once per problem."""
-        return np.linalg.pinv(self.G)
+        return np.asarray(np.linalg.pinv(self.G), dtype=float)
 
     def rebalance(self, c: Array) -> Array:
         """``c + G^+ (h_e - G c)``: the nearest point on the balance ``G c = h_e`` (eq. 1)."""

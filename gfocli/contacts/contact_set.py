@@ -65,7 +65,7 @@ class ContactSet:
         for name in set(self.models):  # one pass per model, not per contact
             model = CONTACT_MODELS[name]
             sel = np.array([k == name for k in self.models])
-            slots = list(model.pauli_slots)
+            slots = np.array(model.pauli_slots)
             index[np.ix_(sel, slots)] = offsets[:-1][sel, None] + np.arange(model.m)[None, :]
             scale[np.ix_(sel, slots)] = model.pauli_scale(mu[sel], mu_t[sel])
         for key, value in (

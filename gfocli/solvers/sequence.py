@@ -79,7 +79,8 @@ class SequenceSolver:
 
     def solve(self, problem: GraspProblem) -> SolveResult:
         s = self.settings
-        selecting = s.sigma_tau is not None and problem.n_active > 0
+        sigma = s.sigma_tau
+        selecting = sigma is not None and problem.n_active > 0
         if selecting and self._active is not None and self._active.shape == problem.active.shape:
             problem = problem.with_active(self._active & problem.active)
         limited = np.concatenate([np.isfinite(problem.tau_L), np.isfinite(problem.tau_H)])
@@ -102,7 +103,7 @@ class SequenceSolver:
             self._previous = problem
             if selecting:
                 self._active = select_constraints(
-                    result.tau_R, problem.tau_range, float(s.sigma_tau), s.hysteresis, problem.active
+                    result.tau_R, problem.tau_range, float(sigma or 0.0), s.hysteresis, problem.active
                 )
         else:
             self.reset()
