@@ -158,7 +158,24 @@ Examples:
     "--sigma-tau", type=click.FloatRange(0.0, 1.0),
     help="Threshold of the dynamic torque-constraint selection (Section VI-B).",
 )
+@click.option(
+    "--hysteresis", type=click.FloatRange(0.0, 1.0, max_open=True),
+    help="Width of the hysteresis band of the constraint selection [-].",
+)
+@click.option(
+    "--no-resolve", is_flag=True,
+    help="With --sigma-tau: do not re-solve a step whose deactivated limit is violated (the paper's raw behaviour).",
+)
 @click.option("--no-warm-start", is_flag=True, help="Start every step from the initial-point flow (27).")
+@click.option(
+    "--no-self-evaluation", is_flag=True,
+    help="Without the self-evaluation walk (29)-(33) when the previous solution is not feasible.",
+)
+@click.option("--no-predictor", is_flag=True, help="Warm-start from the previous solution, not its linear prediction.")
+@click.option(
+    "--affine-decomposition", is_flag=True,
+    help="Gradient flows iterate on c with Qbar, eq. (28), instead of Q, eq. (23).",
+)
 @click.option(
     "--split", type=click.Choice(SPLITS),
     help="Solve each hand separately for its share of the load (Section VI-D): weighted (eqs. 34-35) or "
@@ -185,7 +202,12 @@ def run(
     tol: float | None,
     max_iter: int | None,
     sigma_tau: float | None,
+    hysteresis: float | None,
+    no_resolve: bool,
     no_warm_start: bool,
+    no_self_evaluation: bool,
+    no_predictor: bool,
+    affine_decomposition: bool,
     split: str | None,
     workers: int | None,
     no_torque_limits: bool,
@@ -206,7 +228,10 @@ def run(
     sc = pipeline.load_scenario(scenario)
     settings = pipeline.solver_settings(
         sc, method=method, step_rule=step_rule, tol=tol, max_iter=max_iter, sigma_tau=sigma_tau,
-        warm_start=False if no_warm_start else None, split=split, workers=workers,
+        warm_start=False if no_warm_start else None, split=split, workers=workers, hysteresis=hysteresis,
+        resolve_violations=False if no_resolve else None,
+        self_evaluation=False if no_self_evaluation else None, predictor=False if no_predictor else None,
+        affine_decomposition=True if affine_decomposition else None,
     )
     if settings.workers == 2 and not settings.split:
         raise click.UsageError("--workers 2 needs --split (or split: in the scenario's solver block)")

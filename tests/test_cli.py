@@ -691,3 +691,28 @@ def test_mini_scenario_text_is_valid():
 
     sc = Scenario.from_text(textwrap.dedent(MINI_SCENARIO), "mini.yaml")
     assert sc.name == "mini-pinch"
+
+
+def test_run_section_vi_options_reach_the_settings(tmp_path):
+    """Every Section VI switch of `gfo run` lands in the solver settings and the run writes its file."""
+    from gfocli import pipeline as pl
+    from gfocli.results import open_results
+
+    sc = pl.load_scenario(SCENARIOS / "allegro-pinch.yaml")
+    s = pl.solver_settings(
+        sc, sigma_tau=0.5, hysteresis=0.1, resolve_violations=False, self_evaluation=False, predictor=False,
+        affine_decomposition=True,
+    )
+    assert (s.sigma_tau, s.hysteresis, s.resolve_violations, s.self_evaluation, s.predictor) == (
+        0.5, 0.1, False, False, False
+    )
+    assert s.affine_decomposition
+    out = tmp_path / "vi.h5"
+    res = CliRunner().invoke(cli, [
+        "-q", "run", str(SCENARIOS / "allegro-pinch.yaml"), "-o", str(out), "--steps", "5",
+        "--solver", "newton", "--sigma-tau", "0.5", "--hysteresis", "0.1", "--no-resolve",
+        "--no-self-evaluation", "--no-predictor",
+    ])
+    assert res.exit_code in (0, 1), res.output
+    with open_results(out) as r:
+        assert r.steps_done == 5
