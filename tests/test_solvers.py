@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -244,3 +246,27 @@ def test_decomposed_projector_matches_Q_without_torque_limits():
     a = DecomposedProjector(problem, cost).project_xi(xi)
     b = FlowProjector(problem, cost).project_xi(xi)
     np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(b).max())
+
+
+def test_initial_point_flow_reaches_a_strictly_feasible_point_by_itself():
+    """Eq. (27), with the tied-block ascent direction, without the exact-margin fallback: it reaches a
+    strictly feasible point on the hand-derived grasps and the case studies' first steps, and reports
+    an infeasible step as such."""
+    from gfocli.builder import ProblemBuilder
+    from gfocli.scenario import load_scenario
+    from gfocli.solvers.initial_point import find_initial_point
+    from gfocli.solvers.projection import FlowProjector
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    problems = [pinch_problem(), pinch_problem(model="sfc"), pinch_problem(limit=0.3)]
+    problems += [ProblemBuilder(load_scenario(root / f"bottle-pouring-{n}.yaml")).problem(0) for n in ("n10", "n6")]
+    for problem in problems:
+        cost = Cost(problem)
+        ip = find_initial_point(problem, cost, FlowProjector(problem, cost), use_margin_fallback=False)
+        assert ip.c is not None and ip.method == "flow"
+        assert cost.is_interior(ip.c)
+        np.testing.assert_allclose(problem.G @ ip.c, problem.h_e, atol=1e-9 * np.abs(problem.h_e).max())
+    infeasible = pinch_problem(mass=0.5, mu=0.5, limit=0.2)
+    cost = Cost(infeasible)
+    ip = find_initial_point(infeasible, cost, FlowProjector(infeasible, cost), use_margin_fallback=False)
+    assert ip.c is None and ip.lambda_min < 0

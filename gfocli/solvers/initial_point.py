@@ -126,27 +126,16 @@ def minimum_eigen_flow(
     """
     c = problem.G_pinv @ problem.h_e if c0 is None else np.array(c0, dtype=float)
     cs = problem.contacts
-    n = cs.n
     lam = cost.lambda_min(c)
     if cap is None:
         cap = 0.1 * force_scale(problem, cost)
     k = 0
     stall = 0
+    metric = cs.metric()
     while k < max_iter and lam <= target:
         p, t = cost.split(c)
-        cone_min = pauli.eig_min(p)
-        i_cone = int(np.argmin(cone_min))
-        # xi(v v^T) of the minimal block: e_j for a torque residual; for a cone block M_G grad_c lambda,
-        # with d lambda_min / d p = (1, -u/|u|) = 2 * (Pauli coordinates of v v^H)
-        xi_v = np.zeros(cs.nm + t.size)
-        if t.size and t.min() < cone_min[i_cone]:
-            xi_v[cs.nm + int(np.argmin(t))] = 1.0
-        else:
-            g = np.zeros((n, 4))
-            g[i_cone] = 2.0 * pauli.min_eigvec_projector(p[i_cone : i_cone + 1])[0]
-            xi_v[: cs.nm] = cs.metric() * cs.pauli_direction_to_c(g)
-        d = projector.project_xi(xi_v)
-        if not np.any(d):
+        d = _ascent_direction(cs, cost, projector, p, t, metric)
+        if d is None:
             break
         beta, lam_new = maximise_lambda_min(p, cs.to_pauli(d), t, cost.K.T @ d, cap=cap)
         k += 1
@@ -159,6 +148,72 @@ def minimum_eigen_flow(
         c = c + beta * d
         lam = lam_new
     return c, lam, k
+
+
+#: blocks within this fraction of |lambda_min| (or 1e-9) of the minimum count as tied
+TIE = 1e-4
+
+
+def _ascent_direction(cs, cost: Cost, projector, p: Array, t: Array, metric: Array) -> Array | None:
+    """``Q xi(v v^T)`` of eq. (27), made an ascent direction of ``lambda_min`` where blocks tie.
+
+    With one minimal block this is the paper's direction: ``v`` the eigenvector of the smallest
+    eigenvalue, ``xi(v v^T)`` = ``M_G grad_c lambda`` for a cone block (``grad_p = (1, -u/|u|)``) or
+    ``e_j`` for a torque residual. After a line search two or more blocks are usually tied at the
+    minimum, and the eigenvector of one of them then lowers another: the flow stalls. gfocli then
+    combines the tied blocks' directions ``d_b`` with weights ``w`` on the simplex that maximise the
+    smallest rate of increase ``min_a (R w)_a``, ``R_ab = grad lambda_a . d_b`` (a small LP): the
+    steepest ascent direction of the minimum (for a single block, the paper's direction).
+    """
+    lam_cones = pauli.eig_min(p)
+    values = np.concatenate([lam_cones, t])
+    lam = float(values.min())
+    tied = np.flatnonzero(values <= lam + TIE * abs(lam) + 1e-9)
+    n = cs.n
+    directions = []
+    for b in tied:  # a handful of tied blocks, not every contact
+        xi_v = np.zeros(cs.nm + t.size)
+        if b >= n:
+            xi_v[cs.nm + (b - n)] = 1.0
+        else:
+            g = np.zeros((n, 4))
+            g[b] = 2.0 * pauli.min_eigvec_projector(p[b : b + 1])[0]
+            xi_v[: cs.nm] = metric * cs.pauli_direction_to_c(g)
+        directions.append(projector.project_xi(xi_v))
+    D = np.stack(directions, axis=1)  # (nm, k)
+    if not np.any(D):
+        return None
+    if len(tied) == 1:
+        return D[:, 0]
+    # rates of increase R[a, b] of tied block a along direction b
+    R = np.empty((len(tied), len(tied)))
+    for j in range(len(tied)):
+        dpj = cs.to_pauli(D[:, j])
+        dtj = cost.K.T @ D[:, j]
+        for i, a in enumerate(tied):
+            if a >= n:
+                R[i, j] = dtj[a - n]
+            else:
+                u = p[a, 1:]
+                nu = np.linalg.norm(u)
+                grad = np.concatenate([[1.0], -u / nu if nu > 0 else np.zeros(3)])
+                R[i, j] = dpj[a] @ grad
+    from scipy.optimize import linprog
+
+    k = len(tied)
+    # maximise s subject to R w >= s, sum w = 1, w >= 0; variables (w, s)
+    res = linprog(
+        c=np.concatenate([np.zeros(k), [-1.0]]),
+        A_ub=np.hstack([-R, np.ones((k, 1))]),
+        b_ub=np.zeros(k),
+        A_eq=np.concatenate([np.ones(k), [0.0]])[None, :],
+        b_eq=[1.0],
+        bounds=[(0, None)] * k + [(None, None)],
+        method="highs",
+    )
+    if not res.success or res.x[-1] <= 0:
+        return D[:, int(np.argmin(values[tied]))]  # no common ascent: the paper's single-block step
+    return D @ res.x[:k]
 
 
 def find_initial_point(
