@@ -92,56 +92,54 @@ def plot_norms(runs: Sequence[Run], path: Path) -> Path:
     return _save(fig, path)
 
 
-# -- Fig. 6: minimum residual torque ------------------------------------------------------------------------
+def _time_series(
+    runs: Sequence[Run],
+    path: Path,
+    series: Callable[[ResultsFile], np.ndarray],
+    ylabel: str,
+    title: str,
+    zero_line: bool = False,
+    **style: Any,
+) -> Path:
+    """One quantity per step against time, one line per run (Figs. 6, 7, 8)."""
+    fig, axes = _figure()
+    ax = axes[0, 0]
+    for i, (label, r) in enumerate(runs):
+        s = _every(r.steps_done)
+        ax.plot(r.time[s], series(r)[s], color=_color(i), label=_run_label(label, r), **style)
+    if zero_line:
+        ax.axhline(0.0, color="k", lw=0.8, ls="--")
+    else:
+        ax.set_ylim(bottom=0)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    _legend(ax, runs)
+    return _save(fig, path)
+
+
 def plot_min_residual(runs: Sequence[Run], path: Path) -> Path:
     """Minimum residual torque over all limited joints over time (Fig. 6); below 0 a limit is violated."""
-    fig, axes = _figure()
-    ax = axes[0, 0]
-    for i, (label, r) in enumerate(runs):
-        s = _every(r.steps_done)
-        ax.plot(r.time[s], min_residual_per_step(r.residual)[s], color=_color(i), label=_run_label(label, r))
-    ax.axhline(0.0, color="k", lw=0.8, ls="--")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("min residual torque [N m]")
-    ax.set_title("Minimum residual torque")
-    ax.grid(True, alpha=0.3)
-    _legend(ax, runs)
-    return _save(fig, path)
+    return _time_series(
+        runs, path, lambda r: min_residual_per_step(r.residual), "min residual torque [N m]",
+        "Minimum residual torque", zero_line=True,
+    )
 
 
-# -- Fig. 7: computation time --------------------------------------------------------------------------------
 def plot_solve_time(runs: Sequence[Run], path: Path) -> Path:
     """Wall time of each step's solve (Fig. 7)."""
-    fig, axes = _figure()
-    ax = axes[0, 0]
-    for i, (label, r) in enumerate(runs):
-        s = _every(r.steps_done)
-        ax.plot(r.time[s], 1e3 * r.solve_time[s], color=_color(i), lw=0.8, label=_run_label(label, r))
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("solve time per step [ms]")
-    ax.set_title("Computation time")
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
-    _legend(ax, runs)
-    return _save(fig, path)
+    return _time_series(
+        runs, path, lambda r: 1e3 * r.solve_time, "solve time per step [ms]", "Computation time", lw=0.8
+    )
 
 
-# -- Fig. 8: active constraints ------------------------------------------------------------------------------
 def plot_active_constraints(runs: Sequence[Run], path: Path) -> Path:
     """Number of active torque constraints per step (Fig. 8)."""
-    fig, axes = _figure()
-    ax = axes[0, 0]
-    for i, (label, r) in enumerate(runs):
-        s = _every(r.steps_done)
-        ax.plot(r.time[s], r.active_constraints[s], color=_color(i), drawstyle="steps-post",
-                label=_run_label(label, r))
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("active torque constraints [-]")
-    ax.set_title("Number of active torque constraints")
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
-    _legend(ax, runs)
-    return _save(fig, path)
+    return _time_series(
+        runs, path, lambda r: r.active_constraints, "active torque constraints [-]",
+        "Number of active torque constraints", drawstyle="steps-post",
+    )
 
 
 # -- Fig. 12: load sharing -----------------------------------------------------------------------------------
