@@ -97,21 +97,20 @@ def feasibility_margin(
     b.append(cap)
     r += 1
     cones.append(clarabel.NonnegativeConeT(n_act + 1))
-    # second-order cones (z - t, u) per contact, in Pauli coordinates
-    idx, scale = cs.pauli_index, cs.pauli_scale
-    for i in range(cs.n):  # builds the (sparse) conic data once; not on a per-iteration path
-        valid = [k for k in range(4) if scale[i, k] != 0]
-        for k in valid:
-            rows.append(r)
-            cols.append(int(idx[i, k]))
-            vals.append(-float(scale[i, k]))
-            if k == 0:
-                rows.append(r)
-                cols.append(nm)
-                vals.append(1.0)
-            b.append(0.0)
-            r += 1
-        cones.append(clarabel.SecondOrderConeT(len(valid)))
+    # second-order cones (z - t, u) per contact, in Pauli coordinates: one row per used coordinate
+    valid = cs.pauli_scale != 0  # (n, 4); coordinate 0 (z) is always used
+    n_rows = int(valid.sum())
+    cone_rows = r + np.arange(n_rows)
+    rows += list(cone_rows)
+    cols += list(cs.pauli_index[valid])
+    vals += list(-cs.pauli_scale[valid])
+    z_rows = cone_rows[np.flatnonzero(np.argwhere(valid)[:, 1] == 0)]  # rows of z_i: + t
+    rows += list(z_rows)
+    cols += [nm] * z_rows.size
+    vals += [1.0] * z_rows.size
+    b += [0.0] * n_rows
+    r += n_rows
+    cones += [clarabel.SecondOrderConeT(int(k)) for k in valid.sum(axis=1)]
     A = sp.csc_matrix((vals, (rows, cols)), shape=(r, nx))
     P = sp.csc_matrix((nx, nx))
     q = np.zeros(nx)

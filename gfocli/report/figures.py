@@ -99,6 +99,7 @@ def _time_series(
     ylabel: str,
     title: str,
     zero_line: bool = False,
+    log: bool = False,
     **style: Any,
 ) -> Path:
     """One quantity per step against time, one line per run (Figs. 6, 7, 8)."""
@@ -109,6 +110,8 @@ def _time_series(
         ax.plot(r.time[s], series(r)[s], color=_color(i), label=_run_label(label, r), **style)
     if zero_line:
         ax.axhline(0.0, color="k", lw=0.8, ls="--")
+    elif log:
+        ax.set_yscale("log")  # spikes of a shared machine would flatten a linear axis
     else:
         ax.set_ylim(bottom=0)
     ax.set_xlabel("time [s]")
@@ -130,7 +133,8 @@ def plot_min_residual(runs: Sequence[Run], path: Path) -> Path:
 def plot_solve_time(runs: Sequence[Run], path: Path) -> Path:
     """Wall time of each step's solve (Fig. 7)."""
     return _time_series(
-        runs, path, lambda r: 1e3 * r.solve_time, "solve time per step [ms]", "Computation time", lw=0.8
+        runs, path, lambda r: 1e3 * r.solve_time, "solve time per step [ms]", "Computation time", log=True,
+        lw=0.8,
     )
 
 
