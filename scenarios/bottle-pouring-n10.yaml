@@ -57,12 +57,13 @@ trajectory:
   derivatives: spline
 
 solver:
-  # The optimal dual-hand problem of the paper with every torque constraint active (sigma_tau unset).
-  # It is solved by the exact Newton method: the paper's gradient flow (method: gradient-flow,
-  # step_rule: euler | dikin, or `gfo run --solver gradient-flow`) reaches the same optimum but, with
-  # the limits binding while the bottle is tilted, needs more than 2000 iterations per step on many
-  # steps (docs/maths.md, "Convergence").
-  method: newton
+  # The paper's optimal dual-hand solver (Sections IV-V) with every torque constraint active (sigma_tau
+  # unset): the projected gradient flow with Dikin-type steps (25), warm-started from step to step. Its
+  # default KKT tolerance 1e-6 puts the forces within about 1e-5 (relative) of the exact optimum; the
+  # exact Newton solver (`gfo run --solver newton`) reaches it in 1-2 iterations per step
+  # (docs/maths.md, "Convergence", compares the two on this case study).
+  method: gradient-flow
+  step_rule: dikin
   warm_start: true
 
 weights: {w_pf: 1.0, w_pt: 1.0, w_bF: 1.0, w_bT: 0.01}

@@ -226,7 +226,7 @@ def test_gfo_run_with_split(tmp_path: Path) -> None:
     runner = CliRunner()
     res = runner.invoke(
         cli, ["run", str(SCENARIOS / "bottle-pouring-n6.yaml"), "-o", str(out), "--steps", "5",
-              "--split", "weighted", "--workers", "2"],
+              "--solver", "newton", "--split", "weighted", "--workers", "2"],
     )
     assert res.exit_code == 0, res.output
     with h5py.File(out, "r") as f:

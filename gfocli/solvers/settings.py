@@ -14,7 +14,7 @@ METHODS = ("gradient-flow", "newton")
 STEP_RULES = ("euler", "dikin")
 #: default KKT tolerance per method: Newton converges quadratically, the flows linearly and reach the
 #: rounding floor of Phi (about 1e-8 in the relative projected gradient) first
-DEFAULT_TOL = {"gradient-flow": 1e-7, "newton": 1e-10}
+DEFAULT_TOL = {"gradient-flow": 1e-6, "newton": 1e-10}
 #: a solve whose line search can no longer decrease Phi (rounding) counts as optimal below this
 ROUNDING_TOL = 1e-7
 
@@ -51,7 +51,7 @@ class SolverSettings:
     method: str = "gradient-flow"
     step_rule: str = "dikin"
     tol: float | None = None
-    max_iter: int = 2000
+    max_iter: int = 5000
     max_iter_initial: int = 200
     sigma_tau: float | None = None
     hysteresis: float = 0.05
