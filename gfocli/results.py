@@ -24,13 +24,13 @@ from numpy.typing import NDArray
 from . import __version__
 from .contacts import ContactSet
 from .exceptions import GfoError, ResultsFileError
+from .hands import HANDS, hands_by_name, joint_hands, joint_hands_from_rows, load_sharing
 from .problem import GraspProblem, Weights
 from .result import SolveResult, Status
 
 Array = NDArray[np.float64]
 
 #: the two hands of the load-sharing coefficients, in the column order of ``load_sharing``
-HANDS = ("right", "left")
 
 #: root attributes every results file has
 ROOT_ATTRIBUTES = (
@@ -109,54 +109,6 @@ def _str_array(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
     return np.array(list(values), dtype=h5py.string_dtype())
 
 
-def joint_hands(contacts: ContactSet, J: Array, joint_names: tuple[str, ...]) -> NDArray[np.bool_]:
-    """Which hand each joint belongs to, (2, N) bool over :data:`HANDS`.
-
-    A joint belongs to a hand when its column of J is nonzero on a row of one of that hand's contacts
-    (a joint moving contacts of both hands belongs to both). A joint that moves no contact falls back to its
-    name: ``right...`` or ``left...``.
-    """
-    rows = np.array([contacts.c_mask(contacts.hand_mask(hand)) for hand in HANDS], dtype=np.float64)
-    return _joint_hands(J, rows, _hands_by_name(joint_names, J.shape[1]))
-
-
-def _hands_by_name(joint_names: tuple[str, ...], N: int) -> NDArray[np.bool_]:
-    out = np.zeros((2, N), dtype=bool)
-    for j, name in enumerate(joint_names):
-        for h, hand in enumerate(HANDS):
-            out[h, j] = name.lower().startswith(hand)
-    return out
-
-
-def _joint_hands(J: Array, hand_rows: Array, by_name: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """``hand_rows`` (2, nm) is 1 on the rows of c of each hand's contacts."""
-    out = (hand_rows @ np.abs(J)) > 0
-    free = ~(out[0] | out[1])
-    if free.any():
-        out[:, free] = by_name[:, free]
-    return out
-
-
-def load_sharing(residual: Array, hands: NDArray[np.bool_]) -> Array:
-    """Load-sharing coefficients ``delta_h / (delta_r + delta_l)`` (2,) [-], Section VI-D, eq. (35).
-
-    Args:
-        residual: residual torques ``[tau - tau_L; tau_H - tau]`` (2N,) [N m], infinite where a joint is
-            unlimited.
-        hands: joint-to-hand masks (2, N) over :data:`HANDS`.
-
-    ``delta_h`` is the minimum residual torque over the limited joints of hand h; both coefficients are NaN
-    when a hand has no limited joint or the residuals are NaN (infeasible step).
-    """
-    N = hands.shape[1]
-    per_joint = np.minimum(residual[:N], residual[N:])
-    delta = np.where(hands, per_joint, np.inf).min(axis=1)  # NaN residuals propagate
-    total = delta[0] + delta[1]
-    if not np.isfinite(total) or total == 0:
-        return np.full(2, np.nan)
-    return delta / total
-
-
 class ResultsWriter:
     """Writes a run's results file step by step (layout: ``docs/results.md``).
 
@@ -213,7 +165,7 @@ class ResultsWriter:
         self._wrench_index = np.concatenate(
             [i * self._m + np.arange(int(mi)) for i, mi in enumerate(contacts.m)]
         ).astype(np.int64) if n else np.zeros(0, dtype=np.int64)
-        self._by_name = _hands_by_name(self.joint_names, N)
+        self._by_name = hands_by_name(self.joint_names, N)
         self._hand_rows = np.array([contacts.c_mask(contacts.hand_mask(h)) for h in HANDS], dtype=np.float64)
         self._joint_hands = np.zeros((2, N), dtype=bool)  # union over steps, stored as joint/hand
         self._joint_hands_written: NDArray[np.bool_] | None = None
@@ -396,7 +348,7 @@ class ResultsWriter:
         b["solver/kkt_residual"][i] = result.kkt_residual
         b["solver/active_constraints"][i] = result.n_active
         b["solver/lambda_min"][i] = result.lambda_min
-        hands = _joint_hands(J, self._hand_rows, self._by_name)
+        hands = joint_hands_from_rows(J, self._hand_rows, self._by_name)
         self._joint_hands |= hands
         b["load_sharing"][i] = load_sharing(residual, hands)
         if self._weights is None:

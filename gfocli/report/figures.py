@@ -14,7 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import GfoError
-from ..results import HANDS, ResultsFile
+from ..hands import HANDS
+from ..results import ResultsFile
 from .summary import min_residual_per_step
 
 Array = NDArray[np.float64]

@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..hands import HANDS
 from ..result import Status
-from ..results import HANDS, ResultsFile
+from ..results import ResultsFile
 
 Array = NDArray[np.float64]
 

@@ -52,9 +52,9 @@ from numpy.typing import NDArray
 from ..contacts import ContactSet
 from ..cost import Cost
 from ..exceptions import SolverError
+from ..hands import HANDS, joint_hands
 from ..problem import GraspProblem, Weights
 from ..result import Limiting, SolveResult, Status
-from ..results import HANDS, joint_hands
 from .base import Array
 from .projection import psd_solve
 from .sequence import SequenceSolver
@@ -83,7 +83,7 @@ def load_shares(residuals: Array, hands: NDArray[np.bool_], tau_range: Array) ->
 
     Args:
         residuals: ``[tau - tau_L; tau_H - tau]`` (2N,) [N m] of the step (infinite where unlimited).
-        hands: joint-to-hand masks (2, N) over :data:`gfocli.results.HANDS`.
+        hands: joint-to-hand masks (2, N) over :data:`gfocli.hands.HANDS`.
         tau_range: ``tau_H - tau_L`` (N,) [N m].
 
     ``delta_h`` is the minimum residual over hand h's limited joints, floored at ``_DELTA_FLOOR`` times
