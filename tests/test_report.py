@@ -13,10 +13,8 @@ import pytest
 # the synthetic two-contact run lives with the results-file tests (tests/ is on sys.path under pytest)
 from test_results import (
     INFEASIBLE_STEP,
-    JOINTS,
-    SCENARIO,
-    contacts,
     synthetic_step,
+    synthetic_writer,
     write_mixed,
     write_synthetic,
 )
@@ -24,7 +22,7 @@ from test_results import (
 from gfocli.exceptions import GfoError, ResultsFileError
 from gfocli.report import ReportOutput, format_summary, make_report, summarise
 from gfocli.report.figures import FIGURES
-from gfocli.results import ResultsWriter, open_results
+from gfocli.results import open_results
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -81,9 +79,7 @@ def test_summary_numbers(tmp_path: Path) -> None:
 def write_violating(path: Path, steps: int = 8, violate_from: int = 5) -> Path:
     """Steps ``violate_from``... have the upper limit of r_j0 below its torque (a run without torque
     constraints would do that)."""
-    with ResultsWriter(
-        path, scenario_text=SCENARIO, solver_name="test", contacts=contacts(), joint_names=JOINTS, steps_total=steps
-    ) as w:
+    with synthetic_writer(path, steps) as w:
         for k in range(steps):
             problem, result = synthetic_step(k + 5 if k >= INFEASIBLE_STEP else k)
             if k >= violate_from:
@@ -172,16 +168,7 @@ def test_make_report_long_run(tmp_path: Path) -> None:
     T = 30_000
     base = [synthetic_step(k) for k in range(10)]
     path = tmp_path / "long.h5"
-    with ResultsWriter(
-        path,
-        scenario_text=SCENARIO,
-        solver_name="test",
-        contacts=contacts(),
-        joint_names=JOINTS,
-        steps_total=T,
-        store_problem=False,
-        flush_every_steps=5000,
-    ) as w:
+    with synthetic_writer(path, T, store_problem=False, flush_every_steps=5000) as w:
         for k in range(T):
             w.write_step(k, 1e-3 * k, *base[k % 10])
     out = make_report([path], tmp_path / "rep")

@@ -52,6 +52,14 @@ def contacts() -> ContactSet:
     )
 
 
+def synthetic_writer(path: Path, steps: int, **kw) -> ResultsWriter:
+    """A writer for the synthetic run's contacts and joints."""
+    return ResultsWriter(
+        path, scenario_text=SCENARIO, solver_name="test", contacts=contacts(), joint_names=JOINTS,
+        steps_total=steps, **kw,
+    )
+
+
 def synthetic_step(k: int) -> tuple[GraspProblem, SolveResult]:
     """Step k of a two-contact squeeze: known wrenches, a J whose blocks separate the hands, and joint
     ``left_wrist`` that moves no contact (its hand comes from its name)."""
@@ -111,15 +119,7 @@ def synthetic_step(k: int) -> tuple[GraspProblem, SolveResult]:
 
 def write_synthetic(path: Path, steps: int = 10, done: int | None = None, **kw) -> Path:
     done = steps if done is None else done
-    writer = ResultsWriter(
-        path,
-        scenario_text=SCENARIO,
-        solver_name="test",
-        contacts=contacts(),
-        joint_names=JOINTS,
-        steps_total=steps,
-        **kw,
-    )
+    writer = synthetic_writer(path, steps, **kw)
     for k in range(done):
         writer.write_step(k, 0.01 * k, *synthetic_step(k))
     writer.close(complete=done == steps)
@@ -264,15 +264,7 @@ def test_partial_close(tmp_path: Path) -> None:
 def test_context_manager_on_exception(tmp_path: Path) -> None:
     path = tmp_path / "interrupted.h5"
     with pytest.raises(KeyboardInterrupt):
-        with ResultsWriter(
-            path,
-            scenario_text=SCENARIO,
-            solver_name="test",
-            contacts=contacts(),
-            joint_names=JOINTS,
-            steps_total=10,
-            flush_every_steps=100,
-        ) as w:
+        with synthetic_writer(path, 10, flush_every_steps=100) as w:
             for k in range(5):
                 w.write_step(k, 0.01 * k, *synthetic_step(k))
             raise KeyboardInterrupt
@@ -281,16 +273,7 @@ def test_context_manager_on_exception(tmp_path: Path) -> None:
 
 
 def test_flush_by_steps_and_order(tmp_path: Path) -> None:
-    w = ResultsWriter(
-        tmp_path / "f.h5",
-        scenario_text=SCENARIO,
-        solver_name="test",
-        contacts=contacts(),
-        joint_names=JOINTS,
-        steps_total=10,
-        flush_every_steps=4,
-        flush_every_seconds=1e9,
-    )
+    w = synthetic_writer(tmp_path / "f.h5", 10, flush_every_steps=4, flush_every_seconds=1e9)
     for k in range(6):
         w.write_step(k, 0.01 * k, *synthetic_step(k))
     assert w.steps_flushed == 4
@@ -352,12 +335,9 @@ CHILD = textwrap.dedent(
     import sys, time
     sys.path.insert(0, {tests!r})
     from pathlib import Path
-    from test_results import JOINTS, SCENARIO, contacts, synthetic_step
-    from gfocli.results import ResultsWriter
+    from test_results import synthetic_step, synthetic_writer
 
-    with ResultsWriter(Path({path!r}), scenario_text=SCENARIO, solver_name="test", contacts=contacts(),
-                       joint_names=JOINTS, steps_total={steps}, flush_every_steps=5,
-                       flush_every_seconds=1e9) as w:
+    with synthetic_writer(Path({path!r}), {steps}, flush_every_steps=5, flush_every_seconds=1e9) as w:
         for k in range({steps}):
             w.write_step(k, 0.01 * k, *synthetic_step(k))
             print(k, w.steps_flushed, flush=True)
