@@ -19,6 +19,8 @@ from __future__ import annotations
 import difflib
 import re
 from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -108,6 +110,10 @@ class ProblemBuilder:
         self.object_position, self.object_rotation, self.h_e = self._object_and_wrench()
         self._cache: dict[int, GraspProblem] = {}
         self._check_rank()
+        # the fast path (problem()): per-run constants made on first use, problems made in blocks of steps
+        self._run: _RunConstants | None = None
+        self._block: _Block | None = None
+        self._template: GraspProblem | None = None
 
     # ------------------------------------------------------------------ set-up
     def _check_frames(self) -> None:
@@ -404,22 +410,173 @@ class ProblemBuilder:
         return positions, rotations, J, state.tau[cols]
 
     def problem(self, k: int) -> GraspProblem:
-        """The grasp problem of step k."""
+        """The grasp problem of step k.
+
+        Steps are computed in blocks (:data:`_BLOCK_STEPS` when read in order, a few when read out of
+        order): one pinocchio pass per step, then the contact geometry, J, G and tau_e of the whole block
+        in vectorised form. The first problem is validated in full; the others share its contacts, limits,
+        weights and joint names (:meth:`GraspProblem.from_trusted`), only their per-step arrays are
+        checked.
+        """
         if not 0 <= k < self.steps:
             raise IndexError(f"step {k} out of range 0..{self.steps - 1}")
         cached = self._cache.get(k)
         if cached is not None:
             return cached
-        positions, rotations, J, tau_e = self._kinematics(k)
-        G = grasp_matrix(self.contact_set, positions, rotations)
-        prob = GraspProblem(
-            contacts=self.contact_set, G=G, J=J, h_e=self.h_e[k], tau_e=tau_e,
-            tau_L=self._tau_L, tau_H=self._tau_H, weights=self.weights, joint_names=self.joint_names,
-        )
+        block = self._block
+        if block is None or not block.start <= k < block.stop:
+            sequential = block is None and k == 0 or block is not None and k == block.stop
+            size = _BLOCK_STEPS if sequential else _RANDOM_BLOCK_STEPS
+            block = self._block = self._compute_block(k, min(self.steps, k + size))
+        i = k - block.start
+        bad = int(block.bad_point[i])
+        if bad >= 0:
+            c = self.scenario.contacts[bad]
+            raise self.scenario.error(
+                f"{c.key}.normal", f"at step {k} the contact point is on the normal's target point"
+            )
+        G, J, tau_e = block.G[i], block.J[i], block.tau_e[i]
+        if self._template is None:
+            prob = GraspProblem(
+                contacts=self.contact_set, G=G, J=J, h_e=self.h_e[k], tau_e=tau_e,
+                tau_L=self._tau_L, tau_H=self._tau_H, weights=self.weights, joint_names=self.joint_names,
+            )
+            self._template = prob
+        else:
+            prob = GraspProblem.from_trusted(
+                self._template, G=G, J=J, h_e=self.h_e[k], tau_e=tau_e, checked=bool(block.finite[i])
+            )
         if len(self._cache) >= 2:  # a warm start looks one step back; keep no more
             self._cache.pop(next(iter(self._cache)))
         self._cache[k] = prob
         return prob
+
+    def _reference_problem(self, k: int) -> GraspProblem:
+        """The problem of step k by the readable per-step path (one :meth:`RobotModel.compute`, then
+        :meth:`_frames` and :meth:`_kinematics`): the oracle the block path is tested against."""
+        positions, rotations, J, tau_e = self._kinematics(k)
+        G = grasp_matrix(self.contact_set, positions, rotations)
+        return GraspProblem(
+            contacts=self.contact_set, G=G, J=J, h_e=self.h_e[k], tau_e=tau_e,
+            tau_L=self._tau_L, tau_H=self._tau_H, weights=self.weights, joint_names=self.joint_names,
+        )
+
+    def _run_constants(self) -> _RunConstants:
+        if self._run is None:
+            robot = self.robot
+            model = robot.model
+            S_cols = robot.velocity_map[:, self._columns]  # (nv, N): pinocchio rates per hand-joint rate
+            cs = self.contact_set
+            frame_ids = tuple(robot.frame_id(f) for f in self._frame_names)
+            # contact i moves with the joints that support its frame; of those only the rows of S_cols
+            # that are nonzero matter, and they reach only some hand joints: J's nonzero pattern
+            chains = []
+            used = np.any(S_cols != 0, axis=1)
+            for fid in frame_ids:
+                joint = _parent_joint(model.frames[fid])
+                support = [v for j in model.supports[joint] if j > 0
+                           for v in range(model.joints[j].idx_v, model.joints[j].idx_v + model.joints[j].nv)]
+                rows = np.array([v for v in support if used[v]], dtype=np.int64)
+                cols = np.flatnonzero(np.any(S_cols[rows] != 0, axis=0)) if rows.size else np.zeros(0, np.int64)
+                chains.append((rows, cols, np.ascontiguousarray(S_cols[np.ix_(rows, cols)])))
+            self._run = _RunConstants(
+                model=model, data=model.createData(), data_dyn=model.createData(), frame_ids=frame_ids,
+                chains=tuple(chains), S_cols=np.ascontiguousarray(S_cols),
+                force_cols=(cs.offsets[:-1, None] + np.arange(3)[None, :]).ravel(),
+                sfc_cols=cs.offsets[:-1][self._sfc] + 3,
+            )
+        return self._run
+
+    def _compute_block(self, start: int, stop: int) -> _Block:
+        """G, J, tau_e of steps start..stop-1: the pinocchio pass step by step into preallocated arrays,
+        the rest vectorised over the steps (the formulas of :meth:`_frames` and :meth:`_kinematics`).
+
+        The contact point's Jacobian comes from the world-frame joint Jacobians (``data.J``, one array
+        per step): ``J_p = J_O - S(p) J_w``, ``J_O`` the linear velocity of the point at the world origin.
+        """
+        rc = self._run_constants()
+        model, data, data_dyn = rc.model, rc.data, rc.data_dyn
+        fids = rc.frame_ids
+        n, B, nv = len(fids), stop - start, model.nv
+        J_world = np.empty((B, 6, nv))
+        H = np.empty((B, n, 4, 4))
+        tau_all = np.empty((B, nv))
+        # one frame placement per contact rather than updateFramePlacements (every frame of the model)
+        jacobians, placement, rnea = pin.computeJointJacobians, pin.updateFramePlacement, pin.rnea
+        traj = self.trajectory
+        Q, V, A = self.robot.pinocchio_states(
+            traj.q[start:stop], self._qd[start:stop], self._qdd[start:stop]
+        )
+        for b in range(B):
+            q = Q[b]
+            jacobians(model, data, q)  # also the joint placements
+            J_world[b] = data.J
+            Hb = H[b]
+            for i, f in enumerate(fids):
+                Hb[i] = placement(model, data, f).homogeneous
+            tau_all[b] = rnea(model, data_dyn, q, V[b], A[b])
+        R_f, p_f = H[:, :, :3, :3], H[:, :, :3, 3]
+        R_o, p_o = self.object_rotation[start:stop], self.object_position[start:stop]
+        points, frames, bad_point = self._frames_block(R_f, p_f, R_o, p_o)
+        cs, N = self.contact_set, self.N
+        J = np.zeros((B, cs.nm, N))
+        S_p = skew(points)
+        for i, (rows, cols, S_i) in enumerate(rc.chains):
+            if not cols.size:
+                continue
+            Jw = J_world[:, 3:, rows] @ S_i  # (B, 3, n_cols)
+            Jp = J_world[:, :3, rows] @ S_i - S_p[:, i] @ Jw
+            o = int(cs.offsets[i])
+            J[:, o : o + 3, cols] = np.swapaxes(frames[:, i], 1, 2) @ Jp
+            if self._sfc[i]:
+                J[:, o + 3, cols] = (frames[:, i, None, :, 2] @ Jw)[:, 0]
+        R_oT = np.swapaxes(R_o, 1, 2)[:, None]
+        positions = (R_oT @ (points - p_o[:, None, :])[..., None])[..., 0]  # R_o^T (p_i - p_o)
+        rotations = R_oT @ frames  # R_o^T R_ci
+        G = np.zeros((B, 6, cs.nm))
+        G[:, :3, rc.force_cols] = rotations.transpose(0, 2, 1, 3).reshape(B, 3, -1)
+        G[:, 3:, rc.force_cols] = (skew(positions) @ rotations).transpose(0, 2, 1, 3).reshape(B, 3, -1)
+        if rc.sfc_cols.size:
+            G[:, 3:, rc.sfc_cols] = np.swapaxes(rotations[:, self._sfc][..., 2], 1, 2)
+        tau_e = tau_all @ rc.S_cols
+        finite = (np.isfinite(G).all(axis=(1, 2)) & np.isfinite(J).all(axis=(1, 2))
+                  & np.isfinite(tau_e).all(axis=1) & np.isfinite(self.h_e[start:stop]).all(axis=1))
+        return _Block(start, stop, G, J, tau_e, bad_point, finite)
+
+    def _frames_block(self, R_f: Array, p_f: Array, R_o: Array, p_o: Array) -> tuple[Array, Array, NDArray[np.int64]]:
+        """:meth:`_frames` over a block of steps: contact points (B, n, 3), contact frames (B, n, 3, 3) and
+        per step the first contact whose point is on its normal's target point (-1: none)."""
+        # (matmul, not einsum: einsum is several times slower on these small strided blocks)
+        points = p_f + (R_f @ self._offsets[:, :, None])[..., 0]
+        z = np.empty_like(points)
+        axis, obj, pt = self._normal_kinds
+        z[:, axis] = (R_f[:, axis] @ self._normal_vectors[axis][:, :, None])[..., 0]
+        z[:, obj] = (R_o[:, None] @ self._normal_vectors[obj][:, :, None])[..., 0]
+        bad_point = np.full(points.shape[0], -1, dtype=np.int64)
+        if pt.any():
+            d = p_o[:, None, :] + (R_o[:, None] @ self._normal_vectors[pt][:, :, None])[..., 0] - points[:, pt]
+            norm = np.linalg.norm(d, axis=2)
+            on = norm < 1e-12
+            if on.any():
+                rows = np.flatnonzero(on.any(axis=1))
+                bad_point[rows] = np.flatnonzero(pt)[np.argmin(norm[rows], axis=1)]
+                norm[on] = 1.0
+            z[:, pt] = d / norm[:, :, None]
+        in_object = obj | pt
+        hint = R_f[:, :, :, 0].copy()
+        fallback = R_f[:, :, :, 1].copy()
+        hint[:, in_object] = R_o[:, None, :, 2]
+        fallback[:, in_object] = R_o[:, None, :, 0]
+        x = hint - (hint * z).sum(axis=2)[:, :, None] * z
+        nx = np.linalg.norm(x, axis=2)
+        bad = nx < _TANGENT_EPS
+        if bad.any():
+            y_f, zb = fallback[bad], z[bad]
+            x[bad] = y_f - np.einsum("ni,ni->n", y_f, zb)[:, None] * zb
+            nx[bad] = np.linalg.norm(x[bad], axis=1)
+        x /= nx[:, :, None]
+        frames = np.stack([x, _cross(z, x), z], axis=3)
+        return points, frames, bad_point
 
     def iter_problems(self, start: int = 0, stop: int | None = None) -> Iterator[GraspProblem]:
         """The problems of steps start..stop-1, in order."""
@@ -433,6 +590,48 @@ class ProblemBuilder:
         return self.contact_frames(state, k)
 
 
+#: steps per block when problems are read in order, and when read out of order
+_BLOCK_STEPS = 128
+_RANDOM_BLOCK_STEPS = 4
+
+
+@dataclass(frozen=True)
+class _RunConstants:
+    """What the block path computes once per run: pinocchio data, contact frame ids, per contact its
+    chain (the pinocchio velocity rows that move it, the hand-joint columns of J they reach, and the
+    couplings between them), the hand-joint columns of the couplings (S_cols, (nv, N)), G's force and
+    torsion columns."""
+
+    model: Any
+    data: Any
+    data_dyn: Any
+    frame_ids: tuple[int, ...]
+    chains: tuple[tuple[NDArray[np.int64], NDArray[np.int64], Array], ...]
+    S_cols: Array
+    force_cols: NDArray[np.int64]
+    sfc_cols: NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class _Block:
+    """G (B, 6, nm), J (B, nm, N), tau_e (B, N) of steps start..stop-1; bad_point: see _frames_block;
+    finite: per step, G, J, tau_e and h_e are finite."""
+
+    start: int
+    stop: int
+    G: Array
+    J: Array
+    tau_e: Array
+    bad_point: NDArray[np.int64]
+    finite: NDArray[np.bool_]
+
+
+def _parent_joint(frame: Any) -> int:
+    """The joint a pinocchio frame is attached to (``parentJoint`` in pinocchio 3, ``parent`` before)."""
+    joint = getattr(frame, "parentJoint", None)
+    return int(frame.parent if joint is None else joint)
+
+
 def _intersection(sets: list[set[int]]) -> set[int]:
     out = set(sets[0])
     for s in sets[1:]:
@@ -441,12 +640,12 @@ def _intersection(sets: list[set[int]]) -> set[int]:
 
 
 def _cross(a: Array, b: Array) -> Array:
-    """Row-wise cross products of (n, 3) arrays (np.cross is slow on small arrays)."""
+    """Row-wise cross products of (..., 3) arrays (np.cross is slow on small arrays)."""
     return np.stack([
-        a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-        a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-        a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
-    ], axis=1)
+        a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+        a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+        a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+    ], axis=-1)
 
 
 def _hint(pattern: str, names: tuple[str, ...] | list[str]) -> str:

@@ -204,3 +204,26 @@ class GraspProblem:
     def load_split(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """Masks over contacts of the right and left hands."""
         return self.contacts.hand_mask("right"), self.contacts.hand_mask("left")
+
+    @classmethod
+    def from_trusted(
+        cls, like: GraspProblem, *, G: Array, J: Array, h_e: Array, tau_e: Array, checked: bool = False
+    ) -> GraspProblem:
+        """Another step of ``like``'s run: its contacts, torque limits, active set, weights and joint names
+        (validated when ``like`` was built) with this step's G (6, nm), J (nm, N), h_e (6,) and tau_e (N,).
+
+        For a builder that makes every step of a run from arrays of the right shapes and dtype (float64):
+        of the per-step checks of the constructor only those of what changes from step to step are made
+        (finite G, J, h_e, tau_e), and not even those when ``checked`` (the caller found them finite, e.g.
+        for a whole block of steps at once). The arrays are kept (read-only views), not copied.
+        """
+        self = object.__new__(cls)
+        for name, v in (("G", G), ("J", J), ("h_e", h_e), ("tau_e", tau_e)):
+            if not checked and not np.isfinite(v).all():
+                raise ProblemError(f"{name} has non-finite entries")
+            v = v.view()
+            v.setflags(write=False)
+            object.__setattr__(self, name, v)
+        for name in ("contacts", "tau_L", "tau_H", "weights", "active", "joint_names"):
+            object.__setattr__(self, name, getattr(like, name))
+        return self

@@ -327,6 +327,33 @@ class RobotModel:
         q_pin[self._q2_pin + 1] = np.sin(a)
         return q_pin
 
+    def pinocchio_states(self, q: Array, qd: Array, qdd: Array) -> tuple[Array, Array, Array]:
+        """What :meth:`compute` feeds pinocchio, for T instants at once: configurations (T, nq),
+        velocities and accelerations (T, nv) from independent-joint states (T, n_ind) [rad, rad/s, rad/s^2
+        or m, m/s, m/s^2]."""
+        q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+        # every joint follows one independent joint (itself, or its master with a multiplier): gather and
+        # scale rather than multiply by S (a dense (T, n_ind) x (n_ind, n_all) product is much slower)
+        master = np.argmax(self.S != 0, axis=1)
+        factor = self.S[np.arange(self.S.shape[0]), master]
+        q_all = q[:, master] * factor + self.offset
+        Q = np.empty((q_all.shape[0], self.model.nq))
+        Q[:, self._q1_pin] = q_all[:, self._q1_all]
+        a = q_all[:, self._q2_all]
+        Q[:, self._q2_pin] = np.cos(a)
+        Q[:, self._q2_pin + 1] = np.sin(a)
+        V = np.empty((q.shape[0], self.model.nv))
+        A = np.empty_like(V)
+        V[:, self._idx_v] = qd[:, master] * factor
+        A[:, self._idx_v] = qdd[:, master] * factor
+        return Q, V, A
+
+    @property
+    def velocity_map(self) -> Array:
+        """(nv, n_ind): pinocchio velocities per unit independent joint rate (the couplings S in
+        pinocchio's velocity order); ``J_ind = J_pin @ velocity_map``, ``tau_ind = velocity_map^T tau_pin``."""
+        return self._S_v
+
     def _vector(self, x: Array | None, what: str) -> Array:
         n = len(self.joint_names)
         if x is None:

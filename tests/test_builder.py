@@ -320,3 +320,43 @@ def test_wrench_table_gives_h_e(tmp_path):
     b = ProblemBuilder(Scenario.load(path))
     np.testing.assert_allclose(b.h_e[:, 2], 1 + 20 * b.times, atol=1e-12)
     np.testing.assert_allclose(b.problem(5).h_e, [0, 0, 2, 0, 0, 0.005], atol=1e-12)
+
+
+# -- the block path against the per-step reference ------------------------------------------------------
+def _assert_same_problem(b: ProblemBuilder, k: int, atol: float = 1e-12) -> None:
+    p, ref = b.problem(k), b._reference_problem(k)
+    for name in ("G", "J", "tau_e", "h_e", "tau_L", "tau_H", "active"):
+        np.testing.assert_allclose(
+            getattr(p, name), getattr(ref, name), rtol=0, atol=atol, err_msg=f"{name} at step {k}"
+        )
+    assert p.contacts is ref.contacts and p.weights == ref.weights and p.joint_names == ref.joint_names
+    assert not p.J.flags.writeable and not p.G.flags.writeable
+
+
+@pytest.mark.parametrize(("name", "n"), CASE_STUDY)
+def test_case_study_block_problems_equal_the_per_step_reference(name, n):
+    """Steps read in order (first block, its end, the next block), then out of order, then backwards."""
+    b = _case_study(name)
+    for k in range(0, 3):
+        _assert_same_problem(b, k)
+    for k in (127, 128, 129, b.steps - 1, 4000, 3999):
+        _assert_same_problem(b, k)
+
+
+@pytest.mark.parametrize("model", ["pcwf", "sfc"])
+def test_block_problems_with_every_normal_kind_equal_the_reference(tmp_path, model):
+    """Axis, object-frame and point normals, an offset contact point, a moving object (a robot frame)."""
+    text = BASE_YAML.replace(
+        "    frame: a_tip\n    mu: 0.6\n    normal: {point: [0, 0, 0]}\n",
+        f"    frame: a_tip\n    model: {model}\n    mu_t: 0.01\n    mu: 0.6\n    offset: [0.002, -0.001, 0.003]\n"
+        "    normal: {axis: z}\n",
+    ).replace(
+        "    frame: b_tip\n    mu: 0.6\n    normal: {point: [0, 0, 0]}\n",
+        "    frame: b_tip\n    mu: 0.6\n    normal: {object: [0.6, 0.0, -0.8]}\n",
+    ).replace(
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}", "  frame: palm\n  pose: {position: [0.0, 0.0, 0.07]}"
+    )
+    b = ProblemBuilder(Scenario.load(write_tiny_hand(tmp_path, text, rows=21)))
+    for k in range(b.steps):
+        _assert_same_problem(b, k)
+    _assert_same_problem(b, 3)

@@ -126,3 +126,27 @@ def test_bad_problem_data_are_errors(change, match):
     kwargs.update(change)
     with pytest.raises(ProblemError, match=match):
         GraspProblem(**kwargs)
+
+
+def test_from_trusted_keeps_the_run_data_and_checks_only_the_step_arrays():
+    base = pinch_problem(limit=2.0).with_active(np.array([True, False, True, True]))
+    G, J = base.G * 1.5, base.J * 2.0
+    h_e, tau_e = base.h_e + 0.1, np.array([0.01, -0.02])
+    p = GraspProblem.from_trusted(base, G=G, J=J, h_e=h_e, tau_e=tau_e)
+    assert G.flags.writeable  # the caller's array is not frozen, only the problem's view of it
+    full = GraspProblem(base.contacts, G.copy(), J.copy(), h_e.copy(), tau_e.copy(), base.tau_L, base.tau_H,
+                        base.weights, base.active, base.joint_names)
+    for name in ("G", "J", "h_e", "tau_e", "tau_L", "tau_H", "active"):
+        np.testing.assert_array_equal(getattr(p, name), getattr(full, name))
+        assert not getattr(p, name).flags.writeable
+    assert p.contacts is base.contacts and p.weights is base.weights and p.N == 2
+    np.testing.assert_allclose(p.b(), full.b())
+    c = np.ones(p.nm)
+    np.testing.assert_allclose(p.rebalance(c), full.rebalance(c), atol=1e-12)
+    for name in ("G", "J", "h_e", "tau_e"):
+        bad = {"G": G, "J": J, "h_e": h_e, "tau_e": tau_e}
+        bad[name] = bad[name].copy()
+        bad[name].flat[0] = np.nan
+        with pytest.raises(ProblemError, match=f"{name} has non-finite"):
+            GraspProblem.from_trusted(base, **bad)
+        GraspProblem.from_trusted(base, **bad, checked=True)  # the caller vouches for them
