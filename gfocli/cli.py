@@ -8,7 +8,9 @@ Exit codes: 0 success; 1 some step infeasible or not converged (``run``) or not 
 from __future__ import annotations
 
 import json
+import os
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,6 +30,22 @@ EXIT_STEPS_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = pipeline.EXIT_INTERRUPTED
+
+_IMPORTED = time.perf_counter()
+
+
+def _process_start() -> float:
+    """The ``time.perf_counter()`` reading at this process's start (Linux ``/proc``, 10 ms resolution;
+    elsewhere the import of this module): ``gfo run``'s wall time and start-up count from there."""
+    try:
+        with open("/proc/self/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime") as fh:
+            uptime = float(fh.read().split()[0])
+        age = uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22, starttime [clock ticks]
+    except (OSError, ValueError, IndexError):
+        return _IMPORTED
+    return min(_IMPORTED, time.perf_counter() - max(0.0, age))
 
 
 @dataclass(frozen=True)
@@ -240,7 +258,7 @@ def run(
         raise GfoError(f"{out}: the results file would overwrite the scenario; pass -o")
     options = pipeline.RunOptions(
         output=out, steps=steps, torque_limits=not no_torque_limits, store_problem=not no_store_problem,
-        flush_every_steps=flush_every,
+        flush_every_steps=flush_every, started=_process_start(),
     )
     progress = _Progress(cfg.verbosity >= 1, sc.name)
 
@@ -279,10 +297,17 @@ def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
     for status in sorted(stats.not_optimal, key=order.index):
         ranges = stats.not_optimal[status]
         lines.append(f"  {status} at t = {pipeline.format_ranges(ranges)}")
+    startup = f"start-up {stats.startup_time:.2f} s, " if stats.startup_time > 0 else ""
     lines.append(
-        f"  time: {stats.wall_time:.2f} s (building problems {stats.build_time:.2f} s, "
-        f"solving {stats.solve_time:.2f} s, writing {stats.write_time:.2f} s)"
+        f"  time: {stats.wall_time:.2f} s ({startup}building problems {stats.build_time:.2f} s, "
+        f"solving {stats.solve_time:.2f} s, writing {stats.write_time:.2f} s, other {stats.other_time:.2f} s)"
     )
+    rtf = stats.real_time_factor
+    if rtf == rtf:  # not NaN
+        lines.append(
+            f"  real-time factor: {rtf:.3g} ({stats.trajectory_time:.4g} s of trajectory in "
+            f"{stats.wall_time:.2f} s)"
+        )
     return "\n".join(lines)
 
 

@@ -183,6 +183,8 @@ class RunOptions:
         torque_limits: False solves with every torque constraint inactive (friction cones only).
         store_problem: store G, J, tau_e, h_e per step in the results file.
         flush_every_steps, flush_every_seconds: how often the writer puts completed steps on disk.
+        started: ``time.perf_counter()`` when the work began (the CLI's start-up, before its imports and
+            the scenario's loading): the run's wall time counts from there. None: from :func:`run`'s start.
     """
 
     output: Path
@@ -191,6 +193,7 @@ class RunOptions:
     store_problem: bool = True
     flush_every_steps: int = 200
     flush_every_seconds: float = 5.0
+    started: float | None = None
 
 
 @dataclass(frozen=True)
@@ -210,7 +213,11 @@ class RunStats:
         build_time: wall time spent building problems (scenario, robot model, kinematics) [s].
         solve_time: wall time in the solver [s].
         write_time: wall time writing the results file [s].
-        wall_time: total wall time of :func:`run` [s].
+        wall_time: total wall time of the run [s]: from ``RunOptions.started`` when given (start-up
+            included), else from the start of :func:`run`.
+        startup_time: wall time from ``RunOptions.started`` to the start of :func:`run` (imports, reading
+            the scenario) [s]; 0 without ``started``.
+        trajectory_time: trajectory time the saved steps cover, ``t_last - t_first`` [s].
     """
 
     output: Path
@@ -225,6 +232,8 @@ class RunStats:
     solve_time: float
     write_time: float
     wall_time: float
+    startup_time: float = 0.0
+    trajectory_time: float = 0.0
 
     @property
     def all_optimal(self) -> bool:
@@ -233,8 +242,23 @@ class RunStats:
 
     @property
     def other_time(self) -> float:
-        """Wall time not in building, solving or writing (progress display, bookkeeping) [s]."""
-        return max(0.0, self.wall_time - self.build_time - self.solve_time - self.write_time)
+        """Wall time not in start-up, building, solving or writing (progress display, bookkeeping) [s]."""
+        return max(
+            0.0, self.wall_time - self.startup_time - self.build_time - self.solve_time - self.write_time
+        )
+
+    @property
+    def real_time_factor(self) -> float:
+        """Trajectory seconds solved per wall second (> 1: faster than real time); NaN for no time."""
+        return self.trajectory_time / self.wall_time if self.wall_time > 0 and self.steps_done > 1 else math.nan
+
+    def timing(self) -> dict[str, float]:
+        """The time split as stored in the results file's root attributes (``docs/results.md``)."""
+        return {
+            "time_wall": self.wall_time, "time_startup": self.startup_time, "time_build": self.build_time,
+            "time_solve": self.solve_time, "time_write": self.write_time, "time_other": self.other_time,
+            "trajectory_time": self.trajectory_time, "real_time_factor": self.real_time_factor,
+        }
 
 
 StepCallback = Callable[[int, float, SolveResult], None]
@@ -271,6 +295,8 @@ def run(
     from .solvers.split import SplitSolver, step_solver_label
 
     t_start = time.perf_counter()
+    started = t_start if options.started is None else min(options.started, t_start)
+    startup = t_start - started
     build = solve_t = write = 0.0
     label = step_solver_label(settings)
     counts: dict[str, int] = {}
@@ -288,7 +314,7 @@ def run(
             joint_names = tuple(builder.joint_names)
         except KeyboardInterrupt:
             return RunStats(options.output, label, 0, 0, {}, {}, (), True,
-                            time.perf_counter() - t0, 0.0, 0.0, time.perf_counter() - t_start)
+                            time.perf_counter() - t0, 0.0, 0.0, time.perf_counter() - started, startup)
         build += time.perf_counter() - t0
 
         writer = None
@@ -338,11 +364,19 @@ def run(
                 sequence.close()
         if writer is None:  # interrupted while the file was being created
             return RunStats(options.output, label, total, 0, {}, {}, (), True,
-                            build, 0.0, write, time.perf_counter() - t_start)
+                            build, 0.0, write, time.perf_counter() - started, startup)
         t0 = time.perf_counter()
         with interrupts.deferred(raise_pending=False):
+            writer.flush()  # the last steps; then the time split, which this flush is part of
+            write += time.perf_counter() - t0
+            done = writer.steps_written
+            span = float(times[done - 1] - times[0]) if done else 0.0
+            partial = RunStats(options.output, label, total, done, {}, {}, (), interrupted, build, solve_t,
+                               write, time.perf_counter() - started, startup, span)
+            t1 = time.perf_counter()
+            writer.record_timing(partial.timing())
             writer.close(complete=not interrupted)
-        write += time.perf_counter() - t0
+        write += time.perf_counter() - t1
         done = writer.steps_flushed
         del statuses[done:]
 
@@ -364,7 +398,9 @@ def run(
         build_time=build,
         solve_time=solve_t,
         write_time=write,
-        wall_time=time.perf_counter() - t_start,
+        wall_time=time.perf_counter() - started,
+        startup_time=startup,
+        trajectory_time=float(times[done - 1] - times[0]) if done else 0.0,
     )
 
 

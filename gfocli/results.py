@@ -37,6 +37,13 @@ ROOT_ATTRIBUTES = (
     "gfocli_version", "scenario_yaml", "created_utc", "solver", "steps_total", "steps_done", "complete",
 )
 
+#: root attributes of the run's time split [s] and real-time factor [-], written when the run ends (NaN in a
+#: file whose writer was killed, or written by :class:`ResultsWriter` without :meth:`ResultsWriter.record_timing`)
+TIMING_ATTRIBUTES = (
+    "time_wall", "time_startup", "time_build", "time_solve", "time_write", "time_other", "trajectory_time",
+    "real_time_factor",
+)
+
 #: datasets with one row per time step that every results file has
 STEP_DATASETS = (
     "time",
@@ -209,6 +216,8 @@ class ResultsWriter:
         f.attrs["steps_done"] = np.int64(0)
         f.attrs["complete"] = False
         f.attrs["store_problem"] = self.store_problem
+        for name in TIMING_ATTRIBUTES:  # created now: SWMR lets a run only modify them later
+            f.attrs[name] = np.float64(np.nan)
         self._static("contact/name", _str_array(contacts.names), "-", "contact names")
         self._static("contact/hand", _str_array(contacts.hands), "-", "hand of each contact")
         self._static("contact/model", _str_array(contacts.models), "-", "contact model (pcwf, sfc)")
@@ -397,6 +406,17 @@ class ResultsWriter:
         f.flush()
         self._flushed = z
         self._last_flush = _time.monotonic()
+
+    def record_timing(self, timing: dict[str, float]) -> None:
+        """Store the run's time split (:data:`TIMING_ATTRIBUTES`, [s]; ``real_time_factor`` [-]) as root
+        attributes; on disk at the next flush or at :meth:`close`."""
+        if self._closed:
+            raise ValueError(f"{self.path}: results file is closed")
+        unknown = sorted(set(timing) - set(TIMING_ATTRIBUTES))
+        if unknown:
+            raise ValueError(f"unknown timing attributes {unknown}; expected some of {TIMING_ATTRIBUTES}")
+        for name, value in timing.items():
+            self._file.attrs.modify(name, np.float64(value))
 
     def close(self, complete: bool = True) -> None:
         """Flush and close. The file is marked complete only if ``complete`` and every step was written."""
@@ -788,5 +808,6 @@ def open_results(path: str | Path) -> ResultsFile:
 
 __all__ = [
     "HANDS", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
+    "TIMING_ATTRIBUTES",
     "ResultsFile", "ResultsWriter", "joint_hands", "load_sharing", "open_results",
 ]

@@ -342,6 +342,34 @@ def test_run_stats_and_summary(mini, tmp_path):
     assert "infeasible at t = 0, 0.09 s" in text
 
 
+def test_run_stores_the_time_split_and_the_real_time_factor(mini, tmp_path):
+    import h5py
+
+    from gfocli.results import TIMING_ATTRIBUTES
+
+    started = time.perf_counter() - 0.25  # as if start-up had taken 0.25 s
+    out = tmp_path / "r.h5"
+    stats = pipeline.run(
+        pipeline.load_scenario(mini), SolverSettings(), pipeline.RunOptions(out, started=started),
+        builder=PinchBuilder(steps=10),
+    )
+    assert stats.startup_time >= 0.25 and stats.wall_time >= stats.startup_time + stats.solve_time
+    parts = stats.startup_time + stats.build_time + stats.solve_time + stats.write_time + stats.other_time
+    assert parts == pytest.approx(stats.wall_time, rel=1e-9)
+    assert stats.trajectory_time == pytest.approx(9 * DT)
+    assert stats.real_time_factor == pytest.approx(9 * DT / stats.wall_time)
+    with h5py.File(out, "r") as f:
+        stored = {k: float(f.attrs[k]) for k in TIMING_ATTRIBUTES}
+    # stored just before the file is closed: all but the closing itself
+    assert stored["time_startup"] == stats.startup_time and stored["time_build"] == stats.build_time
+    assert stored["time_solve"] == stats.solve_time and stored["trajectory_time"] == stats.trajectory_time
+    assert 0 < stored["time_write"] <= stats.write_time and 0 < stored["time_wall"] <= stats.wall_time
+    assert stored["real_time_factor"] == pytest.approx(stats.trajectory_time / stored["time_wall"])
+    text = format_run_summary("x", stats)
+    assert "start-up 0.2" in text and "other " in text
+    assert f"real-time factor: {stats.real_time_factor:.3g} (0.09 s of trajectory in" in text
+
+
 def test_solver_overrides(mini):
     from gfocli.solvers.settings import DEFAULT_TOL
 
