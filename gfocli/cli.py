@@ -473,6 +473,71 @@ def table1(
             click.echo(f"rows: {json_path}")
 
 
+@bench.command(
+    "run",
+    short_help="Whole gfo run of each case study against the bare pinocchio pass over its steps.",
+    epilog="""\b
+Examples:
+  gfo bench run --solver newton
+  gfo bench run --scenario n6 --steps 2000 --json run.json""",
+)
+@click.option(
+    "--steps", type=click.IntRange(min=2), metavar="K", help="The first K steps [default: all, 10001]."
+)
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
+@click.option(
+    "--solver", "method", type=click.Choice(METHODS),
+    help="Solver method of the runs [default: the scenario's, as gfo run].",
+)
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts.",
+)
+@click.option(
+    "--repeat", type=click.IntRange(min=1), default=3, show_default=True,
+    help="Time the kinematics pass this many times and keep the best.",
+)
+@click.option(
+    "--scenario-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
+    help="Folder with bottle-pouring-n10.yaml and -n6.yaml [default: the repository's scenarios/].",
+)
+@click.pass_context
+def bench_run(
+    ctx: click.Context, steps: int | None, json_path: Path | None, method: str | None, which: str, repeat: int,
+    scenario_dir: Path | None,
+) -> None:
+    """Time the whole run of each case study and the floor of its kinematics, in one benchmark run.
+
+    The run is `gfo run SCENARIO` in a child process (problem stored, results to a temporary file),
+    timed from its start to its exit, start-up included; its own split (start-up, build, solve, write,
+    other) comes from the results file. The floor is a bare pinocchio pass over the same steps in this
+    process: forward kinematics, frame placements, joint Jacobians, the frame Jacobian of every contact
+    and RNEA per step, nothing else. Prints both and their ratio.
+    """
+    from . import bench as _bench
+
+    cfg = _config(ctx)
+    scenarios = ("n10", "n6") if which == "both" else (which,)
+
+    def on_row(row: _bench.RunRow) -> None:
+        if cfg.verbosity >= 1:
+            click.echo(
+                f"  {row.scenario}: run {row.run_s:.2f} s, kinematics {row.kinematics_s:.3f} s, ratio "
+                f"{row.ratio:.2f} ({row.steps} steps)",
+                err=True,
+            )
+
+    rows = _bench.run_bench(
+        steps=steps, method=method, scenarios=scenarios, scenario_dir=scenario_dir, repeat=repeat, on_row=on_row
+    )
+    if json_path is not None:
+        json_path.write_text(json.dumps([r.to_json() for r in rows], indent=2, allow_nan=False) + "\n")
+    if cfg.verbosity >= 1:
+        click.echo(_bench.format_run_table(rows))
+        if json_path is not None:
+            click.echo(f"rows: {json_path}")
+
+
 # -- gfo report ------------------------------------------------------------------------------------------
 @cli.command(
     short_help="Summarise results files; write figures and an HTML report.",
