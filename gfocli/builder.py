@@ -25,13 +25,13 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from .contacts import ContactSet
 from .exceptions import RobotModelError, ScenarioError
 from .grasp import grasp_matrix, grasp_rank, skew
 from .problem import GraspProblem, Weights
 from .robot import KinematicState, RobotModel
+from .rotations import quaternion_to_matrix
 from .scenario import HANDS, Scenario
 from .trajectory import Trajectory, constant, load, uniform_times
 from .wrench import ObjectMotion, scheduled_wrench, table_wrench
@@ -284,7 +284,7 @@ class ProblemBuilder:
                     "object_x.. columns); give a constant pose or a robot frame",
                 )
             position = np.asarray(traj.object_position, dtype=float)
-            rotation = Rotation.from_quat(traj.object_quaternion).as_matrix()
+            rotation = quaternion_to_matrix(traj.object_quaternion)
         elif pose.source == "constant":
             position = np.broadcast_to(pose.position, (T, 3)).copy()
             rotation = np.broadcast_to(pose.rotation, (T, 3, 3)).copy()

@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 import yaml
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from .contacts import CONTACT_MODELS
 from .exceptions import ProblemError, ScenarioError, SolverError
 from .problem import Weights
+from .rotations import quaternion_to_matrix, rpy_to_matrix
 from .schedule import Schedule
 from .solvers.settings import SolverSettings
 from .trajectory import DIFF_METHODS, read_csv
@@ -585,9 +585,9 @@ def _rotation(at: _At) -> Array:
         quat = qa.array((4,), " [x, y, z, w]")
         if np.linalg.norm(quat) < 1e-9:
             raise qa.error("zero quaternion")
-        return Rotation.from_quat(quat / np.linalg.norm(quat)).as_matrix()
+        return quaternion_to_matrix(quat / np.linalg.norm(quat))
     if at.has("rpy"):
-        return Rotation.from_euler("xyz", at.get("rpy").array((3,), " [roll, pitch, yaw]")).as_matrix()
+        return rpy_to_matrix(at.get("rpy").array((3,), " [roll, pitch, yaw]"))
     return np.eye(3)
 
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
+from .rotations import matrix_to_quaternion
 from .schedule import Schedule
 from .trajectory import differentiate
 
@@ -85,7 +85,7 @@ class ObjectMotion:
         if len(times) < 2:
             return cls.at_rest(times, position[0], rotation[0])
         _, _, acc = differentiate(times, position, method, window, order)
-        quat = Rotation.from_matrix(rotation).as_quat()  # xyzw
+        quat = matrix_to_quaternion(rotation)  # xyzw
         quat = continuous_quaternions(quat)
         _, dq, ddq = differentiate(times, quat, method, window, order)
         omega_b = 2.0 * quaternion_product_vec(conjugate(quat), dq)
