@@ -11,16 +11,62 @@ import json
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import click
 
-from . import __version__, pipeline
+from . import pipeline
 from .exceptions import GfoError
 from .result import SolveResult, Status
-from .solvers import METHODS, STEP_RULES
+
+
+class _SolverNames(Sequence[str]):
+    """A tuple of :mod:`gfocli.solvers` names, read on first use: ``gfo --help`` and the commands that
+    solve nothing do not import the solvers (and scipy.linalg with them)."""
+
+    def __init__(self, name: str):
+        self._name = name
+        self._items: tuple[str, ...] | None = None
+
+    def _load(self) -> tuple[str, ...]:
+        if self._items is None:
+            from . import solvers
+
+            self._items = tuple(getattr(solvers, self._name))
+        return self._items
+
+    def __getitem__(self, i: Any) -> Any:
+        return self._load()[i]
+
+    def __len__(self) -> int:
+        return len(self._load())
+
+    def __repr__(self) -> str:
+        return repr(self._load())
+
+
+class _LazyChoice(click.Choice):
+    """A :class:`click.Choice` over :class:`_SolverNames`, resolved when an option is parsed or shown."""
+
+    def __init__(self, names: _SolverNames):
+        super().__init__(())
+        self._names = names
+
+    @property  # type: ignore[override]
+    def choices(self) -> tuple[str, ...]:
+        return tuple(self._names)
+
+    @choices.setter
+    def choices(self, value: Any) -> None:  # click's __init__ sets it; the names are read lazily instead
+        pass
+
+
+#: solver methods and gradient-flow step rules (``gfocli.solvers.METHODS``, ``STEP_RULES``), read lazily
+METHODS = _SolverNames("METHODS")
+STEP_RULES = _SolverNames("STEP_RULES")
 
 #: load sharing of the single-hand split (``--split``)
 SPLITS = ("weighted", "plain")
@@ -103,7 +149,10 @@ Examples:
   gfo run scenarios/bottle-pouring-n10.yaml
   gfo report scenarios/bottle-pouring-n10.h5""",
 )
-@click.version_option(__version__, "--version", prog_name="gfo", message="%(prog)s %(version)s")
+@click.option(
+    "--version", is_flag=True, expose_value=False, is_eager=True, help="Show the version and exit.",
+    callback=lambda ctx, param, value: _version(ctx, value),
+)
 @click.option("-v", "--verbose", count=True, help="More output (repeat for more).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary; errors only.")
 @click.option("--debug", is_flag=True, help="Show the full traceback of an error.")
@@ -115,6 +164,16 @@ def cli(ctx: click.Context, verbose: int, quiet: bool, debug: bool) -> None:
     Villani, IEEE T-RO 2013), writes them to an HDF5 results file and reports on them.
     """
     ctx.obj = _Config(verbosity=0 if quiet else 1 + verbose, debug=debug)
+
+
+def _version(ctx: click.Context, value: bool) -> None:
+    """``gfo --version`` (the version is looked up only then)."""
+    if not value or ctx.resilient_parsing:
+        return
+    from . import __version__
+
+    click.echo(f"gfo {__version__}")
+    ctx.exit()
 
 
 def main() -> None:
@@ -168,8 +227,8 @@ Examples:
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
     help="Results file [default: next to the scenario, SCENARIO with .h5].",
 )
-@click.option("--solver", "method", type=click.Choice(METHODS), help="Solver method.")
-@click.option("--step-rule", type=click.Choice(STEP_RULES), help="Gradient-flow step: eq. (24) or (25).")
+@click.option("--solver", "method", type=_LazyChoice(METHODS), help="Solver method.")
+@click.option("--step-rule", type=_LazyChoice(STEP_RULES), help="Gradient-flow step: eq. (24) or (25).")
 @click.option("--tol", type=click.FloatRange(min=0, min_open=True), help="Stopping tolerance [-].")
 @click.option("--max-iter", type=click.IntRange(min=1), help="Iteration cap per step.")
 @click.option(
@@ -425,7 +484,7 @@ Examples:
 )
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
 @click.option(
-    "--solver", "method", type=click.Choice(METHODS), default="gradient-flow", show_default=True,
+    "--solver", "method", type=_LazyChoice(METHODS), default="gradient-flow", show_default=True,
     help="gradient-flow: the paper's flow with Dikin steps (eq. 25); newton: the exact solver.",
 )
 @click.option(
@@ -486,7 +545,7 @@ Examples:
 )
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
 @click.option(
-    "--solver", "method", type=click.Choice(METHODS),
+    "--solver", "method", type=_LazyChoice(METHODS),
     help="Solver method of the runs [default: the scenario's, as gfo run].",
 )
 @click.option(
