@@ -12,6 +12,7 @@ import datetime as _dt
 import signal
 import threading
 import time as _time
+import zlib
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -179,14 +180,26 @@ class ResultsWriter:
         self._weights: Weights | None = None
         self._weights_constant = True
 
-        rows = self.flush_every_steps
+        # Compressed datasets are deflated in a worker thread (zlib runs without the GIL) while the next
+        # steps are computed: every half flush period a block of steps is handed over, and the previous
+        # block is written when the next is handed over, so that a step is still on disk within
+        # flush_every_steps steps (and flush_every_seconds) of its write_step.
+        self._deflate_off_thread = self.flush_every_steps >= 2 and any(s.compress for s in self._specs.values())
+        split = 2 if self._deflate_off_thread else 1
+        self._block_steps = self.flush_every_steps // split
+        self._block_seconds = self.flush_every_seconds / split
+        rows = self._block_steps
         self._buf: dict[str, NDArray[Any]] = {
             name: np.full((rows, *s.row), s.fill, dtype=s.dtype) for name, s in self._specs.items()
         }
         # only the real entries of each contact are ever written: the padding of PCWF contacts stays 0
         self._buf["contact/wrench"][:] = 0.0
         self._count = 0  # steps received
+        self._submitted = 0  # steps handed to a flush block (the buffer holds steps _submitted.._count-1)
         self._flushed = 0  # steps on disk
+        self._pending: _Block | None = None  # a block being deflated, not yet on disk
+        self._open_chunks: dict[str, tuple[int, NDArray[Any]]] = {}  # compressed chunks partly filled
+        self._executor: Any = None
         self._closed = False
         self._last_flush = _time.monotonic()
         self._old_sigterm: Any = None
@@ -233,8 +246,8 @@ class ResultsWriter:
             "joint/hand", np.array([b""] * N, dtype=hand_dtype), "-", "hand of each joint: right, left, both or ''"
         )
         for name, s in self._specs.items():
-            # one chunk per flush block, so that a chunk is written once in a run flushed by steps
-            chunk_rows = max(1, min(self.flush_every_steps, _CHUNK_BYTES // max(1, int(np.prod(s.row)) * 8)))
+            # one chunk per block of steps, so that a chunk is written once in a run flushed by steps
+            chunk_rows = max(1, min(self._block_steps, _CHUNK_BYTES // max(1, int(np.prod(s.row)) * 8)))
             ds = f.create_dataset(
                 name, shape=(self.steps_total, *s.row), maxshape=(None, *s.row), dtype=s.dtype,
                 chunks=(chunk_rows, *s.row), fillvalue=s.fill,
@@ -329,7 +342,7 @@ class ResultsWriter:
         if k >= self.steps_total:
             raise ValueError(f"step {k} is beyond steps_total = {self.steps_total}")
         b = self._buf
-        i = k - self._flushed
+        i = k - self._submitted
         infeasible = result.status == Status.INFEASIBLE
         b["time"][i] = time
         b["contact/wrench"][i].reshape(-1)[self._wrench_index] = np.nan if infeasible else result.c
@@ -365,11 +378,12 @@ class ResultsWriter:
         elif self._weights_constant and problem.weights is not self._weights:
             self._weights_constant = _same_weights(problem.weights, self._weights)
         self._count += 1
-        if (
-            self._count - self._flushed >= self.flush_every_steps
-            or _time.monotonic() - self._last_flush >= self.flush_every_seconds
-        ):
-            self.flush()
+        now = _time.monotonic()
+        if self._count - self._submitted >= self._block_steps or now - self._last_flush >= self._block_seconds:
+            self._write_pending()  # the previous block: deflated while these steps were computed
+            self._submit()
+        elif self._pending is not None and now - self._pending.submitted >= self._block_seconds:
+            self._write_pending()
 
     def _store_weights(self, weights: Weights) -> None:
         self._weights = weights
@@ -385,27 +399,74 @@ class ResultsWriter:
         """Write the buffered steps, update ``steps_done`` and flush the file to the OS."""
         if self._closed:
             return
-        a, z = self._flushed, self._count
+        self._write_pending()
+        self._submit()
+        self._write_pending()
+
+    def _submit(self) -> None:
+        """Hand the buffered steps over as a block: the rows of the uncompressed datasets are copied, the
+        chunks of the compressed ones assembled (with the rows of a chunk that an earlier block began)
+        and deflated in the worker thread. Written to the file by :meth:`_write_pending`."""
+        assert self._pending is None
+        a, z = self._submitted, self._count
+        self._last_flush = _time.monotonic()
+        block = _Block(a, z, self._last_flush, self._joint_hands.copy(), self._weights_constant)
+        for name, spec in self._specs.items():
+            buf = self._buf[name]
+            if not spec.compress:
+                block.rows[name] = buf[: z - a].copy()
+                continue
+            C = self._datasets[name].chunks[0]
+            for c in range(a // C, (z - 1) // C + 1) if z > a else ():
+                lo, hi = max(a, c * C), min(z, (c + 1) * C)
+                chunk_open = self._open_chunks.pop(name, None)
+                if chunk_open is not None and chunk_open[0] == c:
+                    chunk = chunk_open[1]  # the block that began it is on disk: no one reads it now
+                else:
+                    chunk = np.full((C, *spec.row), spec.fill, dtype=spec.dtype)
+                chunk[lo - c * C : hi - c * C] = buf[lo - a : hi - a]
+                block.chunks.append((name, (c * C,) + (0,) * len(spec.row), chunk))
+                if hi < (c + 1) * C:
+                    self._open_chunks[name] = (c, chunk)
+        self._submitted = z
+        if block.chunks:
+            if self._executor is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gfo-deflate")
+            block.future = self._executor.submit(_deflate, [c for _, _, c in block.chunks], _GZIP_LEVEL)
+        self._pending = block
+        if not self._deflate_off_thread:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        """Put the pending block on disk (waiting for its deflation), then ``steps_done``."""
+        block = self._pending
+        if block is None:
+            return
+        self._pending = None
         f = self._file
-        if z > a:
-            for name, buf in self._buf.items():
-                self._datasets[name][a:z] = buf[: z - a]
+        deflated = block.future.result() if block.future is not None else []
+        for name, rows in block.rows.items():
+            if block.stop > block.start:
+                self._datasets[name][block.start : block.stop] = rows
+        for (name, offset, _), data in zip(block.chunks, deflated, strict=True):
+            self._datasets[name].id.write_direct_chunk(offset, data)
         written = self._joint_hands_written
-        if written is None or not np.array_equal(self._joint_hands, written):
+        if written is None or not np.array_equal(block.joint_hands, written):
             labels = [
                 "both" if r and lft else "right" if r else "left" if lft else ""
-                for r, lft in zip(self._joint_hands[0], self._joint_hands[1], strict=True)
+                for r, lft in zip(block.joint_hands[0], block.joint_hands[1], strict=True)
             ]
             f["joint/hand"][:] = np.array(labels, dtype="S5")
-            self._joint_hands_written = self._joint_hands.copy()
-        if not self._weights_constant:
+            self._joint_hands_written = block.joint_hands
+        if not block.weights_constant:
             f["problem"].attrs.modify("weights_constant", False)
         # data first, then the count: a kill between the two flushes leaves the previous count
         f.flush()
-        f.attrs.modify("steps_done", np.int64(z))
+        f.attrs.modify("steps_done", np.int64(block.stop))
         f.flush()
-        self._flushed = z
-        self._last_flush = _time.monotonic()
+        self._flushed = block.stop
 
     def record_timing(self, timing: dict[str, float]) -> None:
         """Store the run's time split (:data:`TIMING_ATTRIBUTES`, [s]; ``real_time_factor`` [-]) as root
@@ -427,6 +488,8 @@ class ResultsWriter:
             self._file.attrs.modify("complete", bool(complete) and self._count == self.steps_total)
         finally:
             self._closed = True
+            if self._executor is not None:
+                self._executor.shutdown(wait=True)
             self._file.close()
 
     # -- context manager -----------------------------------------------------------------------------
@@ -447,6 +510,32 @@ class ResultsWriter:
             if self._old_sigterm is not None:
                 signal.signal(signal.SIGTERM, self._old_sigterm)
                 self._old_sigterm = None
+
+
+class _Block:
+    """Steps start..stop-1 on their way to the file: the rows of the uncompressed datasets, the chunks
+    (dataset, offset, data) of the compressed ones and the future of their deflation, and the joint
+    hands and weights flag as they were when the block was handed over."""
+
+    def __init__(
+        self, start: int, stop: int, submitted: float, joint_hands: NDArray[np.bool_], weights_constant: bool
+    ):
+        self.start, self.stop, self.submitted = start, stop, submitted
+        self.joint_hands, self.weights_constant = joint_hands, weights_constant
+        self.rows: dict[str, NDArray[Any]] = {}
+        self.chunks: list[tuple[str, tuple[int, ...], NDArray[Any]]] = []
+        self.future: Any = None
+
+
+def _deflate(chunks: list[NDArray[Any]], level: int) -> list[bytes]:
+    """The bytes HDF5's filter pipeline of a compressed dataset stores for each chunk: the shuffle filter
+    (the chunk's bytes regrouped by their place in an element) then the deflate filter (a zlib stream).
+    Runs in the writer's worker thread; zlib releases the GIL."""
+    out = []
+    for chunk in chunks:
+        planes = np.ascontiguousarray(chunk.view(np.uint8).reshape(-1, chunk.dtype.itemsize).T)
+        out.append(zlib.compress(planes, level))
+    return out
 
 
 def _sigterm_to_exit(signum: int, frame: FrameType | None) -> None:

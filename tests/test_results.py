@@ -242,6 +242,33 @@ def test_problem_round_trip(run_file: Path) -> None:
             r.problem(10)
 
 
+def test_deflated_chunks_read_back_with_any_flush_pattern(tmp_path: Path) -> None:
+    """The compressed datasets are deflated off the main thread and their chunks written whole, also
+    when a flush comes in the middle of a chunk (the chunk is completed by later flushes); every step is
+    on disk within flush_every_steps steps of its write_step."""
+    import h5py
+
+    path = tmp_path / "chunks.h5"
+    steps = 23
+    w = synthetic_writer(path, steps, flush_every_steps=6, flush_every_seconds=1e9)
+    for k in range(steps):
+        w.write_step(k, 0.01 * k, *synthetic_step(k))
+        assert w.steps_written - w.steps_flushed <= 6
+        if k in (4, 10, 11):  # flushes that end inside a chunk (3 rows per chunk here)
+            w.flush()
+            assert w.steps_flushed == k + 1
+    w.close()
+    with h5py.File(path, "r") as f:  # plain HDF5 reading: the filter pipeline decodes the chunks
+        assert f["problem/jacobian"].chunks[0] == 3 and f["problem/jacobian"].compression == "gzip"
+        for k in range(steps):
+            ref, _ = synthetic_step(k)
+            np.testing.assert_array_equal(f["problem/jacobian"][k], ref.J)
+            np.testing.assert_array_equal(f["problem/grasp_matrix"][k], ref.G)
+            np.testing.assert_array_equal(f["problem/tau_external"][k], ref.tau_e)
+            np.testing.assert_array_equal(f["problem/wrench"][k], ref.h_e)
+        assert int(f.attrs["steps_done"]) == steps and bool(f.attrs["complete"])
+
+
 def test_without_problem(tmp_path: Path) -> None:
     path = write_synthetic(tmp_path / "lean.h5", store_problem=False)
     with open_results(path) as r:
