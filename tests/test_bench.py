@@ -80,3 +80,30 @@ def test_ratios_follow_the_all_row() -> None:
     assert out["split"].ratio == pytest.approx(1.5)
     assert out["split"].paper_ratio == 0.5
     assert "0.500~" in bench.format_table(list(out.values()))
+
+
+def test_bench_run_times_the_whole_run_and_the_kinematics(tmp_path: Path) -> None:
+    """``gfo bench run``: a child ``gfo run`` with the problem stored, the kinematics pass, their ratio."""
+    out = tmp_path / "run.json"
+    res = CliRunner().invoke(
+        cli, ["bench", "run", "--steps", "20", "--json", str(out), "--scenario", "n6", "--solver", "newton",
+              "--repeat", "1"],
+    )
+    assert res.exit_code == 0, res.output
+    (row,) = json.loads(out.read_text())
+    assert row["scenario"] == "n6" and row["steps"] == 20 and row["solver"] == "newton"
+    assert row["status_optimal"] == 20  # the child solved and stored every step
+    assert row["run_s"] > 0 and row["kinematics_s"] > 0
+    assert row["ratio"] == pytest.approx(row["run_s"] / row["kinematics_s"])
+    split = [row[k] for k in ("startup_s", "build_s", "solve_s", "write_s", "other_s")]
+    assert all(v is not None and v >= 0 for v in split) and row["solve_s"] > 0 and row["build_s"] > 0
+    # the child's own accounting (from its process start) fits in the wall time the parent measured
+    assert sum(split) <= row["run_s"] + 0.05
+    assert row["real_time_factor"] > 0
+    assert "run/kin" in res.output and "n6" in res.output
+    assert not list(tmp_path.glob("*.h5"))  # the run's file was temporary
+
+
+def test_kinematics_pass_counts_steps() -> None:
+    seconds, steps = bench.kinematics_pass(bench.default_scenario_dir() / "bottle-pouring-n6.yaml", steps=5, repeat=2)
+    assert steps == 5 and seconds > 0
