@@ -284,7 +284,7 @@ class ProblemBuilder:
                     "object_x.. columns); give a constant pose or a robot frame",
                 )
             position = np.asarray(traj.object_position, dtype=float)
-            rotation = quaternion_to_matrix(traj.object_quaternion)
+            rotation = quaternion_to_matrix(np.asarray(traj.object_quaternion, dtype=float))
         elif pose.source == "constant":
             position = np.broadcast_to(pose.position, (T, 3)).copy()
             rotation = np.broadcast_to(pose.rotation, (T, 3, 3)).copy()
@@ -539,8 +539,10 @@ class ProblemBuilder:
         if rc.sfc_cols.size:
             G[:, 3:, rc.sfc_cols] = np.swapaxes(rotations[:, self._sfc][..., 2], 1, 2)
         tau_e = tau_all @ rc.S_cols
-        finite = (np.isfinite(G).all(axis=(1, 2)) & np.isfinite(J).all(axis=(1, 2))
-                  & np.isfinite(tau_e).all(axis=1) & np.isfinite(self.h_e[start:stop]).all(axis=1))
+        finite = np.asarray(
+            np.isfinite(G).all(axis=(1, 2)) & np.isfinite(J).all(axis=(1, 2))
+            & np.isfinite(tau_e).all(axis=1) & np.isfinite(self.h_e[start:stop]).all(axis=1)
+        )
         return _Block(start, stop, G, J, tau_e, bad_point, finite)
 
     def _frames_block(self, R_f: Array, p_f: Array, R_o: Array, p_o: Array) -> tuple[Array, Array, NDArray[np.int64]]:

@@ -534,7 +534,7 @@ def _deflate(chunks: list[NDArray[Any]], level: int) -> list[bytes]:
     out = []
     for chunk in chunks:
         planes = np.ascontiguousarray(chunk.view(np.uint8).reshape(-1, chunk.dtype.itemsize).T)
-        out.append(zlib.compress(planes, level))
+        out.append(zlib.compress(planes.data, level))
     return out
 
 
