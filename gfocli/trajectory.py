@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 from .exceptions import ScenarioError
 
@@ -106,6 +105,71 @@ class Trajectory:
     def head(self, steps: int) -> Trajectory:
         """The first ``steps`` samples."""
         return _take(self, np.arange(min(steps, self.T)), None)
+
+
+class CubicSpline:
+    """The not-a-knot cubic spline through samples ``y`` (n, ...) at ``x`` (n,), strictly increasing, along
+    axis 0: ``scipy.interpolate.CubicSpline(x, y, axis=0)`` (its equations, its tridiagonal solve and its
+    evaluation order, so the same numbers), without importing scipy.interpolate, a large part of
+    ``gfo run``'s start-up (scipy.spatial, scipy.optimize, scipy.special come with it). Outside
+    ``[x[0], x[-1]]`` the end polynomials are extrapolated.
+    """
+
+    def __init__(self, x: Array, y: Array, axis: int = 0):
+        if axis != 0:
+            raise ValueError("only axis=0 is supported")
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        self.x, self._shape = x, y.shape[1:]
+        n = x.size
+        y2 = y.reshape(n, -1)
+        dx = np.diff(x)
+        dxr = dx[:, None]
+        slope = np.diff(y2, axis=0) / dxr
+        if n == 2:  # a straight line
+            s = np.vstack([slope, slope])
+        elif n == 3:  # both ends not-a-knot: the parabola through the three points
+            A = np.array([[1.0, 1.0, 0.0], [dx[1], 2 * (dx[0] + dx[1]), dx[0]], [0.0, 1.0, 1.0]])
+            b = np.vstack([2 * slope[0], 3 * (dxr[0] * slope[1] + dxr[1] * slope[0]), 2 * slope[1]])
+            s = np.linalg.solve(A, b)
+        else:
+            from scipy.linalg import solve_banded  # loaded by the solvers anyway
+
+            A = np.zeros((3, n))  # banded: upper, diagonal, lower
+            b = np.empty((n, y2.shape[1]))
+            A[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
+            A[0, 2:] = dx[:-1]
+            A[-1, :-2] = dx[1:]
+            b[1:-1] = 3 * (dxr[1:] * slope[:-1] + dxr[:-1] * slope[1:])
+            A[1, 0] = dx[1]
+            A[0, 1] = x[2] - x[0]
+            d = x[2] - x[0]
+            b[0] = ((dxr[0] + 2 * d) * dxr[1] * slope[0] + dxr[0] ** 2 * slope[1]) / d
+            A[1, -1] = dx[-2]
+            A[-1, -2] = x[-1] - x[-3]
+            d = x[-1] - x[-3]
+            b[-1] = (dxr[-1] ** 2 * slope[-2] + (2 * d + dxr[-1]) * dxr[-2] * slope[-1]) / d
+            s = solve_banded((1, 1), A, b, overwrite_ab=True, overwrite_b=True, check_finite=False)
+        # the Hermite cubic of each interval: c0 h^3 + c1 h^2 + c2 h + c3, h = t - x[i]
+        t = (s[:-1] + s[1:] - 2 * slope) / dxr
+        self._c = (t / dxr, (slope - s[:-1]) / dxr - t, s[:-1], y2[:-1])
+
+    def __call__(self, times: Array, nu: int = 0) -> Array:
+        """Values (nu = 0), first (1) or second (2) derivatives at ``times``, shape (len(times), ...)."""
+        times = np.asarray(times, dtype=float)
+        i = np.clip(np.searchsorted(self.x, times, side="right") - 1, 0, self.x.size - 2)
+        h = (times - self.x[i])[:, None]
+        c0, c1, c2, c3 = (c[i] for c in self._c)
+        h2 = h * h  # the terms in scipy's PPoly order: (c_k h^p) times the derivative's factor
+        if nu == 0:
+            out = c3 + c2 * h + c1 * h2 + c0 * (h2 * h)
+        elif nu == 1:
+            out = c2 + (c1 * h) * 2 + (c0 * h2) * 3
+        elif nu == 2:
+            out = c1 * 2 + (c0 * h) * 6
+        else:
+            raise ValueError(f"derivative order {nu} not supported (0, 1 or 2)")
+        return out.reshape((times.size, *self._shape))
 
 
 def _take(traj: Trajectory, idx: NDArray[np.int64], times: Array | None) -> Trajectory:
