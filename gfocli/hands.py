@@ -1,10 +1,13 @@
 """Which contacts and joints belong to which hand, and the load-sharing coefficients (eqs. 34-35).
 
-Shared by the single-hand split (it splits the problem by hand) and the results file (it records each
-step's load sharing): one place for the rule.
+A grasp has M >= 1 hands, named by the contacts' ``hand`` and ordered as they first appear among the
+contacts (the paper's ``c = [c_1; ...; c_M]``). Shared by the single-hand split (it splits the problem by
+hand) and the results file (it records each step's load sharing): one place for the rule.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,54 +16,112 @@ from .contacts import ContactSet
 
 Array = NDArray[np.float64]
 
-#: the hands, in the order of c = [c_r; c_l]
-HANDS = ("right", "left")
+#: the hands of results files written before hands had names (their ``load_sharing`` columns), and the
+#: usual names of a two-hand grasp
+LEGACY_HANDS = ("right", "left")
+HANDS = LEGACY_HANDS  # the former name
+
+#: ``joint/hand`` label of a joint of several hands in files written before hands had names
+LEGACY_BOTH = "both"
+#: separator of the hands of a joint of several hands in ``joint/hand`` (``"a+b"``)
+JOINT_HAND_SEPARATOR = "+"
 
 
-def joint_hands(contacts: ContactSet, J: Array, joint_names: tuple[str, ...]) -> NDArray[np.bool_]:
-    """Which hand each joint belongs to, (2, N) bool over :data:`HANDS`.
+def hand_names(hands: Sequence[str]) -> tuple[str, ...]:
+    """The distinct hands of the contacts' ``hands``, in order of first appearance."""
+    return tuple(dict.fromkeys(hands))
+
+
+def contact_hand_names(contacts: ContactSet) -> tuple[str, ...]:
+    """The hands of a contact set, in order of first appearance (``("right",)`` for an unnamed one)."""
+    return hand_names(contacts.hands or ("right",) * contacts.n)
+
+
+def hand_rows(contacts: ContactSet, hands: Sequence[str] | None = None) -> Array:
+    """(M, nm) float: 1 on the rows of c of each hand's contacts."""
+    hands = contact_hand_names(contacts) if hands is None else hands
+    return np.array([contacts.c_mask(contacts.hand_mask(h)) for h in hands], dtype=np.float64).reshape(
+        len(hands), contacts.nm
+    )
+
+
+def joint_hands(
+    contacts: ContactSet, J: Array, joint_names: tuple[str, ...], hands: Sequence[str] | None = None
+) -> NDArray[np.bool_]:
+    """Which hand each joint belongs to, (M, N) bool over ``hands`` (default: the contacts' hands).
 
     A joint belongs to a hand when its column of J is nonzero on a row of one of that hand's contacts
-    (a joint moving contacts of both hands belongs to both). A joint that moves no contact falls back to its
-    name: ``right...`` or ``left...``.
+    (a joint moving contacts of several hands belongs to each). A joint that moves no contact falls back to
+    its name (:func:`hands_by_name`).
     """
-    rows = np.array([contacts.c_mask(contacts.hand_mask(hand)) for hand in HANDS], dtype=np.float64)
-    return joint_hands_from_rows(J, rows, hands_by_name(joint_names, J.shape[1]))
+    hands = contact_hand_names(contacts) if hands is None else tuple(hands)
+    return joint_hands_from_rows(J, hand_rows(contacts, hands), hands_by_name(joint_names, J.shape[1], hands))
 
 
-def hands_by_name(joint_names: tuple[str, ...], N: int) -> NDArray[np.bool_]:
-    """Hands (2, N) by joint name: ``right...`` or ``left...``."""
-    out = np.zeros((2, N), dtype=bool)
-    for j, name in enumerate(joint_names):
-        for h, hand in enumerate(HANDS):
-            out[h, j] = name.lower().startswith(hand)
+def hands_by_name(
+    joint_names: tuple[str, ...], N: int, hands: Sequence[str] = LEGACY_HANDS
+) -> NDArray[np.bool_]:
+    """Hands (M, N) by joint name: the hand whose name the joint's name starts with (case-insensitive;
+    the longest such name when several do, so ``h1`` does not claim ``h10_j0``)."""
+    out = np.zeros((len(hands), N), dtype=bool)
+    lowered = [h.lower() for h in hands]
+    for j, name in enumerate(joint_names[:N]):
+        n = name.lower()
+        best = -1
+        for h, hand in enumerate(lowered):
+            if hand and n.startswith(hand) and (best < 0 or len(hand) > len(lowered[best])):
+                best = h
+        if best >= 0:
+            out[best, j] = True
     return out
 
 
 def joint_hands_from_rows(J: Array, hand_rows: Array, by_name: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """``hand_rows`` (2, nm) is 1 on the rows of c of each hand's contacts."""
+    """``hand_rows`` (M, nm) is 1 on the rows of c of each hand's contacts; ``by_name`` (M, N) the
+    fallback for joints that move no contact."""
     out = (hand_rows @ np.abs(J)) > 0
-    free = ~(out[0] | out[1])
+    free = ~out.any(axis=0)
     if free.any():
         out[:, free] = by_name[:, free]
     return out
 
 
+def joint_hand_labels(masks: NDArray[np.bool_], hands: Sequence[str]) -> list[str]:
+    """``joint/hand`` labels (N,) of joint-to-hand masks (M, N): the hand's name, the names of several
+    hands joined by ``+``, or ``""``."""
+    return [JOINT_HAND_SEPARATOR.join(h for h, on in zip(hands, col, strict=True) if on) for col in masks.T]
+
+
+def masks_from_labels(labels: Sequence[str], hands: Sequence[str]) -> NDArray[np.bool_]:
+    """Joint-to-hand masks (M, N) from ``joint/hand`` labels (the inverse of :func:`joint_hand_labels`;
+    the old ``both`` is every hand)."""
+    index = {h: i for i, h in enumerate(hands)}
+    out = np.zeros((len(hands), len(labels)), dtype=bool)
+    for j, label in enumerate(labels):
+        if label == LEGACY_BOTH and LEGACY_BOTH not in index:
+            out[:, j] = True
+            continue
+        for part in label.split(JOINT_HAND_SEPARATOR) if label else ():
+            if part in index:
+                out[index[part], j] = True
+    return out
+
+
 def load_sharing(residual: Array, hands: NDArray[np.bool_]) -> Array:
-    """Load-sharing coefficients ``delta_h / (delta_r + delta_l)`` (2,) [-], Section VI-D, eq. (35).
+    """Load-sharing coefficients ``delta_h / (delta_1 + ... + delta_M)`` (M,) [-], Section VI-D, eq. (35).
 
     Args:
         residual: residual torques ``[tau - tau_L; tau_H - tau]`` (2N,) [N m], infinite where a joint is
             unlimited.
-        hands: joint-to-hand masks (2, N) over :data:`HANDS`.
+        hands: joint-to-hand masks (M, N).
 
-    ``delta_h`` is the minimum residual torque over the limited joints of hand h; both coefficients are NaN
+    ``delta_h`` is the minimum residual torque over the limited joints of hand h; every coefficient is NaN
     when a hand has no limited joint or the residuals are NaN (infeasible step).
     """
-    N = hands.shape[1]
+    M, N = hands.shape
     per_joint = np.minimum(residual[:N], residual[N:])
-    delta = np.where(hands, per_joint, np.inf).min(axis=1)  # NaN residuals propagate
-    total = delta[0] + delta[1]
+    delta = np.where(hands, per_joint, np.inf).min(axis=1) if N else np.full(M, np.inf)
+    total = float(delta.sum())  # NaN residuals propagate
     if not np.isfinite(total) or total == 0:
-        return np.full(2, np.nan)
+        return np.full(M, np.nan)
     return delta / total

@@ -29,7 +29,10 @@ from .trajectory import DIFF_METHODS, read_csv
 
 Array = NDArray[np.float64]
 
-HANDS = ("right", "left")
+#: the hand of a contact that names none
+DEFAULT_HAND = "right"
+#: what a hand name may be: it names HDF5 labels and report columns (``+`` joins hands in ``joint/hand``)
+HAND_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 AXES = {
     "x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
     "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0),
@@ -111,7 +114,8 @@ class ContactSpec:
     """One contact.
 
     Args:
-        name: unique name; hand: ``"right"`` or ``"left"``; frame: robot frame the contact is fixed to.
+        name: unique name; hand: the hand's name (any name; hands are ordered as they first appear);
+        frame: robot frame the contact is fixed to.
         model: ``"pcwf"`` or ``"sfc"``; mu: friction coefficient [-]; mu_t: torsional one [m] (SFC).
         offset: contact point in the robot frame (3,) [m].
         normal: the inward normal.
@@ -191,8 +195,8 @@ class Scenario:
         name: short name; description: free text.
         path: the scenario file; text: its full YAML text (stored in results files).
         robot, object, contacts, torque_limits, wrench, trajectory: the validated blocks.
-        hand_joints: regexes of the torque-limited joints, or None (the hand joints the contacts'
-            frames depend on).
+        hand_joints: regexes of the torque-limited joints, or per hand ``{hand: regexes}`` (hands not
+            listed keep the default), or None (per hand, the joints the contacts' frames depend on).
         dt: resampling step [s] or None (the trajectory's own times); steps: cap on the step count.
         solver: solver settings; weights: cost weights.
         locations: 1-based YAML line of each key path.
@@ -207,7 +211,7 @@ class Scenario:
     trajectory: TrajectorySpec
     torque_limits: TorqueLimitSpec = field(default_factory=TorqueLimitSpec)
     wrench: WrenchSpec = field(default_factory=WrenchSpec)
-    hand_joints: tuple[str, ...] | None = None
+    hand_joints: tuple[str, ...] | Mapping[str, tuple[str, ...]] | None = None
     dt: float | None = None
     steps: int | None = None
     solver: SolverSettings = field(default_factory=SolverSettings)
@@ -223,6 +227,11 @@ class Scenario:
             cut = max(key.rfind("."), key.rfind("["))
             key = key[:cut] if cut > 0 else ""
         return None
+
+    @property
+    def hands(self) -> tuple[str, ...]:
+        """The hands, in order of first appearance among the contacts (c = [c_1; ...; c_M])."""
+        return tuple(dict.fromkeys(c.hand for c in self.contacts))
 
     def error(self, key: str, message: str) -> ScenarioError:
         """A ScenarioError at a key path of this scenario (for later stages: builder, robot)."""
@@ -485,13 +494,7 @@ def _parse(text: str, path: Path) -> Scenario:
     base = path.parent if path.parent != Path("") else Path(".")
 
     contacts = _contacts(root.get("contacts"))
-    hand_joints = None
-    if root.has("hand_joints"):
-        hj = root.get("hand_joints")
-        items = [hj] if isinstance(hj.value, str) else hj.sequence()
-        if not items:
-            raise hj.error("expected at least one joint-name pattern")
-        hand_joints = tuple(item.regex() for item in items)
+    hand_joints = _hand_joints(root.get("hand_joints"), contacts) if root.has("hand_joints") else None
     dt = root.get("dt").number(positive=True) if root.has("dt") else None
     steps = root.get("steps").integer(minimum=1) if root.has("steps") else None
     return Scenario(
@@ -513,6 +516,35 @@ def _parse(text: str, path: Path) -> Scenario:
         weights=_weights(root.get("weights")) if root.has("weights") else Weights(),
         locations=locs,
     )
+
+
+def _patterns(at: _At) -> tuple[str, ...]:
+    items = [at] if isinstance(at.value, str) else at.sequence()
+    if not items:
+        raise at.error("expected at least one joint-name pattern")
+    return tuple(item.regex() for item in items)
+
+
+def _hand_joints(
+    at: _At, contacts: tuple[ContactSpec, ...]
+) -> tuple[str, ...] | Mapping[str, tuple[str, ...]]:
+    """``hand_joints``: patterns for every hand, or ``{hand: patterns}``."""
+    if not isinstance(at.value, dict):
+        return _patterns(at)
+    hands = tuple(dict.fromkeys(c.hand for c in contacts))
+    at.mapping(tuple(str(k) for k in at.value))
+    out: dict[str, tuple[str, ...]] = {}
+    for hand, item in at.items():
+        if str(hand) not in hands:
+            raise ScenarioError(
+                item.file, item.key,
+                f"no contact is on hand {hand!r}; the hands are {', '.join(hands)}{_closest_hint(str(hand), hands)}",
+                item.line,
+            )
+        out[str(hand)] = _patterns(item)
+    if not out:
+        raise at.error("expected joint-name patterns per hand ({hand: [regex, ...]})")
+    return out
 
 
 def _robot(at: _At, base: Path) -> RobotSpec:
@@ -673,7 +705,7 @@ def _contacts(at: _At) -> tuple[ContactSpec, ...]:
             mu_t = item.get("mu_t").number(positive=True) if item.has("mu_t") else 1.0
         out.append(ContactSpec(
             name=name,
-            hand=item.get("hand").string(HANDS) if item.has("hand") else "right",
+            hand=_hand_name(item.get("hand")) if item.has("hand") else DEFAULT_HAND,
             frame=frame,
             model=model,
             mu=mu,
@@ -682,11 +714,29 @@ def _contacts(at: _At) -> tuple[ContactSpec, ...]:
             normal=_normal(item.get("normal")),
             key=item.key,
         ))
-    # c = [c_r; c_l] (the paper's order); reordering silently would shift per-contact weights and names
-    for prev, (cur, item) in zip(out, zip(out[1:], items[1:], strict=True), strict=False):
-        if prev.hand == "left" and cur.hand == "right":
-            raise item.error("right-hand contacts must come before left-hand ones (c = [c_r; c_l])")
+    # c = [c_1; ...; c_M] (the paper's order): a hand's contacts together; reordering silently would
+    # shift per-contact weights and names
+    first: dict[str, int] = {}
+    for i, (cur, item) in enumerate(zip(out, items, strict=True)):
+        if cur.hand in first and out[i - 1].hand != cur.hand:
+            between = out[i - 1].hand
+            raise (item.get("hand") if item.has("hand") else item).error(
+                f"the contacts of hand {cur.hand!r} must be listed together (c = [c_1; ...; c_M]); this one "
+                f"comes after contacts of hand {between!r}, {items[first[cur.hand]].key} is the first of {cur.hand!r}"
+            )
+        first.setdefault(cur.hand, i)
     return tuple(out)
+
+
+def _hand_name(at: _At) -> str:
+    name = at.string()
+    if not HAND_NAME.fullmatch(name):
+        raise at.error(
+            f"hand name {name!r}: expected letters, digits, '_', '.' or '-' (not starting with '.' or '-')"
+        )
+    if name == "both":
+        raise at.error("hand name 'both' is reserved (old results files label joints of two hands 'both')")
+    return name
 
 
 def _limit_pair(at: _At) -> tuple[float, float]:

@@ -320,3 +320,65 @@ def test_wrench_table_gives_h_e(tmp_path):
     b = ProblemBuilder(Scenario.load(path))
     np.testing.assert_allclose(b.h_e[:, 2], 1 + 20 * b.times, atol=1e-12)
     np.testing.assert_allclose(b.problem(5).h_e, [0, 0, 2, 0, 0, 0.005], atol=1e-12)
+
+
+C_LEFT = ("  - name: c\n    frame: c_tip", "  - name: c\n    hand: left\n    frame: c_tip")
+HAND_CASES = [
+    # (replacements, key, line marker, message part)
+    (
+        [C_LEFT, ("name: tiny\n", 'name: tiny\nhand_joints: ["a_.*", "b_.*"]\n')],
+        "contacts[2].hand", "hand: left",
+        "hand 'left' has no torque-limited joint: no joint of 'hand_joints' moves its contacts (c)",
+    ),
+    (
+        [C_LEFT],
+        "contacts[2].hand", "hand: left", "the left hand has a single contact",
+    ),
+    (
+        [C_LEFT, ("name: tiny\n", 'name: tiny\nhand_joints: {left: ["a_j1"]}\n')],
+        "hand_joints.left[0]", "hand_joints",
+        "pattern 'a_j1' matches no joint of hand 'left' (it matches a_j1, which moves contacts of hand 'right')",
+    ),
+]
+
+
+@pytest.mark.parametrize(("replacements", "key", "marker", "part"), HAND_CASES, ids=[c[3][:30] for c in HAND_CASES])
+def test_bad_hands_give_one_line_errors(tmp_path, replacements, key, marker, part):
+    text = BASE_YAML
+    for old, new in replacements:
+        assert old in text
+        text = text.replace(old, new, 1)
+    path = write_tiny_hand(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        ProblemBuilder(Scenario.load(path))
+    _check_error(info.value, path, key, _line_of(text, marker), part)
+
+
+def test_per_hand_hand_joints_and_hand_order(tmp_path):
+    """``hand_joints: {hand: [...]}`` for one hand, the default for the other; J's columns by hand."""
+    text = BASE_YAML.replace(*C_LEFT, 1).replace("  - name: a\n    frame: a_tip", "  - name: a\n    hand: h0\n"
+                                                 "    frame: a_tip", 1)
+    text = text.replace("  - name: b\n    frame: b_tip", "  - name: b\n    hand: h0\n    frame: b_tip", 1)
+    text = text.replace("name: tiny\n", 'name: tiny\nhand_joints: {left: ["c_j1", "(a|c)_j2"]}\n', 1)
+    b = ProblemBuilder(Scenario.load(write_tiny_hand(tmp_path, text)))
+    # h0 by default (its fingers' joints); left: c's joints only (a_j2 moves no contact of hand left)
+    assert b.joint_names == ("a_j1", "a_j2", "b_j1", "b_j2", "c_j1", "c_j2")
+    assert b.joint_hands == ("h0",) * 4 + ("left",) * 2
+    p = b.problem(0)
+    rows_c = p.contacts.c_mask(p.contacts.hand_mask("left"))
+    assert np.all(p.J[~rows_c][:, 4:] == 0) and np.any(p.J[rows_c][:, 4:] != 0)
+
+
+def test_contact_on_another_hands_chain_is_named(tmp_path):
+    """A right-hand contact on a frame of the left arm's chain: the error names the left hand."""
+    src = SCENARIOS / "bottle-pouring-n6.yaml"
+    text = src.read_text()
+    old = "{name: right_little, hand: right, frame: right_little_tip"
+    assert old in text
+    text = text.replace(old, "{name: right_little, hand: right, frame: left_little_tip")
+    sc = Scenario.from_text(text, src)
+    with pytest.raises(ScenarioError) as info:
+        ProblemBuilder(sc)
+    msg = str(info.value)
+    assert "contacts[2].hand" in msg and "\n" not in msg
+    assert "contact 'right_little' of hand 'right' is on frame 'left_little_tip' of hand 'left''s chain" in msg

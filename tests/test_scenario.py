@@ -266,10 +266,17 @@ BAD_CASES = [
     ),
     (
         "  - name: a\n    frame: a_tip",
-        "  - name: a\n    hand: middle\n    frame: a_tip",
+        "  - name: a\n    hand: mid dle\n    frame: a_tip",
         "contacts[0].hand",
-        "hand: middle",
-        "right, left",
+        "hand: mid dle",
+        "expected letters, digits",
+    ),
+    (
+        "  - name: a\n    frame: a_tip",
+        "  - name: a\n    hand: both\n    frame: a_tip",
+        "contacts[0].hand",
+        "hand: both",
+        "reserved",
     ),
     ("  tol: 1.0e-8", "  toll: 1.0e-8", "solver.toll", "toll:", "'tol'"),
     ("  tol: 1.0e-8", "  tol: -1.0", "solver", "solver:", "tol must be > 0"),
@@ -285,11 +292,18 @@ BAD_CASES = [
         "duplicate contact name",
     ),
     (
-        "  - name: a\n    frame: a_tip",
-        "  - name: a\n    hand: left\n    frame: a_tip",
-        "contacts[1]",
-        "- name: b",
-        "right-hand contacts must come before",
+        "  - name: b\n    frame: b_tip",
+        "  - name: b\n    hand: left\n    frame: b_tip",
+        "contacts[2]",
+        "- name: c",
+        "the contacts of hand 'right' must be listed together",
+    ),
+    (
+        "name: tiny\n",
+        'name: tiny\nhand_joints: {left: ["a_.*"]}\n',
+        "hand_joints.left",
+        "left:",
+        "no contact is on hand 'left'; the hands are right",
     ),
     (
         "    normal: {point: [0, 0, 0]}\n  - name: c",
@@ -414,3 +428,16 @@ def test_bad_trajectory_gives_one_line_error(tmp_path, csv_text, inner_key, inne
         ProblemBuilder(Scenario.load(path))
     _check_error(info.value, path, "trajectory.file", _line_of(BASE_YAML, "file: traj.csv"), part)
     assert re.search(rf"traj\.csv:{inner_line}: {re.escape(inner_key)}: ", str(info.value)), str(info.value)
+
+
+def test_hands_are_any_names_in_order_of_first_appearance(tmp_path):
+    text = BASE_YAML.replace("  - name: a\n    frame: a_tip", "  - name: a\n    hand: h2\n    frame: a_tip", 1)
+    text = text.replace("  - name: b\n    frame: b_tip", "  - name: b\n    hand: h2\n    frame: b_tip", 1)
+    text = text.replace("  - name: c\n    frame: c_tip", "  - name: c\n    hand: gripper.1\n    frame: c_tip", 1)
+    text = text.replace("name: tiny\n", 'name: tiny\nhand_joints: {gripper.1: ["c_.*"]}\n', 1)
+    sc = Scenario.load(write_tiny_hand(tmp_path, text))
+    assert sc.hands == ("h2", "gripper.1")  # h2 first: it comes first, whatever its name
+    assert [c.hand for c in sc.contacts] == ["h2", "h2", "gripper.1"]
+    assert sc.hand_joints == {"gripper.1": ("c_.*",)}
+    one = Scenario.load(write_tiny_hand(tmp_path))
+    assert one.hands == ("right",)  # no hand named: one hand, "right"
