@@ -24,13 +24,26 @@ from numpy.typing import NDArray
 from . import __version__
 from .contacts import ContactSet
 from .exceptions import GfoError, ResultsFileError
-from .hands import HANDS, hands_by_name, joint_hands, joint_hands_from_rows, load_sharing
+from .hands import (
+    HANDS,
+    LEGACY_HANDS,
+    contact_hand_names,
+    hand_rows,
+    hands_by_name,
+    joint_hand_labels,
+    joint_hands,
+    joint_hands_from_rows,
+    load_sharing,
+    masks_from_labels,
+)
 from .problem import GraspProblem, Weights
 from .result import SolveResult, Status
 
 Array = NDArray[np.float64]
 
-#: the two hands of the load-sharing coefficients, in the column order of ``load_sharing``
+#: the hands' names (M,), in the column order of ``load_sharing`` (files written before hands had names
+#: lack it: their hands are :data:`gfocli.hands.LEGACY_HANDS`)
+HAND_DATASET = "hand/name"
 
 #: root attributes every results file has
 ROOT_ATTRIBUTES = (
@@ -165,9 +178,10 @@ class ResultsWriter:
         self._wrench_index = np.concatenate(
             [i * self._m + np.arange(int(mi)) for i, mi in enumerate(contacts.m)]
         ).astype(np.int64) if n else np.zeros(0, dtype=np.int64)
-        self._by_name = hands_by_name(self.joint_names, N)
-        self._hand_rows = np.array([contacts.c_mask(contacts.hand_mask(h)) for h in HANDS], dtype=np.float64)
-        self._joint_hands = np.zeros((2, N), dtype=bool)  # union over steps, stored as joint/hand
+        self.hands = contact_hand_names(contacts)
+        self._by_name = hands_by_name(self.joint_names, N, self.hands)
+        self._hand_rows = hand_rows(contacts, self.hands)
+        self._joint_hands = np.zeros((len(self.hands), N), dtype=bool)  # union over steps, stored as joint/hand
         self._joint_hands_written: NDArray[np.bool_] | None = None
         self._weights: Weights | None = None
         self._weights_constant = True
@@ -218,10 +232,13 @@ class ResultsWriter:
             "torsional friction coefficient (1 for pcwf contacts, unused)",
         )
         self._static("joint/name", _str_array(self.joint_names), "-", "actuated joint names")
-        # fixed-length strings: rewritten during the run, in place
-        hand_dtype = h5py.string_dtype("ascii", 5)
+        self._static(HAND_DATASET, _str_array(self.hands), "-", "the hands, in the column order of load_sharing")
+        # fixed-length strings: rewritten during the run, in place; long enough for every hand at once
+        self._hand_label_bytes = max(5, len("+".join(self.hands).encode()))
+        self._hand_dtype = hand_dtype = h5py.string_dtype("utf-8", self._hand_label_bytes)
         self._static(
-            "joint/hand", np.array([b""] * N, dtype=hand_dtype), "-", "hand of each joint: right, left, both or ''"
+            "joint/hand", np.array([b""] * N, dtype=hand_dtype), "-",
+            "hand of each joint: a hand name, hands joined by '+' (a joint of several hands) or ''",
         )
         for name, s in self._specs.items():
             # one chunk per flush block, so that a chunk is written once in a run flushed by steps
@@ -240,7 +257,7 @@ class ResultsWriter:
         codes = Status.codes()
         st.attrs["names"] = _str_array(list(codes))
         st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
-        f["load_sharing"].attrs["hands"] = _str_array(list(HANDS))
+        f["load_sharing"].attrs["hands"] = _str_array(list(self.hands))
         # weights: known at the first step; stored at their full sizes, so that they are written in place
         self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
         for name, shape in self._weight_shapes.items():
@@ -252,6 +269,7 @@ class ResultsWriter:
 
     # -- layout --------------------------------------------------------------------------------------
     def _make_specs(self, n: int, nm: int, N: int) -> dict[str, _Spec]:
+        M = len(contact_hand_names(self.contacts))
         f8, i4, i8, b = np.float64, np.int32, np.int64, np.bool_
         specs = {
             "time": _Spec((), f8, "s", description="time of the step"),
@@ -290,7 +308,7 @@ class ResultsWriter:
             ),
             "solver/lambda_min": _Spec((), f8, "N, N m", description="smallest eigenvalue of P"),
             "load_sharing": _Spec(
-                (2,), f8, "-", description="delta_h / (delta_r + delta_l) for the right and left hands"
+                (M,), f8, "-", description="delta_h / (delta_1 + ... + delta_M) per hand, columns as hand/name"
             ),
         }
         return specs
@@ -383,11 +401,8 @@ class ResultsWriter:
                 self._datasets[name][a:z] = buf[: z - a]
         written = self._joint_hands_written
         if written is None or not np.array_equal(self._joint_hands, written):
-            labels = [
-                "both" if r and lft else "right" if r else "left" if lft else ""
-                for r, lft in zip(self._joint_hands[0], self._joint_hands[1], strict=True)
-            ]
-            f["joint/hand"][:] = np.array(labels, dtype="S5")
+            labels = [lab.encode() for lab in joint_hand_labels(self._joint_hands, self.hands)]
+            f["joint/hand"][:] = np.array(labels, dtype=self._hand_dtype)
             self._joint_hands_written = self._joint_hands.copy()
         if not self._weights_constant:
             f["problem"].attrs.modify("weights_constant", False)
@@ -621,8 +636,31 @@ class ResultsFile:
 
     @property
     def joint_hands(self) -> tuple[str, ...]:
-        """Hand of each joint: ``right``, ``left``, ``both`` or ``""`` (see ``docs/results.md``)."""
+        """Hand of each joint as stored: a hand name, several joined by ``+`` (``both`` in files written
+        before hands had names) or ``""`` (see ``docs/results.md``)."""
         return tuple(self._cached("joint/hand"))
+
+    @cached_property
+    def hands(self) -> tuple[str, ...]:
+        """The hands, in the column order of :attr:`load_sharing` (``right``, ``left`` in files written
+        before hands had names)."""
+        if HAND_DATASET in self._file:
+            return tuple(str(h) for h in self.read(HAND_DATASET))
+        stored = self._file["load_sharing"].attrs.get("hands")
+        if stored is not None and len(stored) == self._file["load_sharing"].shape[-1]:
+            return tuple(str(_py(h)) for h in stored)
+        return LEGACY_HANDS
+
+    @cached_property
+    def joint_hand_masks(self) -> NDArray[np.bool_]:
+        """Joints of each hand (M, N) over :attr:`hands` from ``joint/hand`` (a joint of several hands
+        counts for each); a joint with no recorded hand falls back to its name (``right...``)."""
+        masks = masks_from_labels(self.joint_hands, self.hands)
+        free = ~masks.any(axis=0)
+        if free.any():
+            by_name = hands_by_name(self.joint_names, len(self.joint_names), self.hands)
+            masks[:, free] = by_name[:, free]
+        return masks
 
     @property
     def time(self) -> Array:
@@ -716,7 +754,7 @@ class ResultsFile:
 
     @property
     def load_sharing(self) -> Array:
-        """Load-sharing coefficients (T, 2) of the right and left hands [-]."""
+        """Load-sharing coefficients (T, M) of the hands [-], columns as :attr:`hands`."""
         return self._cached("load_sharing")
 
     @cached_property
@@ -787,6 +825,7 @@ def open_results(path: str | Path) -> ResultsFile:
 
 
 __all__ = [
-    "HANDS", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
+    "HANDS", "HAND_DATASET", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS",
+    "STEP_DATASETS",
     "ResultsFile", "ResultsWriter", "joint_hands", "load_sharing", "open_results",
 ]

@@ -431,3 +431,70 @@ def test_mixed_grasp_padding(tmp_path: Path) -> None:
         assert r.joint_hands == ("right", "left")
         assert r.contact_models == ("sfc", "pcwf")
         np.testing.assert_array_equal(r.problem(0).G, G)
+
+
+def test_three_hands_one_column_each(tmp_path: Path) -> None:
+    """Three named hands (first appearance order), a joint moving contacts of two of them, and the
+    coefficients delta_h / sum(delta) per hand."""
+    cs = ContactSet(models=("pcwf",) * 3, mu=np.full(3, 0.5), mu_t=np.ones(3), names=("p", "q", "r"),
+                    hands=("zeta", "alpha", "mid.hand"))
+    angles = np.radians([0.0, 120.0, 240.0])
+    pos = 0.05 * np.stack([np.cos(angles), np.sin(angles), np.zeros(3)], axis=1)
+    rot = []
+    for a in angles:  # z along the inward normal, x along world z
+        z = -np.array([np.cos(a), np.sin(a), 0.0])
+        x = np.array([0.0, 0.0, 1.0])
+        rot.append(np.stack([x, np.cross(z, x), z], axis=1))
+    G = grasp_matrix(cs, pos, np.array(rot))
+    J = np.zeros((9, 4))
+    J[0:3, 0] = [0.01, 0.02, 0.03]
+    J[3:6, 1] = [0.02, 0.01, 0.01]
+    J[6:9, 2] = [0.01, 0.01, 0.02]
+    J[[2, 5], 3] = [0.01, 0.02]  # joint 3 moves contacts of zeta and alpha
+    c = np.array([0.1, 0.0, 3.0, 0.0, 0.1, 3.0, -0.1, 0.0, 3.0])
+    tau_H = np.array([1.0, 2.0, 0.5, 3.0])
+    names = ("j0", "j1", "j2", "j3")
+    problem = GraspProblem(contacts=cs, G=G, J=J, h_e=G @ c, tau_e=np.zeros(4), tau_L=-tau_H, tau_H=tau_H,
+                           joint_names=names)
+    result = SolveResult(status=Status.OPTIMAL, c=c, tau=problem.torque(c), tau_R=problem.residuals(c),
+                         objective=1.0, kkt_residual=0.0, lambda_min=1.0, iterations_initial=0, iterations=1,
+                         solve_time=1e-4, n_active=8)
+    path = tmp_path / "three.h5"
+    with ResultsWriter(path, scenario_text="", solver_name="t", contacts=cs, joint_names=names,
+                       steps_total=1) as w:
+        w.write_step(0, 0.0, problem, result)
+    tau = J.T @ c
+    per_joint = np.minimum(tau + tau_H, tau_H - tau)
+    delta = np.array([min(per_joint[0], per_joint[3]), min(per_joint[1], per_joint[3]), per_joint[2]])
+    with open_results(path) as r:
+        assert r.hands == ("zeta", "alpha", "mid.hand")
+        assert r.load_sharing.shape == (1, 3)
+        np.testing.assert_allclose(r.load_sharing[0], delta / delta.sum(), rtol=1e-12)
+        assert r.joint_hands == ("zeta", "alpha", "mid.hand", "zeta+alpha")
+        assert r.joint_hand_masks.tolist() == [[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 0]]
+        assert list(r.read("hand/name")) == ["zeta", "alpha", "mid.hand"]
+
+
+def test_file_of_the_old_layout_still_opens() -> None:
+    """A file written before hands had names (tests/data/README.md): right/left columns, ``both``-style
+    5-byte joint labels, no ``hand/name``."""
+    from gfocli.report.summary import summarise
+
+    path = REPO / "tests" / "data" / "results-v0-right-left.h5"
+    with open_results(path) as r:
+        assert "hand/name" not in r._file
+        assert r.hands == ("right", "left")
+        assert r.load_sharing.shape == (4, 2)
+        np.testing.assert_allclose(r.load_sharing.sum(axis=1), 1.0, rtol=1e-12)
+        masks = r.joint_hand_masks
+        assert masks.sum(axis=1).tolist() == [15, 15]
+        assert all(n.startswith("right") for n in np.asarray(r.joint_names)[masks[0]])
+        s = summarise(r)
+        assert set(s.load_sharing) == {"right", "left"} and set(s.min_residual_per_hand) == {"right", "left"}
+        assert s.load_sharing["right"].median == pytest.approx(float(np.median(r.load_sharing[:, 0])))
+        p = r.problem(3)
+        assert p.N == 30 and np.linalg.norm(p.G @ r.c[3] - p.h_e) < 1e-8 * np.linalg.norm(p.h_e)
+    old = np.array(["both", "right", "left", ""])
+    from gfocli.hands import masks_from_labels
+
+    assert masks_from_labels(old, ("right", "left")).tolist() == [[1, 1, 0, 0], [1, 0, 1, 0]]

@@ -14,7 +14,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import GfoError
-from ..hands import HANDS
 from ..results import ResultsFile
 from .summary import min_residual_per_step
 
@@ -148,18 +147,28 @@ def plot_active_constraints(runs: Sequence[Run], path: Path) -> Path:
 
 
 # -- Fig. 12: load sharing -----------------------------------------------------------------------------------
+#: line styles of the hands (several runs: one colour per run)
+_HAND_STYLES = ("-", "--", ":", "-.")
+
+
 def plot_load_sharing(runs: Sequence[Run], path: Path) -> Path:
-    """Normalised load-sharing coefficients of the two hands over time (Fig. 12)."""
+    """Normalised load-sharing coefficients of every hand over time (Fig. 12): one line per hand (one
+    colour per hand for a single run; with several runs one colour per run, a line style per hand)."""
     fig, axes = _figure()
     ax = axes[0, 0]
     for i, (label, r) in enumerate(runs):
         s = _every(r.steps_done)
-        for h, (hand, ls) in enumerate(zip(HANDS, ("-", "--"), strict=True)):
-            ax.plot(r.time[s], r.load_sharing[s, h], color=_color(i), ls=ls,
-                    label=f"{_run_label(label, r)}, {hand} hand" if len(runs) > 1 else f"{hand} hand")
+        for h, hand in enumerate(r.hands):
+            if len(runs) > 1:
+                style = {"color": _color(i), "ls": _HAND_STYLES[h % len(_HAND_STYLES)],
+                         "label": f"{_run_label(label, r)}, {hand} hand"}
+            else:
+                style = {"color": _color(h), "ls": _HAND_STYLES[(h // 10) % len(_HAND_STYLES)],
+                         "label": f"{hand} hand"}
+            ax.plot(r.time[s], r.load_sharing[s, h], **style)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("load-sharing coefficient [-]")
-    ax.set_title("Load sharing: delta_h / (delta_r + delta_l)")
+    ax.set_title("Load sharing: delta_h / (delta_1 + ... + delta_M)")
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize="small")
@@ -175,8 +184,7 @@ def _contact_layout(runs: Sequence[Run]) -> dict[str, list[str]]:
             names = layout.setdefault(hand, [])
             if name not in names:
                 names.append(name)
-    order = [h for h in HANDS if h in layout] + [h for h in layout if h not in HANDS]
-    return {h: layout[h] for h in order}
+    return layout
 
 
 def _cone_coordinates(r: ResultsFile, i: int) -> tuple[Array, Array, float]:

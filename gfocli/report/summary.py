@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..hands import HANDS
 from ..result import Status
 from ..results import ResultsFile
 
@@ -89,18 +88,10 @@ def min_residual_per_step(residual: Array) -> Array:
 
 
 def hand_joint_masks(results: ResultsFile) -> dict[str, NDArray[np.bool_]]:
-    """Joints of each hand (N,) from the file's ``joint/hand`` (a joint of both hands counts for both);
-    joints with no recorded hand fall back to their name (``right...`` / ``left...``)."""
-    labels = results.joint_hands
-    names = results.joint_names
-    out = {}
-    for hand in HANDS:
-        out[hand] = np.array(
-            [lab in (hand, "both") or (lab == "" and n.lower().startswith(hand)) for lab, n in
-             zip(labels, names, strict=True)],
-            dtype=bool,
-        )
-    return out
+    """Joints of each hand (N,) from the file's ``joint/hand`` (a joint of several hands counts for each);
+    joints with no recorded hand fall back to their name (``right...``), see
+    :attr:`ResultsFile.joint_hand_masks`."""
+    return dict(zip(results.hands, results.joint_hand_masks, strict=True))
 
 
 def _min(values: NDArray[Any]) -> float:
@@ -147,7 +138,7 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
         violation_steps=int(np.count_nonzero(violated.any(axis=1))),
         violation_joints=int(bad_joints.size),
         violating_joints=tuple(results.joint_names[j] for j in bad_joints),
-        load_sharing={h: Stats.of(ls[:, i]) for i, h in enumerate(HANDS)},
+        load_sharing={h: Stats.of(ls[:, i]) for i, h in enumerate(results.hands)},
         solve_time_ms=Stats.of(results.solve_time * 1e3),
         iterations=Stats.of(results.iterations),
         iterations_initial=Stats.of(results.iterations_initial),
