@@ -182,8 +182,8 @@ Examples:
     "plain pseudo-inverse load sharing.",
 )
 @click.option(
-    "--workers", type=click.Choice(("1", "2")), callback=lambda ctx, param, v: None if v is None else int(v),
-    help="With --split: 2 solves the two hands at the same time in two worker processes.",
+    "--workers", type=click.IntRange(min=1), metavar="K",
+    help="With --split: solve the hands at the same time in up to K worker processes (one per hand at most).",
 )
 @click.option("--no-torque-limits", is_flag=True, help="Solve with every torque constraint inactive.")
 @click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Solve the first K steps only.")
@@ -233,8 +233,10 @@ def run(
         self_evaluation=False if no_self_evaluation else None, predictor=False if no_predictor else None,
         affine_decomposition=True if affine_decomposition else None,
     )
-    if settings.workers == 2 and not settings.split:
-        raise click.UsageError("--workers 2 needs --split (or split: in the scenario's solver block)")
+    if settings.workers > 1 and not settings.split:
+        raise click.UsageError(
+            f"--workers {settings.workers} needs --split (or split: in the scenario's solver block)"
+        )
     out = output if output is not None else pipeline.default_output(scenario)
     if out.resolve() == Path(scenario).resolve():
         raise GfoError(f"{out}: the results file would overwrite the scenario; pass -o")

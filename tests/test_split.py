@@ -9,13 +9,15 @@ import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from problems import pinch_problem, two_hand_box
+from problems import GRAVITY, frame_from_normal, pinch_problem, two_hand_box
 
 from gfocli.cli import cli
-from gfocli.contacts import pauli
+from gfocli.contacts import ContactSet, pauli
 from gfocli.cost import Cost
 from gfocli.exceptions import SolverError
-from gfocli.problem import GraspProblem
+from gfocli.feasibility import feasibility_margin
+from gfocli.grasp import grasp_matrix
+from gfocli.problem import GraspProblem, Weights
 from gfocli.result import Status
 from gfocli.solvers import SolverSettings, solve
 from gfocli.solvers.split import SplitSolver, load_shares, step_solver_label, weighted_split
@@ -30,7 +32,7 @@ def box_sequence(steps: int = 13, slack: float = 0.04, last: float = 1.2) -> lis
 
 
 def assert_split_physics(problem: GraspProblem, result) -> None:
-    """Balance to 1e-9 relative, strict cones, strict active limits of both hands, consistent outputs."""
+    """Balance to 1e-9 relative, strict cones, strict active limits of every hand, consistent outputs."""
     c = result.c
     scale = max(float(np.abs(problem.h_e).max()), 1.0)
     np.testing.assert_allclose(problem.G @ c, problem.h_e, rtol=0, atol=1e-9 * scale)
@@ -39,8 +41,7 @@ def assert_split_physics(problem: GraspProblem, result) -> None:
     np.testing.assert_allclose(result.tau, problem.J.T @ c + problem.tau_e, atol=1e-12)
     np.testing.assert_allclose(result.tau_R, problem.residuals(c), atol=1e-12)
     assert result.objective == pytest.approx(Cost(problem).value(c), rel=1e-12)
-    h_r, h_l = result.info["hand_wrench"]
-    np.testing.assert_allclose(h_r + h_l, problem.h_e, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(sum(result.info["hand_wrench"]), problem.h_e, rtol=0, atol=1e-9 * scale)
     shares = result.info["load_sharing"]
     assert sum(shares) == pytest.approx(1.0, abs=1e-12)
     assert all(0.0 < s < 1.0 for s in shares)
@@ -143,7 +144,8 @@ def test_two_workers_give_the_one_worker_result() -> None:
 
 def test_worker_processes_exit_on_close() -> None:
     split = SplitSolver(SolverSettings(method="newton", split="weighted", workers=2))
-    processes = [w._process for w in split._workers.values()]
+    processes = [w._process for w in split._pool]
+    assert len(processes) == 2
     assert all(proc.is_alive() for proc in processes)
     split.solve(two_hand_box())
     split.close()
@@ -212,7 +214,7 @@ def test_joint_moved_by_both_hands_raises() -> None:
 
 
 def test_one_handed_grasp_raises() -> None:
-    with pytest.raises(SolverError, match="left hand has none"):
+    with pytest.raises(SolverError, match="needs two or more hands; this grasp has one"):
         SplitSolver(SolverSettings(split="weighted")).solve(pinch_problem(limit=1.0))
 
 
@@ -238,3 +240,107 @@ def test_gfo_run_with_split(tmp_path: Path) -> None:
     res = runner.invoke(cli, ["run", str(SCENARIOS / "bottle-pouring-n6.yaml"), "-o", str(out), "--workers", "2"])
     assert res.exit_code == 2
     assert "--workers 2 needs --split" in res.output
+
+
+THREE_HANDS = ("h1", "h2", "h3")
+
+
+def three_hand_ball(tilt: float = 0.0, slack: float = 0.05, seed: int = 3) -> GraspProblem:
+    """A 40 mm ball held by three hands 120 deg apart, two fingertips each (30 deg above and below the
+    equator), each fingertip moved by its own two joints; 0.2 kg, gravity tilted by ``tilt`` [rad] about
+    x; limits ``tau* -/+ slack (1 + |tau*|/0.1)`` around the exact margin's torques (as two_hand_box)."""
+    rng = np.random.default_rng(seed)
+    names, hands, positions, normals = [], [], [], []
+    for h, hand in enumerate(THREE_HANDS):
+        a = np.radians(120.0 * h)
+        for k, el in enumerate(np.radians([30.0, -30.0])):
+            p = 0.04 * np.array([np.cos(a) * np.cos(el), np.sin(a) * np.cos(el), np.sin(el)])
+            names.append(f"{hand}_f{k}")
+            hands.append(hand)
+            positions.append(p)
+            normals.append(-p / np.linalg.norm(p))
+    rotations = np.stack([frame_from_normal(n, [0, 0, 1]) for n in normals])
+    cs = ContactSet(("pcwf",) * 6, np.full(6, 0.7), np.full(6, 0.01), names=tuple(names), hands=tuple(hands))
+    G = grasp_matrix(cs, np.array(positions), rotations)
+    J = np.zeros((cs.nm, 12))
+    for i in range(6):
+        J[3 * i : 3 * i + 3, 2 * i : 2 * i + 2] = rng.normal(scale=0.04, size=(3, 2))
+    joint_names = tuple(f"{n}_j{k}" for n in names for k in range(2))
+    mass = 0.2
+    g = np.array([0.0, np.sin(tilt), -np.cos(tilt)]) * GRAVITY
+    tau_e = rng.normal(scale=0.005, size=12)
+    weights = Weights(w_pf=1.0, w_pt=1.0, w_bF=1.0, w_bT=0.01)
+    ref = GraspProblem(cs, G, J, np.array([0, 0, mass * GRAVITY, 0, 0, 0]), tau_e, np.full(12, -np.inf),
+                       np.full(12, np.inf), weights=weights, joint_names=joint_names)
+    tau = ref.torque(feasibility_margin(ref, cap=2.0).c)
+    width = slack * (1.0 + np.abs(tau) / 0.1)
+    return GraspProblem(cs, G, J, np.concatenate([-mass * g, np.zeros(3)]), tau_e, tau - width, tau + width,
+                        weights=weights, joint_names=joint_names)
+
+
+def test_three_hands_split_shares_by_the_weighted_pseudo_inverse() -> None:
+    """M = 3: balance, strict cones and limits, shares from the previous residuals per hand (eq. 34), the
+    three hands' wrenches summing to h_e, never below the three-hand optimum."""
+    problems = [three_hand_ball(t) for t in np.linspace(0.0, 0.6, 6)]
+    with SplitSolver(SolverSettings(method="newton", split="weighted")) as split:
+        prev = None
+        for p in problems:
+            r = split.solve(p)
+            assert r.status == Status.OPTIMAL, r.message
+            assert r.info["hands"] == THREE_HANDS
+            assert len(r.info["hand_wrench"]) == 3 and set(r.info["hand_status"]) == set(THREE_HANDS)
+            assert_split_physics(p, r)
+            dual = solve(p, NEWTON)
+            assert r.objective >= dual.objective * (1 - 1e-12)
+            hands = np.array([[n.startswith(h) for n in p.joint_names] for h in THREE_HANDS])
+            if prev is None:
+                assert r.info["load_sharing"] == pytest.approx((1 / 3,) * 3, abs=1e-15)
+            else:
+                assert r.info["load_sharing"] == pytest.approx(load_shares(prev.tau_R, hands, p.tau_range), abs=1e-15)
+            prev = r
+    # the split point minimises c^T W_G c over G c = h_e (eq. 35) with W_G = diag(delta / delta_h)
+    p = problems[-1]
+    masks = [p.contacts.c_mask(p.contacts.hand_mask(h)) for h in THREE_HANDS]
+    shares = (0.2, 0.5, 0.3)
+    c = weighted_split(p.G, p.h_e, masks, shares)
+    np.testing.assert_allclose(p.G @ c, p.h_e, atol=1e-12)
+    W = np.select(masks, [1 / s for s in shares])
+    nu, *_ = np.linalg.lstsq(p.G.T, W * c, rcond=None)
+    np.testing.assert_allclose(p.G.T @ nu, W * c, atol=1e-10)
+
+
+@pytest.mark.parametrize("workers", [2, 3, 5])
+def test_k_workers_give_the_one_worker_result(workers: int) -> None:
+    """Three hands in min(K, 3) processes: the same steps as in one process."""
+    problems = [three_hand_ball(t) for t in np.linspace(0.0, 0.4, 4)]
+    with SplitSolver(SolverSettings(method="newton", split="weighted")) as split:
+        one = [split.solve(p) for p in problems]
+    with SplitSolver(SolverSettings(method="newton", split="weighted", workers=workers)) as split:
+        many = [split.solve(p) for p in problems]
+        assert len(split._pool) == min(workers, 3)
+        assert len({id(w) for w in split._workers.values()}) == min(workers, 3)
+        assert all(w._process.is_alive() for w in split._pool)
+        processes = [w._process for w in split._pool]
+    assert not any(proc.is_alive() for proc in processes)
+    for a, b in zip(one, many, strict=True):
+        assert a.status == b.status == Status.OPTIMAL
+        np.testing.assert_allclose(b.c, a.c, rtol=0, atol=1e-12 * np.abs(a.c).max())
+        assert b.info["load_sharing"] == pytest.approx(a.info["load_sharing"], abs=1e-12)
+        assert b.iterations == a.iterations
+
+
+def test_joint_of_two_of_three_hands_is_named() -> None:
+    p = three_hand_ball()
+    J = p.J.copy()
+    J[int(p.contacts.offsets[4]), 0] = 0.01  # h1_f0_j0 now also moves a fingertip of h3
+    coupled = GraspProblem(p.contacts, p.G, J, p.h_e, p.tau_e, p.tau_L, p.tau_H, p.weights,
+                           joint_names=p.joint_names)
+    with pytest.raises(SolverError, match="h1_f0_j0 moves contacts of hands 'h1' and 'h3'"):
+        SplitSolver(SolverSettings(method="newton", split="weighted")).solve(coupled)
+
+
+def test_workers_setting_is_checked() -> None:
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(SolverError, match="workers must be an integer >= 1"):
+            SolverSettings(workers=bad)  # type: ignore[arg-type]
+    assert SolverSettings(workers=7).workers == 7

@@ -40,9 +40,10 @@ class SolverSettings:
             the initial-point flow (27).
         resolve_violations: after a solve with deactivated limits, activate any violated one and solve
             again.
-        split: solve the two hands separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
+        split: solve each hand separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
             pseudo-inverse load sharing, or ``None`` for the optimal dual-hand problem.
-        workers: worker processes for the split (1 or 2).
+        workers: worker processes for the split, >= 1 (1: the hands one after the other in this process;
+            K: the hands at the same time in up to K processes).
         affine_decomposition: iterate on c with the decomposed projector (eq. 28) instead of Q (eq. 23).
         dikin_normaliser: ``"step"`` (the P-norm of the projected step, a true Dikin step) or
             ``"paper"`` (``||X||_P`` as printed in eq. 25; slow near the optimum).
@@ -81,8 +82,8 @@ class SolverSettings:
             raise SolverError(f"split must be 'weighted', 'plain' or absent, got {self.split!r}")
         if self.dikin_normaliser not in ("step", "paper"):
             raise SolverError(f"dikin_normaliser must be 'step' or 'paper', got {self.dikin_normaliser!r}")
-        if self.workers not in (1, 2):
-            raise SolverError(f"workers must be 1 or 2, got {self.workers}")
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
+            raise SolverError(f"workers must be an integer >= 1, got {self.workers!r}")
 
     @property
     def tolerance(self) -> float:

@@ -1,17 +1,18 @@
-"""The single-hand split of the dual-hand problem (Section VI-D, eqs. 34-35).
+"""The single-hand split of the multi-hand problem (Section VI-D, eqs. 34-35), for M >= 2 hands.
 
 At each step the load ``h_e`` is shared between the hands with a weighted pseudo-inverse of the grasp
-map, each hand then solves its own problem for its share, and the two solutions are composed:
+map, each hand then solves its own problem for its share, and the M solutions are composed (the paper
+writes it for two hands, r and l; every formula is per hand):
 
-- ``delta_r``, ``delta_l``: the minimum residual torque of each hand's joints at the previous step
-  (equal sharing at the first step and after a step whose residuals are unknown);
-- eq. (34) ``W_G = diag((delta_r + delta_l)/delta_r I_{n_r m}, (delta_r + delta_l)/delta_l I_{n_l m})``;
+- ``delta_h``: the minimum residual torque of hand h's joints at the previous step (equal sharing at the
+  first step and after a step whose residuals are unknown); ``delta = delta_1 + ... + delta_M``;
+- eq. (34) ``W_G = diag(delta/delta_1 I_{n_1 m}, ..., delta/delta_M I_{n_M m})``;
 - eq. (35) ``G#_W = W_G^-1 G^T (G W_G^-1 G^T)^-1``;
 - the split point, the paper's warm start (29) with ``G#_W`` in place of ``G#`` ("a suitable weighted
   pseudoinverse of the grasp matrix in (29)"): ``c' = (I - G#_W G) c_prev + G#_W h_e``, ``c_prev`` the
   previous step's composed solution, so the change of the load is shared in the ratio of the hands'
   torque margins while the internal (squeezing) forces between the hands are kept; hand h's share is
-  ``h_h = G_h c'_h`` (``h_r + h_l = h_e``). At the first step, and after a step that is not optimal
+  ``h_h = G_h c'_h`` (``h_1 + ... + h_M = h_e``). At the first step, and after a step that is not optimal
   (a hand infeasible or not converged), ``c_prev`` is the dual-hand solution of the step: the paper's
   "initial common solution". Only the *change* of the load is shared by ``W_G``: the hands' shares of
   the load carried so far stay, so over a long trajectory the split drifts from the dual-hand optimum.
@@ -24,14 +25,14 @@ internal force between the hands, and in the bottle case studies (each hand's co
 towards the other hand: a hand alone cannot squeeze it) every hand problem is then infeasible.
 
 ``split="plain"`` uses ``W_G = I`` (the plain pseudo-inverse, the paper's comparison). The composed
-``c = [c_r; c_l]`` balances the load and keeps every active limit of both hands, but it is not the
+``c = [c_1; ...; c_M]`` balances the load and keeps every active limit of every hand, but it is not the
 dual-hand optimum (the paper: "not optimal in a global sense"), and a hand's problem can be infeasible
 for its share although the dual-hand problem is feasible: the step is then infeasible, with a message
 naming the hand.
 
-Each hand has its own :class:`SequenceSolver` (warm starts, sigma_tau selection). With ``workers=2`` the
-two hands are solved at the same time in two long-lived worker processes, each holding its hand's
-:class:`SequenceSolver` across steps.
+Each hand has its own :class:`SequenceSolver` (warm starts, sigma_tau selection). With ``workers=K >= 2``
+the hands are solved at the same time in ``min(K, M)`` long-lived worker processes (hand i in worker
+``i mod K``), each holding its hands' :class:`SequenceSolver` across steps.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ import multiprocessing
 import os
 import signal
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from multiprocessing.connection import Connection
 from types import TracebackType
@@ -52,7 +54,7 @@ from numpy.typing import NDArray
 from ..contacts import ContactSet
 from ..cost import Cost
 from ..exceptions import SolverError
-from ..hands import HANDS, joint_hands
+from ..hands import contact_hand_names, joint_hands
 from ..problem import GraspProblem, Weights
 from ..result import Limiting, SolveResult, Status
 from .base import Array
@@ -72,53 +74,61 @@ _DELTA_FLOOR = 1e-6
 _CLOSE_TIMEOUT = 5.0
 
 
+Shares = tuple[float, ...]
+
+
 def step_solver_label(settings: SolverSettings) -> str:
     """Label of the configured step solver: ``newton``, or ``split-weighted/newton`` with a split."""
     label = solver_label(settings)
     return f"split-{settings.split}/{label}" if settings.split else label
 
 
-def load_shares(residuals: Array, hands: NDArray[np.bool_], tau_range: Array) -> tuple[float, float] | None:
-    """Load-sharing coefficients ``delta_h / (delta_r + delta_l)`` from a step's residuals (eq. 34).
+def load_shares(residuals: Array, hands: NDArray[np.bool_], tau_range: Array) -> Shares | None:
+    """Load-sharing coefficients ``delta_h / (delta_1 + ... + delta_M)`` from a step's residuals (eq. 34).
 
     Args:
         residuals: ``[tau - tau_L; tau_H - tau]`` (2N,) [N m] of the step (infinite where unlimited).
-        hands: joint-to-hand masks (2, N) over :data:`gfocli.hands.HANDS`.
+        hands: joint-to-hand masks (M, N), hands in the order of c.
         tau_range: ``tau_H - tau_L`` (N,) [N m].
 
     ``delta_h`` is the minimum residual over hand h's limited joints, floored at ``_DELTA_FLOOR`` times
     the hand's smallest torque range (a violated limit must not make ``W_G`` negative or infinite).
     None when unknown: non-finite residuals, or a hand without a limited joint.
     """
-    N = hands.shape[1]
+    M, N = hands.shape
     if residuals.shape != (2 * N,) or np.any(np.isnan(residuals)):
         return None
     per_joint = np.minimum(residuals[:N], residuals[N:])
     limited = np.isfinite(tau_range)
-    delta = np.empty(2)
-    for h in range(2):
+    delta = np.empty(M)
+    for h in range(M):
         sel = hands[h] & limited
         if not sel.any():
             return None
         delta[h] = max(float(per_joint[sel].min()), _DELTA_FLOOR * float(tau_range[sel].min()))
     total = float(delta.sum())
-    return float(delta[0] / total), float(delta[1] / total)
+    return tuple(float(d / total) for d in delta)
 
 
 def weighted_split(
     G: Array,
     h_e: Array,
-    c_masks: tuple[NDArray[np.bool_], NDArray[np.bool_]],
-    shares: tuple[float, float],
+    c_masks: Sequence[NDArray[np.bool_]],
+    shares: Sequence[float],
     c_prev: Array | None = None,
 ) -> Array:
     """The split point ``c' = (I - G#_W G) c_prev + G#_W h_e`` (nm,), eqs. (29), (34)-(35).
 
-    ``G#_W = W_G^-1 G^T (G W_G^-1 G^T)^-1`` with ``W_G^-1 = diag(s_r I, s_l I)``, ``s_h`` the shares
-    ``delta_h / (delta_r + delta_l)`` (eq. 34 inverted). ``c_prev`` None gives ``c' = G#_W h_e``. The
-    Gram matrix is inverted with a pseudo-inverse (exact when ``h_e`` is in the range of G).
+    ``G#_W = W_G^-1 G^T (G W_G^-1 G^T)^-1`` with ``W_G^-1 = diag(s_1 I, ..., s_M I)`` over the hands' rows
+    ``c_masks``, ``s_h`` the shares ``delta_h / (delta_1 + ... + delta_M)`` (eq. 34 inverted). ``c_prev``
+    None gives ``c' = G#_W h_e``. The Gram matrix is inverted with a pseudo-inverse (exact when ``h_e`` is
+    in the range of G).
     """
-    w_inv = np.where(c_masks[0], shares[0], 0.0) + np.where(c_masks[1], shares[1], 0.0)
+    if len(c_masks) != len(shares):
+        raise ValueError(f"{len(c_masks)} hands' rows but {len(shares)} shares")
+    w_inv = np.zeros(G.shape[1])
+    for mask, share in zip(c_masks, shares, strict=True):
+        w_inv[mask] = share
     WGt = w_inv[:, None] * G.T
     if c_prev is None:
         return WGt @ psd_solve(G @ WGt, h_e)
@@ -176,29 +186,30 @@ class _HandSequence(SequenceSolver):
 
 
 class SplitSolver:
-    """Solves consecutive steps with the single-hand split of Section VI-D (eqs. 34-35).
+    """Solves consecutive steps with the single-hand split of Section VI-D (eqs. 34-35), M >= 2 hands.
 
     Args:
         settings: the solver settings; ``settings.split`` chooses ``"weighted"`` (eq. 34, the default
-            when unset) or ``"plain"`` load sharing, ``settings.workers`` 1 (both hands in this process,
-            one after the other) or 2 (two worker processes, the hands at the same time). Each hand is
-            solved with these settings by its own :class:`SequenceSolver`.
+            when unset) or ``"plain"`` load sharing, ``settings.workers`` 1 (every hand in this process,
+            one after the other) or K >= 2 (``min(K, M)`` worker processes, the hands at the same time).
+            Each hand is solved with these settings by its own :class:`SequenceSolver`.
         keep_internal: share the load with the warm-start form (29) that keeps the previous step's
             internal forces (default); False shares ``c' = G#_W h_e`` alone (see the module docstring).
 
-    The result of a step composes the hands' solutions: ``c = [c_r; c_l]``; ``tau`` and ``tau_R`` over
-    every joint; ``objective`` = Phi of the composed c on the dual-hand problem as given;
-    ``iterations`` and ``iterations_initial`` the *sums* over the hands (the work done; each hand's are in
-    ``info["hand_iterations"]``); ``kkt_residual`` the larger of the hands'; ``n_active`` the torque
-    constraints active in the hands' problems; ``solve_time`` the wall time of the whole split step
-    (sharing, building the hands' problems, both solves including any inter-process traffic, composing);
-    ``status`` the worse of the hands'. ``info`` holds ``load_sharing`` (the coefficients used at this
-    step), ``hand_status``, ``hand_wrench`` (``h_r``, ``h_l``), ``hand_iterations``, ``hand_time`` and, with
-    a sigma_tau selection, ``resolves`` (summed).
+    The hands are the contacts' hands in order of first appearance. The result of a step composes the
+    hands' solutions: ``c = [c_1; ...; c_M]``; ``tau`` and ``tau_R`` over every joint; ``objective`` = Phi
+    of the composed c on the multi-hand problem as given; ``iterations`` and ``iterations_initial`` the
+    *sums* over the hands (the work done; each hand's are in ``info["hand_iterations"]``); ``kkt_residual``
+    the largest of the hands'; ``n_active`` the torque constraints active in the hands' problems;
+    ``solve_time`` the wall time of the whole split step (sharing, building the hands' problems, every
+    solve including any inter-process traffic, composing); ``status`` the worst of the hands'. ``info``
+    holds ``hands`` (their names), ``load_sharing`` (the coefficients used at this step, per hand),
+    ``hand_status``, ``hand_wrench`` (``h_1, ..., h_M``), ``hand_iterations``, ``hand_time`` and, with a
+    sigma_tau selection, ``resolves`` (summed).
 
     An infeasible hand problem makes the step infeasible (NaN forces, the hand named in the message); the
-    step's result is never replaced by the dual-hand one. The *next* step after a step that is not
-    optimal splits the dual-hand solution of that next step afresh (as the first step does). Use as a
+    step's result is never replaced by the multi-hand one. The *next* step after a step that is not
+    optimal splits the multi-hand solution of that next step afresh (as the first step does). Use as a
     context manager, or call :meth:`close`, to stop the worker processes.
     """
 
@@ -209,24 +220,25 @@ class SplitSolver:
         self.mode = settings.split or "weighted"
         self.hand_settings = replace(settings, split=None, workers=1)
         self.label = f"split-{self.mode}/{solver_label(settings)}"
-        self._shares: tuple[float, float] | None = None
+        self._shares: Shares | None = None
         # caches, checked by identity (the builder reuses its contact set and weights every step)
         self._layout_key: tuple[ContactSet, bytes] | None = None
-        self._layouts: tuple[_HandLayout, _HandLayout] | None = None
+        self._layouts: tuple[_HandLayout, ...] | None = None
         self._weights_key: tuple[Weights, object] | None = None
-        self._hand_weights: tuple[Weights, Weights] | None = None
+        self._hand_weights: tuple[Weights, ...] | None = None
         self._local: dict[str, _HandSequence] = {}
+        # started now (a fork is cheapest before the run has grown); hands are given to them at the first
+        # step, when their number is known, and workers beyond it are stopped
+        self._pool: list[_Worker] = (
+            [_Worker(self.hand_settings, k) for k in range(settings.workers)] if settings.workers > 1 else []
+        )
         self._workers: dict[str, _Worker] = {}
-        if settings.workers == 2:
-            self._workers = {hand: _Worker(self.hand_settings, hand) for hand in HANDS}
-        else:
-            self._local = {hand: _HandSequence(self.hand_settings) for hand in HANDS}
 
     # -- lifetime ------------------------------------------------------------------------------------
     def close(self) -> None:
         """Stop the worker processes (no-op with one worker, and when already closed)."""
-        workers, self._workers = self._workers, {}
-        for w in workers.values():
+        pool, self._pool, self._workers = self._pool, [], {}
+        for w in pool:
             w.close()
 
     def __enter__(self) -> SplitSolver:
@@ -249,57 +261,71 @@ class SplitSolver:
         self._c_prev = None
         for s in self._local.values():
             s.reset()
-        for w in self._workers.values():
+        for w in self._pool:
             w.reset()
 
-    @property
-    def shares(self) -> tuple[float, float]:
-        """Load-sharing coefficients the next step will use (right, left) [-]."""
-        if self.mode == "plain" or self._shares is None:
-            return (0.5, 0.5)
+    def _equal(self, M: int) -> Shares:
+        return tuple(1.0 / M for _ in range(M))
+
+    def shares_for(self, M: int) -> Shares:
+        """Load-sharing coefficients the next step will use, per hand [-] (equal with ``plain``, at the
+        first step and after a step whose residuals are unknown)."""
+        if self.mode == "plain" or self._shares is None or len(self._shares) != M:
+            return self._equal(M)
         return self._shares
 
+    @property
+    def shares(self) -> Shares:
+        """Load-sharing coefficients the next step will use (per hand of the last step; two hands before
+        the first) [-]."""
+        return self.shares_for(len(self._layouts) if self._layouts else 2)
+
     # -- one step ------------------------------------------------------------------------------------
-    def layouts(self, problem: GraspProblem) -> tuple[_HandLayout, _HandLayout]:
-        """Each hand's contacts, rows and joints in ``problem``; raises SolverError when J couples the
-        hands (a joint moved by contacts of both) or a hand has no contact."""
+    def layouts(self, problem: GraspProblem) -> tuple[_HandLayout, ...]:
+        """Each hand's contacts, rows and joints in ``problem``; raises SolverError when the grasp has one
+        hand, or J couples hands (a joint moved by contacts of several)."""
         pattern = np.packbits(problem.J != 0).tobytes()
         cached = self._layout_key
         if cached is not None and cached[0] is problem.contacts and cached[1] == pattern and self._layouts:
             return self._layouts
         cs = problem.contacts
-        owner = joint_hands(cs, problem.J, problem.joint_names)  # (2, N)
+        hands = contact_hand_names(cs)
+        if len(hands) < 2:
+            raise SolverError(
+                f"the single-hand split needs two or more hands; this grasp has one ({hands[0]!r}): solve it "
+                "without --split"
+            )
+        owner = joint_hands(cs, problem.J, problem.joint_names, hands)  # (M, N)
         # a joint that moves no contact and names no hand: its torque is tau_e whatever the forces; it
         # goes with the first hand's problem so that its limits are still checked
-        owner[0] |= ~(owner[0] | owner[1])
-        both = np.flatnonzero(owner[0] & owner[1])
-        if both.size:
-            names = ", ".join(problem._joint_label(int(j)) for j in both[:5])
-            more = f" (+{both.size - 5} more)" if both.size > 5 else ""
+        owner[0] |= ~owner.any(axis=0)
+        shared = np.flatnonzero(owner.sum(axis=0) > 1)
+        if shared.size:
+            names = ", ".join(problem._joint_label(int(j)) for j in shared[:5])
+            more = f" (+{shared.size - 5} more)" if shared.size > 5 else ""
+            which = " and ".join(repr(h) for h, on in zip(hands, owner[:, shared[0]], strict=True) if on)
             raise SolverError(
                 f"the single-hand split needs each joint to move one hand's contacts only; joint {names}{more} "
-                "moves contacts of both hands: solve the dual-hand problem (no --split)"
+                f"moves contacts of hands {which}: solve the multi-hand problem (no --split)"
             )
         out = []
-        for h, hand in enumerate(HANDS):
+        for h, hand in enumerate(hands):
             mask = cs.hand_mask(hand)
-            if not mask.any():
-                raise SolverError(f"the single-hand split needs contacts on both hands; the {hand} hand has none")
             out.append(_HandLayout(hand, mask, cs.c_mask(mask), np.flatnonzero(owner[h]), cs.subset(mask)))
-        self._layout_key, self._layouts = (problem.contacts, pattern), (out[0], out[1])
+        self._layout_key, self._layouts = (problem.contacts, pattern), tuple(out)
         return self._layouts
 
     def hand_problems(
-        self, problem: GraspProblem, shares: tuple[float, float], c_prev: Array | None = None
-    ) -> tuple[tuple[GraspProblem, GraspProblem], tuple[Array, Array], Array]:
-        """The two hands' problems for the load shares ``shares`` from the previous composed solution
-        ``c_prev`` (:func:`weighted_split`), their wrenches ``h_r``, ``h_l``, and the split point c'."""
+        self, problem: GraspProblem, shares: Sequence[float], c_prev: Array | None = None
+    ) -> tuple[tuple[GraspProblem, ...], tuple[Array, ...], Array]:
+        """The hands' problems for the load shares ``shares`` from the previous composed solution
+        ``c_prev`` (:func:`weighted_split`), their wrenches ``h_1, ..., h_M``, and the split point c'."""
         layouts = self.layouts(problem)
-        c_split = weighted_split(problem.G, problem.h_e, (layouts[0].rows, layouts[1].rows), shares, c_prev)
+        c_split = weighted_split(problem.G, problem.h_e, [lay.rows for lay in layouts], shares, c_prev)
         N = problem.N
         wkey = self._weights_key
         if wkey is None or wkey[0] is not problem.weights or wkey[1] is not layouts or not self._hand_weights:
-            self._hand_weights = tuple(  # type: ignore[assignment]
+            self._hand_weights = tuple(
                 _restrict_weights(problem.weights, lay.contact_mask, lay.joints, N) for lay in layouts
             )
             self._weights_key = (problem.weights, layouts)
@@ -318,36 +344,63 @@ class SplitSolver:
                 )
             )
             wrenches.append(h_h)
-        return (problems[0], problems[1]), (wrenches[0], wrenches[1]), c_split
+        return tuple(problems), tuple(wrenches), c_split
+
+    def _assign_workers(self, hands: Sequence[str]) -> None:
+        """Hand i to worker ``i mod K``; workers beyond the number of hands are stopped."""
+        if not self._pool or all(h in self._workers for h in hands):
+            return
+        used = self._pool[: len(hands)]
+        for w in self._pool[len(hands):]:
+            w.close()
+        self._pool = used
+        self._workers = {hand: used[i % len(used)] for i, hand in enumerate(hands)}
+
+    def _solve_hands(
+        self, layouts: Sequence[_HandLayout], problems: Sequence[GraspProblem], seeds: Sequence[Array]
+    ) -> tuple[SolveResult, ...]:
+        hands = [lay.hand for lay in layouts]
+        if not self._pool:
+            for hand in hands:
+                self._local.setdefault(hand, _HandSequence(self.hand_settings))
+            return tuple(
+                self._local[hand].solve_from(p, seed) for hand, p, seed in zip(hands, problems, seeds, strict=True)
+            )
+        self._assign_workers(hands)
+        jobs: dict[int, list[tuple[str, GraspProblem, Array]]] = {}
+        for hand, p, seed in zip(hands, problems, seeds, strict=True):
+            jobs.setdefault(id(self._workers[hand]), []).append((hand, p, seed))
+        for w in self._pool:
+            if id(w) in jobs:
+                w.submit(jobs[id(w)])
+        out: dict[str, SolveResult] = {}
+        for w in self._pool:
+            if id(w) in jobs:
+                out.update(w.result())
+        return tuple(out[hand] for hand in hands)
 
     def solve(self, problem: GraspProblem) -> SolveResult:
         """Solve one step with the split; the next step's load sharing comes from this step's residuals."""
         t0 = time.perf_counter()
-        shares = self.shares
         layouts = self.layouts(problem)
+        shares = self.shares_for(len(layouts))
         c_prev = self._c_prev if self._c_prev is not None and self._c_prev.shape == (problem.nm,) else None
         start = ""
         if self.keep_internal and c_prev is None:
-            # the initial common solution (Section VI-D): the dual-hand problem, solved once
+            # the initial common solution (Section VI-D): the multi-hand problem, solved once
             common = solve(problem, self.hand_settings)
             if not common.feasible:
                 return replace(
                     common, solver=self.label, solve_time=time.perf_counter() - t0,
-                    message=f"single-hand split: no dual-hand starting solution: {common.message}",
-                    info={**common.info, "load_sharing": shares, "initial_solution": "dual-hand"},
+                    message=f"single-hand split: no multi-hand starting solution: {common.message}",
+                    info={**common.info, "load_sharing": shares, "initial_solution": "dual-hand",
+                          "hands": tuple(lay.hand for lay in layouts)},
                 )
             c_prev, start = common.c, "dual-hand"
         problems, wrenches, c_split = self.hand_problems(problem, shares, c_prev)
         seeds = [c_split[lay.rows] for lay in layouts]
-        if self._workers:
-            for hand, p, seed in zip(HANDS, problems, seeds, strict=True):
-                self._workers[hand].submit(p, seed)
-            results = tuple(self._workers[hand].result() for hand in HANDS)
-        else:
-            results = tuple(
-                self._local[hand].solve_from(p, seed) for hand, p, seed in zip(HANDS, problems, seeds, strict=True)
-            )
-        result = self._compose(problem, problems, results, shares, wrenches, t0)  # type: ignore[arg-type]
+        results = self._solve_hands(layouts, problems, seeds)
+        result = self._compose(problem, problems, results, shares, wrenches, t0)
         if start:
             result = replace(result, info={**result.info, "initial_solution": start})
         if result.feasible:
@@ -355,14 +408,14 @@ class SplitSolver:
         else:
             self._shares = None
         # a hand that did not converge (or had no solution) is a share it can barely carry: the next
-        # step splits the dual-hand solution afresh instead of carrying this split on
+        # step splits the multi-hand solution afresh instead of carrying this split on
         self._c_prev = result.c if result.ok else None
         return result
 
     # -- composing -----------------------------------------------------------------------------------
     def _owner_masks(self, problem: GraspProblem) -> NDArray[np.bool_]:
         layouts = self.layouts(problem)
-        owner = np.zeros((2, problem.N), dtype=bool)
+        owner = np.zeros((len(layouts), problem.N), dtype=bool)
         for h, lay in enumerate(layouts):
             owner[h, lay.joints] = True
         return owner
@@ -370,23 +423,25 @@ class SplitSolver:
     def _compose(
         self,
         problem: GraspProblem,
-        problems: tuple[GraspProblem, GraspProblem],
-        results: tuple[SolveResult, SolveResult],
-        shares: tuple[float, float],
-        wrenches: tuple[Array, Array],
+        problems: Sequence[GraspProblem],
+        results: Sequence[SolveResult],
+        shares: Shares,
+        wrenches: tuple[Array, ...],
         t0: float,
     ) -> SolveResult:
         layouts = self.layouts(problem)
+        hands = tuple(lay.hand for lay in layouts)
         status = max((Status(r.status) for r in results), key=_SEVERITY.__getitem__)
         info: dict[str, Any] = {
+            "hands": hands,
             "load_sharing": shares,
-            "hand_status": {hand: Status(r.status).label for hand, r in zip(HANDS, results, strict=True)},
+            "hand_status": {hand: Status(r.status).label for hand, r in zip(hands, results, strict=True)},
             "hand_wrench": wrenches,
             "hand_iterations": {
-                hand: (r.iterations_initial, r.iterations) for hand, r in zip(HANDS, results, strict=True)
+                hand: (r.iterations_initial, r.iterations) for hand, r in zip(hands, results, strict=True)
             },
-            "hand_time": {hand: r.solve_time for hand, r in zip(HANDS, results, strict=True)},
-            "workers": self.settings.workers,
+            "hand_time": {hand: r.solve_time for hand, r in zip(hands, results, strict=True)},
+            "workers": max(1, len(self._pool)),
         }
         if any("resolves" in r.info for r in results):
             info["resolves"] = sum(int(r.info.get("resolves", 0)) for r in results)
@@ -397,9 +452,9 @@ class SplitSolver:
             bad = [(lay, r) for lay, r in zip(layouts, results, strict=True) if r.status == status]
             message = "; ".join(f"{lay.hand} hand: {r.message}" for lay, r in bad)
             what = "has" if len(bad) == 1 else "have"
-            hands = " and ".join(f"the {lay.hand} hand's problem" for lay, _ in bad)
+            which = " and ".join(f"the {lay.hand} hand's problem" for lay, _ in bad)
             if status == Status.INFEASIBLE:
-                message = (f"single-hand split: {hands} {what} no solution for its load share "
+                message = (f"single-hand split: {which} {what} no solution for its load share "
                            f"{tuple(round(s, 3) for s in shares)} ({message})")
             lam = [r.lambda_min for _, r in bad if math.isfinite(r.lambda_min)]
             return SolveResult(
@@ -443,7 +498,7 @@ class SplitSolver:
 
 
 def _merge_limiting(N: int, parts: list[tuple[_HandLayout, Limiting]]) -> Limiting:
-    """The hands' limiting contacts and constraints as indices of the dual-hand problem."""
+    """The hands' limiting contacts and constraints as indices of the multi-hand problem."""
     contacts: list[int] = []
     constraints: list[int] = []
     for lay, lim in parts:
@@ -458,14 +513,14 @@ def _merge_limiting(N: int, parts: list[tuple[_HandLayout, Limiting]]) -> Limiti
 
 # -- worker processes ------------------------------------------------------------------------------------
 def _worker_main(conn: Connection, settings: SolverSettings, parent: int) -> None:
-    """A hand's worker: a :class:`SequenceSolver` kept across steps, driven through ``conn``.
+    """A worker: one :class:`SequenceSolver` per hand it is given, kept across steps, driven through ``conn``.
 
     It ends on ``close``, when the pipe closes, or when its parent process is gone (a sibling worker may
     hold a copy of the parent's pipe end, so a killed parent does not always close the pipe).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and closes us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited through fork
-    solver = _HandSequence(settings)
+    solvers: dict[str, _HandSequence] = {}
     while True:
         try:
             while not conn.poll(1.0):
@@ -477,51 +532,61 @@ def _worker_main(conn: Connection, settings: SolverSettings, parent: int) -> Non
         if kind == "close":
             return
         if kind == "reset":
-            solver.reset()
+            for s in solvers.values():
+                s.reset()
             continue
+        done: dict[str, SolveResult] = {}
+        hand = ""
         try:
-            reply: tuple[str, Any] = ("ok", solver.solve_from(*payload))
+            for hand, problem, seed in payload:
+                solver = solvers.setdefault(hand, _HandSequence(settings))
+                done[hand] = solver.solve_from(problem, seed)
+            reply: tuple[str, Any] = ("ok", done)
         except Exception as err:  # the parent re-raises it with the hand named
-            reply = ("error", f"{type(err).__name__}: {err}")
+            reply = ("error", f"{hand} hand: {type(err).__name__}: {err}")
         conn.send(reply)
 
 
 class _Worker:
-    """One long-lived worker process for one hand (spawned once, closed by :meth:`close`)."""
+    """One long-lived worker process for one or more hands (spawned once, closed by :meth:`close`)."""
 
-    def __init__(self, settings: SolverSettings, hand: str):
-        self.hand = hand
+    def __init__(self, settings: SolverSettings, index: int):
+        self.index = index
         # fork where there is one: no re-import of the caller's __main__ (spawn would run an unguarded
         # script again) and a fast start; the worker touches no lock the parent may hold (it only solves)
         methods = multiprocessing.get_all_start_methods()
         ctx: Any = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         self._conn, child = ctx.Pipe(duplex=True)
         self._process = ctx.Process(
-            target=_worker_main, args=(child, settings, os.getpid()), name=f"gfo-split-{hand}", daemon=True
+            target=_worker_main, args=(child, settings, os.getpid()), name=f"gfo-split-{index}", daemon=True
         )
         self._process.start()
         child.close()
-        self._pending = False
+        self._pending: tuple[str, ...] = ()
 
-    def submit(self, problem: GraspProblem, seed: Array | None = None) -> None:
+    def _what(self) -> str:
+        hands = " and ".join(self._pending) if self._pending else ""
+        return f"split worker {self.index}" + (f" ({hands} hand)" if hands else "")
+
+    def submit(self, jobs: Sequence[tuple[str, GraspProblem, Array | None]]) -> None:
+        """Solve ``(hand, problem, seed)`` for each job, one after the other, in the worker."""
         if self._pending:
-            raise SolverError(f"split worker of the {self.hand} hand: a step is already pending")
+            raise SolverError(f"{self._what()}: a step is already pending")
         try:
-            self._conn.send(("solve", (problem, seed)))
+            self._conn.send(("solve", list(jobs)))
         except (OSError, BrokenPipeError) as err:
-            raise SolverError(f"split worker of the {self.hand} hand is gone: {err}") from err
-        self._pending = True
+            raise SolverError(f"{self._what()} is gone: {err}") from err
+        self._pending = tuple(hand for hand, _, _ in jobs)
 
-    def result(self) -> SolveResult:
+    def result(self) -> dict[str, SolveResult]:
         try:
             kind, payload = self._conn.recv()
         except (EOFError, OSError) as err:
-            raise SolverError(
-                f"split worker of the {self.hand} hand died (exit code {self._process.exitcode})"
-            ) from err
-        self._pending = False
+            raise SolverError(f"{self._what()} died (exit code {self._process.exitcode})") from err
+        what = self._what()
+        self._pending = ()
         if kind != "ok":
-            raise SolverError(f"split worker of the {self.hand} hand failed: {payload}")
+            raise SolverError(f"{what} failed: {payload}")
         return payload
 
     def reset(self) -> None:
