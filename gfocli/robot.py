@@ -305,7 +305,10 @@ class RobotModel:
         return self.S @ np.asarray(q, dtype=float) + self.offset
 
     def resolve_uri(self, uri: str) -> Path:
-        """A file path for a ``package://`` or ``file://`` URI (or a path relative to the URDF)."""
+        """A file path for a ``package://`` or ``file://`` URI (or a path relative to the URDF).
+
+        ``package://`` URIs are looked up in :attr:`package_dirs`; ``package://example-robot-data/...``
+        also in the installed example-robot-data (as its own URDFs write their meshes)."""
         if uri.startswith("file://"):
             return Path(uri[len("file://") :])
         if uri.startswith("package://"):
@@ -315,6 +318,13 @@ class RobotModel:
                 for candidate in (d / package / sub, d / sub if d.name == package else None):
                     if candidate is not None and candidate.exists():
                         return candidate
+            if package == "example-robot-data":  # a URDF built on example-robot-data's meshes, anywhere
+                try:
+                    candidate = example_robot_data_dir().parent / sub
+                except RobotModelError:
+                    candidate = None
+                if candidate is not None and candidate.exists():
+                    return candidate
             raise RobotModelError(f"{self.path}: cannot resolve {uri!r} in {[str(d) for d in self.package_dirs]}")
         return (self.path.parent / uri).resolve()
 

@@ -1,0 +1,191 @@
+"""Any number of hands: the hand rules of gfocli/hands.py, and the shipped three-hand scenario
+(``scenarios/tri-allegro-ball.yaml``) end to end: builder, ``gfo run`` with both solvers and the split
+over three worker processes, the independent cvxpy reference, ``gfo report`` and bad input."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from reference import reference_optimum
+
+from gfocli.builder import ProblemBuilder
+from gfocli.cli import cli
+from gfocli.cost import Cost
+from gfocli.hands import hand_names, hands_by_name, joint_hand_labels, load_sharing, masks_from_labels
+from gfocli.result import Status
+from gfocli.results import open_results
+from gfocli.robot import RobotModel
+from gfocli.scenario import Scenario
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO = REPO / "scenarios" / "tri-allegro-ball.yaml"
+URDF = REPO / "robots" / "tri_allegro" / "tri_allegro.urdf"
+CSV = REPO / "scenarios" / "data" / "tri-allegro-ball.csv"
+HANDS = ("h1", "h2", "h3")
+BALL_RADIUS = 0.05  # [m], robots/tri_allegro/generate_tri_allegro.py
+
+
+def invoke(*args: object):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+# -- the rules -------------------------------------------------------------------------------------------
+def test_hand_rules() -> None:
+    assert hand_names(["b", "b", "a", "c", "a"]) == ("b", "a", "c")
+    # the longest hand name that a joint name starts with: h1 does not claim h10's joints
+    by_name = hands_by_name(("h10_j0", "h1_j0", "H1_wrist", "other"), 4, ("h1", "h10"))
+    assert by_name.tolist() == [[False, True, True, False], [True, False, False, False]]
+    masks = np.array([[1, 0, 1, 0], [0, 1, 1, 0], [0, 0, 1, 0]], dtype=bool)
+    labels = joint_hand_labels(masks, ("a", "b", "c"))
+    assert labels == ["a", "b", "a+b+c", ""]
+    assert masks_from_labels(labels, ("a", "b", "c")).tolist() == masks.tolist()
+    # delta_h / sum(delta): residuals [tau - tau_L; tau_H - tau] of 3 joints, one per hand
+    residual = np.array([0.2, 0.5, 0.3, 0.4, 0.1, 0.9])  # per joint min: 0.2, 0.1, 0.3
+    np.testing.assert_allclose(load_sharing(residual, np.eye(3, dtype=bool)), [2 / 6, 1 / 6, 3 / 6])
+    assert np.all(np.isnan(load_sharing(np.full(6, np.nan), np.eye(3, dtype=bool))))
+
+
+# -- the shipped three-hand scenario ---------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def builder() -> ProblemBuilder:
+    return ProblemBuilder(Scenario.load(SCENARIO))
+
+
+def test_tri_allegro_files_are_small_and_meshes_resolve() -> None:
+    for path in (URDF, CSV, URDF.parent / "generate_tri_allegro.py"):
+        assert path.stat().st_size < 200_000, path  # well under the 2 MB budget
+    robot = RobotModel.from_urdf(URDF)
+    assert len(robot.joint_names) == 48
+    assert all(n.startswith(HANDS) for n in robot.joint_names)
+    uris = [m.get("filename") for m in ET.parse(URDF).getroot().iter("mesh")]
+    assert len(uris) == 3 * 21
+    assert all(robot.resolve_uri(u).is_file() for u in uris)
+
+
+def test_tri_allegro_has_three_hands_with_their_own_joints(builder: ProblemBuilder) -> None:
+    b = builder
+    assert b.scenario.hands == HANDS
+    assert b.contact_set.hands == tuple(h for h in HANDS for _ in range(2))
+    # per hand, the index and middle joints that move its two fingertips, the hands in order
+    assert b.N == 24
+    assert b.joint_hands == tuple(h for h in HANDS for _ in range(8))
+    assert all(name.startswith(hand) for name, hand in zip(b.joint_names, b.joint_hands, strict=True))
+    for k in (0, b.steps // 2, b.steps - 1):
+        p = b.problem(k)
+        for h, hand in enumerate(HANDS):
+            rows = p.contacts.c_mask(p.contacts.hand_mask(hand))
+            cols = np.arange(24) // 8 == h
+            assert np.all(p.J[rows][:, ~cols] == 0) and np.all(p.J[~rows][:, cols] == 0)  # J = diag(J_1, J_2, J_3)
+            assert np.linalg.matrix_rank(p.J[rows][:, cols]) == 6
+        # the fingertips stay on the ball (radius 50 mm), at the same points of the turning ball
+        state = b.robot.compute(b.trajectory.q[k])
+        R_o, p_o = b.object_rotation[k], b.object_position[k]
+        local = np.array([R_o.T @ (state.placement(c.frame)[1] - p_o) for c in b.scenario.contacts])
+        np.testing.assert_allclose(np.linalg.norm(local, axis=1), BALL_RADIUS, rtol=0, atol=1e-9)
+        if k == 0:
+            first = local
+        np.testing.assert_allclose(local, first, rtol=0, atol=1e-6)
+        assert np.linalg.matrix_rank(p.G) == 6
+
+
+def _check_against_reference(path: Path, steps: list[int]) -> None:
+    """Balance, strict feasibility and the optimum of the independent cvxpy formulation."""
+    with open_results(path) as r:
+        assert r.hands == HANDS and r.load_sharing.shape == (r.steps_done, 3)
+        np.testing.assert_allclose(r.load_sharing.sum(axis=1), 1.0, rtol=1e-12)
+        assert np.all(r.load_sharing > 0.1)
+        for k in steps:
+            p = r.problem(k)
+            c = r.c[k]
+            scale = max(1.0, float(np.abs(p.h_e).max()))
+            assert np.abs(p.G @ c - p.h_e).max() < 1e-9 * scale
+            assert Cost(p).is_interior(c)
+            ref, c_ref = reference_optimum(p)
+            assert r.objective[k] == pytest.approx(ref, rel=1e-6)
+            np.testing.assert_allclose(c, c_ref, rtol=0, atol=1e-3 * np.abs(c_ref).max())
+
+
+def test_tri_allegro_runs_to_all_optimal_with_newton(tmp_path: Path) -> None:
+    out = tmp_path / "newton.h5"
+    res = invoke("run", SCENARIO, "--solver", "newton", "-o", out)
+    assert res.exit_code == 0, res.output
+    with open_results(out) as r:
+        assert r.steps_done == r.steps_total == 126
+        assert np.all(r.status == Status.OPTIMAL)
+        ls = r.load_sharing
+        # the weight moves towards h2: its share drops, h1's rises
+        assert ls[-1, 1] < ls[0, 1] - 0.03 and ls[-1, 0] > ls[0, 0] + 0.03
+    _check_against_reference(out, [0, 63, 125])
+    report = tmp_path / "report"
+    res = invoke("report", out, "--out", report)
+    assert res.exit_code == 0, res.output
+    for hand in HANDS:
+        assert f"load sharing, {hand} hand" in res.stdout
+        assert f"{hand} " in res.stdout.split("per hand:")[1].splitlines()[0]
+    assert (report / "load_sharing.png").stat().st_size > 10_000
+    assert "h3 hand" in (report / "report.html").read_text()
+
+
+def test_tri_allegro_default_solver_reduced(tmp_path: Path) -> None:
+    """The scenario's own solver (the paper's gradient flow) on the first steps; the full run is slow."""
+    out = tmp_path / "flow.h5"
+    res = invoke("run", SCENARIO, "--steps", "20", "-o", out)
+    assert res.exit_code == 0, res.output
+    _check_against_reference(out, [19])
+
+
+@pytest.mark.slow
+def test_tri_allegro_default_solver_full(tmp_path: Path) -> None:
+    out = tmp_path / "flow.h5"
+    res = invoke("run", SCENARIO, "-o", out)
+    assert res.exit_code == 0, res.output
+    with open_results(out) as r:
+        assert np.all(r.status == Status.OPTIMAL)
+    _check_against_reference(out, [0, 40, 80, 125])
+
+
+def test_tri_allegro_split_in_three_workers(tmp_path: Path) -> None:
+    out = {}
+    for workers in ("1", "3"):
+        out[workers] = tmp_path / f"split{workers}.h5"
+        res = invoke("run", SCENARIO, "--solver", "newton", "--split", "weighted", "--workers", workers,
+                     "--steps", "12", "-o", out[workers])
+        assert res.exit_code == 0, res.output
+    with open_results(out["1"]) as one, open_results(out["3"]) as three:
+        assert one.solver == "split-weighted/newton"
+        np.testing.assert_allclose(three.c, one.c, rtol=0, atol=1e-12 * np.abs(one.c).max())
+        for k in range(12):
+            p = one.problem(k)
+            assert np.abs(p.G @ one.c[k] - p.h_e).max() < 1e-9 * max(1.0, float(np.abs(p.h_e).max()))
+            assert Cost(p).is_interior(one.c[k])
+
+
+def test_tri_allegro_bad_hands_are_one_line_errors(tmp_path: Path) -> None:
+    text = SCENARIO.read_text().replace("../robots/", str(REPO / "robots") + "/").replace(
+        "data/tri-allegro-ball.csv", str(CSV)
+    )
+    cases = [
+        # a contact of h1 on a fingertip of h2's chain
+        (text.replace("{name: h1_middle, hand: h1, frame: h1_link_7.0_tip",
+                      "{name: h1_middle, hand: h1, frame: h2_link_11.0_tip"),
+         "contacts[1].hand: contact 'h1_middle' of hand 'h1' is on frame 'h2_link_11.0_tip' of hand 'h2''s chain"),
+        # a per-hand pattern matching joints of another hand only
+        (text.replace("torque_limits:", 'hand_joints: {h2: ["h3_joint_[0-7][.]0"]}\n\ntorque_limits:'),
+         "hand_joints.h2[0]: pattern 'h3_joint_[0-7][.]0' matches no joint of hand 'h2' (it matches h3_joint_0.0, "
+         "h3_joint_1.0, h3_joint_2.0 ..., which move contacts of hand 'h3')"),
+        # explicit joints that leave a hand without any
+        (text.replace("torque_limits:", 'hand_joints: ["h[12]_joint_[0-7][.]0"]\n\ntorque_limits:'),
+         "hand 'h3' has no torque-limited joint"),
+    ]
+    for i, (bad, expected) in enumerate(cases):
+        path = tmp_path / f"bad{i}.yaml"
+        path.write_text(bad)
+        res = invoke("run", path, "--steps", "2", "-o", tmp_path / f"bad{i}.h5")
+        assert res.exit_code == 2, res.output
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("gfo: error: "), res.stderr
+        assert expected in lines[0], lines[0]
