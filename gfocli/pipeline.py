@@ -294,6 +294,8 @@ def run(
         writer = None
         sequence = SplitSolver(settings) if settings.split else SequenceSolver(settings)
         try:
+            if isinstance(sequence, SplitSolver):  # before a results file is made
+                sequence.check_contacts(contacts)
             t0 = time.perf_counter()
             with interrupts.deferred():
                 writer = ResultsWriter(

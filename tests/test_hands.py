@@ -189,3 +189,14 @@ def test_tri_allegro_bad_hands_are_one_line_errors(tmp_path: Path) -> None:
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("gfo: error: "), res.stderr
         assert expected in lines[0], lines[0]
+
+
+def test_split_of_a_one_hand_grasp_is_refused_before_any_file(tmp_path: Path) -> None:
+    out = tmp_path / "one.h5"
+    res = invoke("run", REPO / "scenarios" / "allegro-pinch.yaml", "--split", "weighted", "--workers", "2",
+                 "--steps", "2", "-o", out)
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert lines == ["gfo: error: the single-hand split needs two or more hands; this grasp has one ('right'): "
+                     "solve it without --split"]
+    assert not out.exists()

@@ -41,7 +41,7 @@ class SolverSettings:
         resolve_violations: after a solve with deactivated limits, activate any violated one and solve
             again.
         split: solve each hand separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
-            pseudo-inverse load sharing, or ``None`` for the optimal dual-hand problem.
+            pseudo-inverse load sharing, or ``None`` for the optimal multi-hand problem.
         workers: worker processes for the split, >= 1 (1: the hands one after the other in this process;
             K: the hands at the same time in up to K processes).
         affine_decomposition: iterate on c with the decomposed projector (eq. 28) instead of Q (eq. 23).

@@ -13,9 +13,9 @@ writes it for two hands, r and l; every formula is per hand):
   previous step's composed solution, so the change of the load is shared in the ratio of the hands'
   torque margins while the internal (squeezing) forces between the hands are kept; hand h's share is
   ``h_h = G_h c'_h`` (``h_1 + ... + h_M = h_e``). At the first step, and after a step that is not optimal
-  (a hand infeasible or not converged), ``c_prev`` is the dual-hand solution of the step: the paper's
+  (a hand infeasible or not converged), ``c_prev`` is the multi-hand solution of the step: the paper's
   "initial common solution". Only the *change* of the load is shared by ``W_G``: the hands' shares of
-  the load carried so far stay, so over a long trajectory the split drifts from the dual-hand optimum.
+  the load carried so far stay, so over a long trajectory the split drifts from the multi-hand optimum.
 - hand h's problem: its contacts, ``G_h``, ``J_h`` (its rows and its joints), ``tau_e``, the limits,
   active flags and weights of its joints, and ``h_e = h_h``; ``c'_h`` is one of its warm starts. ``G_h``
   alone may have rank < 6; ``h_h`` is in its range by construction.
@@ -26,8 +26,8 @@ towards the other hand: a hand alone cannot squeeze it) every hand problem is th
 
 ``split="plain"`` uses ``W_G = I`` (the plain pseudo-inverse, the paper's comparison). The composed
 ``c = [c_1; ...; c_M]`` balances the load and keeps every active limit of every hand, but it is not the
-dual-hand optimum (the paper: "not optimal in a global sense"), and a hand's problem can be infeasible
-for its share although the dual-hand problem is feasible: the step is then infeasible, with a message
+multi-hand optimum (the paper: "not optimal in a global sense"), and a hand's problem can be infeasible
+for its share although the multi-hand problem is feasible: the step is then infeasible, with a message
 naming the hand.
 
 Each hand has its own :class:`SequenceSolver` (warm starts, sigma_tau selection). With ``workers=K >= 2``
@@ -137,7 +137,7 @@ def weighted_split(
 
 @dataclass(frozen=True)
 class _HandLayout:
-    """Where hand h lives in the dual-hand problem: its contacts, rows of c and joints."""
+    """Where hand h lives in the multi-hand problem: its contacts, rows of c and joints."""
 
     hand: str
     contact_mask: NDArray[np.bool_]  # (n,)
@@ -281,6 +281,16 @@ class SplitSolver:
         return self.shares_for(len(self._layouts) if self._layouts else 2)
 
     # -- one step ------------------------------------------------------------------------------------
+    @staticmethod
+    def check_contacts(contacts: ContactSet) -> None:
+        """SolverError unless the contacts are on two or more hands (checkable before the first step)."""
+        hands = contact_hand_names(contacts)
+        if len(hands) < 2:
+            raise SolverError(
+                f"the single-hand split needs two or more hands; this grasp has one ({hands[0]!r}): solve it "
+                "without --split"
+            )
+
     def layouts(self, problem: GraspProblem) -> tuple[_HandLayout, ...]:
         """Each hand's contacts, rows and joints in ``problem``; raises SolverError when the grasp has one
         hand, or J couples hands (a joint moved by contacts of several)."""
@@ -289,12 +299,8 @@ class SplitSolver:
         if cached is not None and cached[0] is problem.contacts and cached[1] == pattern and self._layouts:
             return self._layouts
         cs = problem.contacts
+        self.check_contacts(cs)
         hands = contact_hand_names(cs)
-        if len(hands) < 2:
-            raise SolverError(
-                f"the single-hand split needs two or more hands; this grasp has one ({hands[0]!r}): solve it "
-                "without --split"
-            )
         owner = joint_hands(cs, problem.J, problem.joint_names, hands)  # (M, N)
         # a joint that moves no contact and names no hand: its torque is tau_e whatever the forces; it
         # goes with the first hand's problem so that its limits are still checked
