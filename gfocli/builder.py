@@ -517,7 +517,8 @@ def _frame_chain(model: object, fid: int) -> list[int]:
     frames = model.frames  # type: ignore[attr-defined]
     chain = [fid]
     while fid != 0 and len(chain) <= len(frames):
-        parent = int(frames[fid].parentFrame)
+        frame = frames[fid]
+        parent = int(frame.parentFrame if hasattr(frame, "parentFrame") else frame.previousFrame)  # pinocchio 2
         if parent == fid:
             break
         fid = parent
