@@ -10,8 +10,8 @@ robot:
 
 object:
   # a 0.15 kg ball whose centre of mass sits 25 mm off its centre (a weight inside), between hands h1
-  # (at 0 deg) and h2 (at 120 deg); as the ball turns from -15 to +15 deg the weight moves from 75 to
-  # 105 deg, towards h2, and the hands' loads change
+  # (at 0 deg) and h2 (at 120 deg); as the ball turns from -15 to +15 deg the weight turns with it (from
+  # 75 to 105 deg) and the hands' torque margins, hence their load shares, change
   mass: 0.15
   com: [0.0, 0.025, 0.0]
   inertia: [1.5e-4, 1.5e-4, 1.5e-4, 0, 0, 0]
@@ -30,7 +30,7 @@ contacts:
 # the torque-limited joints are found per hand: the index and middle joints that move its fingertips
 
 torque_limits:
-  default: 0.2              # [N m], well below the Allegro's (the URDF says 15)
+  default: 0.1              # [N m], well below the Allegro's (the URDF says 15): the limits matter
 
 wrench:
   gravity: [0, 0, -9.81]

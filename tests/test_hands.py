@@ -117,8 +117,13 @@ def test_tri_allegro_runs_to_all_optimal_with_newton(tmp_path: Path) -> None:
         assert r.steps_done == r.steps_total == 126
         assert np.all(r.status == Status.OPTIMAL)
         ls = r.load_sharing
-        # the weight moves towards h2: its share drops, h1's rises
-        assert ls[-1, 1] < ls[0, 1] - 0.03 and ls[-1, 0] > ls[0, 0] + 0.03
+        # delta_h / sum(delta) from the residuals, each hand's joints by name; the off-centre weight
+        # turning with the ball changes the shares
+        N = len(r.joint_names)
+        per_joint = np.minimum(r.residual[:, :N], r.residual[:, N:])
+        delta = np.stack([per_joint[:, [n.startswith(h) for n in r.joint_names]].min(axis=1) for h in HANDS], axis=1)
+        np.testing.assert_allclose(ls, delta / delta.sum(axis=1, keepdims=True), rtol=1e-12)
+        assert np.all(np.ptp(ls, axis=0)[[0, 2]] > 0.03)
     _check_against_reference(out, [0, 63, 125])
     report = tmp_path / "report"
     res = invoke("report", out, "--out", report)

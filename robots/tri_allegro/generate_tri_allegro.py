@@ -11,11 +11,11 @@ Writes
 
 The grasp: a ball of radius ``BALL_RADIUS`` with its centre ``BALL_CENTRE`` above the base; each hand
 touches it with the tips of its index and middle fingers (``link_3.0_tip``, ``link_7.0_tip``), the
-contact points on the ball's equator-ish band, the fingertip pads facing the centre. The nominal finger
-configuration ``Q_NOMINAL`` (slightly curled, the two fingers drawn together) fixes where the ball sits in
-front of a hand's pads; the palm is then placed so that the pads' mean inward normal points at the ball's
-centre horizontally, the fingers upwards; hand h2 and h3 are hand h1 turned by 120 and 240 degrees about
-the vertical through the ball's centre. The ring finger is straight and the thumb folded behind the palm.
+contact points on the ball's equator. Each palm stands upright beside the ball and faces it, fingers
+up; the nominal finger configuration ``Q_NOMINAL`` (curled, the fingertips pointing at the ball, the
+two fingers drawn together) fixes where the ball sits, in front of the two fingertips at their height;
+hands h2 and h3 are hand h1 turned by 120 and 240 degrees about the vertical through the ball's centre.
+The ring finger is straight and the thumb folded behind the palm.
 
 The trajectory: the ball turns from ``TURN[0]`` to ``TURN[1]`` about the vertical through its centre (a
 minimum-jerk profile between holds of ``HOLD`` seconds; 15 degrees either way is about what the index
@@ -54,10 +54,11 @@ DT = 0.02  # [s]
 TIPS = ("link_3.0_tip", "link_7.0_tip")  # index, middle
 #: the fingers that move: index joint_0-3, middle joint_4-7
 MOVING = tuple(f"joint_{i}.0" for i in range(8))
-#: nominal configuration [rad]: index/middle abduction (drawn together) and flexion; thumb folded
+#: nominal configuration [rad]: index/middle abduction (drawn together) and flexion (curled so that the
+#: fingertips point at the ball and keep reach for the turn); thumb folded
 Q_NOMINAL = {
-    "joint_0.0": -0.05, "joint_1.0": 0.15, "joint_2.0": 0.25, "joint_3.0": 0.25,
-    "joint_4.0": 0.05, "joint_5.0": 0.15, "joint_6.0": 0.25, "joint_7.0": 0.25,
+    "joint_0.0": -0.05, "joint_1.0": 0.5, "joint_2.0": 0.5, "joint_3.0": 0.5,
+    "joint_4.0": 0.05, "joint_5.0": 0.5, "joint_6.0": 0.5, "joint_7.0": 0.5,
     "joint_12.0": 0.26, "joint_13.0": -0.1, "joint_14.0": 1.6, "joint_15.0": 1.7,
 }
 
@@ -75,28 +76,18 @@ def nominal(robot: RobotModel) -> np.ndarray:
 
 def palm_placement(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(R0, c, u): the rotation base <- palm of hand h1, the ball's centre in the palm frame, and the unit
-    directions (2, 3) from the centre to the two fingertips (palm frame) at the nominal configuration."""
+    directions (2, 3) from the centre to the two fingertips (palm frame) at the nominal configuration.
+
+    The palm stands upright on the +x side of the ball, facing it (palm x -> base -x, palm z -> base z):
+    the fingers rise and curl towards the ball, which sits in front of the two fingertips at their height,
+    the contact points on its equator."""
     state = robot.compute(q)
     P = np.array([state.placement(f)[1] for f in TIPS])
-    pads = np.array([state.placement(f)[0][:, 0] for f in TIPS])  # tip frame x: the pad's normal
-
-    def residuals(c: np.ndarray) -> np.ndarray:
-        return np.concatenate([np.linalg.norm(c - P, axis=1) - BALL_RADIUS,
-                               0.05 * ((c - P) / BALL_RADIUS - pads).ravel()])
-
-    c = least_squares(residuals, P.mean(axis=0) + BALL_RADIUS * pads.mean(axis=0)).x
+    half_gap = 0.5 * np.linalg.norm(P[0] - P[1])
+    c = P.mean(axis=0) + np.array([np.sqrt(BALL_RADIUS**2 - half_gap**2), 0.0, 0.0])
     u = (P - c) / np.linalg.norm(P - c, axis=1)[:, None]
-    inward = -u.mean(axis=0)
-    inward /= np.linalg.norm(inward)
-    x_w = -inward  # hand h1 sits on the +x side of the ball: its pads push along -x
-    row = P[0] - P[1]
-    y_w = row - (row @ x_w) * x_w
-    y_w /= np.linalg.norm(y_w)
-    z_w = np.cross(x_w, y_w)
-    if z_w[2] < 0:  # fingers (palm z) upwards
-        y_w, z_w = -y_w, -z_w
-    R_palm_base = np.stack([x_w, y_w, z_w], axis=1)  # columns: base axes in palm coordinates
-    return R_palm_base.T, c, u
+    R0 = np.diag([-1.0, -1.0, 1.0])
+    return R0, c, u
 
 
 def hand_pose(R0: np.ndarray, c: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray]:

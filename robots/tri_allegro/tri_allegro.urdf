@@ -10,7 +10,7 @@
   <joint name="h1_mount" type="fixed">
     <parent link="base_link" />
     <child link="h1_palm_link" />
-    <origin xyz="0.001418151 0.021045769 0.075113679" rpy="0.050390747 -0.648748238 3.138955443" />
+    <origin xyz="0.129958691 0.025524317 0.113974919" rpy="0.000000000 0.000000000 3.141592654" />
   </joint>
   <link name="h1_palm_link">
     <visual>
@@ -577,7 +577,7 @@
   <joint name="h2_mount" type="fixed">
     <parent link="base_link" />
     <child link="h2_palm_link" />
-    <origin xyz="-0.018935246 -0.009294730 0.075113679" rpy="0.050390747 -0.648748238 -1.049834762" />
+    <origin xyz="-0.087084053 0.099785369 0.113974919" rpy="0.000000000 0.000000000 -1.047197551" />
   </joint>
   <link name="h2_palm_link">
     <visual>
@@ -1144,7 +1144,7 @@
   <joint name="h3_mount" type="fixed">
     <parent link="base_link" />
     <child link="h3_palm_link" />
-    <origin xyz="0.017517095 -0.011751040 0.075113679" rpy="0.050390747 -0.648748238 1.044560340" />
+    <origin xyz="-0.042874638 -0.125309686 0.113974919" rpy="0.000000000 0.000000000 1.047197551" />
   </joint>
   <link name="h3_palm_link">
     <visual>
