@@ -27,6 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from .contacts import ContactSet
 from .exceptions import RobotModelError, ScenarioError
+from .geometry import StepGeometry
 from .grasp import grasp_matrix, grasp_rank, skew
 from .problem import GraspProblem, Weights
 from .robot import KinematicState, RobotModel
@@ -107,6 +108,7 @@ class ProblemBuilder:
         self.weights = self._weights()
         self.object_position, self.object_rotation, self.h_e = self._object_and_wrench()
         self._cache: dict[int, GraspProblem] = {}
+        self._local: dict[int, tuple[Array, Array]] = {}  # object-frame contact points/frames of cached steps
         self._check_rank()
 
     # ------------------------------------------------------------------ set-up
@@ -411,15 +413,39 @@ class ProblemBuilder:
         if cached is not None:
             return cached
         positions, rotations, J, tau_e = self._kinematics(k)
+        self._local[k] = (positions, rotations)
         G = grasp_matrix(self.contact_set, positions, rotations)
         prob = GraspProblem(
             contacts=self.contact_set, G=G, J=J, h_e=self.h_e[k], tau_e=tau_e,
             tau_L=self._tau_L, tau_H=self._tau_H, weights=self.weights, joint_names=self.joint_names,
         )
         if len(self._cache) >= 2:  # a warm start looks one step back; keep no more
+            self._local.pop(next(iter(self._cache)), None)
             self._cache.pop(next(iter(self._cache)))
         self._cache[k] = prob
         return prob
+
+    @property
+    def robot_joint_names(self) -> tuple[str, ...]:
+        """The robot's independent joints, the columns of :attr:`StepGeometry.q`."""
+        return self.robot.joint_names
+
+    def geometry(self, k: int) -> StepGeometry:
+        """The world geometry of step k (robot q, contact points and frames, object pose).
+
+        After :meth:`problem` (k) it costs two small products: the contact points and frames of the
+        problem's kinematics are kept in the object frame and rotated back; otherwise the step's
+        kinematics are computed.
+        """
+        R_o, p_o = self.object_rotation[k], self.object_position[k]
+        local = self._local.get(k)
+        if local is None:
+            points, frames = self.contact_points(k)
+        else:
+            positions, rotations = local
+            points = positions @ R_o.T + p_o
+            frames = np.einsum("ij,njk->nik", R_o, rotations)
+        return StepGeometry(np.asarray(self.trajectory.q[k], dtype=float), points, frames, p_o, R_o)
 
     def iter_problems(self, start: int = 0, stop: int | None = None) -> Iterator[GraspProblem]:
         """The problems of steps start..stop-1, in order."""

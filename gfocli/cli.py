@@ -494,5 +494,57 @@ def report(
         click.echo(f"report: {made.html}")
 
 
+# -- gfo view --------------------------------------------------------------------------------------------
+@cli.command(
+    short_help="The grasp in 3D over the trajectory: one offline HTML file.",
+    epilog="""\b
+Examples:
+  gfo view scenarios/bottle-pouring-n6.h5 -o pouring.html --every 20
+  gfo view scenarios/allegro-pinch.yaml --time 0.5""",
+)
+@click.argument("source", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+    help="HTML file to write [default: SOURCE's stem + '-view.html' beside it].",
+)
+@click.option("--every", type=click.IntRange(min=1), metavar="K",
+              help="Results: show every K-th step [default: at most 400 frames].")
+@click.option("--step", type=click.IntRange(min=0), metavar="K", help="Scenario: the step to show [default: 0].")
+@click.option("--time", "time_", type=float, metavar="T", help="Scenario: the step nearest to time T [s].")
+@click.option("--scenario", "scenario_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Results: load the robot from this scenario file, not from the one stored in the file.")
+@click.pass_context
+def view(
+    ctx: click.Context, source: Path, output: Path | None, every: int | None, step: int | None,
+    time_: float | None, scenario_file: Path | None,
+) -> None:
+    """Write the grasp of SOURCE in 3D as one self-contained HTML file (no network needed to open it).
+
+    SOURCE is a results file (RESULTS.h5: the robot, the object, contact points, friction cones and force
+    arrows over the trajectory, with play/pause and a time slider) or a scenario (SCENARIO.yaml: one step's
+    contact geometry before any run, chosen with --step or --time).
+    """
+    from .view import view_results, view_scenario
+    from .view.output import check_output, is_results_file
+
+    results = is_results_file(source)
+    if results and (step is not None or time_ is not None):
+        raise click.UsageError("--step and --time are for a scenario; for a results file use --every")
+    if not results and (every is not None or scenario_file is not None):
+        raise click.UsageError("--every and --scenario are for a results file; for a scenario use --step or --time")
+    if step is not None and time_ is not None:
+        raise click.UsageError("give --step or --time, not both")
+    if output is None:
+        tag = "" if results else (f"-t{time_:g}" if time_ is not None else f"-step{step or 0}")
+        output = source.with_name(f"{source.stem}{tag}-view.html")
+    check_output(output, source)
+    if results:
+        out = view_results(source, output, every=every, scenario=scenario_file)
+    else:
+        out = view_scenario(source, output, step=step, time=time_)
+    if _config(ctx).verbosity >= 1:
+        click.echo(f"view: {out} ({out.stat().st_size / 1e6:.1f} MB)")
+
+
 if __name__ == "__main__":
     main()

@@ -286,6 +286,11 @@ def run(
             times = np.asarray(builder.times, dtype=float)
             contacts = builder.contact_set
             joint_names = tuple(builder.joint_names)
+            # the world geometry of each step (for ``gfo view``), from builders that give it
+            geometry = getattr(builder, "geometry", None) if options.store_problem else None
+            geometry_joints = getattr(builder, "robot_joint_names", None) if geometry is not None else None
+            if geometry_joints is None:
+                geometry = None
         except KeyboardInterrupt:
             return RunStats(options.output, label, 0, 0, {}, {}, (), True,
                             time.perf_counter() - t0, 0.0, 0.0, time.perf_counter() - t_start)
@@ -306,6 +311,8 @@ def run(
                     store_problem=options.store_problem,
                     flush_every_steps=options.flush_every_steps,
                     flush_every_seconds=options.flush_every_seconds,
+                    robot_joint_names=geometry_joints,
+                    scenario_path=getattr(scenario, "path", None),
                 )
             write += time.perf_counter() - t0
             if on_start is not None:
@@ -313,6 +320,7 @@ def run(
             for k in range(total):
                 t0 = time.perf_counter()
                 problem = builder.problem(k)
+                geo = None if geometry is None else geometry(k)
                 if not options.torque_limits:
                     problem = problem.without_torque_limits()
                 t1 = time.perf_counter()
@@ -321,7 +329,7 @@ def run(
                 build += t1 - t0
                 solve_t += t2 - t1
                 with interrupts.deferred():  # a step is written whole, and a flush is never cut short
-                    writer.write_step(k, float(times[k]), problem, result)
+                    writer.write_step(k, float(times[k]), problem, result, geo)
                     statuses.append(Status(result.status))
                     write += time.perf_counter() - t2
                 if on_step is not None:

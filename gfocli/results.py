@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from . import __version__
 from .contacts import ContactSet
 from .exceptions import GfoError, ResultsFileError
+from .geometry import StepGeometry
 from .hands import HANDS, hands_by_name, joint_hands, joint_hands_from_rows, load_sharing
 from .problem import GraspProblem, Weights
 from .result import SolveResult, Status
@@ -59,6 +60,13 @@ STEP_DATASETS = (
 
 #: per-step datasets written only with ``store_problem=True``: enough to re-solve any step
 PROBLEM_DATASETS = ("problem/grasp_matrix", "problem/jacobian", "problem/tau_external", "problem/wrench")
+
+#: per-step world geometry (robot, contacts, object; drawn by ``gfo view``), written with the problem data
+#: when the writer is given the robot's joints
+GEOMETRY_DATASETS = (
+    "robot/q", "contact/position_world", "contact/frame_world", "contact/force_world", "object/position",
+    "object/rotation",
+)
 
 #: static datasets (no time axis)
 STATIC_DATASETS = (
@@ -124,6 +132,11 @@ class ResultsWriter:
             re-solved from the file alone.
         flush_every_steps: write buffered rows and flush the file at least every this many steps.
         flush_every_seconds: ... and at least this often [s] (checked at each ``write_step``).
+        robot_joint_names: the robot's independent joints; given (and with ``store_problem``), the world
+            geometry of every step is stored too (``GEOMETRY_DATASETS``, ``robot/joint_name``) and
+            :meth:`write_step` needs its ``geometry``.
+        scenario_path: the scenario file, stored as the root attribute ``scenario_path`` (absolute), so
+            that a reader can resolve the scenario's relative paths (``gfo view`` loads the robot).
 
     Use it as a context manager: leaving the block normally closes the file as complete (when every step
     was written); leaving it by an exception (KeyboardInterrupt from SIGINT, or SIGTERM, which the block
@@ -143,6 +156,8 @@ class ResultsWriter:
         store_problem: bool = True,
         flush_every_steps: int = 200,
         flush_every_seconds: float = 5.0,
+        robot_joint_names: tuple[str, ...] | list[str] | None = None,
+        scenario_path: str | Path | None = None,
     ):
         import h5py
 
@@ -157,6 +172,10 @@ class ResultsWriter:
         self.store_problem = bool(store_problem)
         self.flush_every_steps = int(flush_every_steps)
         self.flush_every_seconds = float(flush_every_seconds)
+        self.robot_joint_names = (
+            tuple(robot_joint_names) if robot_joint_names is not None and self.store_problem else None
+        )
+        self._scenario_path = None if scenario_path is None else str(Path(scenario_path).resolve())
 
         n, nm, N = contacts.n, contacts.nm, len(self.joint_names)
         self._m = int(contacts.m.max()) if n else 3
@@ -209,6 +228,8 @@ class ResultsWriter:
         f.attrs["steps_done"] = np.int64(0)
         f.attrs["complete"] = False
         f.attrs["store_problem"] = self.store_problem
+        if self._scenario_path is not None:
+            f.attrs["scenario_path"] = self._scenario_path
         self._static("contact/name", _str_array(contacts.names), "-", "contact names")
         self._static("contact/hand", _str_array(contacts.hands), "-", "hand of each contact")
         self._static("contact/model", _str_array(contacts.models), "-", "contact model (pcwf, sfc)")
@@ -218,6 +239,10 @@ class ResultsWriter:
             "torsional friction coefficient (1 for pcwf contacts, unused)",
         )
         self._static("joint/name", _str_array(self.joint_names), "-", "actuated joint names")
+        if self.robot_joint_names is not None:
+            self._static(
+                "robot/joint_name", _str_array(self.robot_joint_names), "-", "independent joints of robot/q"
+            )
         # fixed-length strings: rewritten during the run, in place
         hand_dtype = h5py.string_dtype("ascii", 5)
         self._static(
@@ -275,6 +300,20 @@ class ResultsWriter:
                 "problem/tau_external": _Spec((N,), f8, "N m", True, "tau_e = M qdd + C qd + g, eq. (4)"),
                 "problem/wrench": _Spec((6,), f8, "N, N m", True, "h_e, the wrench G c must equal, eq. (1)"),
             }
+        if self.robot_joint_names is not None:
+            nq = len(self.robot_joint_names)
+            specs |= {
+                "robot/q": _Spec((nq,), f8, "rad, m", True, "independent joint positions"),
+                "contact/position_world": _Spec((n, 3), f8, "m", True, "contact points, world frame"),
+                "contact/frame_world": _Spec(
+                    (n, 3, 3), f8, "-", True, "contact frames [x y z] (z: inward normal), world frame"
+                ),
+                "contact/force_world": _Spec(
+                    (n, 3), f8, "N", True, "force part of the contact wrench, world frame (NaN: infeasible)"
+                ),
+                "object/position": _Spec((3,), f8, "m", True, "object frame origin, world frame"),
+                "object/rotation": _Spec((3, 3), f8, "-", True, "object frame orientation, world frame"),
+            }
         specs |= {
             "problem/active": _Spec(
                 (2 * N,), b, "-", description="active torque constraints [lower; upper]"
@@ -311,8 +350,12 @@ class ResultsWriter:
         """Steps on disk (the file's ``steps_done``)."""
         return self._flushed
 
-    def write_step(self, k: int, time: float, problem: GraspProblem, result: SolveResult) -> None:
-        """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s]."""
+    def write_step(
+        self, k: int, time: float, problem: GraspProblem, result: SolveResult,
+        geometry: StepGeometry | None = None,
+    ) -> None:
+        """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s], with its world ``geometry``
+        when the file stores it (``robot_joint_names`` given)."""
         if self._closed:
             raise ValueError(f"{self.path}: results file is closed")
         if k != self._count:
@@ -339,6 +382,15 @@ class ResultsWriter:
             b["problem/jacobian"][i] = J
             b["problem/tau_external"][i] = problem.tau_e
             b["problem/wrench"][i] = problem.h_e
+        if self.robot_joint_names is not None:
+            if geometry is None:
+                raise ValueError(f"{self.path}: step {k}: this file stores the geometry; pass geometry=")
+            b["robot/q"][i] = geometry.q
+            b["contact/position_world"][i] = geometry.contact_position
+            b["contact/frame_world"][i] = geometry.contact_frame
+            b["contact/force_world"][i] = geometry.force_world(b["contact/wrench"][i])
+            b["object/position"][i] = geometry.object_position
+            b["object/rotation"][i] = geometry.object_rotation
         b["problem/active"][i] = problem.active
         b["solver/status"][i] = int(result.status)
         b["solver/objective"][i] = result.objective
@@ -550,6 +602,16 @@ class ResultsFile:
         """Whether G, J, tau_e, h_e were stored (``store_problem=True``)."""
         return all(d in self._file for d in PROBLEM_DATASETS)
 
+    @property
+    def has_geometry(self) -> bool:
+        """Whether the per-step world geometry was stored (``GEOMETRY_DATASETS``, ``robot/joint_name``)."""
+        return all(d in self._file for d in (*GEOMETRY_DATASETS, "robot/joint_name"))
+
+    @property
+    def scenario_path(self) -> str:
+        """The scenario file the run read (absolute), or ``""`` (older files)."""
+        return str(self.attrs.get("scenario_path", ""))
+
     @cached_property
     def scenario_name(self) -> str:
         """The scenario's ``name:`` key, or ``""``."""
@@ -569,7 +631,7 @@ class ResultsFile:
         ds = self._file[name]
         if ds.dtype.kind == "O" or _is_string(ds):
             return np.array(ds.asstr()[()], dtype=object)
-        if (name in STEP_DATASETS or name in PROBLEM_DATASETS) and not _constant_limits(self._file, name):
+        if (name in STEP_DATASETS or name in PROBLEM_DATASETS or name in GEOMETRY_DATASETS) and not _constant_limits(self._file, name):
             return ds[: self.steps_done]
         return ds[()]
 
@@ -787,6 +849,6 @@ def open_results(path: str | Path) -> ResultsFile:
 
 
 __all__ = [
-    "HANDS", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
+    "GEOMETRY_DATASETS", "HANDS", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
     "ResultsFile", "ResultsWriter", "joint_hands", "load_sharing", "open_results",
 ]

@@ -76,6 +76,25 @@ class PoseSpec:
 
 
 @dataclass(frozen=True)
+class ObjectShape:
+    """A simple shape of the object, drawn by ``gfo view`` (it takes no part in the computation).
+
+    Args:
+        type: ``"cylinder"`` (axis along the object frame's z), ``"sphere"`` or ``"box"``, centred at the
+            object frame's origin.
+        parameters: ``radius``, ``length`` [m] (cylinder); ``radius`` [m] (sphere); ``size`` [x, y, z] [m]
+            (box).
+    """
+
+    type: str
+    parameters: Mapping[str, float | tuple[float, ...]]
+
+
+#: the keys of each object shape
+SHAPE_KEYS = {"cylinder": ("radius", "length"), "sphere": ("radius",), "box": ("size",)}
+
+
+@dataclass(frozen=True)
 class ObjectSpec:
     """The grasped object: inertial parameters (schedules in time) and the pose source.
 
@@ -84,12 +103,14 @@ class ObjectSpec:
         com: centre of mass in the object frame (3,) [m].
         inertia: inertia about the centre of mass in the object frame (3, 3) [kg m^2].
         pose: where the object frame is.
+        shape: a simple shape for ``gfo view``, or None.
     """
 
     mass: Schedule
     com: Schedule
     inertia: Schedule
     pose: PoseSpec
+    shape: ObjectShape | None = None
 
 
 @dataclass(frozen=True)
@@ -598,7 +619,7 @@ def _pose_offset(at: _At) -> tuple[Array, Array]:
 
 
 def _object(at: _At) -> ObjectSpec:
-    at.mapping(("mass", "com", "inertia", "pose", "frame"), required=("mass",))
+    at.mapping(("mass", "com", "inertia", "pose", "frame", "shape"), required=("mass",))
     mass = _schedule(at.get("mass"), (), lambda a: np.array(a.number(positive=True)))
     com = _schedule(at.get("com"), (3,), lambda a: a.array((3,))) if at.has("com") \
         else Schedule.constant(np.zeros(3))
@@ -619,7 +640,25 @@ def _object(at: _At) -> ObjectSpec:
     else:
         pos, rot = _pose_offset(at.get("pose"))
         pose = PoseSpec("constant", pos, rot)
-    return ObjectSpec(mass, com, inertia, pose)
+    shape = _shape(at.get("shape")) if at.has("shape") else None
+    return ObjectSpec(mass, com, inertia, pose, shape)
+
+
+def _shape(at: _At) -> ObjectShape:
+    """``{type: cylinder, radius, length}``, ``{type: sphere, radius}`` or ``{type: box, size: [x, y, z]}``."""
+    at.mapping(("type", "radius", "length", "size"), required=("type",))
+    kind = at.get("type").string(tuple(SHAPE_KEYS))
+    at.mapping(("type", *SHAPE_KEYS[kind]), required=("type", *SHAPE_KEYS[kind]))
+    params: dict[str, float | tuple[float, ...]] = {}
+    for key in SHAPE_KEYS[kind]:
+        if key == "size":
+            size = at.get(key).array((3,))
+            if not np.all(size > 0):
+                raise at.get(key).error(f"every size must be > 0, got {size.tolist()}")
+            params[key] = tuple(float(x) for x in size)
+        else:
+            params[key] = at.get(key).number(positive=True)
+    return ObjectShape(kind, params)
 
 
 def _unit(at: _At, what: str) -> Array:
@@ -814,6 +853,6 @@ def _weights(at: _At) -> Weights:
 
 
 __all__ = [
-    "ContactSpec", "JointLimitRule", "NormalSpec", "ObjectSpec", "PoseSpec", "RobotSpec",
+    "ContactSpec", "JointLimitRule", "NormalSpec", "ObjectShape", "ObjectSpec", "PoseSpec", "RobotSpec",
     "Scenario", "TorqueLimitSpec", "load_scenario", "TrajectorySpec", "WrenchSpec",
 ]

@@ -1,0 +1,211 @@
+"""The self-contained HTML page of ``gfo view``: meshcat's three.js viewer bundle (``main.min.js`` of the
+``meshcat`` package), the scene data as JSON with base64 float32 arrays, and :file:`player.js` (frames,
+colours, play/pause, time slider). Nothing is fetched when the page opens.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..exceptions import GfoError
+from .scene import ARROW_FRACTION, CONE_FRACTION, ViewScene
+
+COLORS = {
+    "robot": [0.62, 0.64, 0.70],
+    "cone": [0.15, 0.45, 0.95],
+    "cone_edge": [0.05, 0.2, 0.6],
+    "point": [0.1, 0.1, 0.1],
+    "object": [0.95, 0.7, 0.3],
+    "background_top": [1.0, 1.0, 1.0],
+    "background_bottom": [0.86, 0.87, 0.90],
+}
+
+
+def _b64(a: NDArray[Any], dtype: type = np.float32) -> str:
+    return base64.b64encode(np.ascontiguousarray(a, dtype=np.dtype(dtype).newbyteorder("<")).tobytes()).decode()
+
+
+def meshcat_bundle() -> str:
+    """The text of meshcat's viewer bundle (three.js, the viewer, its controls)."""
+    try:
+        import meshcat  # type: ignore[import-untyped]
+    except ImportError as err:
+        raise GfoError("gfo view needs the meshcat package (its three.js viewer): pip install 'gfocli[view]'") \
+            from err
+    path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    if not path.is_file():
+        raise GfoError(f"the installed meshcat has no viewer bundle at {path}; reinstall meshcat")
+    return path.read_text(encoding="utf-8")
+
+
+def _span(points: NDArray[np.float64]) -> float:
+    """Largest distance between two contact points (n, 3) [m]."""
+    p = points[np.all(np.isfinite(points), axis=1)]
+    if len(p) < 2:
+        return 0.05
+    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+    return float(np.clip(d.max(), 0.01, 1.0))
+
+
+def _camera(scene: ViewScene, span: float, fov: float) -> dict[str, Any]:
+    """Looking at the contacts from the side away from the robot, a little from above and aside."""
+    pts = scene.contact_position.reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    target = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1.3 * span, 0.03)
+    robot_centre = scene.placements[0, :, 9:].mean(axis=0) if scene.placements.size else np.zeros(3)
+    away = target - robot_centre
+    away[2] = 0.0
+    if np.linalg.norm(away) < 1e-6:
+        away = np.array([1.0, 0.0, 0.0])
+    away /= np.linalg.norm(away)
+    az = math.radians(35.0)
+    c, s = math.cos(az), math.sin(az)
+    horizontal = np.array([c * away[0] - s * away[1], s * away[0] + c * away[1], 0.0])
+    el = math.radians(25.0)
+    direction = math.cos(el) * horizontal + np.array([0.0, 0.0, math.sin(el)])
+    distance = 1.25 * radius / math.tan(math.radians(fov) / 2)
+    return {"position": (target + distance * direction).tolist(), "target": target.tolist(), "fov": fov}
+
+
+def scene_data(scene: ViewScene) -> dict[str, Any]:
+    """The JSON object that :file:`player.js` reads."""
+    F, n = scene.contact_position.shape[:2]
+    span = _span(scene.contact_position[0])
+    fmax = 0.0
+    if scene.force is not None:
+        norms = np.linalg.norm(scene.force, axis=2)
+        finite = norms[np.isfinite(norms)]
+        fmax = float(finite.max()) if finite.size else 0.0
+    force_scale = ARROW_FRACTION * span / fmax if fmax > 0 else 0.0
+    link_index = {name: i for i, name in enumerate(scene.links)}
+    meshes = [
+        {"link": link_index[m.link], "joint": scene.mesh_torque_joint[i], "vertices": _b64(m.vertices),
+         "faces": _b64(m.faces, np.uint32)}
+        for i, m in enumerate(scene.meshes)
+    ]
+    return {
+        "title": scene.title,
+        "frames": {
+            "count": int(F), "time": [round(float(t), 6) for t in scene.times],
+            "step": [int(k) for k in scene.steps], "status": list(scene.status),
+        },
+        "robot": {
+            "links": scene.links, "meshes": meshes, "placements": _b64(scene.placements),
+            "torque_use": None if scene.torque_use is None else _b64(np.nan_to_num(scene.torque_use, nan=-1.0)),
+            "torque_joints": 0 if scene.torque_use is None else int(scene.torque_use.shape[1]),
+        },
+        "contacts": {
+            "names": list(scene.contact_names), "models": list(scene.contact_models),
+            "mu": [float(m) for m in scene.mu],
+            "position": _b64(scene.contact_position), "normal": _b64(scene.contact_normal),
+            "force": None if scene.force is None else _b64(np.nan_to_num(scene.force, nan=0.0)),
+            "friction_use": None if scene.friction_use is None else _b64(np.nan_to_num(scene.friction_use, nan=-1)),
+        },
+        "object": {
+            "position": _b64(scene.object_position), "rotation": _b64(scene.object_rotation.reshape(F, 9)),
+            "shape": scene.object_shape,
+        },
+        "sizes": {
+            "cone_height": CONE_FRACTION * span, "force_scale": force_scale, "arrow_radius": 0.018 * span,
+            "arrow_head": 0.1 * span, "point": 0.03 * span, "axes": 0.5 * span, "force_max": fmax,
+        },
+        "camera": _camera(scene, span, fov=40.0),
+        "colors": COLORS,
+    }
+
+
+_PAGE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="generator" content="gfo view">
+<title>{title} - gfo view</title>
+<style>
+  body {{ margin: 0; font: 13px/1.35 system-ui, sans-serif; overflow: hidden; }}
+  #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+  #gfo-info {{ position: absolute; left: 12px; top: 10px; background: rgba(255,255,255,0.85); padding: 8px 10px;
+              border-radius: 6px; max-width: 46vw; }}
+  #gfo-info h1 {{ font-size: 15px; margin: 0 0 2px 0; }}
+  .bar {{ display: inline-block; width: 90px; height: 9px; vertical-align: middle; margin: 0 4px;
+         background: linear-gradient(to right, rgb(25,191,38), rgb(242,191,38), rgb(242,64,38)); }}
+  .bar.torque {{ background: linear-gradient(to right, rgb(158,163,179), rgb(255,153,26), rgb(230,38,38)); }}
+  .swatch {{ display: inline-block; width: 11px; height: 11px; vertical-align: middle; margin: 0 3px 0 10px; }}
+  #gfo-controls {{ position: absolute; left: 12px; right: 12px; bottom: 10px; background: rgba(255,255,255,0.85);
+                  padding: 6px 10px; border-radius: 6px; }}
+  #gfo-controls .row {{ display: flex; align-items: center; gap: 8px; }}
+  #gfo-slider {{ flex: 1; }}
+  #gfo-strip {{ display: block; width: 100%; height: 5px; image-rendering: pixelated; margin-top: 3px; }}
+  #gfo-label {{ font-variant-numeric: tabular-nums; white-space: pre; }}
+</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+<div id="gfo-info">
+  <h1>{title}</h1>
+  <div>{subtitle}</div>
+  <div>{legend}</div>
+</div>
+<div id="gfo-controls">
+  <div class="row">
+    <button id="gfo-play">play</button>
+    <select id="gfo-speed" title="playback speed"><option value="0.25">0.25x</option><option value="1" selected>1x</option>
+      <option value="4">4x</option></select>
+    <input id="gfo-slider" type="range" min="0" max="0" step="1" value="0" aria-label="time">
+    <span id="gfo-label"></span>
+  </div>
+  <canvas id="gfo-strip" height="1" title="status per frame: green optimal, orange not converged, red infeasible"></canvas>
+</div>
+<script>{bundle}</script>
+<script id="gfo-data" type="application/json">{data}</script>
+<script>{player}</script>
+</body>
+</html>
+"""
+
+
+def render(scene: ViewScene) -> str:
+    """The page's HTML text."""
+    data = scene_data(scene)
+    sizes = data["sizes"]
+    swatch = '<span class="swatch" style="background: rgb({})"></span>'
+    legend = [
+        swatch.format(",".join(str(int(255 * c)) for c in COLORS["cone"])) + "friction cone (height "
+        f"{1000 * sizes['cone_height']:.0f} mm, radius mu x height)",
+    ]
+    if scene.force is not None:
+        legend.append(
+            f'force arrow: {1000 * sizes["force_scale"]:.3g} mm/N (longest {sizes["force_max"]:.3g} N); colour = '
+            'friction use ||c_t||/(mu c_z) 0<span class="bar"></span>1'
+        )
+    if scene.torque_use is not None:
+        legend.append('hand links: torque use of their joint 0<span class="bar torque"></span>1 (at a limit)')
+    legend.append("red border: infeasible step")
+    # a JSON text inside <script>: only "</" could end it early
+    data_text = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    player = resources.files("gfocli.view").joinpath("player.js").read_text(encoding="utf-8")
+    return _PAGE.format(
+        title=html.escape(scene.title), subtitle=html.escape(scene.subtitle), legend="<br>".join(legend),
+        bundle=meshcat_bundle().replace("</script", "<\\/script"), data=data_text, player=player,
+    )
+
+
+def write(scene: ViewScene, output: str | Path) -> Path:
+    """Write the page to ``output`` (parent folders created); returns the path."""
+    out = Path(output)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(render(scene), encoding="utf-8")
+    except OSError as err:
+        raise GfoError(f"{out}: cannot write the view: {err.strerror or err}") from err
+    return out

@@ -1,0 +1,126 @@
+"""The robot's visual geometry for ``gfo view``: the URDF's ``<visual>`` shapes as triangle meshes, and
+their world placements along a joint trajectory.
+
+The URDF is read with yourdfpy (visuals only; no scene graph); ``package://`` mesh files resolve through
+:meth:`gfocli.robot.RobotModel.resolve_uri` (example-robot-data, the scenario's ``package_dirs``). Boxes,
+cylinders and spheres become small meshes; mesh files are loaded with trimesh and decimated to at most
+``max_faces`` triangles each, so that the HTML file stays small. The placements come from pinocchio's
+forward kinematics of the same model the run used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..exceptions import RobotModelError
+from ..robot import RobotModel
+from .mesh import decimate
+
+Array = NDArray[np.float64]
+
+#: triangles per mesh file after decimation (an Allegro link has ~2000-20000)
+MAX_FACES = 1200
+
+
+@dataclass(frozen=True)
+class VisualMesh:
+    """One visual shape: a triangle mesh in its link frame.
+
+    Args:
+        link: the URDF link.
+        joint: the independent joint that moves the link (index into ``RobotModel.joint_names``), -1
+            for links fixed to the world.
+        vertices: (V, 3) [m], in the link frame (the URDF's visual origin applied).
+        faces: (F, 3) vertex indices.
+    """
+
+    link: str
+    joint: int
+    vertices: NDArray[np.float32]
+    faces: NDArray[np.uint32]
+
+
+def load_visuals(robot: RobotModel, max_faces: int = MAX_FACES) -> list[VisualMesh]:
+    """The visual meshes of every link of ``robot`` (a link without ``<visual>`` draws nothing)."""
+    import yourdfpy
+
+    try:
+        urdf = yourdfpy.URDF.load(str(robot.path), build_scene_graph=False, load_meshes=False)
+    except Exception as err:  # yourdfpy raises many kinds on a URDF it cannot read
+        raise RobotModelError(f"{robot.path}: cannot read the URDF's visuals: {err}") from err
+    out: list[VisualMesh] = []
+    for link in urdf.robot.links:
+        if not robot.has_frame(link.name):
+            continue
+        joint = _moving_joint(robot, link.name)
+        for visual in link.visuals:
+            mesh = _shape(robot, visual.geometry, max_faces)
+            if mesh is None:
+                continue
+            vertices, faces = mesh
+            origin = np.eye(4) if visual.origin is None else np.asarray(visual.origin, dtype=float)
+            vertices = vertices @ origin[:3, :3].T + origin[:3, 3]
+            out.append(VisualMesh(link.name, joint, vertices.astype(np.float32), faces.astype(np.uint32)))
+    return out
+
+
+def _shape(robot: RobotModel, g: object, max_faces: int) -> tuple[Array, NDArray[np.int64]] | None:
+    """A URDF visual geometry as (vertices, faces); None for a kind it does not know."""
+    import trimesh as tm
+
+    if getattr(g, "box", None) is not None:
+        m = tm.creation.box(extents=np.asarray(g.box.size, dtype=float))  # type: ignore[attr-defined]
+    elif getattr(g, "cylinder", None) is not None:
+        c = g.cylinder  # type: ignore[attr-defined]
+        m = tm.creation.cylinder(radius=float(c.radius), height=float(c.length), sections=24)
+    elif getattr(g, "sphere", None) is not None:
+        m = tm.creation.icosphere(subdivisions=2, radius=float(g.sphere.radius))  # type: ignore[attr-defined]
+    elif getattr(g, "mesh", None) is not None:
+        spec = g.mesh  # type: ignore[attr-defined]
+        path = robot.resolve_uri(spec.filename)
+        try:
+            m = tm.load(str(path), force="mesh")
+        except Exception as err:
+            raise RobotModelError(f"{robot.path}: cannot load the visual mesh {path}: {err}") from err
+        if spec.scale is not None:
+            m.apply_scale(np.broadcast_to(np.asarray(spec.scale, dtype=float), (3,)))
+        vertices, faces = decimate(np.asarray(m.vertices, dtype=float), np.asarray(m.faces), max_faces)
+        return vertices, faces
+    else:
+        return None
+    return np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64)
+
+
+def _moving_joint(robot: RobotModel, link: str) -> int:
+    """The independent joint whose motion moves ``link`` last (a coupled joint counts as the joint it
+    follows); -1 for a link fixed to the world."""
+    model = robot.model
+    frame = model.frames[robot.frame_id(link)]
+    jid = int(getattr(frame, "parentJoint", getattr(frame, "parent", 0)))
+    if jid == 0:
+        return -1
+    name = model.names[jid]
+    i = robot.all_joint_names.index(name)
+    cols = np.flatnonzero(robot.S[i])
+    return int(cols[0]) if cols.size else -1
+
+
+def link_placements(robot: RobotModel, links: list[str], q: Array) -> NDArray[np.float32]:
+    """World placements of ``links`` at each configuration: (F, L, 12) float32, each ``[R (row-major 9),
+    p (3)]`` [-, m]; ``q`` is (F, nq) over ``RobotModel.joint_names``."""
+    import pinocchio as pin
+
+    model = robot.model
+    data = model.createData()
+    fids = [robot.frame_id(name) for name in links]
+    out = np.empty((q.shape[0], len(links), 12), dtype=np.float32)
+    for f, qf in enumerate(np.asarray(q, dtype=float)):
+        pin.forwardKinematics(model, data, robot._pin_q(robot.full_configuration(qf)))
+        for j, fid in enumerate(fids):
+            M = pin.updateFramePlacement(model, data, fid)
+            out[f, j, :9] = M.rotation.reshape(-1)
+            out[f, j, 9:] = M.translation
+    return out
