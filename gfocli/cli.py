@@ -187,7 +187,7 @@ Examples:
 )
 @click.option("--no-torque-limits", is_flag=True, help="Solve with every torque constraint inactive.")
 @click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Solve the first K steps only.")
-@click.option("--no-store-problem", is_flag=True, help="Do not store G, J, tau_e, h_e per step.")
+@click.option("--no-store-problem", is_flag=True, help="Do not store G, J, tau_e, h_e and the geometry per step.")
 @click.option(
     "--flush-every", type=click.IntRange(min=1), default=200, show_default=True, metavar="STEPS",
     help="Put completed steps on disk at least every STEPS steps (and every 5 s).",

@@ -631,7 +631,8 @@ class ResultsFile:
         ds = self._file[name]
         if ds.dtype.kind == "O" or _is_string(ds):
             return np.array(ds.asstr()[()], dtype=object)
-        if (name in STEP_DATASETS or name in PROBLEM_DATASETS or name in GEOMETRY_DATASETS) and not _constant_limits(self._file, name):
+        per_step = name in STEP_DATASETS or name in PROBLEM_DATASETS or name in GEOMETRY_DATASETS
+        if per_step and not _constant_limits(self._file, name):
             return ds[: self.steps_done]
         return ds[()]
 
@@ -849,6 +850,7 @@ def open_results(path: str | Path) -> ResultsFile:
 
 
 __all__ = [
-    "GEOMETRY_DATASETS", "HANDS", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
+    "GEOMETRY_DATASETS", "HANDS", "PROBLEM_DATASETS",
+    "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
     "ResultsFile", "ResultsWriter", "joint_hands", "load_sharing", "open_results",
 ]

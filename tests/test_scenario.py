@@ -299,6 +299,21 @@ BAD_CASES = [
         "is not one of",
     ),
     ("weights:\n", "robot2: {}\nweights:\n", "robot2", "robot2", "did you mean 'robot'"),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: cone, radius: 0.01}\n",
+        "object.shape.type", "shape:", "is not one of cylinder, sphere, box",
+    ),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: sphere, size: [1, 1, 1]}\n",
+        "object.shape.size", "shape:", "unknown key 'size'",
+    ),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: cylinder, radius: -0.01, length: 0.1}\n",
+        "object.shape.radius", "shape:", "must be > 0",
+    ),
     ("name: tiny\n", "name: tiny\nname: again\n", "", "name: again", "duplicate key"),
 ]
 
@@ -331,6 +346,17 @@ def test_bad_scenario_gives_one_line_error(tmp_path, old, new, key, marker, part
     with pytest.raises(ScenarioError) as info:
         Scenario.load(path)
     _check_error(info.value, path, key, _line_of(text, marker), part)
+
+
+def test_object_shape(tmp_path):
+    pose = "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n"
+    for shape, params in [("{type: cylinder, radius: 0.03, length: 0.2}", {"radius": 0.03, "length": 0.2}),
+                          ("{type: sphere, radius: 0.03}", {"radius": 0.03}),
+                          ("{type: box, size: [0.1, 0.2, 0.3]}", {"size": (0.1, 0.2, 0.3)})]:
+        path = write_tiny_hand(tmp_path, BASE_YAML.replace(pose, pose + f"  shape: {shape}\n"))
+        sc = Scenario.load(path)
+        assert sc.object.shape is not None and dict(sc.object.shape.parameters) == params
+    assert Scenario.load(write_tiny_hand(tmp_path)).object.shape is None
 
 
 def test_missing_scenario_file(tmp_path):

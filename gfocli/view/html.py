@@ -19,6 +19,9 @@ from numpy.typing import NDArray
 from ..exceptions import GfoError
 from .scene import ARROW_FRACTION, CONE_FRACTION, ViewScene
 
+#: camera direction from the grasp: away from the robot, turned by AZIMUTH and raised by ELEVATION [deg]
+AZIMUTH, ELEVATION = 20.0, 35.0
+
 COLORS = {
     "robot": [0.62, 0.64, 0.70],
     "cone": [0.15, 0.45, 0.95],
@@ -36,12 +39,12 @@ def _b64(a: NDArray[Any], dtype: type = np.float32) -> str:
 
 def meshcat_bundle() -> str:
     """The text of meshcat's viewer bundle (three.js, the viewer, its controls)."""
-    try:
-        import meshcat  # type: ignore[import-untyped]
-    except ImportError as err:
-        raise GfoError("gfo view needs the meshcat package (its three.js viewer): pip install 'gfocli[view]'") \
-            from err
-    path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    from importlib.util import find_spec
+
+    spec = find_spec("meshcat")  # located, not imported: its server modules are not needed
+    if spec is None or not spec.submodule_search_locations:
+        raise GfoError("gfo view needs the meshcat package (its three.js viewer): pip install meshcat")
+    path = Path(list(spec.submodule_search_locations)[0]) / "viewer" / "dist" / "main.min.js"
     if not path.is_file():
         raise GfoError(f"the installed meshcat has no viewer bundle at {path}; reinstall meshcat")
     return path.read_text(encoding="utf-8")
@@ -56,23 +59,33 @@ def _span(points: NDArray[np.float64]) -> float:
     return float(np.clip(d.max(), 0.01, 1.0))
 
 
+def _spacing(points: NDArray[np.float64], span: float) -> float:
+    """Median distance from a contact point to its nearest neighbour [m] (``span`` for one point)."""
+    p = points[np.all(np.isfinite(points), axis=1)]
+    if len(p) < 2:
+        return span
+    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+    np.fill_diagonal(d, np.inf)
+    return float(np.median(d.min(axis=1)))
+
+
 def _camera(scene: ViewScene, span: float, fov: float) -> dict[str, Any]:
     """Looking at the contacts from the side away from the robot, a little from above and aside."""
     pts = scene.contact_position.reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     target = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1.3 * span, 0.03)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.9 * span, 0.03)
     robot_centre = scene.placements[0, :, 9:].mean(axis=0) if scene.placements.size else np.zeros(3)
     away = target - robot_centre
     away[2] = 0.0
     if np.linalg.norm(away) < 1e-6:
         away = np.array([1.0, 0.0, 0.0])
     away /= np.linalg.norm(away)
-    az = math.radians(35.0)
+    az = math.radians(AZIMUTH)
     c, s = math.cos(az), math.sin(az)
     horizontal = np.array([c * away[0] - s * away[1], s * away[0] + c * away[1], 0.0])
-    el = math.radians(25.0)
+    el = math.radians(ELEVATION)
     direction = math.cos(el) * horizontal + np.array([0.0, 0.0, math.sin(el)])
     distance = 1.25 * radius / math.tan(math.radians(fov) / 2)
     return {"position": (target + distance * direction).tolist(), "target": target.tolist(), "fov": fov}
@@ -82,6 +95,7 @@ def scene_data(scene: ViewScene) -> dict[str, Any]:
     """The JSON object that :file:`player.js` reads."""
     F, n = scene.contact_position.shape[:2]
     span = _span(scene.contact_position[0])
+    cone = min(CONE_FRACTION * span, 0.4 * _spacing(scene.contact_position[0], span))
     fmax = 0.0
     if scene.force is not None:
         norms = np.linalg.norm(scene.force, axis=2)
@@ -117,7 +131,7 @@ def scene_data(scene: ViewScene) -> dict[str, Any]:
             "shape": scene.object_shape,
         },
         "sizes": {
-            "cone_height": CONE_FRACTION * span, "force_scale": force_scale, "arrow_radius": 0.018 * span,
+            "cone_height": cone, "force_scale": force_scale, "arrow_radius": 0.02 * span,
             "arrow_head": 0.1 * span, "point": 0.03 * span, "axes": 0.5 * span, "force_max": fmax,
         },
         "camera": _camera(scene, span, fov=40.0),
@@ -139,7 +153,7 @@ _PAGE = """<!DOCTYPE html>
   #gfo-info h1 {{ font-size: 15px; margin: 0 0 2px 0; }}
   .bar {{ display: inline-block; width: 90px; height: 9px; vertical-align: middle; margin: 0 4px;
          background: linear-gradient(to right, rgb(25,191,38), rgb(242,191,38), rgb(242,64,38)); }}
-  .bar.torque {{ background: linear-gradient(to right, rgb(158,163,179), rgb(255,153,26), rgb(230,38,38)); }}
+  .bar.torque {{ background: linear-gradient(to right, rgb(158,163,179), rgb(140,77,230), rgb(242,26,153)); }}
   .swatch {{ display: inline-block; width: 11px; height: 11px; vertical-align: middle; margin: 0 3px 0 10px; }}
   #gfo-controls {{ position: absolute; left: 12px; right: 12px; bottom: 10px; background: rgba(255,255,255,0.85);
                   padding: 6px 10px; border-radius: 6px; }}
@@ -159,12 +173,13 @@ _PAGE = """<!DOCTYPE html>
 <div id="gfo-controls">
   <div class="row">
     <button id="gfo-play">play</button>
-    <select id="gfo-speed" title="playback speed"><option value="0.25">0.25x</option><option value="1" selected>1x</option>
-      <option value="4">4x</option></select>
+    <select id="gfo-speed" title="playback speed"><option value="0.25">0.25x</option>
+      <option value="1" selected>1x</option><option value="4">4x</option></select>
     <input id="gfo-slider" type="range" min="0" max="0" step="1" value="0" aria-label="time">
     <span id="gfo-label"></span>
   </div>
-  <canvas id="gfo-strip" height="1" title="status per frame: green optimal, orange not converged, red infeasible"></canvas>
+  <canvas id="gfo-strip" height="1"
+          title="status per frame: green optimal, orange not converged, red infeasible"></canvas>
 </div>
 <script>{bundle}</script>
 <script id="gfo-data" type="application/json">{data}</script>
@@ -190,7 +205,8 @@ def render(scene: ViewScene) -> str:
         )
     if scene.torque_use is not None:
         legend.append('hand links: torque use of their joint 0<span class="bar torque"></span>1 (at a limit)')
-    legend.append("red border: infeasible step")
+    if scene.force is not None:
+        legend.append("red border: infeasible step; bar below the slider: status per frame")
     # a JSON text inside <script>: only "</" could end it early
     data_text = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     player = resources.files("gfocli.view").joinpath("player.js").read_text(encoding="utf-8")

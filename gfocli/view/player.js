@@ -26,14 +26,14 @@
     else c.setRGB(0.95, 0.75 - 1.3 * (u - 0.5), 0.15);
     return c;
   }
-  // torque use in [0, 1] -> the robot's grey, orange (0.7), red (1); no limit: grey
+  // torque use in [0, 1] -> the robot's grey, violet (0.7), magenta (1); no limit: grey
   function torqueColor(u, out) {
     const c = out || new THREE.Color(), g = D.colors.robot;
     if (!(u >= 0)) return c.setRGB(g[0], g[1], g[2]);
     u = Math.min(u, 1);
-    if (u < 0.7) { const w = u / 0.7; return c.setRGB(g[0] + w * (1.0 - g[0]), g[1] + w * (0.6 - g[1]), g[2] + w * (0.1 - g[2])); }
+    if (u < 0.7) { const w = u / 0.7; return c.setRGB(g[0] + w * (0.55 - g[0]), g[1] + w * (0.3 - g[1]), g[2] + w * (0.9 - g[2])); }
     const w = (u - 0.7) / 0.3;
-    return c.setRGB(1.0 - 0.1 * w, 0.6 - 0.45 * w, 0.1 + 0.05 * w);
+    return c.setRGB(0.55 + 0.4 * w, 0.3 - 0.2 * w, 0.9 - 0.3 * w);
   }
 
   const F = D.frames.count;

@@ -99,7 +99,7 @@ def _moving_joint(robot: RobotModel, link: str) -> int:
     follows); -1 for a link fixed to the world."""
     model = robot.model
     frame = model.frames[robot.frame_id(link)]
-    jid = int(getattr(frame, "parentJoint", getattr(frame, "parent", 0)))
+    jid = int(frame.parentJoint if hasattr(frame, "parentJoint") else frame.parent)
     if jid == 0:
         return -1
     name = model.names[jid]

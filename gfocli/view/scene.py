@@ -25,7 +25,7 @@ MAX_FRAMES = 400
 
 #: fractions of the grasp span: cone height, longest force arrow
 CONE_FRACTION = 0.3
-ARROW_FRACTION = 0.45
+ARROW_FRACTION = 0.6
 
 
 @dataclass
