@@ -329,7 +329,10 @@ def run(
                 build += t1 - t0
                 solve_t += t2 - t1
                 with interrupts.deferred():  # a step is written whole, and a flush is never cut short
-                    writer.write_step(k, float(times[k]), problem, result, geo)
+                    if geo is None:
+                        writer.write_step(k, float(times[k]), problem, result)
+                    else:
+                        writer.write_step(k, float(times[k]), problem, result, geometry=geo)
                     statuses.append(Status(result.status))
                     write += time.perf_counter() - t2
                 if on_step is not None:

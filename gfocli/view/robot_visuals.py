@@ -11,6 +11,7 @@ forward kinematics of the same model the run used.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,19 +68,20 @@ def load_visuals(robot: RobotModel, max_faces: int = MAX_FACES) -> list[VisualMe
     return out
 
 
-def _shape(robot: RobotModel, g: object, max_faces: int) -> tuple[Array, NDArray[np.int64]] | None:
+def _shape(robot: RobotModel, g: Any, max_faces: int) -> tuple[Array, NDArray[np.int64]] | None:
     """A URDF visual geometry as (vertices, faces); None for a kind it does not know."""
     import trimesh as tm
 
+    m: Any
     if getattr(g, "box", None) is not None:
-        m = tm.creation.box(extents=np.asarray(g.box.size, dtype=float))  # type: ignore[attr-defined]
+        m = tm.creation.box(extents=np.asarray(g.box.size, dtype=float))
     elif getattr(g, "cylinder", None) is not None:
-        c = g.cylinder  # type: ignore[attr-defined]
+        c = g.cylinder
         m = tm.creation.cylinder(radius=float(c.radius), height=float(c.length), sections=24)
     elif getattr(g, "sphere", None) is not None:
-        m = tm.creation.icosphere(subdivisions=2, radius=float(g.sphere.radius))  # type: ignore[attr-defined]
+        m = tm.creation.icosphere(subdivisions=2, radius=float(g.sphere.radius))
     elif getattr(g, "mesh", None) is not None:
-        spec = g.mesh  # type: ignore[attr-defined]
+        spec = g.mesh
         path = robot.resolve_uri(spec.filename)
         try:
             m = tm.load(str(path), force="mesh")
@@ -87,11 +89,10 @@ def _shape(robot: RobotModel, g: object, max_faces: int) -> tuple[Array, NDArray
             raise RobotModelError(f"{robot.path}: cannot load the visual mesh {path}: {err}") from err
         if spec.scale is not None:
             m.apply_scale(np.broadcast_to(np.asarray(spec.scale, dtype=float), (3,)))
-        vertices, faces = decimate(np.asarray(m.vertices, dtype=float), np.asarray(m.faces), max_faces)
-        return vertices, faces
+        return decimate(np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces), max_faces)
     else:
         return None
-    return np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64)
+    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
 def _moving_joint(robot: RobotModel, link: str) -> int:
