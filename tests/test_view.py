@@ -249,12 +249,32 @@ def _cone_pixels(img: np.ndarray) -> float:
     return float(np.mean((b - r > 0.25) & (b - g > 0.1)))
 
 
-def test_page_in_a_browser_shows_robot_and_cones_at_two_times(pinch_view: Path, tmp_path: Path):
-    first = screenshot(pinch_view, 0, tmp_path / "first.png")
-    last = screenshot(pinch_view, 50, tmp_path / "last.png")
-    for img in (first, last):
+def _red_border(img: np.ndarray) -> float:
+    """Share of the 4-pixel frame round the image that is the infeasible marker's red."""
+    edge = np.concatenate([img[:4].reshape(-1, 3), img[-4:].reshape(-1, 3), img[:, :4].reshape(-1, 3),
+                           img[:, -4:].reshape(-1, 3)])
+    return float(np.mean((edge[:, 0] > 0.7) & (edge[:, 1] < 0.3) & (edge[:, 2] < 0.3)))
+
+
+def test_page_in_a_browser_shows_robot_and_cones_at_two_times(pinch_run: Path, tmp_path: Path):
+    # the pinch with its last 6 steps marked infeasible (as a run records them: status, NaN wrenches)
+    marked = tmp_path / "marked.h5"
+    shutil.copy(pinch_run, marked)
+    with h5py.File(marked, "a") as f:
+        f["solver/status"][45:] = 2
+        for name in ("contact/wrench", "contact/force_world", "joint/torque"):
+            f[name][45:] = np.nan
+    page = tmp_path / "marked.html"
+    assert invoke("view", marked, "-o", page).exit_code == 0
+    first = screenshot(page, 0, tmp_path / "first.png")
+    middle = screenshot(page, 40, tmp_path / "middle.png")
+    last = screenshot(page, 50, tmp_path / "last.png")
+    for img in (first, middle, last):
         assert img.std() > 0.05  # not blank
         assert _robot_pixels(img) > 0.05  # the hand
         assert _cone_pixels(img) > 0.002  # the cones
     # the ball fills from 40 to 80 g: the force arrows grow, the slider and its label move
-    assert np.mean(np.any(np.abs(first - last) > 0.1, axis=2)) > 0.001
+    assert np.mean(np.any(np.abs(first - middle) > 0.1, axis=2)) > 0.001
+    # an infeasible step is framed in red, a solved one is not
+    assert _red_border(first) < 0.01 and _red_border(middle) < 0.01
+    assert _red_border(last) > 0.9

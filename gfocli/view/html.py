@@ -198,11 +198,13 @@ def render(scene: ViewScene) -> str:
         swatch.format(",".join(str(int(255 * c)) for c in COLORS["cone"])) + "friction cone (height "
         f"{1000 * sizes['cone_height']:.0f} mm, radius mu x height)",
     ]
-    if scene.force is not None:
+    if scene.force is not None and sizes["force_max"] > 0:
         legend.append(
             f'force arrow: {1000 * sizes["force_scale"]:.3g} mm/N (longest {sizes["force_max"]:.3g} N); colour = '
             'friction use ||c_t||/(mu c_z) 0<span class="bar"></span>1'
         )
+    elif scene.force is not None:
+        legend.append("no force arrows: no step shown has forces (infeasible)")
     if scene.torque_use is not None:
         legend.append('hand links: torque use of their joint 0<span class="bar torque"></span>1 (at a limit)')
     if scene.force is not None:
