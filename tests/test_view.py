@@ -208,6 +208,19 @@ def test_urdf_without_visuals_draws_the_contacts_alone(tmp_path: Path):
     assert '"meshes":[]' in text and '"names":["a","b","c"]' in text and '"force":"' in text
 
 
+def test_robot_files_moved_away_need_scenario(tmp_path: Path):
+    (tmp_path / "run").mkdir()
+    path = write_tiny_hand(tmp_path / "run")
+    results = tmp_path / "tiny.h5"
+    assert invoke("-q", "run", path, "-o", results).exit_code == 0
+    moved = tmp_path / "moved"
+    shutil.move(tmp_path / "run", moved)
+    result = invoke("view", results, "-o", tmp_path / "a.html")
+    assert result.exit_code == 2 and "--scenario" in result.stderr and "\n" not in result.stderr.strip()
+    result = invoke("view", results, "-o", tmp_path / "a.html", "--scenario", moved / "tiny.yaml")
+    assert result.exit_code == 0, result.output
+
+
 # -- in a browser -------------------------------------------------------------------------------------------
 def _chromium() -> str | None:
     for name in ("chromium", "chromium-browser", "google-chrome"):
