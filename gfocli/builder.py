@@ -72,7 +72,7 @@ class ProblemBuilder:
         object_position, object_rotation: object pose in the world at every step, (T, 3), (T, 3, 3).
     """
 
-    def __init__(self, scenario: Scenario, robot: RobotModel | None = None):
+    def __init__(self, scenario: Scenario, robot: RobotModel | None = None, check_rank: bool = True):
         self.scenario = scenario
         self.robot = robot if robot is not None else load_robot(scenario)
         g = np.asarray(scenario.wrench.gravity, dtype=float)  # the robot's tau_e feels the same gravity
@@ -109,7 +109,8 @@ class ProblemBuilder:
         self.object_position, self.object_rotation, self.h_e = self._object_and_wrench()
         self._cache: dict[int, GraspProblem] = {}
         self._local: dict[int, tuple[Array, Array]] = {}  # object-frame contact points/frames of cached steps
-        self._check_rank()
+        if check_rank:  # off for gfo view, which shows a grasp's contacts whatever their rank
+            self._check_rank()
 
     # ------------------------------------------------------------------ set-up
     def _check_frames(self) -> None:

@@ -26,7 +26,7 @@ from gfocli.view.mesh import decimate
 from gfocli.view.robot_visuals import load_visuals
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_scenario import write_tiny_hand  # noqa: E402
+from test_scenario import BASE_YAML, write_tiny_hand  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = REPO / "scenarios"
@@ -142,6 +142,17 @@ def test_view_of_a_scenario_step(tmp_path: Path):
     bad = invoke("view", PINCH, "--step", "9999", "-o", tmp_path / "x.html")
     assert bad.exit_code == 2 and "--step 9999 is out of range" in bad.stderr
     assert invoke("view", PINCH, "--every", "3").exit_code == 2  # --every is for results files
+
+
+def test_a_grasp_without_force_closure_can_be_viewed_before_solving(tmp_path: Path):
+    """Two contacts (G of rank 5): gfo run refuses the scenario, gfo view shows its contacts."""
+    text = BASE_YAML.replace("  - name: c\n    frame: c_tip\n    mu: 0.6\n    normal: {point: [0, 0, 0]}\n", "")
+    path = write_tiny_hand(tmp_path, text)
+    run = invoke("run", path, "-o", tmp_path / "x.h5")
+    assert run.exit_code == 2 and "rank 5 < 6" in run.stderr
+    result = invoke("view", path, "--step", "3", "-o", tmp_path / "two.html")
+    assert result.exit_code == 0, result.output
+    assert '"names":["a","b"]' in (tmp_path / "two.html").read_text()
 
 
 def test_view_does_not_overwrite_a_foreign_file(pinch_run: Path, tmp_path: Path):

@@ -182,7 +182,7 @@ def from_scenario(path: str | Path, step: int | None = None, time: float | None 
     from ..scenario import Scenario
 
     scenario = Scenario.load(path)
-    builder = ProblemBuilder(scenario)
+    builder = ProblemBuilder(scenario, check_rank=False)  # a grasp without force closure is shown too
     T = builder.steps
     if time is not None:
         t = np.asarray(builder.times, dtype=float)
