@@ -259,12 +259,12 @@ Examples:
     "plain pseudo-inverse load sharing.",
 )
 @click.option(
-    "--workers", type=click.Choice(("1", "2")), callback=lambda ctx, param, v: None if v is None else int(v),
-    help="With --split: 2 solves the two hands at the same time in two worker processes.",
+    "--workers", type=click.IntRange(min=1), metavar="K",
+    help="With --split: solve the hands at the same time in up to K worker processes (one per hand at most).",
 )
 @click.option("--no-torque-limits", is_flag=True, help="Solve with every torque constraint inactive.")
 @click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Solve the first K steps only.")
-@click.option("--no-store-problem", is_flag=True, help="Do not store G, J, tau_e, h_e per step.")
+@click.option("--no-store-problem", is_flag=True, help="Do not store G, J, tau_e, h_e and the geometry per step.")
 @click.option(
     "--flush-every", type=click.IntRange(min=1), default=200, show_default=True, metavar="STEPS",
     help="Put completed steps on disk at least every STEPS steps (and every 5 s).",
@@ -310,8 +310,10 @@ def run(
         self_evaluation=False if no_self_evaluation else None, predictor=False if no_predictor else None,
         affine_decomposition=True if affine_decomposition else None,
     )
-    if settings.workers == 2 and not settings.split:
-        raise click.UsageError("--workers 2 needs --split (or split: in the scenario's solver block)")
+    if settings.workers > 1 and not settings.split:
+        raise click.UsageError(
+            f"--workers {settings.workers} needs --split (or split: in the scenario's solver block)"
+        )
     out = output if output is not None else pipeline.default_output(scenario)
     if out.resolve() == Path(scenario).resolve():
         raise GfoError(f"{out}: the results file would overwrite the scenario; pass -o")
@@ -641,6 +643,58 @@ def report(
         for fig in made.figures:
             click.echo(f"figure: {fig}")
         click.echo(f"report: {made.html}")
+
+
+# -- gfo view --------------------------------------------------------------------------------------------
+@cli.command(
+    short_help="The grasp in 3D over the trajectory: one offline HTML file.",
+    epilog="""\b
+Examples:
+  gfo view scenarios/bottle-pouring-n6.h5 -o pouring.html --every 20
+  gfo view scenarios/allegro-pinch.yaml --time 0.5""",
+)
+@click.argument("source", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+    help="HTML file to write [default: SOURCE's stem + '-view.html' beside it].",
+)
+@click.option("--every", type=click.IntRange(min=1), metavar="K",
+              help="Results: show every K-th step [default: at most 400 frames].")
+@click.option("--step", type=click.IntRange(min=0), metavar="K", help="Scenario: the step to show [default: 0].")
+@click.option("--time", "time_", type=float, metavar="T", help="Scenario: the step nearest to time T [s].")
+@click.option("--scenario", "scenario_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Results: load the robot from this scenario file, not from the one stored in the file.")
+@click.pass_context
+def view(
+    ctx: click.Context, source: Path, output: Path | None, every: int | None, step: int | None,
+    time_: float | None, scenario_file: Path | None,
+) -> None:
+    """Write the grasp of SOURCE in 3D as one self-contained HTML file (no network needed to open it).
+
+    SOURCE is a results file (RESULTS.h5: the robot, the object, contact points, friction cones and force
+    arrows over the trajectory, with play/pause and a time slider) or a scenario (SCENARIO.yaml: one step's
+    contact geometry before any run, chosen with --step or --time).
+    """
+    from .view import view_results, view_scenario
+    from .view.output import check_output, is_results_file
+
+    results = is_results_file(source)
+    if results and (step is not None or time_ is not None):
+        raise click.UsageError("--step and --time are for a scenario; for a results file use --every")
+    if not results and (every is not None or scenario_file is not None):
+        raise click.UsageError("--every and --scenario are for a results file; for a scenario use --step or --time")
+    if step is not None and time_ is not None:
+        raise click.UsageError("give --step or --time, not both")
+    if output is None:
+        tag = "" if results else (f"-t{time_:g}" if time_ is not None else f"-step{step or 0}")
+        output = source.with_name(f"{source.stem}{tag}-view.html")
+    check_output(output, source)
+    if results:
+        out = view_results(source, output, every=every, scenario=scenario_file)
+    else:
+        out = view_scenario(source, output, step=step, time=time_)
+    if _config(ctx).verbosity >= 1:
+        click.echo(f"view: {out} ({out.stat().st_size / 1e6:.1f} MB)")
 
 
 if __name__ == "__main__":

@@ -25,13 +25,27 @@ from numpy.typing import NDArray
 from . import __version__
 from .contacts import ContactSet
 from .exceptions import GfoError, ResultsFileError
-from .hands import HANDS, hands_by_name, joint_hands, joint_hands_from_rows, load_sharing
+from .geometry import StepGeometry
+from .hands import (
+    HANDS,
+    LEGACY_HANDS,
+    contact_hand_names,
+    hand_rows,
+    hands_by_name,
+    joint_hand_labels,
+    joint_hands,
+    joint_hands_from_rows,
+    load_sharing,
+    masks_from_labels,
+)
 from .problem import GraspProblem, Weights
 from .result import SolveResult, Status
 
 Array = NDArray[np.float64]
 
-#: the two hands of the load-sharing coefficients, in the column order of ``load_sharing``
+#: the hands' names (M,), in the column order of ``load_sharing`` (files written before hands had names
+#: lack it: their hands are :data:`gfocli.hands.LEGACY_HANDS`)
+HAND_DATASET = "hand/name"
 
 #: root attributes every results file has
 ROOT_ATTRIBUTES = (
@@ -67,6 +81,13 @@ STEP_DATASETS = (
 
 #: per-step datasets written only with ``store_problem=True``: enough to re-solve any step
 PROBLEM_DATASETS = ("problem/grasp_matrix", "problem/jacobian", "problem/tau_external", "problem/wrench")
+
+#: per-step world geometry (robot, contacts, object; drawn by ``gfo view``), written with the problem data
+#: when the writer is given the robot's joints
+GEOMETRY_DATASETS = (
+    "robot/q", "contact/position_world", "contact/frame_world", "contact/force_world", "object/position",
+    "object/rotation",
+)
 
 #: static datasets (no time axis)
 STATIC_DATASETS = (
@@ -132,6 +153,11 @@ class ResultsWriter:
             re-solved from the file alone.
         flush_every_steps: write buffered rows and flush the file at least every this many steps.
         flush_every_seconds: ... and at least this often [s] (checked at each ``write_step``).
+        robot_joint_names: the robot's independent joints; given (and with ``store_problem``), the world
+            geometry of every step is stored too (``GEOMETRY_DATASETS``, ``robot/joint_name``) and
+            :meth:`write_step` needs its ``geometry``.
+        scenario_path: the scenario file, stored as the root attribute ``scenario_path`` (absolute), so
+            that a reader can resolve the scenario's relative paths (``gfo view`` loads the robot).
 
     Use it as a context manager: leaving the block normally closes the file as complete (when every step
     was written); leaving it by an exception (KeyboardInterrupt from SIGINT, or SIGTERM, which the block
@@ -151,6 +177,8 @@ class ResultsWriter:
         store_problem: bool = True,
         flush_every_steps: int = 200,
         flush_every_seconds: float = 5.0,
+        robot_joint_names: tuple[str, ...] | list[str] | None = None,
+        scenario_path: str | Path | None = None,
     ):
         import h5py
 
@@ -165,6 +193,10 @@ class ResultsWriter:
         self.store_problem = bool(store_problem)
         self.flush_every_steps = int(flush_every_steps)
         self.flush_every_seconds = float(flush_every_seconds)
+        self.robot_joint_names = (
+            tuple(robot_joint_names) if robot_joint_names is not None and self.store_problem else None
+        )
+        self._scenario_path = None if scenario_path is None else str(Path(scenario_path).resolve())
 
         n, nm, N = contacts.n, contacts.nm, len(self.joint_names)
         self._m = int(contacts.m.max()) if n else 3
@@ -173,9 +205,10 @@ class ResultsWriter:
         self._wrench_index = np.concatenate(
             [i * self._m + np.arange(int(mi)) for i, mi in enumerate(contacts.m)]
         ).astype(np.int64) if n else np.zeros(0, dtype=np.int64)
-        self._by_name = hands_by_name(self.joint_names, N)
-        self._hand_rows = np.array([contacts.c_mask(contacts.hand_mask(h)) for h in HANDS], dtype=np.float64)
-        self._joint_hands = np.zeros((2, N), dtype=bool)  # union over steps, stored as joint/hand
+        self.hands = contact_hand_names(contacts)
+        self._by_name = hands_by_name(self.joint_names, N, self.hands)
+        self._hand_rows = hand_rows(contacts, self.hands)
+        self._joint_hands = np.zeros((len(self.hands), N), dtype=bool)  # union over steps, stored as joint/hand
         self._joint_hands_written: NDArray[np.bool_] | None = None
         self._weights: Weights | None = None
         self._weights_constant = True
@@ -231,6 +264,8 @@ class ResultsWriter:
         f.attrs["store_problem"] = self.store_problem
         for name in TIMING_ATTRIBUTES:  # created now: SWMR lets a run only modify them later
             f.attrs[name] = np.float64(np.nan)
+        if self._scenario_path is not None:
+            f.attrs["scenario_path"] = self._scenario_path
         self._static("contact/name", _str_array(contacts.names), "-", "contact names")
         self._static("contact/hand", _str_array(contacts.hands), "-", "hand of each contact")
         self._static("contact/model", _str_array(contacts.models), "-", "contact model (pcwf, sfc)")
@@ -240,10 +275,17 @@ class ResultsWriter:
             "torsional friction coefficient (1 for pcwf contacts, unused)",
         )
         self._static("joint/name", _str_array(self.joint_names), "-", "actuated joint names")
-        # fixed-length strings: rewritten during the run, in place
-        hand_dtype = h5py.string_dtype("ascii", 5)
+        if self.robot_joint_names is not None:
+            self._static(
+                "robot/joint_name", _str_array(self.robot_joint_names), "-", "independent joints of robot/q"
+            )
+        self._static(HAND_DATASET, _str_array(self.hands), "-", "the hands, in the column order of load_sharing")
+        # fixed-length strings: rewritten during the run, in place; long enough for every hand at once
+        self._hand_label_bytes = max(5, len("+".join(self.hands).encode()))
+        self._hand_dtype = hand_dtype = h5py.string_dtype("utf-8", self._hand_label_bytes)
         self._static(
-            "joint/hand", np.array([b""] * N, dtype=hand_dtype), "-", "hand of each joint: right, left, both or ''"
+            "joint/hand", np.array([b""] * N, dtype=hand_dtype), "-",
+            "hand of each joint: a hand name, hands joined by '+' (a joint of several hands) or ''",
         )
         for name, s in self._specs.items():
             # one chunk per block of steps, so that a chunk is written once in a run flushed by steps
@@ -262,7 +304,7 @@ class ResultsWriter:
         codes = Status.codes()
         st.attrs["names"] = _str_array(list(codes))
         st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
-        f["load_sharing"].attrs["hands"] = _str_array(list(HANDS))
+        f["load_sharing"].attrs["hands"] = _str_array(list(self.hands))
         # weights: known at the first step; stored at their full sizes, so that they are written in place
         self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
         for name, shape in self._weight_shapes.items():
@@ -274,6 +316,7 @@ class ResultsWriter:
 
     # -- layout --------------------------------------------------------------------------------------
     def _make_specs(self, n: int, nm: int, N: int) -> dict[str, _Spec]:
+        M = len(contact_hand_names(self.contacts))
         f8, i4, i8, b = np.float64, np.int32, np.int64, np.bool_
         specs = {
             "time": _Spec((), f8, "s", description="time of the step"),
@@ -297,6 +340,20 @@ class ResultsWriter:
                 "problem/tau_external": _Spec((N,), f8, "N m", True, "tau_e = M qdd + C qd + g, eq. (4)"),
                 "problem/wrench": _Spec((6,), f8, "N, N m", True, "h_e, the wrench G c must equal, eq. (1)"),
             }
+        if self.robot_joint_names is not None:
+            nq = len(self.robot_joint_names)
+            specs |= {
+                "robot/q": _Spec((nq,), f8, "rad, m", True, "independent joint positions"),
+                "contact/position_world": _Spec((n, 3), f8, "m", True, "contact points, world frame"),
+                "contact/frame_world": _Spec(
+                    (n, 3, 3), f8, "-", True, "contact frames [x y z] (z: inward normal), world frame"
+                ),
+                "contact/force_world": _Spec(
+                    (n, 3), f8, "N", True, "force part of the contact wrench, world frame (NaN: infeasible)"
+                ),
+                "object/position": _Spec((3,), f8, "m", True, "object frame origin, world frame"),
+                "object/rotation": _Spec((3, 3), f8, "-", True, "object frame orientation, world frame"),
+            }
         specs |= {
             "problem/active": _Spec(
                 (2 * N,), b, "-", description="active torque constraints [lower; upper]"
@@ -312,7 +369,7 @@ class ResultsWriter:
             ),
             "solver/lambda_min": _Spec((), f8, "N, N m", description="smallest eigenvalue of P"),
             "load_sharing": _Spec(
-                (2,), f8, "-", description="delta_h / (delta_r + delta_l) for the right and left hands"
+                (M,), f8, "-", description="delta_h / (delta_1 + ... + delta_M) per hand, columns as hand/name"
             ),
         }
         return specs
@@ -333,8 +390,12 @@ class ResultsWriter:
         """Steps on disk (the file's ``steps_done``)."""
         return self._flushed
 
-    def write_step(self, k: int, time: float, problem: GraspProblem, result: SolveResult) -> None:
-        """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s]."""
+    def write_step(
+        self, k: int, time: float, problem: GraspProblem, result: SolveResult,
+        geometry: StepGeometry | None = None,
+    ) -> None:
+        """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s], with its world ``geometry``
+        when the file stores it (``robot_joint_names`` given)."""
         if self._closed:
             raise ValueError(f"{self.path}: results file is closed")
         if k != self._count:
@@ -361,6 +422,15 @@ class ResultsWriter:
             b["problem/jacobian"][i] = J
             b["problem/tau_external"][i] = problem.tau_e
             b["problem/wrench"][i] = problem.h_e
+        if self.robot_joint_names is not None:
+            if geometry is None:
+                raise ValueError(f"{self.path}: step {k}: this file stores the geometry; pass geometry=")
+            b["robot/q"][i] = geometry.q
+            b["contact/position_world"][i] = geometry.contact_position
+            b["contact/frame_world"][i] = geometry.contact_frame
+            b["contact/force_world"][i] = geometry.force_world(b["contact/wrench"][i])
+            b["object/position"][i] = geometry.object_position
+            b["object/rotation"][i] = geometry.object_rotation
         b["problem/active"][i] = problem.active
         b["solver/status"][i] = int(result.status)
         b["solver/objective"][i] = result.objective
@@ -454,11 +524,8 @@ class ResultsWriter:
             self._datasets[name].id.write_direct_chunk(offset, data)
         written = self._joint_hands_written
         if written is None or not np.array_equal(block.joint_hands, written):
-            labels = [
-                "both" if r and lft else "right" if r else "left" if lft else ""
-                for r, lft in zip(block.joint_hands[0], block.joint_hands[1], strict=True)
-            ]
-            f["joint/hand"][:] = np.array(labels, dtype="S5")
+            labels = [lab.encode() for lab in joint_hand_labels(block.joint_hands, self.hands)]
+            f["joint/hand"][:] = np.array(labels, dtype=self._hand_dtype)
             self._joint_hands_written = block.joint_hands
         if not block.weights_constant:
             f["problem"].attrs.modify("weights_constant", False)
@@ -659,6 +726,16 @@ class ResultsFile:
         """Whether G, J, tau_e, h_e were stored (``store_problem=True``)."""
         return all(d in self._file for d in PROBLEM_DATASETS)
 
+    @property
+    def has_geometry(self) -> bool:
+        """Whether the per-step world geometry was stored (``GEOMETRY_DATASETS``, ``robot/joint_name``)."""
+        return all(d in self._file for d in (*GEOMETRY_DATASETS, "robot/joint_name"))
+
+    @property
+    def scenario_path(self) -> str:
+        """The scenario file the run read (absolute), or ``""`` (older files)."""
+        return str(self.attrs.get("scenario_path", ""))
+
     @cached_property
     def scenario_name(self) -> str:
         """The scenario's ``name:`` key, or ``""``."""
@@ -678,7 +755,8 @@ class ResultsFile:
         ds = self._file[name]
         if ds.dtype.kind == "O" or _is_string(ds):
             return np.array(ds.asstr()[()], dtype=object)
-        if (name in STEP_DATASETS or name in PROBLEM_DATASETS) and not _constant_limits(self._file, name):
+        per_step = name in STEP_DATASETS or name in PROBLEM_DATASETS or name in GEOMETRY_DATASETS
+        if per_step and not _constant_limits(self._file, name):
             return ds[: self.steps_done]
         return ds[()]
 
@@ -730,8 +808,31 @@ class ResultsFile:
 
     @property
     def joint_hands(self) -> tuple[str, ...]:
-        """Hand of each joint: ``right``, ``left``, ``both`` or ``""`` (see ``docs/results.md``)."""
+        """Hand of each joint as stored: a hand name, several joined by ``+`` (``both`` in files written
+        before hands had names) or ``""`` (see ``docs/results.md``)."""
         return tuple(self._cached("joint/hand"))
+
+    @cached_property
+    def hands(self) -> tuple[str, ...]:
+        """The hands, in the column order of :attr:`load_sharing` (``right``, ``left`` in files written
+        before hands had names)."""
+        if HAND_DATASET in self._file:
+            return tuple(str(h) for h in self.read(HAND_DATASET))
+        stored = self._file["load_sharing"].attrs.get("hands")
+        if stored is not None and len(stored) == self._file["load_sharing"].shape[-1]:
+            return tuple(str(_py(h)) for h in stored)
+        return LEGACY_HANDS
+
+    @cached_property
+    def joint_hand_masks(self) -> NDArray[np.bool_]:
+        """Joints of each hand (M, N) over :attr:`hands` from ``joint/hand`` (a joint of several hands
+        counts for each); a joint with no recorded hand falls back to its name (``right...``)."""
+        masks = masks_from_labels(self.joint_hands, self.hands)
+        free = ~masks.any(axis=0)
+        if free.any():
+            by_name = hands_by_name(self.joint_names, len(self.joint_names), self.hands)
+            masks[:, free] = by_name[:, free]
+        return masks
 
     @property
     def time(self) -> Array:
@@ -825,7 +926,7 @@ class ResultsFile:
 
     @property
     def load_sharing(self) -> Array:
-        """Load-sharing coefficients (T, 2) of the right and left hands [-]."""
+        """Load-sharing coefficients (T, M) of the hands [-], columns as :attr:`hands`."""
         return self._cached("load_sharing")
 
     @cached_property
@@ -896,7 +997,7 @@ def open_results(path: str | Path) -> ResultsFile:
 
 
 __all__ = [
-    "HANDS", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
-    "TIMING_ATTRIBUTES",
+    "GEOMETRY_DATASETS", "HANDS", "HAND_DATASET", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES",
+    "STATIC_DATASETS", "STEP_DATASETS", "TIMING_ATTRIBUTES",
     "ResultsFile", "ResultsWriter", "joint_hands", "load_sharing", "open_results",
 ]
