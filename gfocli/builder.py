@@ -627,7 +627,7 @@ class ProblemBuilder:
             np.isfinite(G).all(axis=(1, 2)) & np.isfinite(J).all(axis=(1, 2))
             & np.isfinite(tau_e).all(axis=1) & np.isfinite(self.h_e[start:stop]).all(axis=1)
         )
-        return _Block(start, stop, G, J, tau_e, bad_point, finite, positions, rotations)
+        return _Block(start, stop, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
 
     def _frames_block(self, R_f: Array, p_f: Array, R_o: Array, p_o: Array) -> tuple[Array, Array, NDArray[np.int64]]:
         """:meth:`_frames` over a block of steps: contact points (B, n, 3), contact frames (B, n, 3, 3) and
@@ -672,13 +672,16 @@ class ProblemBuilder:
     def geometry(self, k: int) -> StepGeometry:
         """The world geometry of step k (robot q, contact points and frames, object pose).
 
-        After :meth:`problem` (k) it costs two small products: the contact points and frames of the
-        problem's kinematics are kept in the object frame and rotated back; otherwise the step's
-        kinematics are computed.
+        After :meth:`problem` (k) it costs next to nothing: the block of steps that holds k has the world
+        contact points and frames; for another cached step they are kept in the object frame and rotated
+        back; otherwise the step's kinematics are computed.
         """
         R_o, p_o = self.object_rotation[k], self.object_position[k]
+        block = self._block
         local = self._local.get(k)
-        if local is None:
+        if block is not None and block.start <= k < block.stop:  # the world arrays of the block path
+            points, frames = block.points[k - block.start], block.frames[k - block.start]
+        elif local is None:
             points, frames = self.contact_points(k)
         else:
             positions, rotations = local
@@ -724,7 +727,8 @@ class _RunConstants:
 class _Block:
     """G (B, 6, nm), J (B, nm, N), tau_e (B, N) of steps start..stop-1; bad_point: see _frames_block;
     finite: per step, G, J, tau_e and h_e are finite; positions (B, n, 3), rotations (B, n, 3, 3): the
-    contact points and frames in the object frame (what :meth:`ProblemBuilder.geometry` rotates back)."""
+    contact points and frames in the object frame; points (B, n, 3), frames (B, n, 3, 3): in the world
+    (what :meth:`ProblemBuilder.geometry` gives)."""
 
     start: int
     stop: int
@@ -735,6 +739,8 @@ class _Block:
     finite: NDArray[np.bool_]
     positions: Array
     rotations: Array
+    points: Array
+    frames: Array
 
 
 def _parent_joint(frame: Any) -> int:

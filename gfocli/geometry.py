@@ -36,4 +36,4 @@ class StepGeometry:
     def force_world(self, wrench: Array) -> Array:
         """The force part of contact-frame wrenches (n, m >= 3) [N] rotated to the world: (n, 3) [N]."""
         f = np.asarray(wrench, dtype=float)[:, :3]
-        return np.einsum("nij,nj->ni", self.contact_frame, f)
+        return (self.contact_frame @ f[:, :, None])[:, :, 0]  # (einsum is several times slower here)

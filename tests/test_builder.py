@@ -331,6 +331,10 @@ def _assert_same_problem(b: ProblemBuilder, k: int, atol: float = 1e-12) -> None
         )
     assert p.contacts is ref.contacts and p.weights == ref.weights and p.joint_names == ref.joint_names
     assert not p.J.flags.writeable and not p.G.flags.writeable
+    points, frames = b.contact_points(k)  # the world geometry of the step, from the block path
+    g = b.geometry(k)
+    np.testing.assert_allclose(g.contact_position, points, rtol=0, atol=atol)
+    np.testing.assert_allclose(g.contact_frame, frames, rtol=0, atol=atol)
 
 
 @pytest.mark.parametrize(("name", "n"), CASE_STUDY)
