@@ -236,8 +236,6 @@ def run(
     if settings.workers == 2 and not settings.split:
         raise click.UsageError("--workers 2 needs --split (or split: in the scenario's solver block)")
     out = output if output is not None else pipeline.default_output(scenario)
-    if out.resolve() == Path(scenario).resolve():
-        raise GfoError(f"{out}: the results file would overwrite the scenario; pass -o")
     options = pipeline.RunOptions(
         output=out, steps=steps, torque_limits=not no_torque_limits, store_problem=not no_store_problem,
         flush_every_steps=flush_every,
@@ -273,7 +271,8 @@ def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
         f"{stats.status_counts[s]} {s}" for s in sorted(stats.status_counts, key=order.index)
     )
     lines = [
-        f"{name}: {stats.steps_done} steps solved with {stats.solver} -> {stats.output}",
+        f"{name}: {stats.steps_done} steps solved with {stats.solver} -> {stats.output}"
+        + (" (replaced the earlier results file)" if stats.replaced else ""),
         f"  status: {counts or 'no steps'}",
     ]
     for status in sorted(stats.not_optimal, key=order.index):

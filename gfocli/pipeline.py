@@ -94,6 +94,12 @@ def default_report_dir(results_path: str | Path) -> Path:
     return p.with_name(f"{p.stem}-report")
 
 
+def scenario_inputs(scenario: Scenario) -> tuple[Path, ...]:
+    """The files a run reads (scenario, trajectory, wrench table, URDF): never overwritten by it."""
+    files = [scenario.path, scenario.trajectory.file, scenario.wrench.table, scenario.robot.urdf]
+    return tuple(Path(p) for p in files if p is not None and str(p) != "<scenario>")
+
+
 def step_count(builder: Builder, steps: int | None) -> int:
     """Steps to process: the builder's, capped at ``steps`` (the first K)."""
     total = int(builder.steps)
@@ -211,6 +217,7 @@ class RunStats:
         solve_time: wall time in the solver [s].
         write_time: wall time writing the results file [s].
         wall_time: total wall time of :func:`run` [s].
+        replaced: the output replaced an earlier gfocli results file.
     """
 
     output: Path
@@ -225,6 +232,7 @@ class RunStats:
     solve_time: float
     write_time: float
     wall_time: float
+    replaced: bool = False
 
     @property
     def all_optimal(self) -> bool:
@@ -266,7 +274,7 @@ def run(
         The run's :class:`RunStats`; ``interrupted`` is set when SIGINT/SIGTERM stopped it, in which case
         the file holds every completed step and is marked partial.
     """
-    from .results import ResultsWriter
+    from .results import ResultsWriter, check_output
     from .solvers.sequence import SequenceSolver
     from .solvers.split import SplitSolver, step_solver_label
 
@@ -277,6 +285,7 @@ def run(
     bad: dict[str, list[int]] = {}
     statuses: list[Status] = []
     interrupted = False
+    check_output(options.output, scenario_inputs(scenario))  # before the slow part; again under the lock
     with Interrupts() as interrupts:
         t0 = time.perf_counter()
         try:
@@ -306,6 +315,7 @@ def run(
                     store_problem=options.store_problem,
                     flush_every_steps=options.flush_every_steps,
                     flush_every_seconds=options.flush_every_seconds,
+                    inputs=scenario_inputs(scenario),
                 )
             write += time.perf_counter() - t0
             if on_start is not None:
@@ -321,7 +331,10 @@ def run(
                 build += t1 - t0
                 solve_t += t2 - t1
                 with interrupts.deferred():  # a step is written whole, and a flush is never cut short
-                    writer.write_step(k, float(times[k]), problem, result)
+                    try:
+                        writer.write_step(k, float(times[k]), problem, result)
+                    except OSError as err:  # full disk, file size limit, I/O error
+                        raise _write_failed(writer, total, err) from err
                     statuses.append(Status(result.status))
                     write += time.perf_counter() - t2
                 if on_step is not None:
@@ -341,7 +354,10 @@ def run(
                             build, 0.0, write, time.perf_counter() - t_start)
         t0 = time.perf_counter()
         with interrupts.deferred(raise_pending=False):
-            writer.close(complete=not interrupted)
+            try:
+                writer.close(complete=not interrupted)
+            except OSError as err:
+                raise _write_failed(writer, total, err) from err
         write += time.perf_counter() - t0
         done = writer.steps_flushed
         del statuses[done:]
@@ -365,6 +381,18 @@ def run(
         solve_time=solve_t,
         write_time=write,
         wall_time=time.perf_counter() - t_start,
+        replaced=bool(getattr(writer, "replaced", False)),
+    )
+
+
+def _write_failed(writer: Any, total: int, err: OSError) -> Exception:
+    """The one-line error of a results file that could not be written: how many steps it keeps."""
+    from .exceptions import ResultsFileError
+
+    saved = writer.abandon()
+    why = err.strerror or " ".join(str(err).split()) or type(err).__name__
+    return ResultsFileError(
+        f"{writer.path}: cannot write the results ({why}); saved {saved} of {total} steps (partial file)"
     )
 
 

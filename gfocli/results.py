@@ -9,9 +9,12 @@ how many rows are valid.
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import signal
+import struct
 import threading
 import time as _time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -99,6 +102,192 @@ class _Spec:
         return -1
 
 
+# ---------------------------------------------------------------------------------------------------------
+# the output file: one writer at a time, never a foreign file, never a truncated file opened with SWMR
+
+#: the 8-byte signature every HDF5 file starts with (at offset 0, or 512, 1024, ... after a user block)
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _superblock_end(path: str | Path) -> tuple[int, int | None] | str:
+    """(file size, end-of-file address from the superblock, or None when unknown) [B], or why the file
+    is not HDF5."""
+    try:
+        with open(path, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            offset = 0
+            while offset + 8 <= size:
+                fh.seek(offset)
+                head = fh.read(96)
+                if head[:8] == HDF5_SIGNATURE:
+                    break
+                offset = 512 if offset == 0 else 2 * offset
+            else:
+                return "not an HDF5 file"
+    except OSError as err:
+        return f"cannot read it ({err.strerror or err})"
+    version = head[8] if len(head) > 8 else -1
+    try:
+        if version in (0, 1):
+            size_o = head[13]
+            at_base = 24 if version == 0 else 28  # then: base, free-space, end-of-file addresses
+        elif version in (2, 3):
+            size_o = head[9]
+            at_base = 12  # then: base, superblock-extension, end-of-file addresses
+        else:
+            return size, None  # a future superblock: let HDF5 judge
+        fmt = {2: "<H", 4: "<I", 8: "<Q"}[size_o]
+        base = struct.unpack_from(fmt, head, at_base)[0]
+        eof = struct.unpack_from(fmt, head, at_base + 2 * size_o)[0]
+    except (KeyError, struct.error, IndexError):
+        return "not a complete HDF5 file (its superblock is cut short)"
+    if eof == (1 << (8 * size_o)) - 1:  # undefined address
+        return size, None
+    return size, offset + base + eof if base == 0 else base + eof
+
+
+def hdf5_end(path: str | Path) -> int | None:
+    """Where an HDF5 file ends according to its superblock [B] (None when not known)."""
+    found = _superblock_end(path)
+    return None if isinstance(found, str) else found[1]
+
+
+def hdf5_problem(path: str | Path) -> str | None:
+    """Why ``path`` is not a complete HDF5 file (``"not an HDF5 file"``, ``"truncated: ..."``), or None.
+
+    Reads the superblock only: its end-of-file address is compared with the file's size, so that a
+    truncated copy is recognised before HDF5 opens it (a SWMR open of a truncated file does not return).
+    """
+    found = _superblock_end(path)
+    if isinstance(found, str):
+        return found
+    size, end = found
+    if end is not None and size < end:
+        return f"not a complete HDF5 file (truncated: {size} of {end} bytes)"
+    return None
+
+
+def results_file_problem(path: str | Path) -> str | None:
+    """Why an existing file may not be replaced by a results file, or None when it is an earlier gfocli
+    results file (which a new run replaces)."""
+    import h5py
+
+    p = Path(path)
+    if not p.is_file():
+        return "is not a regular file"
+    why = hdf5_problem(p)
+    if why is not None:
+        return f"is not a gfocli results file ({why})"
+    try:
+        try:
+            f = h5py.File(p, "r", locking=False)
+        except OSError:  # a killed writer's file keeps its SWMR-writer flag
+            f = h5py.File(p, "r", locking=False, swmr=True)
+        with f:
+            ok = "gfocli_version" in f.attrs and "steps_done" in f.attrs
+    except (OSError, ValueError, KeyError) as err:
+        return f"is not a readable gfocli results file ({_one_line(err)})"
+    return None if ok else "is an HDF5 file but not a gfocli results file (no 'gfocli_version' attribute)"
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split()) or type(err).__name__
+
+
+def check_output(path: str | Path, inputs: Iterable[str | Path] = ()) -> bool:
+    """Refuse (ResultsFileError) to write a results file over an input of the run or over a file that is
+    not a gfocli results file; True when an earlier results file would be replaced."""
+    path = Path(path)
+    target = path.resolve()
+    for p in inputs:
+        if Path(p).resolve() == target:
+            raise ResultsFileError(
+                f"{path}: is an input of the scenario; refusing to overwrite it (choose another -o)"
+            )
+    if not os.path.lexists(path):
+        return False
+    if path.is_file() and not OutputLock.held_by_us(path):
+        OutputLock(path).release()  # refused at once when another writer holds it
+    why = results_file_problem(path)
+    if why is not None:
+        raise ResultsFileError(f"{path}: {why}; refusing to overwrite it (remove it or choose another -o)")
+    return True
+
+
+class OutputLock:
+    """An exclusive lock on a results file for the whole run: ``flock`` on the sidecar ``<name>.lock``.
+
+    A second writer of the same file is refused at once (ResultsFileError). The sidecar is removed on
+    release; a writer that locked a sidecar another one was removing retries on the new one.
+    """
+
+    def __init__(self, path: str | Path):
+        import fcntl
+
+        self.path = Path(path)
+        self.lock_path = self.path.with_name(self.path.name + ".lock")
+        self._fd: int | None = None
+        while True:
+            try:
+                fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as err:
+                raise ResultsFileError(
+                    f"{self.path}: cannot create the lock file {self.lock_path}: {err.strerror or err}"
+                ) from err
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _read_pid(fd)
+                os.close(fd)
+                raise ResultsFileError(
+                    f"{self.path}: another gfo run{holder} is writing this file; wait for it to finish or "
+                    "choose another -o"
+                ) from None
+            except OSError as err:
+                os.close(fd)
+                raise ResultsFileError(
+                    f"{self.path}: cannot lock {self.lock_path}: {err.strerror or err}"
+                ) from err
+            try:
+                same = os.stat(self.lock_path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # its holder removed it as we locked it: lock the current one
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+        OutputLock._held[self.path.resolve()] = self
+
+    #: lock files this process holds, by results-file path
+    _held: dict[Path, OutputLock] = {}
+
+    @classmethod
+    def held_by_us(cls, path: str | Path) -> bool:
+        return Path(path).resolve() in cls._held
+
+    def release(self) -> None:
+        OutputLock._held.pop(self.path.resolve(), None)
+        if self._fd is None:
+            return
+        fd, self._fd = self._fd, None
+        try:
+            os.unlink(self.lock_path)  # while still holding the lock
+        except OSError:
+            pass
+        os.close(fd)
+
+
+def _read_pid(fd: int) -> str:
+    try:
+        text = os.pread(fd, 32, 0).decode().strip()
+    except (OSError, UnicodeDecodeError):
+        return ""
+    return f" (process {text})" if text.isdigit() else ""
+
+
+
 def _utc_now() -> str:
     return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
@@ -113,7 +302,9 @@ class ResultsWriter:
     """Writes a run's results file step by step (layout: ``docs/results.md``).
 
     Args:
-        path: file to write; parent directories are created, an existing file is overwritten. The file is
+        path: file to write; parent directories are created. An earlier gfocli results file there is
+            replaced (``replaced`` is then True); any other file is refused (ResultsFileError), and so is
+            a file another writer holds (lock on ``<path>.lock``, held until :meth:`close`). The file is
             written in place, so partial output is visible while the run goes on.
         scenario_text: the full scenario YAML, stored as the root attribute ``scenario_yaml``.
         solver_name: root attribute ``solver``.
@@ -124,6 +315,7 @@ class ResultsWriter:
             re-solved from the file alone.
         flush_every_steps: write buffered rows and flush the file at least every this many steps.
         flush_every_seconds: ... and at least this often [s] (checked at each ``write_step``).
+        inputs: files of the run (scenario, trajectory, wrench table, URDF) that must not be overwritten.
 
     Use it as a context manager: leaving the block normally closes the file as complete (when every step
     was written); leaving it by an exception (KeyboardInterrupt from SIGINT, or SIGTERM, which the block
@@ -143,6 +335,7 @@ class ResultsWriter:
         store_problem: bool = True,
         flush_every_steps: int = 200,
         flush_every_seconds: float = 5.0,
+        inputs: Iterable[str | Path] = (),
     ):
         import h5py
 
@@ -186,14 +379,27 @@ class ResultsWriter:
 
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise ResultsFileError(f"{self.path}: cannot create its folder: {err.strerror or err}") from err
+        self._lock = OutputLock(self.path)  # held until close
+        try:
+            self.replaced = self._check_target(inputs)
             self._file = h5py.File(self.path, "w", libver=_LIBVER, rdcc_nbytes=64 << 20)
         except OSError as err:
-            raise ResultsFileError(f"{self.path}: cannot create results file: {err}") from err
+            self._lock.release()
+            raise ResultsFileError(f"{self.path}: cannot create results file: {_one_line(err)}") from err
+        except BaseException:
+            self._lock.release()
+            raise
         try:
             self._layout(h5py, scenario_text, solver_name)
         except BaseException:
             self._file.close()
+            self._lock.release()
             raise
+
+    def _check_target(self, inputs: Iterable[str | Path]) -> bool:
+        return check_output(self.path, inputs)
 
     def _layout(self, h5py: Any, scenario_text: str, solver_name: str) -> None:
         """Attributes, static data, pre-allocated per-step datasets; then SWMR mode."""
@@ -376,6 +582,7 @@ class ResultsWriter:
         """Write the buffered steps, update ``steps_done`` and flush the file to the OS."""
         if self._closed:
             return
+        self._reserve_space()
         a, z = self._flushed, self._count
         f = self._file
         if z > a:
@@ -398,6 +605,34 @@ class ResultsWriter:
         self._flushed = z
         self._last_flush = _time.monotonic()
 
+    def _reserve_space(self) -> None:
+        """Reserve the disk space of the next flush before HDF5 writes any of it (OSError when there is
+        none: full disk, file-size limit). A write that fails inside HDF5 leaves a file it cannot read
+        back; a refused reservation leaves the file as it was at the last flush."""
+        a, z = self._flushed, self._count
+        need = 1 << 16  # metadata: chunk indexes, attributes, superblock
+        for ds in self._datasets.values():
+            rows = int(ds.chunks[0])
+            touched = (z - 1) // rows - a // rows + 1 if z > a else 0
+            need += touched * int(np.prod(ds.chunks)) * ds.dtype.itemsize + 4096
+        fd = os.open(self.path, os.O_WRONLY)
+        try:
+            os.posix_fallocate(fd, int(self._file.id.get_filesize()), need)
+        finally:
+            os.close(fd)
+
+    def abandon(self) -> int:
+        """After a failed write: close without writing the buffered steps. The file keeps the steps of
+        the last flush (``steps_done``), marked partial; returns their number."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self._file.close()
+                _trim(self.path)
+            finally:
+                self._lock.release()
+        return self._flushed
+
     def close(self, complete: bool = True) -> None:
         """Flush and close. The file is marked complete only if ``complete`` and every step was written."""
         if self._closed:
@@ -407,7 +642,11 @@ class ResultsWriter:
             self._file.attrs.modify("complete", bool(complete) and self._count == self.steps_total)
         finally:
             self._closed = True
-            self._file.close()
+            try:
+                self._file.close()
+                _trim(self.path)
+            finally:
+                self._lock.release()
 
     # -- context manager -----------------------------------------------------------------------------
     def __enter__(self) -> ResultsWriter:
@@ -427,6 +666,16 @@ class ResultsWriter:
             if self._old_sigterm is not None:
                 signal.signal(signal.SIGTERM, self._old_sigterm)
                 self._old_sigterm = None
+
+
+def _trim(path: Path) -> None:
+    """Cut the space reserved past the end of the closed file (:meth:`ResultsWriter._reserve_space`)."""
+    end = hdf5_end(path)
+    try:
+        if end is not None and path.stat().st_size > end:
+            os.truncate(path, end)
+    except OSError:  # the reserved tail is harmless
+        pass
 
 
 def _sigterm_to_exit(signum: int, frame: FrameType | None) -> None:
@@ -463,14 +712,19 @@ class ResultsFile:
             raise ResultsFileError(f"{where}: no such file")
         if self.path.is_dir():
             raise ResultsFileError(f"{where}: is a directory, not a results file")
+        why = hdf5_problem(self.path)  # before any SWMR open, which never returns on a truncated file
+        if why is not None:
+            raise ResultsFileError(f"{where}: {why}")
         try:
             self._file = h5py.File(self.path, "r")
         except OSError as err:
+            if "truncated" in str(err):
+                raise ResultsFileError(f"{where}: not a complete HDF5 file ({_one_line(err)})") from err
             # a file whose writer was killed keeps its SWMR-writer flag: open it as a SWMR reader
             try:
                 self._file = h5py.File(self.path, "r", swmr=True)
             except OSError:
-                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({err})") from err
+                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({_one_line(err)})") from err
         try:
             self._check()
         except BaseException:
@@ -487,10 +741,42 @@ class ResultsFile:
         missing = [d for d in REQUIRED_DATASETS if d not in f]
         if missing:
             raise ResultsFileError(f"{where}: missing datasets: {', '.join(missing)}")
-        done = int(f.attrs["steps_done"])
+        done = _count_attr(f, "steps_done", where)
+        total = _count_attr(f, "steps_total", where)
+        if done > total:
+            raise ResultsFileError(f"{where}: corrupt: steps_done = {done} is above steps_total = {total}")
+        not_ds = [d for d in REQUIRED_DATASETS if not isinstance(f[d], _h5_dataset())]
+        if not_ds:
+            raise ResultsFileError(f"{where}: corrupt: not a dataset: {', '.join(not_ds)}")
         short = [d for d in STEP_DATASETS if f[d].shape[0] < done and not _constant_limits(f, d)]
         if short:
             raise ResultsFileError(f"{where}: fewer rows than steps_done = {done} in: {', '.join(short)}")
+        self._check_rows(done)
+
+    def _check_rows(self, done: int) -> None:
+        """The per-step contract: known status codes; an optimal step has finite wrenches and torques."""
+        f, where = self._file, str(self.path)
+        if f["solver/status"].dtype.kind not in "iu" or f["time"].dtype.kind != "f":
+            raise ResultsFileError(f"{where}: corrupt: solver/status must be integers and time numbers")
+        status = np.asarray(f["solver/status"][:done])
+        known = np.array([int(s) for s in Status], dtype=np.int64)
+        bad = np.flatnonzero(~np.isin(status, known))
+        if bad.size:
+            k = int(bad[0])
+            raise ResultsFileError(
+                f"{where}: corrupt: unknown status code {int(status[k])} at step {k} "
+                f"({bad.size} steps); known codes: {', '.join(str(c) for c in known)}"
+            )
+        optimal = status == int(Status.OPTIMAL)
+        if optimal.any():
+            for name in ("contact/wrench", "joint/torque"):
+                rows = np.asarray(f[name][:done], dtype=np.float64).reshape(done, -1)
+                broken = np.flatnonzero(optimal & ~np.all(np.isfinite(rows), axis=1))
+                if broken.size:
+                    raise ResultsFileError(
+                        f"{where}: corrupt: step {int(broken[0])} is marked optimal but its {name} is not "
+                        f"finite ({broken.size} such steps)"
+                    )
 
     # -- file ----------------------------------------------------------------------------------------
     def close(self) -> None:
@@ -759,6 +1045,22 @@ class ResultsFile:
             )
         except GfoError as err:
             raise ResultsFileError(f"{self.path}: step {k}: stored problem is invalid: {err}") from err
+
+
+def _count_attr(f: Any, name: str, where: str) -> int:
+    """A root attribute that must be a non-negative integer (``steps_done``, ``steps_total``)."""
+    v = _py(f.attrs[name])
+    if isinstance(v, np.ndarray) and v.size == 1:
+        v = v.item()
+    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+        raise ResultsFileError(f"{where}: corrupt: {name} = {v!r}, expected an integer >= 0")
+    return int(v)
+
+
+def _h5_dataset() -> type:
+    import h5py
+
+    return h5py.Dataset
 
 
 def _constant_limits(f: Any, name: str) -> bool:

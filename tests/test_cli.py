@@ -438,6 +438,101 @@ def test_signal_leaves_readable_partial_file(mini, tmp_path, sig):
     np.testing.assert_allclose(c, read(full, "contact/wrench"), rtol=0, atol=1e-9)
 
 
+# -- results files: never lost, never two writers, never over an input -----------------------------------
+def test_run_replaces_an_earlier_results_file_and_says_so(mini, use_builder, tmp_path):
+    use_builder(steps=3)
+    out = tmp_path / "r.h5"
+    first = invoke("run", mini, "-o", out)
+    assert first.exit_code == 0 and "replaced" not in first.stdout
+    again = invoke("run", mini, "-o", out)
+    assert again.exit_code == 0, again.output
+    assert f"-> {out} (replaced the earlier results file)" in again.stdout
+
+
+def test_run_never_overwrites_an_input_or_a_foreign_file(tmp_path, use_builder):
+    use_builder(steps=3)
+    traj = tmp_path / "traj.csv"
+    traj.write_text("t,finger_l,finger_r\n0,0,0\n")
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(MINI_SCENARIO.replace("generator: constant\n  duration: 0.1", "file: traj.csv"))
+    for target, why in ((traj, "is an input of the scenario"), (scenario, "is an input of the scenario"),
+                        (tmp_path / "notes.txt", "is not a gfocli results file")):
+        if not target.exists():
+            target.write_text("my notes")
+        before = target.read_bytes()
+        result = invoke("run", scenario, "-o", target)
+        assert result.exit_code == 2, result.output
+        assert f"{target}: {why}" in one_line_error(result) and "refusing to overwrite" in result.stderr
+        assert target.read_bytes() == before
+
+
+def test_two_runs_on_one_file(mini, tmp_path):
+    """The second writer is refused at once; the first one's file is whole."""
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=300, delay=0.01))
+    out = tmp_path / "shared.h5"
+    cmd = [sys.executable, str(driver), "run", str(mini), "-o", str(out), "--flush-every", "5"]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    try:
+        _wait_for_steps(first, out)
+        second = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=60)
+        first_out, first_err = first.communicate(timeout=120)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert second.returncode == 2, second.stderr
+    lines = second.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{out}: another gfo run (process {first.pid}) is writing this file" in lines[0]
+    assert first.returncode == 0, first_err
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        assert rf.complete and rf.steps_done == 300
+
+
+def test_full_disk_saves_what_fits(mini, tmp_path):
+    """A file-size limit (as ``prlimit --fsize``) ends the run with one line saying how many steps were
+    saved, exit 2, and a readable file holding exactly those steps."""
+    import resource
+
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=100_000, delay=0.0))
+    out = tmp_path / "full.h5"
+    limit = 400_000
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    proc = subprocess.run(
+        [sys.executable, str(driver), "run", str(mini), "-o", str(out), "--flush-every", "20"],
+        capture_output=True, text=True, cwd=REPO, timeout=300, preexec_fn=cap,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f"gfo: error: {out}: cannot write the results (File too large); saved ")
+    saved = int(lines[0].split("saved ")[1].split(" of ")[0])
+    assert saved > 0 and saved % 20 == 0 and f"saved {saved} of 100000 steps (partial file)" in lines[0]
+    assert out.stat().st_size <= limit
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        assert rf.steps_done == saved and rf.partial
+        assert np.all(rf.status == Status.OPTIMAL) and np.all(np.isfinite(rf.c))
+    assert not out.with_name("full.h5.lock").exists()
+
+
+def test_report_on_a_truncated_file_exits_2(mini, use_builder, tmp_path):
+    use_builder(steps=30)
+    out = tmp_path / "whole.h5"
+    assert invoke("run", mini, "-o", out).exit_code == 0
+    half = tmp_path / "half.h5"
+    half.write_bytes(out.read_bytes()[: out.stat().st_size // 2])
+    result = invoke("report", half, "--out", tmp_path / "rep")
+    assert result.exit_code == 2
+    assert "half.h5: not a complete HDF5 file (truncated" in one_line_error(result)
+
+
 # -- gfo check feasibility -------------------------------------------------------------------------------
 def test_check_feasible(mini, use_builder):
     use_builder(steps=8)

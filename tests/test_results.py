@@ -293,10 +293,166 @@ def test_helpers() -> None:
 
 def test_overwrite_existing(tmp_path: Path) -> None:
     path = tmp_path / "again.h5"
-    path.write_text("old")
-    write_synthetic(path, steps=2)
+    write_synthetic(path, steps=5)
+    writer = synthetic_writer(path, 2)
+    assert writer.replaced  # an earlier results file is replaced, and says so
+    for k in range(2):
+        writer.write_step(k, 0.01 * k, *synthetic_step(k))
+    writer.close()
     with open_results(path) as r:
-        assert r.steps_done == 2
+        assert r.steps_done == 2 and r.steps_total == 2
+    assert not synthetic_writer(tmp_path / "new.h5", 1).replaced
+
+
+@pytest.mark.parametrize("kind", ["text", "hdf5", "folder"])
+def test_never_overwrites_a_foreign_file(tmp_path: Path, kind: str) -> None:
+    path = tmp_path / "precious.h5"
+    if kind == "text":
+        path.write_text("t,q\n0,1\n")
+    elif kind == "hdf5":
+        with h5py.File(path, "w") as f:
+            f["q"] = np.arange(3.0)
+    else:
+        path.mkdir()
+    before = path.read_bytes() if path.is_file() else None
+    with pytest.raises(ResultsFileError, match=r"precious\.h5: .*(not a gfocli results|not a regular).*refusing"):
+        synthetic_writer(path, 3)
+    if before is not None:
+        assert path.read_bytes() == before
+    assert not (tmp_path / "precious.h5.lock").exists()
+
+
+def test_never_overwrites_an_input(tmp_path: Path) -> None:
+    traj = tmp_path / "traj.h5"
+    write_synthetic(traj, steps=2)  # even a results file, when the run reads it
+    before = traj.read_bytes()
+    with pytest.raises(ResultsFileError, match=r"traj\.h5: is an input of the scenario"):
+        synthetic_writer(traj, 3, inputs=[tmp_path / "x.yaml", tmp_path / "." / "traj.h5"])
+    assert traj.read_bytes() == before
+
+
+def test_second_writer_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "busy.h5"
+    first = synthetic_writer(path, 4)
+    assert (tmp_path / "busy.h5.lock").read_text().strip() == str(os.getpid())
+    # the same process counts as another writer: flock locks belong to the open file
+    with pytest.raises(ResultsFileError, match=rf"busy\.h5: another gfo run \(process {os.getpid()}\) is writing"):
+        synthetic_writer(path, 4)
+    for k in range(4):
+        first.write_step(k, 0.01 * k, *synthetic_step(k))
+    first.close()
+    assert not (tmp_path / "busy.h5.lock").exists()
+    with open_results(path) as r:  # the first writer's file is intact
+        assert r.complete and r.steps_done == 4
+    synthetic_writer(path, 1).close()  # free again once closed
+
+
+def test_second_writer_in_another_process_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "busy.h5"
+    first = synthetic_writer(path, 2)
+    code = f"""
+import sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from pathlib import Path
+from gfocli.exceptions import ResultsFileError
+from test_results import synthetic_writer
+try:
+    synthetic_writer(Path({str(path)!r}), 2)
+except ResultsFileError as err:
+    print(err)
+    sys.exit(7)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    first.close(complete=False)
+    assert proc.returncode == 7, proc.stderr
+    assert f"another gfo run (process {os.getpid()}) is writing" in proc.stdout
+
+
+def test_full_disk_keeps_the_flushed_steps(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A flush the disk has no room for fails before HDF5 writes anything: the file stays as it was at
+    the last flush (the real file-size limit is exercised in test_cli)."""
+    import errno
+
+    path = tmp_path / "full.h5"
+    writer = synthetic_writer(path, 20, flush_every_steps=5)
+    for k in range(12):
+        writer.write_step(k, 0.01 * k, *synthetic_step(k))
+    assert writer.steps_flushed == 10
+
+    def full(fd: int, offset: int, length: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "posix_fallocate", full)
+    with pytest.raises(OSError, match="No space"):
+        for k in range(12, 20):
+            writer.write_step(k, 0.01 * k, *synthetic_step(k))
+    assert writer.abandon() == 10
+    monkeypatch.undo()
+    with open_results(path) as r:
+        assert r.steps_done == 10 and r.partial
+        np.testing.assert_allclose(r.c[9], synthetic_step(9)[1].c)
+    assert not (tmp_path / "full.h5.lock").exists()
+
+
+def test_reserved_space_is_trimmed(tmp_path: Path) -> None:
+    from gfocli.results import hdf5_end
+
+    path = write_synthetic(tmp_path / "trim.h5", steps=30, flush_every_steps=7)
+    assert path.stat().st_size == hdf5_end(path)
+
+
+@pytest.mark.parametrize("cut", [4096, 0.5], ids=["4KiB", "half"])
+def test_truncated_file_is_refused_quickly(run_file: Path, tmp_path: Path, cut: float) -> None:
+    data = run_file.read_bytes()
+    short = tmp_path / "short.h5"
+    short.write_bytes(data[: int(cut if cut > 1 else cut * len(data))])
+    with pytest.raises(ResultsFileError, match=r"short\.h5: not a complete HDF5 file \(truncated: \d+ of "):
+        open_results(short)
+
+
+def _set_attr(path: Path, name: str, value) -> None:
+    with h5py.File(path, "a") as f:
+        f.attrs[name] = value
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda p: _set_attr(p, "steps_done", np.int64(-5)), r"steps_done = -5, expected an integer >= 0"),
+        (lambda p: _set_attr(p, "steps_done", "many"), r"steps_done = 'many', expected an integer"),
+        (lambda p: _set_attr(p, "steps_done", np.int64(11)), r"steps_done = 11 is above steps_total = 10"),
+        (lambda p: _set_attr(p, "steps_total", 2.5), r"steps_total = 2.5, expected an integer"),
+    ],
+    ids=["negative", "string", "above-total", "float-total"],
+)
+def test_corrupt_counts(run_file: Path, edit, message: str) -> None:
+    edit(run_file)
+    with pytest.raises(ResultsFileError, match=message):
+        open_results(run_file)
+
+
+def test_corrupt_status_and_forces(run_file: Path) -> None:
+    with h5py.File(run_file, "a") as f:
+        f["solver/status"][4] = 77
+    with pytest.raises(ResultsFileError, match=r"unknown status code 77 at step 4"):
+        open_results(run_file)
+    with h5py.File(run_file, "a") as f:
+        f["solver/status"][4] = 0
+        f["contact/wrench"][4, 1, 2] = np.nan
+    with pytest.raises(ResultsFileError, match=r"step 4 is marked optimal but its contact/wrench is not finite"):
+        open_results(run_file)
+    with h5py.File(run_file, "a") as f:
+        f["solver/status"][4] = int(Status.NUMERICAL_ERROR)  # not optimal: NaN forces are allowed
+    with open_results(run_file) as r:
+        assert r.steps_done == 10
+
+
+def test_corrupt_group_for_a_dataset(run_file: Path) -> None:
+    with h5py.File(run_file, "a") as f:
+        del f["time"]
+        f.create_group("time")
+    with pytest.raises(ResultsFileError, match=r"not a dataset: time"):
+        open_results(run_file)
 
 
 # -- errors ------------------------------------------------------------------------------------------------
