@@ -78,8 +78,14 @@ def make_builder(scenario: Scenario) -> Builder:
 def solver_settings(scenario: Scenario, **overrides: Any) -> SolverSettings:
     """The scenario's solver settings with the CLI's overrides (None: keep the scenario's value).
 
-    An unset tolerance follows the method in force (``SolverSettings.tolerance``).
+    An unset tolerance follows the method in force (``SolverSettings.tolerance``). Every override goes
+    through the same type and range checks as the scenario's block (SolverError naming the option).
     """
+    from .solvers.settings import FIELDS
+
+    for name, value in overrides.items():
+        if value is not None and name in FIELDS:
+            FIELDS[name].check("--" + name.replace("_", "-"), value)
     return scenario.solver.updated(**overrides)
 
 

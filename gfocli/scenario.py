@@ -787,9 +787,28 @@ def _trajectory(at: _At, base: Path) -> TrajectorySpec:
 
 
 def _solver(at: _At) -> SolverSettings:
-    at.mapping(tuple(SolverSettings.keys()) + tuple(k.replace("_", "-") for k in SolverSettings.keys()))
+    """Each setting typed and range-checked at its own line (:data:`gfocli.solvers.settings.FIELDS`)."""
+    from .solvers.settings import FIELDS
+
+    names = SolverSettings.keys()
+    if not isinstance(at.value, dict):
+        raise at.error(f"expected a mapping of solver settings ({', '.join(names)}), got {_type_name(at.value)}")
+    kwargs: dict[str, Any] = {}
+    for key, item in at.items():
+        name = str(key).replace("-", "_")
+        if name not in names:
+            raise item.error(
+                f"unknown solver setting {key!r}{_closest_hint(name, names)}; valid settings: {', '.join(names)}"
+            )
+        if name in kwargs:
+            raise item.error(f"given twice (as {name!r} and {key!r})")
+        spec = FIELDS.get(name)
+        try:
+            kwargs[name] = spec.check(name, item.value) if spec is not None else item.value
+        except SolverError as err:
+            raise item.error(str(err).split(": ", 1)[-1]) from None
     try:
-        return SolverSettings.from_mapping(dict(at.value))
+        return SolverSettings(**kwargs)
     except (SolverError, TypeError) as err:
         raise at.error(str(err)) from None
 

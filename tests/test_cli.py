@@ -246,7 +246,16 @@ def test_run_bad_solver_setting_exit_2(mini, use_builder):
     mini.write_text(MINI_SCENARIO.replace("step_rule: dikin", "step_rule: dikin\n  tol: -1"))
     result = invoke("run", mini)
     assert result.exit_code == 2
-    assert "tol" in one_line_error(result)
+    assert "mini.yaml:16: solver.tol: expected a finite number > 0" in one_line_error(result)
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "0.5"])
+def test_run_tol_option_is_range_checked(mini, use_builder, value):
+    use_builder(steps=3)
+    result = invoke("run", mini, "--tol", value, "-o", mini.with_name("t.h5"))
+    assert result.exit_code == 2
+    assert "--tol: expected a finite number > 0 and <= 0.01" in one_line_error(result)
+    assert not mini.with_name("t.h5").exists()
 
 
 def test_internal_error_exit_3_and_debug(mini, monkeypatch):

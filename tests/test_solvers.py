@@ -270,3 +270,47 @@ def test_initial_point_flow_reaches_a_strictly_feasible_point_by_itself():
     cost = Cost(infeasible)
     ip = find_initial_point(infeasible, cost, FlowProjector(infeasible, cost), use_margin_fallback=False)
     assert ip.c is None and ip.lambda_min < 0
+
+
+# -- settings: typed and range-checked ---------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"tol": float("inf")}, "tol: expected a finite number > 0"),
+        ({"tol": float("nan")}, "tol: expected a finite number"),
+        ({"tol": 0.5}, "<= 0.01"),
+        ({"warm_start": "false"}, "warm_start: expected true or false, got 'false'"),
+        ({"max_iter": 2.5}, "max_iter: expected an integer >= 1"),
+        ({"max_iter": None}, "max_iter: expected an integer"),
+        ({"method": [1, 2]}, "method: expected one of"),
+        ({"hysteresis": 1.0}, "hysteresis: expected a finite number >= 0 and < 1"),
+    ],
+)
+def test_settings_are_typed_and_range_checked(changes, message):
+    from gfocli.exceptions import SolverError
+    from gfocli.solvers import SolverSettings
+
+    with pytest.raises(SolverError, match=message):
+        SolverSettings(**changes)
+    if None not in changes.values():  # updated() keeps the value of a None (an option not given)
+        with pytest.raises(SolverError, match=message):
+            SolverSettings().updated(**changes)
+
+
+def test_settings_accept_valid_values_and_convert():
+    from gfocli.solvers import SolverSettings
+
+    s = SolverSettings(max_iter=100.0, tol=None, sigma_tau=1, split=None)
+    assert s.max_iter == 100 and isinstance(s.max_iter, int)
+    assert s.sigma_tau == 1.0 and isinstance(s.sigma_tau, float)
+    assert s.tolerance == pytest.approx(1e-6 if s.method == "gradient-flow" else 1e-10)
+
+
+def test_every_setting_is_checked_and_documented():
+    from gfocli.solvers import SolverSettings
+    from gfocli.solvers.settings import FIELDS
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "scenario.md").read_text()
+    for name in SolverSettings.keys():
+        assert name in FIELDS, f"{name} has no type/range in FIELDS"
+        assert f"| `{name}` |" in doc, f"{name} is not in docs/scenario.md's solver table"

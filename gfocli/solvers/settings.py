@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
+
+import numpy as np
 
 from ..exceptions import SolverError
 
@@ -17,6 +20,105 @@ STEP_RULES = ("euler", "dikin")
 DEFAULT_TOL = {"gradient-flow": 1e-6, "newton": 1e-10}
 #: a solve whose line search can no longer decrease Phi (rounding) counts as optimal below this
 ROUNDING_TOL = 1e-7
+
+
+@dataclass(frozen=True)
+class Field:
+    """Type and range of one setting: ``kind`` is ``"choice"``, ``"bool"``, ``"int"`` or ``"float"``;
+    numbers lie in ``[low, high]`` (``low_open``/``high_open``: strict), finite; ``optional``: ``None``
+    (YAML ``null``) is allowed and means "unset"."""
+
+    kind: str
+    choices: tuple[str, ...] = ()
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    optional: bool = False
+
+    def describe(self) -> str:
+        """The expected value, as the error messages and docs say it."""
+        if self.kind == "choice":
+            text = "one of " + ", ".join(self.choices)
+        elif self.kind == "bool":
+            text = "true or false"
+        else:
+            what = "an integer" if self.kind == "int" else "a finite number"
+            bounds = []
+            if self.low is not None:
+                bounds.append(f"{'>' if self.low_open else '>='} {_num(self.low)}")
+            if self.high is not None:
+                bounds.append(f"{'<' if self.high_open else '<='} {_num(self.high)}")
+            text = what + (" " + " and ".join(bounds) if bounds else "")
+        return text + (", or null" if self.optional else "")
+
+    def check(self, name: str, value: Any) -> Any:
+        """The value, converted (an integral float for an integer); SolverError naming ``name``."""
+        if value is None and self.optional:
+            return None
+        bad = SolverError(f"{name}: expected {self.describe()}, got {_shown(value)}")
+        if self.kind == "choice":
+            if not isinstance(value, str) or value not in self.choices:
+                raise bad
+            return value
+        if self.kind == "bool":
+            if not isinstance(value, bool | np.bool_):
+                raise bad
+            return bool(value)
+        if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
+            raise bad
+        if not math.isfinite(float(value)):
+            raise bad
+        if self.kind == "int":
+            if float(value) != math.floor(float(value)):
+                raise bad
+            value = int(value)
+        else:
+            value = float(value)
+        if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
+            raise bad
+        if self.high is not None and (value > self.high or (self.high_open and value == self.high)):
+            raise bad
+        return value
+
+
+def _shown(value: Any) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, bool | int | float):
+        return str(value)
+    if isinstance(value, list | tuple):
+        return f"a list ({list(value)!r:.40})"
+    if isinstance(value, dict):
+        return "a mapping"
+    return f"a {type(value).__name__} ({value!r:.40})"
+
+
+def _num(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e16 else f"{x:g}"
+
+
+#: type and range of every setting (docs/scenario.md lists them); a field not here is not checked
+FIELDS: dict[str, Field] = {
+    "method": Field("choice", METHODS),
+    "step_rule": Field("choice", STEP_RULES),
+    # above 1e-2 the KKT residual says nothing of optimality: a step would be labelled optimal unsolved
+    "tol": Field("float", low=0.0, low_open=True, high=1e-2, optional=True),
+    "max_iter": Field("int", low=1, high=10_000_000),
+    "max_iter_initial": Field("int", low=1, high=10_000_000),
+    "sigma_tau": Field("float", low=0.0, high=1.0, optional=True),
+    "hysteresis": Field("float", low=0.0, high=1.0, high_open=True),
+    "warm_start": Field("bool"),
+    "predictor": Field("bool"),
+    "self_evaluation": Field("bool"),
+    "resolve_violations": Field("bool"),
+    "split": Field("choice", ("weighted", "plain"), optional=True),
+    "workers": Field("int", low=1, high=2),
+    "affine_decomposition": Field("bool"),
+    "dikin_normaliser": Field("choice", ("step", "paper")),
+}
 
 
 @dataclass(frozen=True)
@@ -65,24 +167,11 @@ class SolverSettings:
     dikin_normaliser: str = "step"
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise SolverError(f"unknown solver method {self.method!r}; expected one of {', '.join(METHODS)}")
-        if self.step_rule not in STEP_RULES:
-            raise SolverError(f"unknown step rule {self.step_rule!r}; expected one of {', '.join(STEP_RULES)}")
-        if self.tol is not None and not (self.tol > 0):
-            raise SolverError(f"tol must be > 0, got {self.tol}")
-        if self.max_iter < 1 or self.max_iter_initial < 1:
-            raise SolverError("max_iter and max_iter_initial must be >= 1")
-        if self.sigma_tau is not None and not (0.0 <= self.sigma_tau <= 1.0):
-            raise SolverError(f"sigma_tau must be in [0, 1], got {self.sigma_tau}")
-        if not (0.0 <= self.hysteresis < 1.0):
-            raise SolverError(f"hysteresis must be in [0, 1), got {self.hysteresis}")
-        if self.split not in (None, "weighted", "plain"):
-            raise SolverError(f"split must be 'weighted', 'plain' or absent, got {self.split!r}")
-        if self.dikin_normaliser not in ("step", "paper"):
-            raise SolverError(f"dikin_normaliser must be 'step' or 'paper', got {self.dikin_normaliser!r}")
-        if self.workers not in (1, 2):
-            raise SolverError(f"workers must be 1 or 2, got {self.workers}")
+        # every field typed and range-checked (FIELDS), whoever builds the settings: scenario, CLI, code
+        for f in fields(self):
+            spec = FIELDS.get(f.name)
+            if spec is not None:
+                object.__setattr__(self, f.name, spec.check(f.name, getattr(self, f.name)))
 
     @property
     def tolerance(self) -> float:
@@ -101,7 +190,7 @@ class SolverSettings:
         for key, value in data.items():
             name = str(key).replace("-", "_")
             if name not in known:
-                raise SolverError(f"unknown solver setting {key!r}; expected one of {', '.join(sorted(known))}")
+                raise SolverError(f"unknown solver setting {key!r}; valid settings: {', '.join(cls.keys())}")
             kwargs[name] = value
         return cls(**kwargs)
 
