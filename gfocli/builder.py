@@ -144,7 +144,11 @@ class ProblemBuilder:
         if self.scenario.dt is not None and traj.T > 1:
             if spec.derivatives == "savgol":
                 traj = self._derive(traj)
-            traj = traj.resampled(uniform_times(traj.times[0], traj.times[-1], self.scenario.dt))
+            try:
+                times = uniform_times(traj.times[0], traj.times[-1], self.scenario.dt)
+            except ValueError as err:  # before allocating: dt: 1e-12 would be terabytes
+                raise self.scenario.error("dt", f"{err}; choose a larger dt") from None
+            traj = traj.resampled(times)
         traj = self._derive(traj)
         self._full_trajectory = traj
         if self.scenario.steps is not None:

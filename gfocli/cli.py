@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,11 +47,33 @@ def _one_line(err: BaseException) -> str:
     return text or type(err).__name__
 
 
+def _show_warnings(caught: list[warnings.WarningMessage]) -> None:
+    seen: set[str] = set()
+    for w in caught:
+        text = f"gfo: warning: {w.category.__name__}: {_one_line(w.message)}"  # type: ignore[arg-type]
+        if text not in seen:
+            seen.add(text)
+            click.echo(text, err=True)
+
+
 class _GfoGroup(click.Group):
     """The top-level group: turns errors into one line on stderr and an exit code (once, for every
     subcommand)."""
 
     def invoke(self, ctx: click.Context) -> Any:
+        # Python warnings (numpy, scipy, h5py) are held back: after a bad input the error line says
+        # what is wrong and they are dropped; after a command that went through they are shown once each
+        with warnings.catch_warnings(record=True) as caught:
+            try:
+                result = self._invoke(ctx)
+            except BaseException as err:
+                if isinstance(err, click.exceptions.Exit) and err.exit_code in (EXIT_OK, EXIT_STEPS_FAILED):
+                    _show_warnings(caught)
+                raise
+        _show_warnings(caught)
+        return result
+
+    def _invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
@@ -483,7 +506,12 @@ def report(
     from .report import format_summary, make_report
 
     out = out_dir if out_dir is not None else pipeline.default_report_dir(results[0])
-    made = make_report(list(results), out, labels=list(labels) if labels else None)
+    try:
+        made = make_report(list(results), out, labels=list(labels) if labels else None)
+    except OSError as err:  # a read-only or missing folder, a full disk: the user's to fix
+        raise GfoError(
+            f"{err.filename or out}: cannot write the report: {err.strerror or _one_line(err)}"
+        ) from err
     if cfg.verbosity >= 1:
         for summary in made.summaries:
             click.echo(format_summary(summary))

@@ -25,7 +25,7 @@ from .exceptions import ProblemError, ScenarioError, SolverError
 from .problem import Weights
 from .schedule import Schedule
 from .solvers.settings import SolverSettings
-from .trajectory import DIFF_METHODS, read_csv
+from .trajectory import DIFF_METHODS, MAX_MAGNITUDE, MAX_STEPS, read_csv, step_count_of
 
 Array = NDArray[np.float64]
 
@@ -401,9 +401,18 @@ class _At:
                 raise self.error(f"expected a number, got {self.value!r}") from None
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise self.error(f"expected a number, got {_type_name(v)}")
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:  # an integer beyond the float range
+            raise self.error(f"a {len(str(v))}-digit integer is out of range: |value| must be <= "
+                             f"{MAX_MAGNITUDE:g}") from None
         if math.isnan(v) or (finite and math.isinf(v)):
             raise self.error(f"expected a finite number, got {v}")
+        if math.isfinite(v) and abs(v) > MAX_MAGNITUDE:
+            # beyond it products (m g, J^T c, the cost's squares) overflow; no SI quantity of a grasp is
+            # that large. An unbounded torque limit is .inf.
+            raise self.error(f"{v:g} is out of range: |value| must be <= {MAX_MAGNITUDE:g}"
+                             + (" (.inf for no limit)" if not finite else ""))
         if positive and not v > 0:
             raise self.error(f"must be > 0, got {v:g}")
         if nonneg and not v >= 0:
@@ -468,6 +477,13 @@ TOP_KEYS = (
 
 
 def _parse(text: str, path: Path) -> Scenario:
+    try:
+        return _parse_tree(text, path)
+    except RecursionError:
+        raise ScenarioError(str(path), "", "the YAML is nested too deeply") from None
+
+
+def _parse_tree(text: str, path: Path) -> Scenario:
     file = str(path)
     try:
         data = yaml.load(text, Loader=_LineLoader)  # noqa: S506 -- a SafeLoader subclass
@@ -782,6 +798,11 @@ def _trajectory(at: _At, base: Path) -> TrajectorySpec:
             q.append((_At(item.file, item.key, str(pattern), item.line, {}).regex(), item.number()))
     duration = at.get("duration").number(nonneg=True) if at.has("duration") else 0.0
     dt = at.get("dt").number(positive=True) if at.has("dt") else 0.01
+    if step_count_of(duration, dt) > MAX_STEPS:
+        raise (at.get("dt") if at.has("dt") else at).error(
+            f"duration {duration:g} s at dt = {dt:g} s is {step_count_of(duration, dt):.3g} steps; at most "
+            f"{MAX_STEPS} are allowed"
+        )
     return TrajectorySpec(generator=generator, q=tuple(q), duration=duration, dt=dt,
                           derivatives=derivatives, window=window, order=order)
 

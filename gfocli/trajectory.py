@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import difflib
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -33,6 +34,12 @@ Array = NDArray[np.float64]
 POSITION_COLUMNS = ("object_x", "object_y", "object_z")
 QUATERNION_COLUMNS = ("object_qx", "object_qy", "object_qz", "object_qw")
 DIFF_METHODS = ("spline", "savgol")
+#: largest magnitude of any number read from a scenario or its files: beyond it products overflow (and
+#: no SI quantity of a grasp is that large)
+MAX_MAGNITUDE = 1e12
+#: most time steps a trajectory may have (checked before anything is allocated): 2e6 steps is more than
+#: half an hour at 1 kHz
+MAX_STEPS = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -194,10 +201,16 @@ def read_csv(path: str | Path) -> tuple[list[str], Array, list[int]]:
     """
     p = str(path)
     try:
-        with open(path, newline="") as fh:
+        with open(path, newline="", encoding="utf-8") as fh:
             raw = [(k + 1, row) for k, row in enumerate(csv.reader(fh))]
     except OSError as err:
         raise ScenarioError(p, "", f"cannot read the file: {err.strerror or err}") from err
+    except UnicodeDecodeError as err:
+        raise ScenarioError(
+            p, "", f"not a UTF-8 text CSV file (byte {err.start}: {err.reason}); binary or UTF-16 data?"
+        ) from None
+    except csv.Error as err:
+        raise ScenarioError(p, "", f"not a text CSV file: {err}") from None
     rows = [(k, r) for k, r in raw if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
     if not rows:
         raise ScenarioError(p, "", "the CSV file is empty: expected a header row")
@@ -214,7 +227,10 @@ def read_csv(path: str | Path) -> tuple[list[str], Array, list[int]]:
             try:
                 data[i, j] = float(cell)
             except ValueError:
-                raise ScenarioError(p, header[j], f"not a number: {cell.strip()!r}", k) from None
+                raise ScenarioError(p, header[j], f"not a number: {cell.strip()[:40]!r}", k) from None
+            if abs(data[i, j]) > MAX_MAGNITUDE and np.isfinite(data[i, j]):
+                raise ScenarioError(p, header[j], f"{cell.strip()} is out of range: |value| must be <= "
+                                    f"{MAX_MAGNITUDE:g}", k)
         lines.append(k)
     if data.shape[0] == 0:
         raise ScenarioError(p, "", "the CSV file has a header but no data rows", rows[0][0])
@@ -313,11 +329,18 @@ def load_hdf5(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
         for name in ("time", "q", "joint_names"):
             if name not in fh:
                 raise ScenarioError(p, name, "missing dataset" + _closest(name, list(fh.keys())))
+        numeric = ("time", "q", "qd", "qdd", "object_position", "object_quaternion")
+        for name in ("joint_names", *numeric):
+            if name in fh and not isinstance(fh[name], h5py.Dataset):
+                raise ScenarioError(p, name, f"expected a dataset, got a {type(fh[name]).__name__.lower()}")
+            if name in fh and name != "joint_names" and fh[name].dtype.kind not in "iuf":
+                raise ScenarioError(p, name, f"expected numbers, got data of type {fh[name].dtype}")
+            if name in fh and fh[name].size > MAX_STEPS * 1000:
+                raise ScenarioError(p, name, f"too large ({fh[name].size} values)")
         times = np.asarray(fh["time"][()], dtype=float).reshape(-1)
         raw_names = np.asarray(fh["joint_names"][()]).ravel()
-        names = [n.decode() if isinstance(n, bytes) else str(n) for n in raw_names]
-        raw = {k: np.asarray(fh[k][()], dtype=float) for k in ("q", "qd", "qdd", "object_position",
-                                                                "object_quaternion") if k in fh}
+        names = [n.decode(errors="replace") if isinstance(n, bytes) else str(n) for n in raw_names]
+        raw = {k: np.asarray(fh[k][()], dtype=float) for k in numeric[1:] if k in fh}
     check_times(p, times, "time")
     T = times.size
     for k, a in raw.items():
@@ -327,6 +350,10 @@ def load_hdf5(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
         bad = np.argwhere(~np.isfinite(a))
         if bad.size:
             raise ScenarioError(p, k, f"non-finite value at row {int(bad[0][0])}")
+        bad = np.argwhere(np.abs(a) > MAX_MAGNITUDE)
+        if bad.size:
+            raise ScenarioError(p, k, f"value out of range at row {int(bad[0][0])}: |value| must be <= "
+                                f"{MAX_MAGNITUDE:g}")
     known = set(joint_names)
     extra = [n for n in names if n not in known]
     if extra:
@@ -361,8 +388,16 @@ def load(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
     return load_csv(p, joint_names)
 
 
+def step_count_of(span: float, dt: float) -> float:
+    """Samples of ``t0, t0 + dt, ...`` over ``span`` [s], as a float (it may be huge: check it against
+    :data:`MAX_STEPS` before allocating)."""
+    return math.floor(span / dt + 1e-9) + 1.0 if span / dt < 1e300 else math.inf
+
+
 def constant(joint_names: Sequence[str], q: Array, duration: float, dt: float) -> Trajectory:
     """A constant configuration held for ``duration`` [s], sampled every ``dt`` [s]."""
+    if step_count_of(duration, dt) > MAX_STEPS:
+        raise ValueError(f"{duration:g} s at dt = {dt:g} s is more than {MAX_STEPS} steps")
     T = int(np.floor(duration / dt + 1e-9)) + 1
     times = np.asarray(dt * np.arange(T), dtype=float)
     qq = np.broadcast_to(np.asarray(q, dtype=float), (T, len(joint_names))).copy()
@@ -371,5 +406,7 @@ def constant(joint_names: Sequence[str], q: Array, duration: float, dt: float) -
 
 def uniform_times(t0: float, t1: float, dt: float) -> Array:
     """``t0, t0 + dt, ...`` up to ``t1`` (included within rounding)."""
+    if step_count_of(t1 - t0, dt) > MAX_STEPS:
+        raise ValueError(f"{t1 - t0:g} s at dt = {dt:g} s is more than {MAX_STEPS} steps")
     T = int(np.floor((t1 - t0) / dt + 1e-9)) + 1
     return np.asarray(t0 + dt * np.arange(T), dtype=float)

@@ -320,3 +320,11 @@ def test_wrench_table_gives_h_e(tmp_path):
     b = ProblemBuilder(Scenario.load(path))
     np.testing.assert_allclose(b.h_e[:, 2], 1 + 20 * b.times, atol=1e-12)
     np.testing.assert_allclose(b.problem(5).h_e, [0, 0, 2, 0, 0, 0.005], atol=1e-12)
+
+
+def test_resampling_step_is_bounded_before_allocating(tmp_path):
+    text = BASE_YAML.replace("solver:\n", "dt: 1.0e-12\nsolver:\n", 1)
+    path = write_tiny_hand(tmp_path, text)
+    with pytest.raises(ScenarioError, match=r"more than 2000000 steps; choose a larger dt") as info:
+        ProblemBuilder(Scenario.load(path))
+    assert info.value.key == "dt" and info.value.line == _line_of(text, "dt: 1.0e-12")

@@ -542,6 +542,62 @@ def test_report_on_a_truncated_file_exits_2(mini, use_builder, tmp_path):
     assert "half.h5: not a complete HDF5 file (truncated" in one_line_error(result)
 
 
+def test_report_unwritable_folder_and_corrupt_count_exit_2(mini, use_builder, tmp_path, monkeypatch):
+    use_builder(steps=3)
+    out = tmp_path / "r.h5"
+    assert invoke("run", mini, "-o", out).exit_code == 0
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    result = invoke("report", out, "--out", blocker / "sub")
+    assert result.exit_code == 2
+    assert "cannot write the report" in one_line_error(result)
+
+    import gfocli.report as report_pkg
+
+    def read_only(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(tmp_path / "ro" / "report.html"))
+
+    monkeypatch.setattr(report_pkg, "make_report", read_only)
+    result = invoke("report", out, "--out", tmp_path / "ro")
+    assert result.exit_code == 2
+    assert "ro/report.html: cannot write the report: Permission denied" in one_line_error(result)
+
+    with h5py.File(out, "a") as f:
+        f.attrs["steps_done"] = "many"
+    result = invoke("report", out, "--out", tmp_path / "rep")
+    assert result.exit_code == 2
+    assert "steps_done = 'many', expected an integer >= 0" in one_line_error(result)
+
+
+def test_warnings_never_follow_a_bad_input(mini, use_builder, monkeypatch):
+    import warnings
+
+    from gfocli.exceptions import ScenarioError
+
+    def warn_then_fail(path):
+        warnings.warn("overflow encountered in multiply", RuntimeWarning, stacklevel=1)
+        raise ScenarioError(str(path), "object.mass", "out of range", 3)
+
+    monkeypatch.setattr(pipeline, "load_scenario", warn_then_fail)
+    result = invoke("run", mini)
+    assert result.exit_code == 2
+    assert "object.mass: out of range" in one_line_error(result)  # the only line: no warning
+
+    monkeypatch.undo()
+    use_builder(steps=2)
+    real_run = pipeline.run
+
+    def warn_twice(*args, **kwargs):
+        for _ in range(2):
+            warnings.warn("something odd", UserWarning, stacklevel=1)
+        return real_run(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "run", warn_twice)
+    result = invoke("run", mini)
+    assert result.exit_code == 0
+    assert result.stderr.strip().splitlines() == ["gfo: warning: UserWarning: something odd"]
+
+
 # -- gfo check feasibility -------------------------------------------------------------------------------
 def test_check_feasible(mini, use_builder):
     use_builder(steps=8)

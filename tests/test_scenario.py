@@ -427,3 +427,73 @@ def test_bad_trajectory_gives_one_line_error(tmp_path, csv_text, inner_key, inne
         ProblemBuilder(Scenario.load(path))
     _check_error(info.value, path, "trajectory.file", _line_of(BASE_YAML, "file: traj.csv"), part)
     assert re.search(rf"traj\.csv:{inner_line}: {re.escape(inner_key)}: ", str(info.value)), str(info.value)
+
+
+# -- bad input is one line, never an internal error (the fuzzer's findings) --------------------------------
+def test_binary_and_utf16_csv_are_scenario_errors(tmp_path):
+    from gfocli.builder import ProblemBuilder
+
+    path = write_tiny_hand(tmp_path)
+    good = (tmp_path / "traj.csv").read_text()
+    for data, part in ((bytes(range(256)) * 4, "not a UTF-8 text CSV file"),
+                       (good.encode("utf-16"), "not a UTF-8 text CSV file"),
+                       (b"t,a\n0,\x001\n", "not a number")):
+        (tmp_path / "traj.csv").write_bytes(data)
+        with pytest.raises(ScenarioError, match=part) as info:
+            ProblemBuilder(Scenario.load(path))
+        _check_error(info.value, path, "trajectory.file", _line_of(BASE_YAML, "file: traj.csv"), part)
+
+
+@pytest.mark.parametrize("bad", ["strings", "group", "huge"])
+def test_bad_hdf5_trajectory_datasets(tmp_path, bad):
+    import h5py
+
+    p = tmp_path / "t.h5"
+    with h5py.File(p, "w") as fh:
+        fh["time"] = np.array(["0", "1"], dtype=h5py.string_dtype()) if bad == "strings" else np.arange(2.0)
+        if bad == "group":
+            fh.create_group("q")
+        else:
+            fh["q"] = np.array([[0.0, 1e300], [0.0, 0.0]]) if bad == "huge" else np.zeros((2, 2))
+        fh["joint_names"] = np.array([b"x", b"y"])
+    part = {"strings": "time: expected numbers", "group": "q: expected a dataset, got a group",
+            "huge": "q: value out of range at row 0"}[bad]
+    with pytest.raises(ScenarioError, match=part):
+        load_hdf5(p, ("x", "y"))
+
+
+NUMBER_CASES = [
+    ("  mass: 0.2", "  mass: 1.0e308", "object.mass", "mass: 1.0e308", "out of range: |value| must be <= 1e+12"),
+    ("  com: [0.0, 0.0, 0.01]", "  com: [0.0, 0.0, 1.0e308]", "object.com", "com:", "out of range"),
+    ("    mu: 0.6\n    normal: {point: [0, 0, 0]}\n  - name: b", "    mu: 1.0e308\n    normal: {point: [0, 0, 0]}\n  - name: b",
+     "contacts[0].mu", "mu: 1.0e308", "out of range"),
+    ('    "a_.*": 1.5', '    "a_.*": 1.0e308', "torque_limits.joints['a_.*']", '"a_.*"', ".inf for no limit"),
+    ("weights:\n", "wrench: {gravity: [0, 0, -1.0e308]}\nweights:\n", "wrench.gravity", "gravity", "out of range"),
+    ("  mass: 0.2", "  mass: 1" + "0" * 400, "object.mass", "mass: 1", "a 401-digit integer is out of range"),
+    ("trajectory:\n  file: traj.csv\n", "trajectory:\n  generator: constant\n  duration: 1\n  dt: 1.0e-12\n",
+     "trajectory.dt", "dt: 1.0e-12", "at most 2000000"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "key", "marker", "part"), NUMBER_CASES, ids=[c[2] for c in NUMBER_CASES])
+def test_absurd_numbers_are_refused_at_load(tmp_path, old, new, key, marker, part):
+    assert old in BASE_YAML
+    text = BASE_YAML.replace(old, new, 1)
+    path = write_tiny_hand(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        Scenario.load(path)
+    _check_error(info.value, path, key, _line_of(text, marker), part)
+
+
+def test_deep_nesting_is_a_scenario_error(tmp_path):
+    path = tmp_path / "deep.yaml"
+    path.write_text("name: x\nrobot: " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ScenarioError, match="nested too deeply"):
+        Scenario.load(path)
+
+
+def test_csv_values_out_of_range(tmp_path):
+    p = tmp_path / "t.csv"
+    p.write_text("t,a\n0,1\n1,1e308\n")
+    with pytest.raises(ScenarioError, match=r"t\.csv:3: a: 1e308 is out of range"):
+        load_csv(p, ("a",))
