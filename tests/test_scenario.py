@@ -465,8 +465,8 @@ def test_bad_hdf5_trajectory_datasets(tmp_path, bad):
 NUMBER_CASES = [
     ("  mass: 0.2", "  mass: 1.0e308", "object.mass", "mass: 1.0e308", "out of range: |value| must be <= 1e+12"),
     ("  com: [0.0, 0.0, 0.01]", "  com: [0.0, 0.0, 1.0e308]", "object.com", "com:", "out of range"),
-    ("    mu: 0.6\n    normal: {point: [0, 0, 0]}\n  - name: b", "    mu: 1.0e308\n    normal: {point: [0, 0, 0]}\n  - name: b",
-     "contacts[0].mu", "mu: 1.0e308", "out of range"),
+    ("    mu: 0.6\n    normal: {point: [0, 0, 0]}\n  - name: b",
+     "    mu: 1.0e308\n    normal: {point: [0, 0, 0]}\n  - name: b", "contacts[0].mu", "mu: 1.0e308", "out of range"),
     ('    "a_.*": 1.5', '    "a_.*": 1.0e308', "torque_limits.joints['a_.*']", '"a_.*"', ".inf for no limit"),
     ("weights:\n", "wrench: {gravity: [0, 0, -1.0e308]}\nweights:\n", "wrench.gravity", "gravity", "out of range"),
     ("  mass: 0.2", "  mass: 1" + "0" * 400, "object.mass", "mass: 1", "a 401-digit integer is out of range"),
