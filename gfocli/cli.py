@@ -8,8 +8,12 @@ Exit codes: 0 success; 1 some step infeasible or not converged (``run``) or not 
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +51,30 @@ def _one_line(err: BaseException) -> str:
     return text or type(err).__name__
 
 
+@contextmanager
+def _interrupt_once() -> Iterator[None]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt (exit 130) once; after that, or after a run that was
+    interrupted, further signals are ignored: a double Ctrl-C still exits 130 with the file saved."""
+    pipeline.Interrupts.seen = False
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        if pipeline.Interrupts.seen:
+            return
+        pipeline.Interrupts.seen = True
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    old = {s: signal.signal(s, handler) for s in pipeline.Interrupts.SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            if signal.getsignal(s) is handler:
+                signal.signal(s, h)
+
+
 def _show_warnings(caught: list[warnings.WarningMessage]) -> None:
     seen: set[str] = set()
     for w in caught:
@@ -63,12 +91,14 @@ class _GfoGroup(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         # Python warnings (numpy, scipy, h5py) are held back: after a bad input the error line says
         # what is wrong and they are dropped; after a command that went through they are shown once each
-        with warnings.catch_warnings(record=True) as caught:
+        with warnings.catch_warnings(record=True) as caught, _interrupt_once():
             try:
                 result = self._invoke(ctx)
             except BaseException as err:
                 if isinstance(err, click.exceptions.Exit) and err.exit_code in (EXIT_OK, EXIT_STEPS_FAILED):
                     _show_warnings(caught)
+                if isinstance(err, click.exceptions.Exit) and err.exit_code == EXIT_INTERRUPTED:
+                    pipeline.ignore_interrupts()  # exit 130, whatever signal comes next
                 raise
         _show_warnings(caught)
         return result
@@ -84,6 +114,7 @@ class _GfoGroup(click.Group):
             click.echo(f"gfo: error: {_one_line(err)}", err=True)
             ctx.exit(EXIT_BAD_INPUT)
         except KeyboardInterrupt:
+            pipeline.ignore_interrupts()
             if _config(ctx).debug or ctx.params.get("debug"):
                 raise
             click.echo("gfo: interrupted", err=True)

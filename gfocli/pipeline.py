@@ -152,24 +152,26 @@ class Interrupts:
 
     def __init__(self) -> None:
         self.pending: int | None = None
+        self.fired = False
         self._depth = 0
         self._old: dict[int, Any] = {}
 
+    #: set once any Interrupts block has been interrupted in this process (the CLI's own handler reads it)
+    seen = False
+
     def _handler(self, signum: int, frame: FrameType | None) -> None:
+        if self.fired:
+            return  # a second Ctrl-C must not cut short the saving of what the first one stopped
         if self._depth:
             self.pending = signum
         else:
+            self.fired = Interrupts.seen = True
             raise KeyboardInterrupt(f"signal {signum}")
 
     def __enter__(self) -> Interrupts:
         if threading.current_thread() is threading.main_thread():
             self._old = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
         return self
-
-    def __exit__(self, *exc: object) -> None:
-        for s, handler in self._old.items():
-            signal.signal(s, handler)
-        self._old = {}
 
     @contextmanager
     def deferred(self, raise_pending: bool = True) -> Iterator[None]:
@@ -181,7 +183,24 @@ class Interrupts:
             self._depth -= 1
         if self._depth == 0 and self.pending is not None and raise_pending:
             signum, self.pending = self.pending, None
+            self.fired = Interrupts.seen = True
             raise KeyboardInterrupt(f"signal {signum}")
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pending is not None:
+            Interrupts.seen = True
+        for s, handler in self._old.items():
+            signal.signal(s, handler)
+        self._old = {}
+
+
+def ignore_interrupts() -> None:
+    """SIGINT and SIGTERM ignored from now on (main thread only), for a process on its way out after an
+    interruption: a second signal must not kill it (Python resets its own handlers to the default at
+    exit, which a late second Ctrl-C would die of, rc -2); the exit code stays 130."""
+    if threading.current_thread() is threading.main_thread():
+        for s in Interrupts.SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
 
 
 # -- gfo run ---------------------------------------------------------------------------------------------

@@ -319,7 +319,8 @@ class ResultsWriter:
 
     Use it as a context manager: leaving the block normally closes the file as complete (when every step
     was written); leaving it by an exception (KeyboardInterrupt from SIGINT, or SIGTERM, which the block
-    turns into ``SystemExit(143)`` when no other handler is installed) closes it as partial with every
+    turns into ``SystemExit(130)``, gfocli's one exit code of an interruption, when no other handler is
+    installed) closes it as partial with every
     completed step. A process killed outright (SIGKILL) leaves the steps of the last flush.
     """
 
@@ -679,7 +680,7 @@ def _trim(path: Path) -> None:
 
 
 def _sigterm_to_exit(signum: int, frame: FrameType | None) -> None:
-    raise SystemExit(128 + signum)
+    raise SystemExit(130)  # what gfo exits with when interrupted, by SIGINT or SIGTERM alike
 
 
 def _same_weights(a: Weights, b: Weights) -> bool:

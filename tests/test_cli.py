@@ -598,6 +598,51 @@ def test_warnings_never_follow_a_bad_input(mini, use_builder, monkeypatch):
     assert result.stderr.strip().splitlines() == ["gfo: warning: UserWarning: something odd"]
 
 
+@pytest.mark.parametrize("gap", [0.0, 0.05], ids=["at-once", "50ms"])
+def test_double_ctrl_c_still_exits_130(mini, tmp_path, gap):
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=100_000, delay=0.002))
+    out = tmp_path / "twice.h5"
+    proc = subprocess.Popen(
+        [sys.executable, str(driver), "run", str(mini), "-o", str(out), "--flush-every", "5"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+    )
+    try:
+        _wait_for_steps(proc, out)
+        proc.send_signal(signal.SIGINT)
+        time.sleep(gap)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        assert rf.partial and f"saved {rf.steps_done} of 100000 steps" in stderr
+
+
+def test_after_an_interruption_further_signals_are_ignored(mini, monkeypatch):
+    """The CLI's exit path after an interruption ignores SIGINT/SIGTERM: a late second Ctrl-C while the
+    process winds down cannot kill it (Python would otherwise die of it with rc -2)."""
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pipeline, "load_scenario", interrupted)
+    try:
+        result = invoke("run", mini)
+        assert result.exit_code == 130 and "gfo: interrupted" in result.stderr
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
+
+
 # -- gfo check feasibility -------------------------------------------------------------------------------
 def test_check_feasible(mini, use_builder):
     use_builder(steps=8)
