@@ -45,12 +45,12 @@ def load_robot(scenario: Scenario) -> RobotModel:
     spec = scenario.robot
     try:
         if spec.example_robot_data is not None:
-            return RobotModel.from_example_robot_data(spec.example_robot_data)
+            return RobotModel.from_example_robot_data(spec.example_robot_data, couplings=spec.couplings)
         assert spec.urdf is not None  # the scenario gives exactly one of urdf / example_robot_data
         return RobotModel.from_urdf(spec.urdf, package_dirs=spec.package_dirs, couplings=spec.couplings)
     except RobotModelError as err:
         key = "robot.example_robot_data" if spec.example_robot_data is not None else "robot.urdf"
-        if spec.couplings and "coupl" in str(err):
+        if spec.couplings and "coupl" in str(err).replace("robot.couplings", ""):
             key = "robot.couplings"
         raise scenario.error(key, str(err)) from None
 

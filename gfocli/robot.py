@@ -53,6 +53,28 @@ def _suggest(name: str, candidates: Iterable[str], n: int = 3) -> str:
     return f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
 
 
+def _suggest_stem(name: str, stems: Iterable[str], n: int = 5) -> str:
+    """The robot names that contain ``name`` (``g1`` -> ``g1_29dof_rev_1_0``, ...), shortest first; else
+    the closest spellings."""
+    key = name.lower()
+    containing = sorted((s for s in stems if key and key in s.lower()), key=lambda s: (len(s), s))
+    if not containing:
+        return _suggest(name, sorted(stems))
+    shown = ", ".join(repr(c) for c in containing[:n])
+    more = f" and {len(containing) - n} more" if len(containing) > n else ""
+    return f" (did you mean {shown}{more}?)"
+
+
+def _likely_master(dependent: str, master: str, movable: Sequence[str]) -> list[str]:
+    """The joint a broken ``<mimic>`` tag probably meant: one ending with the name it gives and sharing
+    the most of the dependent joint's prefix (``Right_index_q2`` -> ``index_q1``: ``Right_index_q1``),
+    else the closest spelling."""
+    ending = [m for m in movable if m.endswith(master) and m != dependent]
+    if ending:
+        return [max(ending, key=lambda m: (len(os.path.commonprefix([m, dependent])), -len(m)))]
+    return difflib.get_close_matches(master, list(movable), n=1, cutoff=0.5)
+
+
 def _skew(v: Array) -> Array:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -195,7 +217,7 @@ class RobotModel:
         cls,
         path: str | os.PathLike[str],
         package_dirs: Sequence[str | os.PathLike[str]] = (),
-        couplings: Mapping[str, tuple[str, float, float]] | None = None,
+        couplings: Mapping[str, tuple[str, float, float] | None] | None = None,
     ) -> RobotModel:
         """Load a URDF (model only, no geometry).
 
@@ -204,7 +226,9 @@ class RobotModel:
             package_dirs: folders that hold ``package://`` packages; the URDF's own folder and its
                 parents are searched too.
             couplings: dependent joint -> (independent joint, multiplier [-], offset [rad or m]), in
-                addition to the URDF ``<mimic>`` tags (a coupling given here wins over a tag).
+                addition to the URDF ``<mimic>`` tags; a coupling given here replaces the joint's tag, and
+                ``None`` drops the tag (the joint becomes independent). Every broken tag (naming a joint
+                that does not exist or is fixed) not replaced or dropped is listed in one error.
         """
         path = Path(path)
         try:
@@ -219,19 +243,27 @@ class RobotModel:
             raise RobotModelError(f"{path}: not a URDF (root element <{root.tag}>, expected <robot>)")
         urdf_joints = {j.name: j for j in (_UrdfJoint(e) for e in root.findall("joint"))}
 
+        given = dict(couplings or {})
         mimics: dict[str, tuple[str, float, float]] = {}
+        broken: list[str] = []
+        movable = [n for n, u in urdf_joints.items() if u.type != "fixed"]
         for j in urdf_joints.values():
-            if j.mimic is None:
+            if j.mimic is None or j.name in given:  # a coupling given for the joint replaces its tag
                 continue
             master = j.mimic[0]
             if master not in urdf_joints or urdf_joints[master].type == "fixed":
-                movable = [n for n, u in urdf_joints.items() if u.type != "fixed"]
-                what = "is a fixed joint" if master in urdf_joints else "does not exist"
-                raise RobotModelError(
-                    f"{path}: joint {j.name!r} mimics joint {master!r}, which {what}{_suggest(master, movable)}"
-                )
+                what = "a fixed joint" if master in urdf_joints else "no such joint"
+                hint = _likely_master(j.name, master, movable)
+                broken.append(f"{j.name!r} -> {master!r} ({what}" + (f"; did you mean {hint[0]!r}?)" if hint else ")"))
+                continue
             mimics[j.name] = j.mimic
-        mimics.update(couplings or {})
+        if broken:
+            raise RobotModelError(
+                f"{path}: {len(broken)} <mimic> tag{'s' if len(broken) > 1 else ''} name joints that are not "
+                f"movable joints of the model: {', '.join(broken)}; override or drop them with robot.couplings "
+                "(docs/scenario.md, 'Broken <mimic> tags')"
+            )
+        mimics.update({dep: c for dep, c in given.items() if c is not None})
 
         try:
             model = pin.buildModelFromXML(text)
@@ -241,8 +273,11 @@ class RobotModel:
         return cls(model, urdf_joints, mimics, path, dirs)
 
     @classmethod
-    def from_example_robot_data(cls, name: str) -> RobotModel:
-        """Load a robot of example-robot-data by loader name (``"allegro_right_hand"``, ``"panda"``...)."""
+    def from_example_robot_data(
+        cls, name: str, couplings: Mapping[str, tuple[str, float, float] | None] | None = None
+    ) -> RobotModel:
+        """Load a robot of example-robot-data by loader name (``"allegro_right_hand"``, ``"panda"``...);
+        ``couplings`` as in :meth:`from_urdf` (to repair a URDF's broken ``<mimic>`` tags)."""
         robots = example_robot_data_dir()
         if name in EXAMPLE_ROBOT_DATA_ALIASES:
             package, sub = EXAMPLE_ROBOT_DATA_ALIASES[name]
@@ -251,9 +286,9 @@ class RobotModel:
             found = sorted(robots.glob(f"*/*/{name}.urdf"))
             if not found:
                 stems = {p.stem for p in robots.glob("*/*/*.urdf")} | set(EXAMPLE_ROBOT_DATA_ALIASES)
-                raise RobotModelError(f"example-robot-data has no robot {name!r}{_suggest(name, sorted(stems))}")
+                raise RobotModelError(f"example-robot-data has no robot {name!r}{_suggest_stem(name, stems)}")
             urdf = found[0]
-        return cls.from_urdf(urdf, package_dirs=(robots,))
+        return cls.from_urdf(urdf, package_dirs=(robots,), couplings=couplings)
 
     # ------------------------------------------------------------------ queries
     def frame_names(self) -> tuple[str, ...]:

@@ -48,13 +48,13 @@ class RobotSpec:
         example_robot_data: robot name in example-robot-data, or None.
         package_dirs: folders searched for ``package://`` meshes.
         couplings: dependent joint -> (independent joint, multiplier [-], offset [rad or m]), on top of
-            the URDF's mimic joints.
+            the URDF's mimic joints, replacing the joint's tag; ``None`` drops the joint's tag.
     """
 
     urdf: Path | None = None
     example_robot_data: str | None = None
     package_dirs: tuple[Path, ...] = ()
-    couplings: Mapping[str, tuple[str, float, float]] = field(default_factory=dict)
+    couplings: Mapping[str, tuple[str, float, float] | None] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -535,28 +535,30 @@ def _robot(at: _At, base: Path) -> RobotSpec:
     at.mapping(("urdf", "example_robot_data", "package_dirs", "couplings"))
     if at.has("urdf") == at.has("example_robot_data"):
         raise at.error("give exactly one of 'urdf' or 'example_robot_data'")
-    if at.has("example_robot_data"):
-        for k in ("package_dirs", "couplings"):
-            if at.has(k):
-                raise at.get(k).error("only with 'urdf'")
-        return RobotSpec(example_robot_data=at.get("example_robot_data").string())
-    urdf = at.get("urdf").path(base)
-    dirs: tuple[Path, ...] = ()
-    if at.has("package_dirs"):
-        pd = at.get("package_dirs")
-        items = [pd] if isinstance(pd.value, str) else pd.sequence()
-        dirs = tuple(item.path(base, "dir") for item in items)
-    couplings: dict[str, tuple[str, float, float]] = {}
+    couplings: dict[str, tuple[str, float, float] | None] = {}
     if at.has("couplings"):
         cp = at.get("couplings")
         cp.mapping(tuple(str(k) for k in (cp.value or {})) if isinstance(cp.value, dict) else ())
         for name, item in cp.items():
+            if item.value is None:  # drop the URDF's <mimic> tag: the joint becomes independent
+                couplings[str(name)] = None
+                continue
             item.mapping(("joint", "multiplier", "offset"), required=("joint",))
             couplings[str(name)] = (
                 item.get("joint").string(),
                 item.get("multiplier").number() if item.has("multiplier") else 1.0,
                 item.get("offset").number() if item.has("offset") else 0.0,
             )
+    if at.has("example_robot_data"):
+        if at.has("package_dirs"):
+            raise at.get("package_dirs").error("only with 'urdf'")
+        return RobotSpec(example_robot_data=at.get("example_robot_data").string(), couplings=couplings)
+    urdf = at.get("urdf").path(base)
+    dirs: tuple[Path, ...] = ()
+    if at.has("package_dirs"):
+        pd = at.get("package_dirs")
+        items = [pd] if isinstance(pd.value, str) else pd.sequence()
+        dirs = tuple(item.path(base, "dir") for item in items)
     return RobotSpec(urdf=urdf, package_dirs=dirs, couplings=couplings)
 
 

@@ -328,3 +328,34 @@ def test_resampling_step_is_bounded_before_allocating(tmp_path):
     with pytest.raises(ScenarioError, match=r"more than 2000000 steps; choose a larger dt") as info:
         ProblemBuilder(Scenario.load(path))
     assert info.value.key == "dt" and info.value.line == _line_of(text, "dt: 1.0e-12")
+
+
+def test_alex_psyonic_scenario_runs_without_editing_the_urdf():
+    """example-robot-data's alex_psyonic_hands has broken <mimic> tags; the shipped scenario repairs them
+    with robot.couplings: its problems build, and its pinch is strictly feasible."""
+    sc = Scenario.load(SCENARIOS / "alex-psyonic-pinch.yaml")
+    assert sc.robot.example_robot_data == "alex_psyonic_hands" and len(sc.robot.couplings) == 8
+    b = ProblemBuilder(sc)
+    assert b.steps == 21 and b.contact_set.n == 3
+    assert set(b.joint_names) == {"Right_index_q1", "Right_middle_q1", "Right_thumb_q1", "Right_thumb_q2"}
+    p = b.problem(0)
+    assert grasp_rank(p.G) == 6
+    assert strict_feasibility(p) > 0.05
+    # the load is the 40 g ball's weight
+    np.testing.assert_allclose(np.linalg.norm(p.h_e[:3]), 0.04 * 9.81, rtol=1e-9)
+
+
+def test_couplings_with_example_robot_data_and_dropped_tags():
+    text = (SCENARIOS / "alex-psyonic-pinch.yaml").read_text()
+    sc = Scenario.from_text(text.replace(
+        "    Right_pinky_q2: {joint: Right_pinky_q1, multiplier: 1.05851325, offset: 0.72349796}",
+        "    Right_pinky_q2: null"), SCENARIOS / "x.yaml")
+    assert sc.robot.couplings["Right_pinky_q2"] is None
+    b = ProblemBuilder(sc)
+    assert "Right_pinky_q2" in b.robot.joint_names  # its broken tag dropped: an independent joint
+    broken = Scenario.from_text(text.replace(
+        "    Right_pinky_q2: {joint: Right_pinky_q1, multiplier: 1.05851325, offset: 0.72349796}\n", ""),
+        SCENARIOS / "x.yaml")
+    with pytest.raises(ScenarioError, match=r"robot\.example_robot_data: .*1 <mimic> tag name joints .*"
+                       r"'Right_pinky_q2' -> 'pinky_q1'"):
+        ProblemBuilder(broken)

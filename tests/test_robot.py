@@ -202,6 +202,68 @@ def test_mimic_of_missing_joint_names_file_joint_and_suggestion(tmp_path):
     assert "did you mean 'joint2'" in message
 
 
+def test_every_broken_mimic_tag_is_listed_at_once(tmp_path):
+    bad = CHAIN_URDF.replace('<mimic joint="joint2"', '<mimic joint="jiont2"').replace(
+        '<mimic joint="joint3"', '<mimic joint="tip_fixed"'
+    )
+    path = tmp_path / "two_bad.urdf"
+    path.write_text(bad)
+    with pytest.raises(RobotModelError) as info:
+        RobotModel.from_urdf(path)
+    message = str(info.value)
+    assert "\n" not in message and "2 <mimic> tags name joints that are not movable joints" in message
+    assert "'joint3' -> 'jiont2' (no such joint; did you mean 'joint2'?)" in message
+    assert "'joint4' -> 'tip_fixed' (a fixed joint" in message
+    assert "robot.couplings" in message
+
+
+def test_couplings_replace_or_drop_broken_mimic_tags(tmp_path):
+    path = tmp_path / "bad.urdf"
+    path.write_text(CHAIN_URDF.replace('<mimic joint="joint2"', '<mimic joint="jiont2"'))
+    # replaced: the intended coupling, joint3 = 0.7 joint2 + 0.1, and joint4's good tag on top of it
+    fixed = RobotModel.from_urdf(path, couplings={"joint3": ("joint2", 0.7, 0.1)})
+    good = RobotModel.from_urdf(_write(tmp_path / "good.urdf", CHAIN_URDF))
+    assert fixed.joint_names == good.joint_names == ("joint1", "joint2")
+    np.testing.assert_allclose(fixed.S, good.S)
+    np.testing.assert_allclose(fixed.offset, good.offset)
+    # dropped: joint3 becomes independent, joint4 still follows it
+    dropped = RobotModel.from_urdf(path, couplings={"joint3": None})
+    assert dropped.joint_names == ("joint1", "joint2", "joint3")
+    np.testing.assert_allclose(dropped.full_configuration(np.array([0.1, 0.2, 0.4])), [0.1, 0.2, 0.4, -0.18])
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+ALEX_COUPLINGS = {
+    f"{side}_{finger}_q2": (f"{side}_{finger}_q1", 1.05851325, 0.72349796)
+    for side in ("Left", "Right") for finger in ("index", "middle", "ring", "pinky")
+}
+
+
+def test_alex_psyonic_hands_needs_and_takes_couplings():
+    with pytest.raises(RobotModelError) as info:
+        RobotModel.from_example_robot_data("alex_psyonic_hands")
+    message = str(info.value)
+    assert "8 <mimic> tags" in message
+    assert "'Right_pinky_q2' -> 'pinky_q1' (no such joint; did you mean 'Right_pinky_q1'?)" in message
+    robot = RobotModel.from_example_robot_data("alex_psyonic_hands", couplings=ALEX_COUPLINGS)
+    assert len(robot.all_joint_names) - len(robot.joint_names) == 8
+    i = robot.all_joint_names.index("Right_index_q2")
+    q = robot.neutral()
+    q[robot.joint_index("Right_index_q1")] = 0.5
+    assert robot.full_configuration(q)[i] == pytest.approx(1.05851325 * 0.5 + 0.72349796)
+
+
+def test_example_robot_data_suggests_the_names_containing_the_word():
+    with pytest.raises(RobotModelError) as info:
+        RobotModel.from_example_robot_data("g1")
+    assert "did you mean 'g1_29dof_rev_1_0', 'g1_29dof_with_hand_rev_1_0'" in str(info.value)
+    assert "'go1'" not in str(info.value)
+
+
 def test_unknown_frame_names_the_frame_and_close_names(dexmart):
     state = dexmart.compute(dexmart.neutral())
     with pytest.raises(RobotModelError, match=r"no frame 'right_index_tipp'.*right_index_tip"):
