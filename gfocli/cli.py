@@ -8,6 +8,7 @@ Exit codes: 0 success; 1 some step infeasible or not converged (``run``) or not 
 from __future__ import annotations
 
 import json
+import math
 import signal
 import sys
 import threading
@@ -352,7 +353,7 @@ def check() -> None:
 
 @check.command(
     "feasibility",
-    short_help="Feasibility margin of every step, and what binds.",
+    short_help="Force and torque margins of every step, and what binds them.",
     epilog="""\b
 Examples:
   gfo check feasibility scenarios/bottle-pouring-n10.yaml
@@ -366,11 +367,12 @@ Examples:
 def feasibility(
     ctx: click.Context, scenario: Path, as_json: bool, steps: int | None, no_torque_limits: bool
 ) -> None:
-    """Feasibility margin of every step of SCENARIO, and what binds.
+    """Force and torque margins of every step of SCENARIO, and what binds them.
 
-    The margin is the largest t such that some contact wrenches balance the load with every friction
-    cone block and every torque residual >= t [N | N m] (the paper's lambda_min(P) maximised exactly);
-    a step is feasible when its margin is > 0. The binding contacts and joints are those at the margin.
+    Force margin [N]: how far inside its friction cone every contact can be (normal force beyond what
+    friction needs) with every torque limit held. Torque margin [-]: the fraction of each torque limit
+    that can be left in reserve with every contact inside its cone. A step is feasible when both are
+    > 0. The binding contacts and limits are those that actually stop a margin, most binding first.
 
     Exit status: 0 feasible at every step, 1 not, 2 bad input, 130 interrupted.
     """
@@ -396,34 +398,51 @@ def feasibility(
     ctx.exit(EXIT_OK if report.feasible else EXIT_STEPS_FAILED)
 
 
-def _margin_text(m: float) -> str:
-    if m == float("inf"):
+def _margin_text(m: pipeline.MarginOf, which: str) -> str:
+    if m.status == "unbounded":
         return "unbounded"
-    if m == float("-inf"):
-        return "-inf (no wrenches balance the load)"
-    return f"{m:.4g}"
+    if m.status == "no-limits":
+        return "none (no torque limits)"
+    if m.status.startswith("solver") or math.isnan(m.margin):
+        return f"none ({m.status})"
+    return f"{m.margin:.4g} N" if which == "force" else f"{m.margin:.4g} of each limit"
+
+
+_MARGIN_WHAT = {
+    "force": "force margin (how far inside the friction cones, within the torque limits)",
+    "torque": "torque margin (fraction of each torque limit left, inside the friction cones)",
+}
 
 
 def format_feasibility(name: str, report: pipeline.FeasibilityReport, per_step: bool = False) -> str:
     """The text ``gfo check feasibility`` prints."""
     n = len(report.steps)
     lines = [f"{name}: {report.feasible_steps} of {n} steps feasible"]
-    w = report.worst
-    if w is not None:
-        binding = ", ".join(w.binding) if w.binding else "nothing"
-        status = "" if w.status in ("solved", "unbounded", "balance-infeasible") else f" [{w.status}]"
-        lines.append(
-            f"  worst step: t = {w.t:.4g} s (step {w.k}), margin {_margin_text(w.margin)} [N | N m]{status}"
-        )
-        lines.append(f"  binding there: {binding}")
+    for which, w in (("force", report.worst_force), ("torque", report.worst_torque)):
+        if w is None:
+            continue
+        m: pipeline.MarginOf = getattr(w, which)
+        if m.status in ("unbounded", "no-limits"):
+            why = "no torque limit stops an ever harder squeeze" if m.status == "unbounded" else ""
+            lines.append(f"  {which} margin: {_margin_text(m, which)}" + (f" ({why})" if why else ""))
+            continue
+        lines.append(f"  {_MARGIN_WHAT[which]}: worst {_margin_text(m, which)} at t = {w.t:.4g} s (step {w.k})")
+        shown = ", ".join(m.binding[:6]) + (f" (+{len(m.binding) - 6} more)" if len(m.binding) > 6 else "")
+        lines.append(f"    binding: {shown or 'nothing'}")
     failing = report.failing_ranges
     if failing:
         lines.append(f"  infeasible at t = {pipeline.format_ranges(failing)}")
     if per_step:
-        lines.append(f"  {'step':>6} {'t [s]':>10} {'margin':>12}  binding")
+        lines.append(f"  {'step':>6} {'t [s]':>10} {'force [N]':>12} {'torque [-]':>12}  binding (force; torque)")
         for s in report.steps:
+            f, q = s.force, s.torque
+            cells = [
+                "unbounded" if f.status == "unbounded" else f"{f.margin:.4g}",
+                "-" if q.status == "no-limits" else "unbounded" if q.status == "unbounded" else f"{q.margin:.4g}",
+            ]
             lines.append(
-                f"  {s.k:>6} {s.t:>10.4g} {_margin_text(s.margin):>12}  {', '.join(s.binding) or '-'}"
+                f"  {s.k:>6} {s.t:>10.4g} {cells[0]:>12} {cells[1]:>12}  "
+                f"{', '.join(f.binding) or '-'}; {', '.join(q.binding) or '-'}"
             )
     return "\n".join(lines)
 

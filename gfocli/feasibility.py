@@ -143,3 +143,174 @@ def binding(cost: Cost, c: Array, level: float, tol: float = 1e-6) -> Limiting:
     cones = np.flatnonzero(pauli.eig_min(p) <= level + eps)
     torques = cost.active_constraint_index()[tr <= level + eps]
     return Limiting(contacts=tuple(int(i) for i in cones), constraints=tuple(int(k) for k in torques))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the margins `gfo check feasibility` reports: a force margin [N] and a torque margin [fraction of each
+# limit], separately, each with what actually binds it (by the optimum's dual multipliers)
+
+#: cap of the force margin [N]: at it the margin is reported as unbounded
+FORCE_CAP = 1e4
+#: cap of the torque margin [-] (above 1 only when a joint has a one-sided limit)
+TORQUE_CAP = 1e4
+#: a constraint binds when its share of the margin's dual (its sensitivity) is at least this
+BINDING_SHARE = 1e-3
+
+
+@dataclass(frozen=True)
+class Binding:
+    """One constraint that limits a margin: a contact's friction cone (``contact=i``) or a torque limit
+    (``constraint=k`` of the 2N ``[lower; upper]``); ``share``: its dual multiplier, scaled so that the
+    shares of a margin sum to about 1 (how much of the margin's sensitivity it carries)."""
+
+    share: float
+    contact: int | None = None
+    constraint: int | None = None
+
+    def describe(self, contact_names: tuple[str, ...], joint_names: tuple[str, ...], N: int) -> str:
+        if self.contact is not None:
+            return Limiting(contacts=(self.contact,)).describe(contact_names, joint_names, N)
+        return Limiting(constraints=(int(self.constraint or 0),)).describe(contact_names, joint_names, N)
+
+
+@dataclass(frozen=True)
+class LoadMargin:
+    """One of the two margins of :func:`load_margins`.
+
+    ``margin``: the force margin [N] or the torque margin [-]; ``inf`` when ``status`` is ``unbounded``,
+    NaN when the step has none (``status``: ``torque-infeasible`` (no contact wrenches within the torque
+    limits), ``cone-infeasible`` (none inside the friction cones), ``balance-infeasible``, ``no-limits``
+    (no torque limit: no torque margin) or ``solver: ...``). ``binding``: most binding first.
+    """
+
+    margin: float
+    status: str
+    binding: tuple[Binding, ...] = ()
+
+
+@dataclass(frozen=True)
+class LoadMargins:
+    """The force and torque margins of a step; feasible when both are > 0 (then, and only then, some
+    contact wrenches lie strictly inside every friction cone and every torque limit)."""
+
+    force: LoadMargin
+    torque: LoadMargin
+
+    @property
+    def feasible(self) -> bool:
+        def ok(m: LoadMargin) -> bool:
+            return m.status in ("unbounded", "no-limits") or m.margin > 0
+
+        return ok(self.force) and ok(self.torque)
+
+
+def torque_scales(problem: GraspProblem) -> Array:
+    """The scale [N m] of each of the 2N torque limits that the torque margin is a fraction of: the
+    half-range ``(tau_H - tau_L) / 2`` of a two-sided joint, else the limit's magnitude (1 if 0)."""
+    lo, hi = np.asarray(problem.tau_L, float), np.asarray(problem.tau_H, float)
+    half = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (hi - lo), np.nan)
+    one_sided = np.concatenate([np.abs(lo), np.abs(hi)])
+    scale = np.where(np.isfinite(np.concatenate([half, half])), np.concatenate([half, half]), one_sided)
+    scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
+    return np.asarray(scale, dtype=np.float64)
+
+
+def load_margins(problem: GraspProblem, share: float = BINDING_SHARE) -> LoadMargins:
+    """The two margins `gfo check feasibility` reports (docs/cli-check.md), two SOCPs:
+
+    - force margin [N]: ``max t`` s.t. ``G c = h_e``, ``lambda_min(F_i(c)) >= t`` for every contact
+      (how far inside its friction cone, in newtons of normal force), every active torque limit held;
+    - torque margin [-]: ``max s`` s.t. ``G c = h_e``, every ``F_i(c)`` in its cone, every active torque
+      residual ``>= s * scale_k`` (:func:`torque_scales`): the fraction of each limit left in reserve.
+
+    The binding constraints are those whose dual multiplier carries at least ``share`` of the margin's
+    sensitivity, most binding first; constraints that merely touch the margin do not bind.
+    """
+    cost = Cost(problem)
+    force = _margin_socp(problem, cost, mode="force", share=share)
+    if cost.K.shape[1] == 0:
+        return LoadMargins(force, LoadMargin(math.inf, "no-limits"))
+    return LoadMargins(force, _margin_socp(problem, cost, mode="torque", share=share))
+
+
+def _margin_socp(problem: GraspProblem, cost: Cost, mode: str, share: float) -> LoadMargin:
+    import clarabel
+
+    cs = problem.contacts
+    nm = cs.nm
+    K = cost.K
+    n_act = K.shape[1]
+    act = cost.active_constraint_index()
+    scales = torque_scales(problem)[act] if n_act else np.zeros(0)
+    t_cones = 1.0 if mode == "force" else 0.0  # t shifts the cones (force) or the torque rows (torque)
+    t_torque = np.zeros(n_act) if mode == "force" else scales
+    cap = FORCE_CAP if mode == "force" else TORQUE_CAP
+    blocks = [sp.csc_matrix(np.hstack([problem.G, np.zeros((6, 1))]))]
+    b = [np.asarray(problem.h_e, dtype=float)]
+    cones: list = [clarabel.ZeroConeT(6)]
+    # torque rows: K^T c + r0 - t_torque t >= 0, i.e. s = r0 - (-K^T c + t_torque t); then t <= cap
+    rows = np.zeros((n_act + 1, nm + 1))
+    if n_act:
+        rows[:n_act, :nm] = -K.T
+        rows[:n_act, nm] = t_torque
+    rows[n_act, nm] = 1.0
+    blocks.append(sp.csc_matrix(rows))
+    b.append(np.concatenate([cost.r0, [cap]]) if n_act else np.array([cap]))
+    cones.append(clarabel.NonnegativeConeT(n_act + 1))
+    # cones (z_i - t_cones t, u_i) in Pauli coordinates
+    valid = cs.pauli_scale != 0
+    n_rows = int(valid.sum())
+    A_cone = np.zeros((n_rows, nm + 1))
+    A_cone[np.arange(n_rows), cs.pauli_index[valid]] = -cs.pauli_scale[valid]
+    z_rows = np.flatnonzero(np.argwhere(valid)[:, 1] == 0)
+    A_cone[z_rows, nm] = t_cones
+    blocks.append(sp.csc_matrix(A_cone))
+    b.append(np.zeros(n_rows))
+    sizes = valid.sum(axis=1)
+    cones += [clarabel.SecondOrderConeT(int(k)) for k in sizes]
+    A = sp.vstack(blocks, format="csc")
+    q = np.zeros(nm + 1)
+    q[nm] = -1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+    sol = clarabel.DefaultSolver(sp.csc_matrix((nm + 1, nm + 1)), q, A, np.concatenate(b), cones, settings)
+    out = sol.solve()
+    status = str(out.status)
+    if "Solved" not in status:
+        if "PrimalInfeasible" in status:
+            return LoadMargin(math.nan, _infeasible_reason(problem, mode))
+        return LoadMargin(math.nan, f"solver: {status}")
+    t = float(np.asarray(out.x)[nm])
+    if t >= cap * (1 - 1e-6):
+        return LoadMargin(math.inf, "unbounded")
+    z = np.asarray(out.z)
+    torque_dual = z[6 : 6 + n_act]
+    cone_dual = z[6 + n_act + 1 :][z_rows]  # each cone's first (z) dual: its weight
+    # shares: the margin's dual splits over the constraints t appears in (sum 1 with the cap's); a torque
+    # limit of the force margin, where t does not appear, is weighed by its own scale [N m] x dual
+    weights = np.concatenate([cone_dual, torque_dual * (scales if n_act else 1.0)])
+    total = max(float(np.sum(np.abs(weights))), 1e-300)
+    found = [
+        Binding(float(w / total), contact=int(i)) if i < cs.n else
+        Binding(float(w / total), constraint=int(act[i - cs.n]))
+        for i, w in enumerate(weights) if w / total >= share
+    ]
+    found.sort(key=lambda x: -x.share)
+    return LoadMargin(t, "solved", tuple(found))
+
+
+def _infeasible_reason(problem: GraspProblem, mode: str) -> str:
+    """Why a margin's SOCP has no solution: the balance alone, or the torque limits (force margin) or
+    the cones (torque margin) on top of it."""
+    import clarabel
+
+    nm = problem.contacts.nm
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    A = sp.csc_matrix(problem.G)
+    sol = clarabel.DefaultSolver(sp.csc_matrix((nm, nm)), np.zeros(nm), A, np.asarray(problem.h_e, float),
+                                 [clarabel.ZeroConeT(6)], settings).solve()
+    if "Infeasible" in str(sol.status):
+        return "balance-infeasible"
+    return "torque-infeasible" if mode == "force" else "cone-infeasible"

@@ -28,7 +28,7 @@ from .result import Limiting, SolveResult, Status
 
 if TYPE_CHECKING:
     from .contacts import ContactSet
-    from .feasibility import Margin
+    from .feasibility import LoadMargins
     from .problem import GraspProblem
     from .scenario import Scenario
     from .solvers import SolverSettings
@@ -430,27 +430,52 @@ def _close_quietly(writer: Any) -> None:
 
 # -- gfo check feasibility -------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class StepMargin:
-    """Feasibility margin of one step.
+class MarginOf:
+    """One margin of a step (:class:`gfocli.feasibility.LoadMargin`, with names).
 
     Args:
-        k: step index; t: its time [s].
-        margin: largest t with every cone block and active torque residual >= t [N | N m]; ``inf`` when
-            unbounded, ``-inf`` when the balance G c = h_e cannot hold, NaN when the conic solver failed.
-        status: ``solved``, ``unbounded``, ``balance-infeasible`` or ``solver: ...``.
-        binding: the contacts and torque limits that bind at the margin (``contact tip_1``,
-            ``joint j3 (upper limit)``).
+        margin: the force margin [N] or the torque margin [fraction of each limit]; ``inf`` when
+            ``status`` is ``unbounded`` (or ``no-limits`` for the torque margin), NaN when the step has
+            none (``status`` says why).
+        status: ``solved``, ``unbounded``, ``no-limits``, ``torque-infeasible``, ``cone-infeasible``,
+            ``balance-infeasible`` or ``solver: ...``.
+        binding: the contacts and torque limits that actually limit it, most binding first
+            (``contact tip_1``, ``joint j3 (upper limit)``).
     """
+
+    margin: float
+    status: str
+    binding: tuple[str, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        return {"margin": _finite_or_none(self.margin), "status": self.status, "binding": list(self.binding)}
+
+
+@dataclass(frozen=True)
+class StepMargin:
+    """The margins of one step: k, its index; t, its time [s]; ``force`` [N] and ``torque`` [-]; the step
+    is feasible when both are > 0 (an unbounded one counts as > 0)."""
 
     k: int
     t: float
-    margin: float
-    status: str
-    binding: tuple[str, ...]
+    force: MarginOf
+    torque: MarginOf
 
     @property
     def feasible(self) -> bool:
-        return self.margin > 0
+        return all(m.status in ("unbounded", "no-limits") or m.margin > 0 for m in (self.force, self.torque))
+
+
+def _worst(steps: Sequence[StepMargin], which: str) -> StepMargin | None:
+    """The step of the smallest margin (a step without one, NaN, first; unbounded ones last)."""
+    if not steps:
+        return None
+
+    def key(s: StepMargin) -> tuple[float, int]:
+        m = getattr(s, which).margin
+        return (-math.inf if math.isnan(m) else m, s.k)
+
+    return min(steps, key=key)
 
 
 @dataclass(frozen=True)
@@ -472,11 +497,12 @@ class FeasibilityReport:
         return self.feasible_steps == len(self.steps) and not self.interrupted
 
     @property
-    def worst(self) -> StepMargin | None:
-        """The step of the smallest margin (a failed conic solve counts as the worst)."""
-        if not self.steps:
-            return None
-        return min(self.steps, key=lambda s: (-math.inf, s.k) if math.isnan(s.margin) else (s.margin, s.k))
+    def worst_force(self) -> StepMargin | None:
+        return _worst(self.steps, "force")
+
+    @property
+    def worst_torque(self) -> StepMargin | None:
+        return _worst(self.steps, "torque")
 
     @property
     def failing_ranges(self) -> list[tuple[float, float]]:
@@ -485,25 +511,25 @@ class FeasibilityReport:
 
     def to_json(self) -> dict[str, Any]:
         """The ``--json`` object; non-finite margins are ``null`` (their ``status`` says why)."""
-        w = self.worst
+        worst: dict[str, Any] = {}
+        for which in ("force", "torque"):
+            w = _worst(self.steps, which)
+            worst[which] = None if w is None else {"step": w.k, "t": w.t} | getattr(w, which).to_json()
         return {
             "steps": len(self.steps),
             "feasible_steps": self.feasible_steps,
             "feasible": self.feasible,
-            "worst": None if w is None else _step_json(w, index=True),
+            "worst": worst,
             "failing_ranges": [[a, b] for a, b in self.failing_ranges],
-            "per_step": [_step_json(s) for s in self.steps],
+            "per_step": [
+                {"t": s.t, "feasible": s.feasible, "force": s.force.to_json(), "torque": s.torque.to_json()}
+                for s in self.steps
+            ],
         }
 
 
 def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
-
-
-def _step_json(s: StepMargin, index: bool = False) -> dict[str, Any]:
-    d: dict[str, Any] = {"step": s.k} if index else {}
-    d |= {"t": s.t, "margin": _finite_or_none(s.margin), "status": s.status, "binding": list(s.binding)}
-    return d
 
 
 def binding_names(
@@ -515,7 +541,7 @@ def binding_names(
     return tuple(item.describe(contact_names, joint_names, N) for item in items)
 
 
-MarginCallback = Callable[[int, float, "Margin"], None]
+MarginCallback = Callable[[int, float, "LoadMargins"], None]
 
 
 def check_feasibility(
@@ -527,11 +553,11 @@ def check_feasibility(
     on_start: Callable[[int], None] | None = None,
     builder: Builder | None = None,
 ) -> FeasibilityReport:
-    """The exact feasibility margin (:func:`gfocli.feasibility.feasibility_margin`) of every step.
+    """The force and torque margins (:func:`gfocli.feasibility.load_margins`) of every step.
 
     An interruption (Ctrl-C, SIGTERM) returns the steps checked so far with ``interrupted`` set.
     """
-    from .feasibility import feasibility_margin
+    from .feasibility import load_margins
 
     t_start = time.perf_counter()
     out: list[StepMargin] = []
@@ -551,9 +577,13 @@ def check_feasibility(
                 problem = builder.problem(k)
                 if not torque_limits:
                     problem = problem.without_torque_limits()
-                m = feasibility_margin(problem)
-                binding = binding_names(m.limiting, names, joints or problem.joint_names, problem.N)
-                out.append(StepMargin(k, float(times[k]), float(m.margin), m.status, binding))
+                m = load_margins(problem)
+                jn, N = joints or problem.joint_names, problem.N
+                force, torque = (
+                    MarginOf(float(lm.margin), lm.status, tuple(b.describe(names, jn, N) for b in lm.binding))
+                    for lm in (m.force, m.torque)
+                )
+                out.append(StepMargin(k, float(times[k]), force, torque))
                 if on_step is not None:
                     on_step(k, float(times[k]), m)
         except KeyboardInterrupt:
@@ -562,7 +592,8 @@ def check_feasibility(
 
 
 __all__ = [
-    "EXIT_INTERRUPTED", "Builder", "FeasibilityReport", "Interrupts", "RunOptions", "RunStats", "StepMargin",
+    "EXIT_INTERRUPTED", "Builder", "FeasibilityReport", "Interrupts", "MarginOf", "RunOptions", "RunStats",
+    "StepMargin", "ignore_interrupts", "scenario_inputs",
     "binding_names", "check_feasibility", "default_output", "default_report_dir", "format_ranges",
     "index_ranges", "load_scenario", "make_builder", "solver_settings", "run", "step_count",
     "time_ranges",

@@ -644,13 +644,28 @@ def test_after_an_interruption_further_signals_are_ignored(mini, monkeypatch):
 
 
 # -- gfo check feasibility -------------------------------------------------------------------------------
+def _pinch_margins(k: int, limit: float) -> tuple[float, float]:
+    """The pinch's force and torque margins by hand: each fingertip carries half the weight m g
+    tangentially, so its cone needs c_z >= m g (mu = 0.5); the joint torque is 0.05 c_z <= limit. Force
+    margin: c_z at the limit minus m g [N]; torque margin: 1 - 0.05 m g / limit [-]."""
+    weight = (0.5 + 0.1 * np.sin(2 * np.pi * DT * k)) * 9.81
+    return limit / 0.05 - weight, 1.0 - 0.05 * weight / limit
+
+
 def test_check_feasible(mini, use_builder):
     use_builder(steps=8)
     result = invoke("check", "feasibility", mini)
     assert result.exit_code == 0, result.output
     assert "mini-pinch: 8 of 8 steps feasible" in result.stdout
-    assert "worst step: t = " in result.stdout
-    assert "binding there: contact left_tip, contact right_tip" in result.stdout
+    out = result.stdout
+    assert "force margin (how far inside the friction cones, within the torque limits): worst " in out
+    assert "torque margin (fraction of each torque limit left, inside the friction cones): worst " in out
+    # the heaviest step is the worst; the upper limits bind, before the contacts
+    force, torque = _pinch_margins(7, 1.0)
+    assert f"worst {force:.4g} N at t = 0.07 s (step 7)" in out
+    assert f"worst {torque:.4g} of each limit at t = 0.07 s (step 7)" in out
+    assert "binding: joint finger_l (upper limit), joint finger_r (upper limit), contact" in out
+    assert "lower limit" not in out
 
 
 def test_check_infeasible_text_and_json(mini, use_builder):
@@ -666,15 +681,31 @@ def test_check_infeasible_text_and_json(mini, use_builder):
     data = json.loads(result.stdout)
     assert data["steps"] == 5 and data["feasible_steps"] == 3 and data["feasible"] is False
     assert data["failing_ranges"] == [[0.02, 0.03]]
-    assert data["worst"]["step"] in (2, 3) and data["worst"]["margin"] < 0
+    assert data["worst"]["force"]["step"] == 3 and data["worst"]["torque"]["step"] == 3
     assert len(data["per_step"]) == 5
     for k, s in enumerate(data["per_step"]):
         assert s["t"] == pytest.approx(DT * k)
-        assert (s["margin"] > 0) == (k not in (2, 3))
-        assert s["status"] == "solved"
-        assert "contact left_tip" in s["binding"]
-    # the margin of a pinch with tiny limits: the torque limits bind
-    assert "joint finger_r (upper limit)" in data["per_step"][2]["binding"]
+        assert s["feasible"] == (k not in (2, 3))
+        force, torque = _pinch_margins(k, 0.01 if k in (2, 3) else 1.0)
+        assert s["force"]["margin"] == pytest.approx(force, rel=1e-6, abs=1e-6)
+        assert s["torque"]["margin"] == pytest.approx(torque, rel=1e-6, abs=1e-6)
+        assert s["force"]["status"] == s["torque"]["status"] == "solved"
+        # most binding first: the torque limits while they can be met, the cones otherwise
+        first = {"contact left_tip", "contact right_tip"} if k in (2, 3) else {
+            "joint finger_l (upper limit)", "joint finger_r (upper limit)"}
+        assert set(s["torque"]["binding"][:2]) == first and len(s["torque"]["binding"]) == 4
+        assert not any("lower limit" in b for b in s["force"]["binding"] + s["torque"]["binding"])
+
+
+def test_check_unbounded_and_no_limits(mini, use_builder):
+    use_builder(steps=3)
+    result = invoke("check", "feasibility", mini, "--no-torque-limits")
+    assert result.exit_code == 0, result.output
+    assert "force margin: unbounded (no torque limit stops an ever harder squeeze)" in result.stdout
+    assert "torque margin: none (no torque limits)" in result.stdout
+    data = json.loads(invoke("check", "feasibility", mini, "--no-torque-limits", "--json").stdout)
+    assert data["worst"]["force"]["margin"] is None and data["worst"]["force"]["status"] == "unbounded"
+    assert data["per_step"][0]["torque"] == {"margin": None, "status": "no-limits", "binding": []}
 
 
 def test_check_verbose_table_and_quiet(mini, use_builder):
@@ -684,6 +715,7 @@ def test_check_verbose_table_and_quiet(mini, use_builder):
     rows = [line.split() for line in result.stdout.splitlines() if line.strip()[:1].isdigit()]
     assert [int(r[0]) for r in rows] == [0, 1, 2, 3]
     assert float(rows[1][2]) < 0 < float(rows[0][2])
+    assert float(rows[1][3]) < 0 < float(rows[0][3])
     result = invoke("-q", "check", "feasibility", mini)
     assert result.exit_code == 1 and result.stdout == ""
 

@@ -314,3 +314,64 @@ def test_every_setting_is_checked_and_documented():
     for name in SolverSettings.keys():
         assert name in FIELDS, f"{name} has no type/range in FIELDS"
         assert f"| `{name}` |" in doc, f"{name} is not in docs/scenario.md's solver table"
+
+
+# -- the force and torque margins of `gfo check feasibility` -----------------------------------------------
+def _reference_load_margins(problem):
+    """The two margins written from their definitions (docs/cli-check.md) in cvxpy."""
+    import cvxpy as cp
+    from reference import _blocks
+
+    from gfocli.feasibility import torque_scales
+
+    tau = problem.J.T @ (c := cp.Variable(problem.nm)) + problem.tau_e
+    resid = cp.hstack([tau - problem.tau_L, problem.tau_H - tau])
+    act = np.flatnonzero(problem.active)
+    out = []
+    for mode in ("force", "torque"):
+        t = cp.Variable()
+        cons = [problem.G @ c == problem.h_e, t <= 1e4]
+        shift = t if mode == "force" else 0
+        cons += [cp.norm(cp.hstack(u)) <= z - shift for z, u in _blocks(problem, c)]
+        scale = torque_scales(problem)[act]
+        cons.append(resid[act] >= (0 if mode == "force" else cp.multiply(scale, t)))
+        prob = cp.Problem(cp.Maximize(t), cons)
+        prob.solve(solver=cp.CLARABEL)
+        out.append(float(t.value) if prob.status == "optimal" else np.nan)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_load_margins_match_their_definitions(seed):
+    from gfocli.feasibility import feasibility_margin, load_margins
+
+    rng = np.random.default_rng(100 + seed)
+    problem = random_grasp(rng, n=3 + seed % 2, model="sfc" if seed % 2 else "pcwf", limits="random")
+    m = load_margins(problem)
+    force, torque = _reference_load_margins(problem)
+    assert m.force.margin == pytest.approx(force, rel=1e-5, abs=1e-6)
+    assert m.torque.margin == pytest.approx(torque, rel=1e-5, abs=1e-6)
+    # feasible (both > 0) exactly when the paper's mixed-unit margin is > 0
+    assert m.feasible == (feasibility_margin(problem).margin > 0)
+    # binding: most binding first, each with a share of the dual above the tolerance
+    for lm in (m.force, m.torque):
+        shares = [b.share for b in lm.binding]
+        assert shares == sorted(shares, reverse=True) and all(s >= 1e-3 for s in shares)
+
+
+def test_a_limit_that_touches_the_margin_but_does_not_bind_is_not_listed():
+    """The pinch with a third joint of its own whose torque is 0 whatever c: both of its limits sit at
+    the same residual in every solution, yet neither stops either margin."""
+    from dataclasses import replace
+
+    from gfocli.feasibility import load_margins
+
+    base = pinch_problem(limit=1.0)
+    J = np.hstack([base.J, np.zeros((base.nm, 1))])
+    problem = replace(base, J=J, tau_e=np.zeros(3), tau_L=np.array([-1.0, -1.0, -0.5]),
+                      tau_H=np.array([1.0, 1.0, 0.5]), active=None, joint_names=("l", "r", "idle"))
+    m = load_margins(problem)
+    assert m.force.margin == pytest.approx(20.0 - 0.5 * GRAVITY, rel=1e-7)
+    assert m.torque.margin == pytest.approx(1.0 - 0.05 * 0.5 * GRAVITY, rel=1e-6)
+    for lm in (m.force, m.torque):
+        assert {b.constraint for b in lm.binding if b.constraint is not None} == {3, 4}  # the upper limits
