@@ -307,6 +307,8 @@ def run(
         stats = pipeline.run(sc, settings, options, on_start=progress.start, on_step=on_step)
     finally:
         progress.finish()
+    for warning in stats.warnings:
+        click.echo(f"gfo: warning: {warning}", err=True)
     if stats.interrupted:
         click.echo(
             f"gfo: interrupted: saved {stats.steps_done} of {stats.steps_total} steps to {stats.output} "

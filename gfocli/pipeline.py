@@ -243,6 +243,7 @@ class RunStats:
         write_time: wall time writing the results file [s].
         wall_time: total wall time of :func:`run` [s].
         replaced: the output replaced an earlier gfocli results file.
+        warnings: what the user should look at (a contact drifting on the object, :mod:`gfocli.drift`).
     """
 
     output: Path
@@ -258,6 +259,7 @@ class RunStats:
     write_time: float
     wall_time: float
     replaced: bool = False
+    warnings: tuple[str, ...] = ()
 
     @property
     def all_optimal(self) -> bool:
@@ -299,6 +301,7 @@ def run(
         The run's :class:`RunStats`; ``interrupted`` is set when SIGINT/SIGTERM stopped it, in which case
         the file holds every completed step and is marked partial.
     """
+    from .drift import DriftTracker
     from .results import ResultsWriter, check_output
     from .solvers.sequence import SequenceSolver
     from .solvers.split import SplitSolver, step_solver_label
@@ -327,6 +330,7 @@ def run(
 
         writer = None
         sequence = SplitSolver(settings) if settings.split else SequenceSolver(settings)
+        drifts = DriftTracker(tuple(contacts.names))
         try:
             t0 = time.perf_counter()
             with interrupts.deferred():
@@ -355,9 +359,10 @@ def run(
                 t2 = time.perf_counter()
                 build += t1 - t0
                 solve_t += t2 - t1
+                drift = drifts.update(float(times[k]), problem)
                 with interrupts.deferred():  # a step is written whole, and a flush is never cut short
                     try:
-                        writer.write_step(k, float(times[k]), problem, result)
+                        writer.write_step(k, float(times[k]), problem, result, drift)
                     except OSError as err:  # full disk, file size limit, I/O error
                         raise _write_failed(writer, total, err) from err
                     statuses.append(Status(result.status))
@@ -407,6 +412,7 @@ def run(
         write_time=write,
         wall_time=time.perf_counter() - t_start,
         replaced=bool(getattr(writer, "replaced", False)),
+        warnings=tuple(w for w in (drifts.warning(),) if w),
     )
 
 

@@ -466,6 +466,10 @@ class ResultsWriter:
                 (n, self._m), f8, "N, N m",
                 description="contact-frame wrench c_i = [c_x, c_y, c_z(, c_t)]; pcwf contacts padded with 0",
             ),
+            "contact/drift": _Spec(
+                (n, 2), f8, "m, rad",
+                description="drift of each contact on the object since step 0: position [m], normal [rad]",
+            ),
             "joint/tau_lower": _Spec((N,), f8, "N m", description="lower torque limit tau_L (-inf: none)"),
             "joint/tau_upper": _Spec((N,), f8, "N m", description="upper torque limit tau_H (inf: none)"),
             "joint/torque": _Spec((N,), f8, "N m", description="tau = J^T c + tau_e, eq. (4)"),
@@ -518,8 +522,11 @@ class ResultsWriter:
         """Steps on disk (the file's ``steps_done``)."""
         return self._flushed
 
-    def write_step(self, k: int, time: float, problem: GraspProblem, result: SolveResult) -> None:
-        """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s]."""
+    def write_step(
+        self, k: int, time: float, problem: GraspProblem, result: SolveResult, drift: Array | None = None
+    ) -> None:
+        """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s]; ``drift``: the contacts'
+        drift on the object (n, 2) [m, rad] (:mod:`gfocli.drift`), NaN when not given."""
         if self._closed:
             raise ValueError(f"{self.path}: results file is closed")
         if k != self._count:
@@ -530,6 +537,7 @@ class ResultsWriter:
         i = k - self._flushed
         infeasible = result.status == Status.INFEASIBLE
         b["time"][i] = time
+        b["contact/drift"][i] = np.nan if drift is None else drift
         b["contact/wrench"][i].reshape(-1)[self._wrench_index] = np.nan if infeasible else result.c
         b["joint/tau_lower"][i] = problem.tau_L
         b["joint/tau_upper"][i] = problem.tau_H
@@ -928,6 +936,14 @@ class ResultsFile:
         w = self.wrench.reshape(T, n * m)
         idx = [i * m + j for i, mi in enumerate(self.contacts.m) for j in range(int(mi))]
         return w[:, idx]
+
+    @property
+    def drift(self) -> Array:
+        """Contact drift on the object since step 0 (T, n, 2): position [m], normal [rad]; NaN in files
+        written before gfocli stored it."""
+        if "contact/drift" not in self._file:
+            return np.full((self.steps_done, len(self.contact_names), 2), np.nan)
+        return self._cached("contact/drift")
 
     @property
     def torque(self) -> Array:

@@ -643,6 +643,36 @@ def test_after_an_interruption_further_signals_are_ignored(mini, monkeypatch):
             signal.signal(s, h)
 
 
+class DriftingBuilder(PinchBuilder):
+    """The pinch whose fingertips slide apart on the box, 2 mm per step each."""
+
+    def problem(self, k: int):
+        return replace(pinch_problem(half_width=0.04 + 0.002 * k, limit=1.0), joint_names=self.joint_names)
+
+
+def test_contact_drift_warns_once_and_is_stored(mini, monkeypatch, tmp_path):
+    monkeypatch.setattr(pipeline, "make_builder", lambda scenario: DriftingBuilder(steps=10))
+    out = tmp_path / "drift.h5"
+    result = invoke("run", mini, "-o", out)
+    assert result.exit_code == 0, result.output
+    warnings = [line for line in result.stderr.splitlines() if line.startswith("gfo: warning:")]
+    assert len(warnings) == 1, result.stderr
+    assert "contact left_tip drifts on the object: 6 mm and 0 deg" in warnings[0]
+    assert "at t = 0.03 s (tolerances 5 mm, 5 deg)" in warnings[0]
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        np.testing.assert_allclose(rf.drift[:, :, 0], 0.002 * np.arange(10)[:, None] * np.ones((1, 2)), atol=1e-12)
+        np.testing.assert_allclose(rf.drift[:, :, 1], 0.0, atol=1e-7)
+        assert rf.units("contact/drift") == "m, rad"
+    # a grasp that holds still: no warning, zero drift
+    monkeypatch.setattr(pipeline, "make_builder", lambda scenario: PinchBuilder(steps=5))
+    result = invoke("run", mini, "-o", out)
+    assert "warning" not in result.stderr
+    with open_results(out) as rf:
+        np.testing.assert_allclose(rf.drift, 0.0, atol=1e-12)
+
+
 # -- gfo check feasibility -------------------------------------------------------------------------------
 def _pinch_margins(k: int, limit: float) -> tuple[float, float]:
     """The pinch's force and torque margins by hand: each fingertip carries half the weight m g

@@ -587,3 +587,18 @@ def test_mixed_grasp_padding(tmp_path: Path) -> None:
         assert r.joint_hands == ("right", "left")
         assert r.contact_models == ("sfc", "pcwf")
         np.testing.assert_array_equal(r.problem(0).G, G)
+
+
+def test_contact_geometry_is_read_back_from_G() -> None:
+    from gfocli.drift import contact_geometry
+
+    problem, _ = synthetic_step(0)
+    points, normals = contact_geometry(problem)
+    np.testing.assert_allclose(points, POSITIONS, atol=1e-12)
+    np.testing.assert_allclose(normals, ROTATIONS[:, :, 2], atol=1e-12)
+
+
+def test_drift_not_given_is_nan(tmp_path: Path) -> None:
+    path = write_synthetic(tmp_path / "nodrift.h5", steps=3)
+    with open_results(path) as r:
+        assert r.drift.shape == (3, 2, 2) and np.all(np.isnan(r.drift))
