@@ -242,39 +242,35 @@ def _margin_socp(problem: GraspProblem, cost: Cost, mode: str, share: float) -> 
     n_act = K.shape[1]
     act = cost.active_constraint_index()
     scales = torque_scales(problem)[act] if n_act else np.zeros(0)
-    t_cones = 1.0 if mode == "force" else 0.0  # t shifts the cones (force) or the torque rows (torque)
-    t_torque = np.zeros(n_act) if mode == "force" else scales
     cap = FORCE_CAP if mode == "force" else TORQUE_CAP
-    blocks = [sp.csc_matrix(np.hstack([problem.G, np.zeros((6, 1))]))]
-    b = [np.asarray(problem.h_e, dtype=float)]
-    cones: list = [clarabel.ZeroConeT(6)]
-    # torque rows: K^T c + r0 - t_torque t >= 0, i.e. s = r0 - (-K^T c + t_torque t); then t <= cap
-    rows = np.zeros((n_act + 1, nm + 1))
-    if n_act:
-        rows[:n_act, :nm] = -K.T
-        rows[:n_act, nm] = t_torque
-    rows[n_act, nm] = 1.0
-    blocks.append(sp.csc_matrix(rows))
-    b.append(np.concatenate([cost.r0, [cap]]) if n_act else np.array([cap]))
-    cones.append(clarabel.NonnegativeConeT(n_act + 1))
-    # cones (z_i - t_cones t, u_i) in Pauli coordinates
+    # rows (one small dense matrix, converted once): G c = h_e; torque rows K^T c + r0 - w t >= 0 (w = 0
+    # for the force margin), i.e. s = r0 - (-K^T c + w t); t <= cap; the cones (z_i - t, u_i) in Pauli
+    # coordinates (t only for the force margin)
     valid = cs.pauli_scale != 0
     n_rows = int(valid.sum())
-    A_cone = np.zeros((n_rows, nm + 1))
-    A_cone[np.arange(n_rows), cs.pauli_index[valid]] = -cs.pauli_scale[valid]
+    A = np.zeros((6 + n_act + 1 + n_rows, nm + 1))
+    A[:6, :nm] = problem.G
+    if n_act:
+        A[6 : 6 + n_act, :nm] = -K.T
+        if mode == "torque":
+            A[6 : 6 + n_act, nm] = scales
+    A[6 + n_act, nm] = 1.0
+    r = 6 + n_act + 1
+    A[r + np.arange(n_rows), cs.pauli_index[valid]] = -cs.pauli_scale[valid]
     z_rows = np.flatnonzero(np.argwhere(valid)[:, 1] == 0)
-    A_cone[z_rows, nm] = t_cones
-    blocks.append(sp.csc_matrix(A_cone))
-    b.append(np.zeros(n_rows))
-    sizes = valid.sum(axis=1)
-    cones += [clarabel.SecondOrderConeT(int(k)) for k in sizes]
-    A = sp.vstack(blocks, format="csc")
+    if mode == "force":
+        A[r + z_rows, nm] = 1.0
+    b = [np.asarray(problem.h_e, dtype=float), cost.r0, [cap], np.zeros(n_rows)]
+    cones: list = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(n_act + 1)]
+    cones += [clarabel.SecondOrderConeT(int(k)) for k in valid.sum(axis=1)]
     q = np.zeros(nm + 1)
     q[nm] = -1.0
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
-    sol = clarabel.DefaultSolver(sp.csc_matrix((nm + 1, nm + 1)), q, A, np.concatenate(b), cones, settings)
+    sol = clarabel.DefaultSolver(
+        sp.csc_matrix((nm + 1, nm + 1)), q, sp.csc_matrix(A), np.concatenate(b), cones, settings
+    )
     out = sol.solve()
     status = str(out.status)
     if "Solved" not in status:

@@ -362,7 +362,7 @@ def run(
                 drift = drifts.update(float(times[k]), problem)
                 with interrupts.deferred():  # a step is written whole, and a flush is never cut short
                     try:
-                        writer.write_step(k, float(times[k]), problem, result, drift)
+                        writer.write_step(k, float(times[k]), problem, result, drift=drift)
                     except OSError as err:  # full disk, file size limit, I/O error
                         raise _write_failed(writer, total, err) from err
                     statuses.append(Status(result.status))

@@ -313,10 +313,10 @@ def test_signal_during_a_write_waits_for_the_step(mini, tmp_path, monkeypatch):
 
     write_step = ResultsWriter.write_step
 
-    def write_step_then_signal(self, k, t, problem, result):
+    def write_step_then_signal(self, k, t, problem, result, **kwargs):
         if k == 5:
             signal.raise_signal(signal.SIGINT)  # handled (deferred) before the write below starts
-        write_step(self, k, t, problem, result)
+        write_step(self, k, t, problem, result, **kwargs)
 
     monkeypatch.setattr(ResultsWriter, "write_step", write_step_then_signal)
     out, full = tmp_path / "partial.h5", tmp_path / "full.h5"
