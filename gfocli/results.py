@@ -385,6 +385,7 @@ class ResultsWriter:
         self._lock = OutputLock(self.path)  # held until close
         try:
             self.replaced = self._check_target(inputs)
+            _probe_space(self.path, (1 << 16) + 2048 * len(self._specs), existed=self.replaced)
             self._file = h5py.File(self.path, "w", libver=_LIBVER, rdcc_nbytes=64 << 20)
         except OSError as err:
             self._lock.release()
@@ -394,9 +395,13 @@ class ResultsWriter:
             raise
         try:
             self._layout(h5py, scenario_text, solver_name)
-        except BaseException:
-            self._file.close()
-            self._lock.release()
+        except BaseException as err:
+            try:
+                self._file.close()
+            finally:
+                self._lock.release()
+            if isinstance(err, OSError | RuntimeError):  # h5py's errors of a failed write
+                raise ResultsFileError(f"{self.path}: cannot create results file: {_one_line(err)}") from err
             raise
 
     def _check_target(self, inputs: Iterable[str | Path]) -> bool:
@@ -675,6 +680,25 @@ class ResultsWriter:
             if self._old_sigterm is not None:
                 signal.signal(signal.SIGTERM, self._old_sigterm)
                 self._old_sigterm = None
+
+
+def _probe_space(path: Path, nbytes: int, existed: bool) -> None:
+    """Make sure the file's layout fits (full disk, file-size limit) before HDF5 writes it: HDF5 failing
+    in the middle of its first writes can take the process down."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o644)
+    except OSError as err:
+        raise ResultsFileError(f"{path}: cannot create results file: {err.strerror or err}") from err
+    try:
+        os.posix_fallocate(fd, 0, nbytes)
+    except OSError as err:
+        os.close(fd)
+        if not existed:
+            path.unlink(missing_ok=True)
+        raise ResultsFileError(
+            f"{path}: cannot create results file: no room for it ({err.strerror or err}); saved 0 steps"
+        ) from err
+    os.close(fd)
 
 
 def _trim(path: Path) -> None:

@@ -476,27 +476,31 @@ def test_run_never_overwrites_an_input_or_a_foreign_file(tmp_path, use_builder):
 
 
 def test_two_runs_on_one_file(mini, tmp_path):
-    """The second writer is refused at once; the first one's file is whole."""
+    """The second writer is refused at once; the first one goes on, and its file is whole."""
     driver = tmp_path / "driver.py"
-    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=300, delay=0.01))
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=100_000, delay=0.002))
     out = tmp_path / "shared.h5"
     cmd = [sys.executable, str(driver), "run", str(mini), "-o", str(out), "--flush-every", "5"]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     try:
         _wait_for_steps(first, out)
         second = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=60)
-        first_out, first_err = first.communicate(timeout=120)
+        before = _steps_done_while_written(out)
+        assert first.poll() is None  # still writing
+        first.send_signal(signal.SIGINT)
+        _, first_err = first.communicate(timeout=60)
     finally:
         if first.poll() is None:
             first.kill()
     assert second.returncode == 2, second.stderr
     lines = second.stderr.strip().splitlines()
     assert len(lines) == 1 and f"{out}: another gfo run (process {first.pid}) is writing this file" in lines[0]
-    assert first.returncode == 0, first_err
+    assert first.returncode == 130, first_err
     from gfocli.results import open_results
 
     with open_results(out) as rf:
-        assert rf.complete and rf.steps_done == 300
+        assert rf.steps_done >= before > 0 and np.all(rf.status == Status.OPTIMAL)
+        assert f"saved {rf.steps_done} of 100000 steps" in first_err
 
 
 def test_full_disk_saves_what_fits(mini, tmp_path):
@@ -507,7 +511,7 @@ def test_full_disk_saves_what_fits(mini, tmp_path):
     driver = tmp_path / "driver.py"
     driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=100_000, delay=0.0))
     out = tmp_path / "full.h5"
-    limit = 400_000
+    limit = 250_000
 
     def cap() -> None:
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
@@ -529,6 +533,25 @@ def test_full_disk_saves_what_fits(mini, tmp_path):
         assert rf.steps_done == saved and rf.partial
         assert np.all(rf.status == Status.OPTIMAL) and np.all(np.isfinite(rf.c))
     assert not out.with_name("full.h5.lock").exists()
+
+
+def test_no_room_for_the_file_at_all(mini, tmp_path):
+    import resource
+
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=10, delay=0.0))
+    out = tmp_path / "none.h5"
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+
+    proc = subprocess.run([sys.executable, str(driver), "run", str(mini), "-o", str(out)],
+                          capture_output=True, text=True, cwd=REPO, timeout=120, preexec_fn=cap)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == (
+        f"gfo: error: {out}: cannot create results file: no room for it (File too large); saved 0 steps"
+    )
+    assert not out.exists() and not out.with_name("none.h5.lock").exists()
 
 
 def test_report_on_a_truncated_file_exits_2(mini, use_builder, tmp_path):
