@@ -260,7 +260,8 @@ def _margin_socp(problem: GraspProblem, cost: Cost, mode: str, share: float) -> 
     z_rows = np.flatnonzero(np.argwhere(valid)[:, 1] == 0)
     if mode == "force":
         A[r + z_rows, nm] = 1.0
-    b = [np.asarray(problem.h_e, dtype=float), cost.r0, [cap], np.zeros(n_rows)]
+    b: list[Array] = [np.asarray(problem.h_e, dtype=float), np.asarray(cost.r0, dtype=float),
+                      np.array([cap]), np.zeros(n_rows)]
     cones: list = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(n_act + 1)]
     cones += [clarabel.SecondOrderConeT(int(k)) for k in valid.sum(axis=1)]
     q = np.zeros(nm + 1)

@@ -9,6 +9,7 @@ how many rows are valid.
 from __future__ import annotations
 
 import datetime as _dt
+import errno
 import os
 import signal
 import struct
@@ -222,11 +223,13 @@ class OutputLock:
     """
 
     def __init__(self, path: str | Path):
-        import fcntl
-
         self.path = Path(path)
         self.lock_path = self.path.with_name(self.path.name + ".lock")
         self._fd: int | None = None
+        try:
+            import fcntl
+        except ImportError:  # no flock on this platform: no lock
+            return
         while True:
             try:
                 fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -629,11 +632,7 @@ class ResultsWriter:
             rows = int(ds.chunks[0])
             touched = (z - 1) // rows - a // rows + 1 if z > a else 0
             need += touched * int(np.prod(ds.chunks)) * ds.dtype.itemsize + 4096
-        fd = os.open(self.path, os.O_WRONLY)
-        try:
-            os.posix_fallocate(fd, int(self._file.id.get_filesize()), need)
-        finally:
-            os.close(fd)
+        _reserve(self.path, int(self._file.id.get_filesize()), need)
 
     def abandon(self) -> int:
         """After a failed write: close without writing the buffered steps. The file keeps the steps of
@@ -682,6 +681,27 @@ class ResultsWriter:
                 self._old_sigterm = None
 
 
+#: the errors of a disk without room; any other error of a reservation (a file system without
+#: fallocate) only means the space cannot be reserved ahead: the run goes on without
+_NO_ROOM = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+
+
+def _reserve(target: Path | int, offset: int, length: int) -> None:
+    """``posix_fallocate`` on a path or an open descriptor; OSError only when there is no room."""
+    fallocate = getattr(os, "posix_fallocate", None)
+    if fallocate is None:  # not on this platform
+        return
+    fd = os.open(target, os.O_WRONLY) if isinstance(target, Path) else target
+    try:
+        fallocate(fd, offset, length)
+    except OSError as err:
+        if err.errno in _NO_ROOM:
+            raise
+    finally:
+        if isinstance(target, Path):
+            os.close(fd)
+
+
 def _probe_space(path: Path, nbytes: int, existed: bool) -> None:
     """Make sure the file's layout fits (full disk, file-size limit) before HDF5 writes it: HDF5 failing
     in the middle of its first writes can take the process down."""
@@ -690,7 +710,7 @@ def _probe_space(path: Path, nbytes: int, existed: bool) -> None:
     except OSError as err:
         raise ResultsFileError(f"{path}: cannot create results file: {err.strerror or err}") from err
     try:
-        os.posix_fallocate(fd, 0, nbytes)
+        _reserve(fd, 0, nbytes)
     except OSError as err:
         os.close(fd)
         if not existed:
