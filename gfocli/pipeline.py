@@ -323,6 +323,11 @@ def run(
             times = np.asarray(builder.times, dtype=float)
             contacts = builder.contact_set
             joint_names = tuple(builder.joint_names)
+            # the world geometry of each step (for ``gfo view``), from builders that give it
+            geometry = getattr(builder, "geometry", None) if options.store_problem else None
+            geometry_joints = getattr(builder, "robot_joint_names", None) if geometry is not None else None
+            if geometry_joints is None:
+                geometry = None
         except KeyboardInterrupt:
             return RunStats(options.output, label, 0, 0, {}, {}, (), True,
                             time.perf_counter() - t0, 0.0, 0.0, time.perf_counter() - t_start)
@@ -332,6 +337,8 @@ def run(
         sequence = SplitSolver(settings) if settings.split else SequenceSolver(settings)
         drifts = DriftTracker(tuple(contacts.names))
         try:
+            if isinstance(sequence, SplitSolver):  # before a results file is made
+                sequence.check_contacts(contacts)
             t0 = time.perf_counter()
             with interrupts.deferred():
                 writer = ResultsWriter(
@@ -345,6 +352,8 @@ def run(
                     flush_every_steps=options.flush_every_steps,
                     flush_every_seconds=options.flush_every_seconds,
                     inputs=scenario_inputs(scenario),
+                    robot_joint_names=geometry_joints,
+                    scenario_path=getattr(scenario, "path", None),
                 )
             write += time.perf_counter() - t0
             if on_start is not None:
@@ -352,6 +361,7 @@ def run(
             for k in range(total):
                 t0 = time.perf_counter()
                 problem = builder.problem(k)
+                geo = None if geometry is None else geometry(k)
                 if not options.torque_limits:
                     problem = problem.without_torque_limits()
                 t1 = time.perf_counter()
@@ -361,8 +371,9 @@ def run(
                 solve_t += t2 - t1
                 drift = drifts.update(float(times[k]), problem)
                 with interrupts.deferred():  # a step is written whole, and a flush is never cut short
+                    extra: dict[str, Any] = {"drift": drift} if geo is None else {"drift": drift, "geometry": geo}
                     try:
-                        writer.write_step(k, float(times[k]), problem, result, drift=drift)
+                        writer.write_step(k, float(times[k]), problem, result, **extra)
                     except OSError as err:  # full disk, file size limit, I/O error
                         raise _write_failed(writer, total, err) from err
                     statuses.append(Status(result.status))

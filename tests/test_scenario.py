@@ -266,10 +266,17 @@ BAD_CASES = [
     ),
     (
         "  - name: a\n    frame: a_tip",
-        "  - name: a\n    hand: middle\n    frame: a_tip",
+        "  - name: a\n    hand: mid dle\n    frame: a_tip",
         "contacts[0].hand",
-        "hand: middle",
-        "right, left",
+        "hand: mid dle",
+        "expected letters, digits",
+    ),
+    (
+        "  - name: a\n    frame: a_tip",
+        "  - name: a\n    hand: both\n    frame: a_tip",
+        "contacts[0].hand",
+        "hand: both",
+        "reserved",
     ),
     ("  tol: 1.0e-8", "  toll: 1.0e-8", "solver.toll", "toll:", "'tol'"),
     ("  tol: 1.0e-8", "  tol: -1.0", "solver.tol", "tol: -1.0", "expected a finite number > 0"),
@@ -283,7 +290,7 @@ BAD_CASES = [
     ("  tol: 1.0e-8", "  max_iter: null", "solver.max_iter", "max_iter: null", "got nothing"),
     ("  tol: 1.0e-8", "  method: newtonn", "solver.method", "method: newtonn", "expected one of"),
     ("  tol: 1.0e-8", "  sigma_tau: 1.5", "solver.sigma_tau", "sigma_tau: 1.5", "<= 1"),
-    ("  tol: 1.0e-8", "  workers: 3", "solver.workers", "workers: 3", "<= 2"),
+    ("  tol: 1.0e-8", "  workers: 0", "solver.workers", "workers: 0", "expected an integer >= 1"),
     ("  tol: 1.0e-8", "  warm-start: true\n  warm_start: true", "solver.warm_start", "  warm_start:",
      "given twice"),
     ("  w_pf: 1.0", "  w_pf: -1.0", "weights.w_pf", "w_pf", "> 0"),
@@ -298,11 +305,18 @@ BAD_CASES = [
         "duplicate contact name",
     ),
     (
-        "  - name: a\n    frame: a_tip",
-        "  - name: a\n    hand: left\n    frame: a_tip",
-        "contacts[1]",
-        "- name: b",
-        "right-hand contacts must come before",
+        "  - name: b\n    frame: b_tip",
+        "  - name: b\n    hand: left\n    frame: b_tip",
+        "contacts[2]",
+        "- name: c",
+        "the contacts of hand 'right' must be listed together",
+    ),
+    (
+        "name: tiny\n",
+        'name: tiny\nhand_joints: {left: ["a_.*"]}\n',
+        "hand_joints.left",
+        "left:",
+        "no contact is on hand 'left'; the hands are right",
     ),
     (
         "    normal: {point: [0, 0, 0]}\n  - name: c",
@@ -312,6 +326,21 @@ BAD_CASES = [
         "is not one of",
     ),
     ("weights:\n", "robot2: {}\nweights:\n", "robot2", "robot2", "did you mean 'robot'"),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: cone, radius: 0.01}\n",
+        "object.shape.type", "shape:", "is not one of cylinder, sphere, box",
+    ),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: sphere, size: [1, 1, 1]}\n",
+        "object.shape.size", "shape:", "unknown key 'size'",
+    ),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: cylinder, radius: -0.01, length: 0.1}\n",
+        "object.shape.radius", "shape:", "must be > 0",
+    ),
     ("name: tiny\n", "name: tiny\nname: again\n", "", "name: again", "duplicate key"),
 ]
 
@@ -344,6 +373,17 @@ def test_bad_scenario_gives_one_line_error(tmp_path, old, new, key, marker, part
     with pytest.raises(ScenarioError) as info:
         Scenario.load(path)
     _check_error(info.value, path, key, _line_of(text, marker), part)
+
+
+def test_object_shape(tmp_path):
+    pose = "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n"
+    for shape, params in [("{type: cylinder, radius: 0.03, length: 0.2}", {"radius": 0.03, "length": 0.2}),
+                          ("{type: sphere, radius: 0.03}", {"radius": 0.03}),
+                          ("{type: box, size: [0.1, 0.2, 0.3]}", {"size": (0.1, 0.2, 0.3)})]:
+        path = write_tiny_hand(tmp_path, BASE_YAML.replace(pose, pose + f"  shape: {shape}\n"))
+        sc = Scenario.load(path)
+        assert sc.object.shape is not None and dict(sc.object.shape.parameters) == params
+    assert Scenario.load(write_tiny_hand(tmp_path)).object.shape is None
 
 
 def test_missing_scenario_file(tmp_path):
@@ -497,3 +537,16 @@ def test_csv_values_out_of_range(tmp_path):
     p.write_text("t,a\n0,1\n1,1e308\n")
     with pytest.raises(ScenarioError, match=r"t\.csv:3: a: 1e308 is out of range"):
         load_csv(p, ("a",))
+
+
+def test_hands_are_any_names_in_order_of_first_appearance(tmp_path):
+    text = BASE_YAML.replace("  - name: a\n    frame: a_tip", "  - name: a\n    hand: h2\n    frame: a_tip", 1)
+    text = text.replace("  - name: b\n    frame: b_tip", "  - name: b\n    hand: h2\n    frame: b_tip", 1)
+    text = text.replace("  - name: c\n    frame: c_tip", "  - name: c\n    hand: gripper.1\n    frame: c_tip", 1)
+    text = text.replace("name: tiny\n", 'name: tiny\nhand_joints: {gripper.1: ["c_.*"]}\n', 1)
+    sc = Scenario.load(write_tiny_hand(tmp_path, text))
+    assert sc.hands == ("h2", "gripper.1")  # h2 first: it comes first, whatever its name
+    assert [c.hand for c in sc.contacts] == ["h2", "h2", "gripper.1"]
+    assert sc.hand_joints == {"gripper.1": ("c_.*",)}
+    one = Scenario.load(write_tiny_hand(tmp_path))
+    assert one.hands == ("right",)  # no hand named: one hand, "right"

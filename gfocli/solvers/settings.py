@@ -115,7 +115,7 @@ FIELDS: dict[str, Field] = {
     "self_evaluation": Field("bool"),
     "resolve_violations": Field("bool"),
     "split": Field("choice", ("weighted", "plain"), optional=True),
-    "workers": Field("int", low=1, high=2),
+    "workers": Field("int", low=1, high=1024),
     "affine_decomposition": Field("bool"),
     "dikin_normaliser": Field("choice", ("step", "paper")),
 }
@@ -142,9 +142,10 @@ class SolverSettings:
             the initial-point flow (27).
         resolve_violations: after a solve with deactivated limits, activate any violated one and solve
             again.
-        split: solve the two hands separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
-            pseudo-inverse load sharing, or ``None`` for the optimal dual-hand problem.
-        workers: worker processes for the split (1 or 2).
+        split: solve each hand separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
+            pseudo-inverse load sharing, or ``None`` for the optimal multi-hand problem.
+        workers: worker processes for the split, >= 1 (1: the hands one after the other in this process;
+            K: the hands at the same time in up to K processes).
         affine_decomposition: iterate on c with the decomposed projector (eq. 28) instead of Q (eq. 23).
         dikin_normaliser: ``"step"`` (the P-norm of the projected step, a true Dikin step) or
             ``"paper"`` (``||X||_P`` as printed in eq. 25; slow near the optimum).
