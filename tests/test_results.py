@@ -669,3 +669,22 @@ def test_file_of_the_old_layout_still_opens() -> None:
     from gfocli.hands import masks_from_labels
 
     assert masks_from_labels(old, ("right", "left")).tolist() == [[1, 1, 0, 0], [1, 0, 1, 0]]
+
+
+@pytest.mark.parametrize(
+    ("name", "data", "message"),
+    [
+        ("contact/mu", np.array(["x", "y"], dtype=h5py.string_dtype()), r"contact/mu has shape \[2\] and type object"),
+        ("joint/torque", np.zeros((10, 3)), r"joint/torque .* expected numbers of shape \(T, N\) with n = 2 contacts, N = 5"),
+        ("load_sharing", np.zeros(10), r"load_sharing has shape \[10\]"),
+        ("solver/iterations", np.zeros(10), r"solver/iterations .* expected integers"),
+        ("joint/tau_upper", np.zeros((10, 4)), r"joint/tau_upper .* expected numbers of shape \(T, 5\)"),
+    ],
+    ids=["strings", "shape", "1-D", "floats-for-integers", "limits"],
+)
+def test_corrupt_dataset_types_and_shapes(run_file: Path, name: str, data, message: str) -> None:
+    with h5py.File(run_file, "a") as f:
+        del f[name]
+        f[name] = data
+    with pytest.raises(ResultsFileError, match=message):
+        open_results(run_file)
