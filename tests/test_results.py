@@ -675,7 +675,8 @@ def test_file_of_the_old_layout_still_opens() -> None:
     ("name", "data", "message"),
     [
         ("contact/mu", np.array(["x", "y"], dtype=h5py.string_dtype()), r"contact/mu has shape \[2\] and type object"),
-        ("joint/torque", np.zeros((10, 3)), r"joint/torque .* expected numbers of shape \(T, N\) with n = 2 contacts, N = 5"),
+        ("joint/torque", np.zeros((10, 3)),
+         r"joint/torque .* expected numbers of shape \(T, N\) with n = 2 contacts, N = 5"),
         ("load_sharing", np.zeros(10), r"load_sharing has shape \[10\]"),
         ("solver/iterations", np.zeros(10), r"solver/iterations .* expected integers"),
         ("joint/tau_upper", np.zeros((10, 4)), r"joint/tau_upper .* expected numbers of shape \(T, 5\)"),
