@@ -48,12 +48,12 @@ def load_robot(scenario: Scenario) -> RobotModel:
     spec = scenario.robot
     try:
         if spec.example_robot_data is not None:
-            return RobotModel.from_example_robot_data(spec.example_robot_data)
+            return RobotModel.from_example_robot_data(spec.example_robot_data, couplings=spec.couplings)
         assert spec.urdf is not None  # the scenario gives exactly one of urdf / example_robot_data
         return RobotModel.from_urdf(spec.urdf, package_dirs=spec.package_dirs, couplings=spec.couplings)
     except RobotModelError as err:
         key = "robot.example_robot_data" if spec.example_robot_data is not None else "robot.urdf"
-        if spec.couplings and "coupl" in str(err):
+        if spec.couplings and "coupl" in str(err).replace("robot.couplings", ""):
             key = "robot.couplings"
         raise scenario.error(key, str(err)) from None
 
@@ -153,7 +153,11 @@ class ProblemBuilder:
         if self.scenario.dt is not None and traj.T > 1:
             if spec.derivatives == "savgol":
                 traj = self._derive(traj)
-            traj = traj.resampled(uniform_times(traj.times[0], traj.times[-1], self.scenario.dt))
+            try:
+                times = uniform_times(traj.times[0], traj.times[-1], self.scenario.dt)
+            except ValueError as err:  # before allocating: dt: 1e-12 would be terabytes
+                raise self.scenario.error("dt", f"{err}; choose a larger dt") from None
+            traj = traj.resampled(times)
         traj = self._derive(traj)
         self._full_trajectory = traj
         if self.scenario.steps is not None:

@@ -8,10 +8,15 @@ Exit codes: 0 success; 1 some step infeasible or not converged (``run``) or not 
 from __future__ import annotations
 
 import json
+import math
 import os
+import signal
 import sys
+import threading
 import time
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -110,11 +115,59 @@ def _one_line(err: BaseException) -> str:
     return text or type(err).__name__
 
 
+@contextmanager
+def _interrupt_once() -> Iterator[None]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt (exit 130) once; after that, or after a run that was
+    interrupted, further signals are ignored: a double Ctrl-C still exits 130 with the file saved."""
+    pipeline.Interrupts.seen = False
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        if pipeline.Interrupts.seen:
+            return
+        pipeline.Interrupts.seen = True
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    old = {s: signal.signal(s, handler) for s in pipeline.Interrupts.SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            if signal.getsignal(s) is handler:
+                signal.signal(s, h)
+
+
+def _show_warnings(caught: list[warnings.WarningMessage]) -> None:
+    seen: set[str] = set()
+    for w in caught:
+        text = f"gfo: warning: {w.category.__name__}: {_one_line(w.message)}"  # type: ignore[arg-type]
+        if text not in seen:
+            seen.add(text)
+            click.echo(text, err=True)
+
+
 class _GfoGroup(click.Group):
     """The top-level group: turns errors into one line on stderr and an exit code (once, for every
     subcommand)."""
 
     def invoke(self, ctx: click.Context) -> Any:
+        # Python warnings (numpy, scipy, h5py) are held back: after a bad input the error line says
+        # what is wrong and they are dropped; after a command that went through they are shown once each
+        with warnings.catch_warnings(record=True) as caught, _interrupt_once():
+            try:
+                result = self._invoke(ctx)
+            except BaseException as err:
+                if isinstance(err, click.exceptions.Exit) and err.exit_code in (EXIT_OK, EXIT_STEPS_FAILED):
+                    _show_warnings(caught)
+                if isinstance(err, click.exceptions.Exit) and err.exit_code == EXIT_INTERRUPTED:
+                    pipeline.ignore_interrupts()  # exit 130, whatever signal comes next
+                raise
+        _show_warnings(caught)
+        return result
+
+    def _invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
@@ -125,6 +178,7 @@ class _GfoGroup(click.Group):
             click.echo(f"gfo: error: {_one_line(err)}", err=True)
             ctx.exit(EXIT_BAD_INPUT)
         except KeyboardInterrupt:
+            pipeline.ignore_interrupts()
             if _config(ctx).debug or ctx.params.get("debug"):
                 raise
             click.echo("gfo: interrupted", err=True)
@@ -315,8 +369,6 @@ def run(
             f"--workers {settings.workers} needs --split (or split: in the scenario's solver block)"
         )
     out = output if output is not None else pipeline.default_output(scenario)
-    if out.resolve() == Path(scenario).resolve():
-        raise GfoError(f"{out}: the results file would overwrite the scenario; pass -o")
     options = pipeline.RunOptions(
         output=out, steps=steps, torque_limits=not no_torque_limits, store_problem=not no_store_problem,
         flush_every_steps=flush_every, started=_process_start(),
@@ -333,6 +385,8 @@ def run(
         stats = pipeline.run(sc, settings, options, on_start=progress.start, on_step=on_step)
     finally:
         progress.finish()
+    for warning in stats.warnings:
+        click.echo(f"gfo: warning: {warning}", err=True)
     if stats.interrupted:
         click.echo(
             f"gfo: interrupted: saved {stats.steps_done} of {stats.steps_total} steps to {stats.output} "
@@ -352,7 +406,8 @@ def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
         f"{stats.status_counts[s]} {s}" for s in sorted(stats.status_counts, key=order.index)
     )
     lines = [
-        f"{name}: {stats.steps_done} steps solved with {stats.solver} -> {stats.output}",
+        f"{name}: {stats.steps_done} steps solved with {stats.solver} -> {stats.output}"
+        + (" (replaced the earlier results file)" if stats.replaced else ""),
         f"  status: {counts or 'no steps'}",
     ]
     for status in sorted(stats.not_optimal, key=order.index):
@@ -385,7 +440,7 @@ def check() -> None:
 
 @check.command(
     "feasibility",
-    short_help="Feasibility margin of every step, and what binds.",
+    short_help="Force and torque margins of every step, and what binds them.",
     epilog="""\b
 Examples:
   gfo check feasibility scenarios/bottle-pouring-n10.yaml
@@ -399,11 +454,12 @@ Examples:
 def feasibility(
     ctx: click.Context, scenario: Path, as_json: bool, steps: int | None, no_torque_limits: bool
 ) -> None:
-    """Feasibility margin of every step of SCENARIO, and what binds.
+    """Force and torque margins of every step of SCENARIO, and what binds them.
 
-    The margin is the largest t such that some contact wrenches balance the load with every friction
-    cone block and every torque residual >= t [N | N m] (the paper's lambda_min(P) maximised exactly);
-    a step is feasible when its margin is > 0. The binding contacts and joints are those at the margin.
+    Force margin [N]: how far inside its friction cone every contact can be (normal force beyond what
+    friction needs) with every torque limit held. Torque margin [-]: the fraction of each torque limit
+    that can be left in reserve with every contact inside its cone. A step is feasible when both are
+    > 0. The binding contacts and limits are those that actually stop a margin, most binding first.
 
     Exit status: 0 feasible at every step, 1 not, 2 bad input, 130 interrupted.
     """
@@ -429,34 +485,51 @@ def feasibility(
     ctx.exit(EXIT_OK if report.feasible else EXIT_STEPS_FAILED)
 
 
-def _margin_text(m: float) -> str:
-    if m == float("inf"):
+def _margin_text(m: pipeline.MarginOf, which: str) -> str:
+    if m.status == "unbounded":
         return "unbounded"
-    if m == float("-inf"):
-        return "-inf (no wrenches balance the load)"
-    return f"{m:.4g}"
+    if m.status == "no-limits":
+        return "none (no torque limits)"
+    if m.status.startswith("solver") or math.isnan(m.margin):
+        return f"none ({m.status})"
+    return f"{m.margin:.4g} N" if which == "force" else f"{m.margin:.4g} of each limit"
+
+
+_MARGIN_WHAT = {
+    "force": "force margin (how far inside the friction cones, within the torque limits)",
+    "torque": "torque margin (fraction of each torque limit left, inside the friction cones)",
+}
 
 
 def format_feasibility(name: str, report: pipeline.FeasibilityReport, per_step: bool = False) -> str:
     """The text ``gfo check feasibility`` prints."""
     n = len(report.steps)
     lines = [f"{name}: {report.feasible_steps} of {n} steps feasible"]
-    w = report.worst
-    if w is not None:
-        binding = ", ".join(w.binding) if w.binding else "nothing"
-        status = "" if w.status in ("solved", "unbounded", "balance-infeasible") else f" [{w.status}]"
-        lines.append(
-            f"  worst step: t = {w.t:.4g} s (step {w.k}), margin {_margin_text(w.margin)} [N | N m]{status}"
-        )
-        lines.append(f"  binding there: {binding}")
+    for which, w in (("force", report.worst_force), ("torque", report.worst_torque)):
+        if w is None:
+            continue
+        m: pipeline.MarginOf = getattr(w, which)
+        if m.status in ("unbounded", "no-limits"):
+            why = "no torque limit stops an ever harder squeeze" if m.status == "unbounded" else ""
+            lines.append(f"  {which} margin: {_margin_text(m, which)}" + (f" ({why})" if why else ""))
+            continue
+        lines.append(f"  {_MARGIN_WHAT[which]}: worst {_margin_text(m, which)} at t = {w.t:.4g} s (step {w.k})")
+        shown = ", ".join(m.binding[:6]) + (f" (+{len(m.binding) - 6} more)" if len(m.binding) > 6 else "")
+        lines.append(f"    binding: {shown or 'nothing'}")
     failing = report.failing_ranges
     if failing:
         lines.append(f"  infeasible at t = {pipeline.format_ranges(failing)}")
     if per_step:
-        lines.append(f"  {'step':>6} {'t [s]':>10} {'margin':>12}  binding")
+        lines.append(f"  {'step':>6} {'t [s]':>10} {'force [N]':>12} {'torque [-]':>12}  binding (force; torque)")
         for s in report.steps:
+            f, q = s.force, s.torque
+            cells = [
+                "unbounded" if f.status == "unbounded" else f"{f.margin:.4g}",
+                "-" if q.status == "no-limits" else "unbounded" if q.status == "unbounded" else f"{q.margin:.4g}",
+            ]
             lines.append(
-                f"  {s.k:>6} {s.t:>10.4g} {_margin_text(s.margin):>12}  {', '.join(s.binding) or '-'}"
+                f"  {s.k:>6} {s.t:>10.4g} {cells[0]:>12} {cells[1]:>12}  "
+                f"{', '.join(f.binding) or '-'}; {', '.join(q.binding) or '-'}"
             )
     return "\n".join(lines)
 
@@ -635,7 +708,12 @@ def report(
     from .report import format_summary, make_report
 
     out = out_dir if out_dir is not None else pipeline.default_report_dir(results[0])
-    made = make_report(list(results), out, labels=list(labels) if labels else None)
+    try:
+        made = make_report(list(results), out, labels=list(labels) if labels else None)
+    except OSError as err:  # a read-only or missing folder, a full disk: the user's to fix
+        raise GfoError(
+            f"{err.filename or out}: cannot write the report: {err.strerror or _one_line(err)}"
+        ) from err
     if cfg.verbosity >= 1:
         for summary in made.summaries:
             click.echo(format_summary(summary))

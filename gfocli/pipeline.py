@@ -28,7 +28,7 @@ from .result import Limiting, SolveResult, Status
 
 if TYPE_CHECKING:
     from .contacts import ContactSet
-    from .feasibility import Margin
+    from .feasibility import LoadMargins
     from .problem import GraspProblem
     from .scenario import Scenario
     from .solvers import SolverSettings
@@ -78,8 +78,14 @@ def make_builder(scenario: Scenario) -> Builder:
 def solver_settings(scenario: Scenario, **overrides: Any) -> SolverSettings:
     """The scenario's solver settings with the CLI's overrides (None: keep the scenario's value).
 
-    An unset tolerance follows the method in force (``SolverSettings.tolerance``).
+    An unset tolerance follows the method in force (``SolverSettings.tolerance``). Every override goes
+    through the same type and range checks as the scenario's block (SolverError naming the option).
     """
+    from .solvers.settings import FIELDS
+
+    for name, value in overrides.items():
+        if value is not None and name in FIELDS:
+            FIELDS[name].check("--" + name.replace("_", "-"), value)
     return scenario.solver.updated(**overrides)
 
 
@@ -92,6 +98,12 @@ def default_report_dir(results_path: str | Path) -> Path:
     """Report folder next to the (first) results file: ``runs/x.h5`` -> ``runs/x-report/``."""
     p = Path(results_path)
     return p.with_name(f"{p.stem}-report")
+
+
+def scenario_inputs(scenario: Scenario) -> tuple[Path, ...]:
+    """The files a run reads (scenario, trajectory, wrench table, URDF): never overwritten by it."""
+    files = [scenario.path, scenario.trajectory.file, scenario.wrench.table, scenario.robot.urdf]
+    return tuple(Path(p) for p in files if p is not None and str(p) != "<scenario>")
 
 
 def step_count(builder: Builder, steps: int | None) -> int:
@@ -140,24 +152,26 @@ class Interrupts:
 
     def __init__(self) -> None:
         self.pending: int | None = None
+        self.fired = False
         self._depth = 0
         self._old: dict[int, Any] = {}
 
+    #: set once any Interrupts block has been interrupted in this process (the CLI's own handler reads it)
+    seen = False
+
     def _handler(self, signum: int, frame: FrameType | None) -> None:
+        if self.fired:
+            return  # a second Ctrl-C must not cut short the saving of what the first one stopped
         if self._depth:
             self.pending = signum
         else:
+            self.fired = Interrupts.seen = True
             raise KeyboardInterrupt(f"signal {signum}")
 
     def __enter__(self) -> Interrupts:
         if threading.current_thread() is threading.main_thread():
             self._old = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
         return self
-
-    def __exit__(self, *exc: object) -> None:
-        for s, handler in self._old.items():
-            signal.signal(s, handler)
-        self._old = {}
 
     @contextmanager
     def deferred(self, raise_pending: bool = True) -> Iterator[None]:
@@ -169,7 +183,24 @@ class Interrupts:
             self._depth -= 1
         if self._depth == 0 and self.pending is not None and raise_pending:
             signum, self.pending = self.pending, None
+            self.fired = Interrupts.seen = True
             raise KeyboardInterrupt(f"signal {signum}")
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pending is not None:
+            Interrupts.seen = True
+        for s, handler in self._old.items():
+            signal.signal(s, handler)
+        self._old = {}
+
+
+def ignore_interrupts() -> None:
+    """SIGINT and SIGTERM ignored from now on (main thread only), for a process on its way out after an
+    interruption: a second signal must not kill it (Python resets its own handlers to the default at
+    exit, which a late second Ctrl-C would die of, rc -2); the exit code stays 130."""
+    if threading.current_thread() is threading.main_thread():
+        for s in Interrupts.SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
 
 
 # -- gfo run ---------------------------------------------------------------------------------------------
@@ -218,6 +249,8 @@ class RunStats:
         startup_time: wall time from ``RunOptions.started`` to the start of :func:`run` (imports, reading
             the scenario) [s]; 0 without ``started``.
         trajectory_time: trajectory time the saved steps cover, ``t_last - t_first`` [s].
+        replaced: the output replaced an earlier gfocli results file.
+        warnings: what the user should look at (a contact drifting on the object, :mod:`gfocli.drift`).
     """
 
     output: Path
@@ -234,6 +267,8 @@ class RunStats:
     wall_time: float
     startup_time: float = 0.0
     trajectory_time: float = 0.0
+    replaced: bool = False
+    warnings: tuple[str, ...] = ()
 
     @property
     def all_optimal(self) -> bool:
@@ -290,7 +325,8 @@ def run(
         The run's :class:`RunStats`; ``interrupted`` is set when SIGINT/SIGTERM stopped it, in which case
         the file holds every completed step and is marked partial.
     """
-    from .results import ResultsWriter
+    from .drift import DriftTracker
+    from .results import ResultsWriter, check_output
     from .solvers.sequence import SequenceSolver
     from .solvers.split import SplitSolver, step_solver_label
 
@@ -303,6 +339,7 @@ def run(
     bad: dict[str, list[int]] = {}
     statuses: list[Status] = []
     interrupted = False
+    check_output(options.output, scenario_inputs(scenario))  # before the slow part; again under the lock
     with Interrupts() as interrupts:
         t0 = time.perf_counter()
         try:
@@ -324,6 +361,7 @@ def run(
 
         writer = None
         sequence = SplitSolver(settings) if settings.split else SequenceSolver(settings)
+        drifts = DriftTracker(tuple(contacts.names))
         try:
             if isinstance(sequence, SplitSolver):  # before a results file is made
                 sequence.check_contacts(contacts)
@@ -339,6 +377,7 @@ def run(
                     store_problem=options.store_problem,
                     flush_every_steps=options.flush_every_steps,
                     flush_every_seconds=options.flush_every_seconds,
+                    inputs=scenario_inputs(scenario),
                     robot_joint_names=geometry_joints,
                     scenario_path=getattr(scenario, "path", None),
                 )
@@ -356,11 +395,13 @@ def run(
                 t2 = time.perf_counter()
                 build += t1 - t0
                 solve_t += t2 - t1
+                drift = drifts.update(float(times[k]), problem)
                 with interrupts.deferred():  # a step is written whole, and a flush is never cut short
-                    if geo is None:
-                        writer.write_step(k, float(times[k]), problem, result)
-                    else:
-                        writer.write_step(k, float(times[k]), problem, result, geometry=geo)
+                    extra: dict[str, Any] = {"drift": drift} if geo is None else {"drift": drift, "geometry": geo}
+                    try:
+                        writer.write_step(k, float(times[k]), problem, result, **extra)
+                    except OSError as err:  # full disk, file size limit, I/O error
+                        raise _write_failed(writer, total, err) from err
                     statuses.append(Status(result.status))
                     write += time.perf_counter() - t2
                 if on_step is not None:
@@ -380,15 +421,18 @@ def run(
                             build, 0.0, write, time.perf_counter() - started, startup)
         t0 = time.perf_counter()
         with interrupts.deferred(raise_pending=False):
-            writer.flush()  # the last steps; then the time split, which this flush is part of
-            write += time.perf_counter() - t0
-            done = writer.steps_written
-            span = float(times[done - 1] - times[0]) if done else 0.0
-            partial = RunStats(options.output, label, total, done, {}, {}, (), interrupted, build, solve_t,
-                               write, time.perf_counter() - started, startup, span)
-            t1 = time.perf_counter()
-            writer.record_timing(partial.timing())
-            writer.close(complete=not interrupted)
+            try:
+                writer.flush()  # the last steps; then the time split, which this flush is part of
+                write += time.perf_counter() - t0
+                done = writer.steps_written
+                span = float(times[done - 1] - times[0]) if done else 0.0
+                partial = RunStats(options.output, label, total, done, {}, {}, (), interrupted, build, solve_t,
+                                   write, time.perf_counter() - started, startup, span)
+                t1 = time.perf_counter()
+                writer.record_timing(partial.timing())
+                writer.close(complete=not interrupted)
+            except OSError as err:
+                raise _write_failed(writer, total, err) from err
         write += time.perf_counter() - t1
         done = writer.steps_flushed
         del statuses[done:]
@@ -414,6 +458,19 @@ def run(
         wall_time=time.perf_counter() - started,
         startup_time=startup,
         trajectory_time=float(times[done - 1] - times[0]) if done else 0.0,
+        replaced=bool(getattr(writer, "replaced", False)),
+        warnings=tuple(w for w in (drifts.warning(),) if w),
+    )
+
+
+def _write_failed(writer: Any, total: int, err: OSError) -> Exception:
+    """The one-line error of a results file that could not be written: how many steps it keeps."""
+    from .exceptions import ResultsFileError
+
+    saved = writer.abandon()
+    why = err.strerror or " ".join(str(err).split()) or type(err).__name__
+    return ResultsFileError(
+        f"{writer.path}: cannot write the results ({why}); saved {saved} of {total} steps (partial file)"
     )
 
 
@@ -426,27 +483,52 @@ def _close_quietly(writer: Any) -> None:
 
 # -- gfo check feasibility -------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class StepMargin:
-    """Feasibility margin of one step.
+class MarginOf:
+    """One margin of a step (:class:`gfocli.feasibility.LoadMargin`, with names).
 
     Args:
-        k: step index; t: its time [s].
-        margin: largest t with every cone block and active torque residual >= t [N | N m]; ``inf`` when
-            unbounded, ``-inf`` when the balance G c = h_e cannot hold, NaN when the conic solver failed.
-        status: ``solved``, ``unbounded``, ``balance-infeasible`` or ``solver: ...``.
-        binding: the contacts and torque limits that bind at the margin (``contact tip_1``,
-            ``joint j3 (upper limit)``).
+        margin: the force margin [N] or the torque margin [fraction of each limit]; ``inf`` when
+            ``status`` is ``unbounded`` (or ``no-limits`` for the torque margin), NaN when the step has
+            none (``status`` says why).
+        status: ``solved``, ``unbounded``, ``no-limits``, ``torque-infeasible``, ``cone-infeasible``,
+            ``balance-infeasible`` or ``solver: ...``.
+        binding: the contacts and torque limits that actually limit it, most binding first
+            (``contact tip_1``, ``joint j3 (upper limit)``).
     """
+
+    margin: float
+    status: str
+    binding: tuple[str, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        return {"margin": _finite_or_none(self.margin), "status": self.status, "binding": list(self.binding)}
+
+
+@dataclass(frozen=True)
+class StepMargin:
+    """The margins of one step: k, its index; t, its time [s]; ``force`` [N] and ``torque`` [-]; the step
+    is feasible when both are > 0 (an unbounded one counts as > 0)."""
 
     k: int
     t: float
-    margin: float
-    status: str
-    binding: tuple[str, ...]
+    force: MarginOf
+    torque: MarginOf
 
     @property
     def feasible(self) -> bool:
-        return self.margin > 0
+        return all(m.status in ("unbounded", "no-limits") or m.margin > 0 for m in (self.force, self.torque))
+
+
+def _worst(steps: Sequence[StepMargin], which: str) -> StepMargin | None:
+    """The step of the smallest margin (a step without one, NaN, first; unbounded ones last)."""
+    if not steps:
+        return None
+
+    def key(s: StepMargin) -> tuple[float, int]:
+        m = getattr(s, which).margin
+        return (-math.inf if math.isnan(m) else m, s.k)
+
+    return min(steps, key=key)
 
 
 @dataclass(frozen=True)
@@ -468,11 +550,12 @@ class FeasibilityReport:
         return self.feasible_steps == len(self.steps) and not self.interrupted
 
     @property
-    def worst(self) -> StepMargin | None:
-        """The step of the smallest margin (a failed conic solve counts as the worst)."""
-        if not self.steps:
-            return None
-        return min(self.steps, key=lambda s: (-math.inf, s.k) if math.isnan(s.margin) else (s.margin, s.k))
+    def worst_force(self) -> StepMargin | None:
+        return _worst(self.steps, "force")
+
+    @property
+    def worst_torque(self) -> StepMargin | None:
+        return _worst(self.steps, "torque")
 
     @property
     def failing_ranges(self) -> list[tuple[float, float]]:
@@ -481,25 +564,25 @@ class FeasibilityReport:
 
     def to_json(self) -> dict[str, Any]:
         """The ``--json`` object; non-finite margins are ``null`` (their ``status`` says why)."""
-        w = self.worst
+        worst: dict[str, Any] = {}
+        for which in ("force", "torque"):
+            w = _worst(self.steps, which)
+            worst[which] = None if w is None else {"step": w.k, "t": w.t} | getattr(w, which).to_json()
         return {
             "steps": len(self.steps),
             "feasible_steps": self.feasible_steps,
             "feasible": self.feasible,
-            "worst": None if w is None else _step_json(w, index=True),
+            "worst": worst,
             "failing_ranges": [[a, b] for a, b in self.failing_ranges],
-            "per_step": [_step_json(s) for s in self.steps],
+            "per_step": [
+                {"t": s.t, "feasible": s.feasible, "force": s.force.to_json(), "torque": s.torque.to_json()}
+                for s in self.steps
+            ],
         }
 
 
 def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
-
-
-def _step_json(s: StepMargin, index: bool = False) -> dict[str, Any]:
-    d: dict[str, Any] = {"step": s.k} if index else {}
-    d |= {"t": s.t, "margin": _finite_or_none(s.margin), "status": s.status, "binding": list(s.binding)}
-    return d
 
 
 def binding_names(
@@ -511,7 +594,7 @@ def binding_names(
     return tuple(item.describe(contact_names, joint_names, N) for item in items)
 
 
-MarginCallback = Callable[[int, float, "Margin"], None]
+MarginCallback = Callable[[int, float, "LoadMargins"], None]
 
 
 def check_feasibility(
@@ -523,11 +606,11 @@ def check_feasibility(
     on_start: Callable[[int], None] | None = None,
     builder: Builder | None = None,
 ) -> FeasibilityReport:
-    """The exact feasibility margin (:func:`gfocli.feasibility.feasibility_margin`) of every step.
+    """The force and torque margins (:func:`gfocli.feasibility.load_margins`) of every step.
 
     An interruption (Ctrl-C, SIGTERM) returns the steps checked so far with ``interrupted`` set.
     """
-    from .feasibility import feasibility_margin
+    from .feasibility import load_margins
 
     t_start = time.perf_counter()
     out: list[StepMargin] = []
@@ -547,9 +630,13 @@ def check_feasibility(
                 problem = builder.problem(k)
                 if not torque_limits:
                     problem = problem.without_torque_limits()
-                m = feasibility_margin(problem)
-                binding = binding_names(m.limiting, names, joints or problem.joint_names, problem.N)
-                out.append(StepMargin(k, float(times[k]), float(m.margin), m.status, binding))
+                m = load_margins(problem)
+                jn, N = joints or problem.joint_names, problem.N
+                force, torque = (
+                    MarginOf(float(lm.margin), lm.status, tuple(b.describe(names, jn, N) for b in lm.binding))
+                    for lm in (m.force, m.torque)
+                )
+                out.append(StepMargin(k, float(times[k]), force, torque))
                 if on_step is not None:
                     on_step(k, float(times[k]), m)
         except KeyboardInterrupt:
@@ -558,7 +645,8 @@ def check_feasibility(
 
 
 __all__ = [
-    "EXIT_INTERRUPTED", "Builder", "FeasibilityReport", "Interrupts", "RunOptions", "RunStats", "StepMargin",
+    "EXIT_INTERRUPTED", "Builder", "FeasibilityReport", "Interrupts", "MarginOf", "RunOptions", "RunStats",
+    "StepMargin", "ignore_interrupts", "scenario_inputs",
     "binding_names", "check_feasibility", "default_output", "default_report_dir", "format_ranges",
     "index_ranges", "load_scenario", "make_builder", "solver_settings", "run", "step_count",
     "time_ranges",

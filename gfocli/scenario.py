@@ -25,7 +25,7 @@ from .problem import Weights
 from .rotations import quaternion_to_matrix, rpy_to_matrix
 from .schedule import Schedule
 from .solvers.settings import SolverSettings
-from .trajectory import DIFF_METHODS, read_csv
+from .trajectory import DIFF_METHODS, MAX_MAGNITUDE, MAX_STEPS, read_csv, step_count_of
 
 Array = NDArray[np.float64]
 
@@ -51,13 +51,13 @@ class RobotSpec:
         example_robot_data: robot name in example-robot-data, or None.
         package_dirs: folders searched for ``package://`` meshes.
         couplings: dependent joint -> (independent joint, multiplier [-], offset [rad or m]), on top of
-            the URDF's mimic joints.
+            the URDF's mimic joints, replacing the joint's tag; ``None`` drops the joint's tag.
     """
 
     urdf: Path | None = None
     example_robot_data: str | None = None
     package_dirs: tuple[Path, ...] = ()
-    couplings: Mapping[str, tuple[str, float, float]] = field(default_factory=dict)
+    couplings: Mapping[str, tuple[str, float, float] | None] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -431,9 +431,18 @@ class _At:
                 raise self.error(f"expected a number, got {self.value!r}") from None
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise self.error(f"expected a number, got {_type_name(v)}")
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:  # an integer beyond the float range
+            raise self.error(f"a {len(str(v))}-digit integer is out of range: |value| must be <= "
+                             f"{MAX_MAGNITUDE:g}") from None
         if math.isnan(v) or (finite and math.isinf(v)):
             raise self.error(f"expected a finite number, got {v}")
+        if math.isfinite(v) and abs(v) > MAX_MAGNITUDE:
+            # beyond it products (m g, J^T c, the cost's squares) overflow; no SI quantity of a grasp is
+            # that large. An unbounded torque limit is .inf.
+            raise self.error(f"{v:g} is out of range: |value| must be <= {MAX_MAGNITUDE:g}"
+                             + (" (.inf for no limit)" if not finite else ""))
         if positive and not v > 0:
             raise self.error(f"must be > 0, got {v:g}")
         if nonneg and not v >= 0:
@@ -498,6 +507,13 @@ TOP_KEYS = (
 
 
 def _parse(text: str, path: Path) -> Scenario:
+    try:
+        return _parse_tree(text, path)
+    except RecursionError:
+        raise ScenarioError(str(path), "", "the YAML is nested too deeply") from None
+
+
+def _parse_tree(text: str, path: Path) -> Scenario:
     file = str(path)
     try:
         data = yaml.load(text, Loader=_LineLoader)  # noqa: S506 -- a SafeLoader subclass
@@ -572,28 +588,30 @@ def _robot(at: _At, base: Path) -> RobotSpec:
     at.mapping(("urdf", "example_robot_data", "package_dirs", "couplings"))
     if at.has("urdf") == at.has("example_robot_data"):
         raise at.error("give exactly one of 'urdf' or 'example_robot_data'")
-    if at.has("example_robot_data"):
-        for k in ("package_dirs", "couplings"):
-            if at.has(k):
-                raise at.get(k).error("only with 'urdf'")
-        return RobotSpec(example_robot_data=at.get("example_robot_data").string())
-    urdf = at.get("urdf").path(base)
-    dirs: tuple[Path, ...] = ()
-    if at.has("package_dirs"):
-        pd = at.get("package_dirs")
-        items = [pd] if isinstance(pd.value, str) else pd.sequence()
-        dirs = tuple(item.path(base, "dir") for item in items)
-    couplings: dict[str, tuple[str, float, float]] = {}
+    couplings: dict[str, tuple[str, float, float] | None] = {}
     if at.has("couplings"):
         cp = at.get("couplings")
         cp.mapping(tuple(str(k) for k in (cp.value or {})) if isinstance(cp.value, dict) else ())
         for name, item in cp.items():
+            if item.value is None:  # drop the URDF's <mimic> tag: the joint becomes independent
+                couplings[str(name)] = None
+                continue
             item.mapping(("joint", "multiplier", "offset"), required=("joint",))
             couplings[str(name)] = (
                 item.get("joint").string(),
                 item.get("multiplier").number() if item.has("multiplier") else 1.0,
                 item.get("offset").number() if item.has("offset") else 0.0,
             )
+    if at.has("example_robot_data"):
+        if at.has("package_dirs"):
+            raise at.get("package_dirs").error("only with 'urdf'")
+        return RobotSpec(example_robot_data=at.get("example_robot_data").string(), couplings=couplings)
+    urdf = at.get("urdf").path(base)
+    dirs: tuple[Path, ...] = ()
+    if at.has("package_dirs"):
+        pd = at.get("package_dirs")
+        items = [pd] if isinstance(pd.value, str) else pd.sequence()
+        dirs = tuple(item.path(base, "dir") for item in items)
     return RobotSpec(urdf=urdf, package_dirs=dirs, couplings=couplings)
 
 
@@ -871,14 +889,38 @@ def _trajectory(at: _At, base: Path) -> TrajectorySpec:
             q.append((_At(item.file, item.key, str(pattern), item.line, {}).regex(), item.number()))
     duration = at.get("duration").number(nonneg=True) if at.has("duration") else 0.0
     dt = at.get("dt").number(positive=True) if at.has("dt") else 0.01
+    if step_count_of(duration, dt) > MAX_STEPS:
+        raise (at.get("dt") if at.has("dt") else at).error(
+            f"duration {duration:g} s at dt = {dt:g} s is {step_count_of(duration, dt):.3g} steps; at most "
+            f"{MAX_STEPS} are allowed"
+        )
     return TrajectorySpec(generator=generator, q=tuple(q), duration=duration, dt=dt,
                           derivatives=derivatives, window=window, order=order)
 
 
 def _solver(at: _At) -> SolverSettings:
-    at.mapping(tuple(SolverSettings.keys()) + tuple(k.replace("_", "-") for k in SolverSettings.keys()))
+    """Each setting typed and range-checked at its own line (:data:`gfocli.solvers.settings.FIELDS`)."""
+    from .solvers.settings import FIELDS
+
+    names = SolverSettings.keys()
+    if not isinstance(at.value, dict):
+        raise at.error(f"expected a mapping of solver settings ({', '.join(names)}), got {_type_name(at.value)}")
+    kwargs: dict[str, Any] = {}
+    for key, item in at.items():
+        name = str(key).replace("-", "_")
+        if name not in names:
+            raise item.error(
+                f"unknown solver setting {key!r}{_closest_hint(name, names)}; valid settings: {', '.join(names)}"
+            )
+        if name in kwargs:
+            raise item.error(f"given twice (as {name!r} and {key!r})")
+        spec = FIELDS.get(name)
+        try:
+            kwargs[name] = spec.check(name, item.value) if spec is not None else item.value
+        except SolverError as err:
+            raise item.error(str(err).split(": ", 1)[-1]) from None
     try:
-        return SolverSettings.from_mapping(dict(at.value))
+        return SolverSettings(**kwargs)
     except (SolverError, TypeError) as err:
         raise at.error(str(err)) from None
 

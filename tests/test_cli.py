@@ -246,7 +246,16 @@ def test_run_bad_solver_setting_exit_2(mini, use_builder):
     mini.write_text(MINI_SCENARIO.replace("step_rule: dikin", "step_rule: dikin\n  tol: -1"))
     result = invoke("run", mini)
     assert result.exit_code == 2
-    assert "tol" in one_line_error(result)
+    assert "mini.yaml:16: solver.tol: expected a finite number > 0" in one_line_error(result)
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "0.5"])
+def test_run_tol_option_is_range_checked(mini, use_builder, value):
+    use_builder(steps=3)
+    result = invoke("run", mini, "--tol", value, "-o", mini.with_name("t.h5"))
+    assert result.exit_code == 2
+    assert "--tol: expected a finite number > 0 and <= 0.01" in one_line_error(result)
+    assert not mini.with_name("t.h5").exists()
 
 
 def test_internal_error_exit_3_and_debug(mini, monkeypatch):
@@ -304,10 +313,10 @@ def test_signal_during_a_write_waits_for_the_step(mini, tmp_path, monkeypatch):
 
     write_step = ResultsWriter.write_step
 
-    def write_step_then_signal(self, k, t, problem, result):
+    def write_step_then_signal(self, k, t, problem, result, **kwargs):
         if k == 5:
             signal.raise_signal(signal.SIGINT)  # handled (deferred) before the write below starts
-        write_step(self, k, t, problem, result)
+        write_step(self, k, t, problem, result, **kwargs)
 
     monkeypatch.setattr(ResultsWriter, "write_step", write_step_then_signal)
     out, full = tmp_path / "partial.h5", tmp_path / "full.h5"
@@ -466,14 +475,279 @@ def test_signal_leaves_readable_partial_file(mini, tmp_path, sig):
     np.testing.assert_allclose(c, read(full, "contact/wrench"), rtol=0, atol=1e-9)
 
 
+# -- results files: never lost, never two writers, never over an input -----------------------------------
+def test_run_replaces_an_earlier_results_file_and_says_so(mini, use_builder, tmp_path):
+    use_builder(steps=3)
+    out = tmp_path / "r.h5"
+    first = invoke("run", mini, "-o", out)
+    assert first.exit_code == 0 and "replaced" not in first.stdout
+    again = invoke("run", mini, "-o", out)
+    assert again.exit_code == 0, again.output
+    assert f"-> {out} (replaced the earlier results file)" in again.stdout
+
+
+def test_run_never_overwrites_an_input_or_a_foreign_file(tmp_path, use_builder):
+    use_builder(steps=3)
+    traj = tmp_path / "traj.csv"
+    traj.write_text("t,finger_l,finger_r\n0,0,0\n")
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(MINI_SCENARIO.replace("generator: constant\n  duration: 0.1", "file: traj.csv"))
+    for target, why in ((traj, "is an input of the scenario"), (scenario, "is an input of the scenario"),
+                        (tmp_path / "notes.txt", "is not a gfocli results file")):
+        if not target.exists():
+            target.write_text("my notes")
+        before = target.read_bytes()
+        result = invoke("run", scenario, "-o", target)
+        assert result.exit_code == 2, result.output
+        assert f"{target}: {why}" in one_line_error(result) and "refusing to overwrite" in result.stderr
+        assert target.read_bytes() == before
+
+
+def test_two_runs_on_one_file(mini, tmp_path):
+    """The second writer is refused at once; the first one goes on, and its file is whole."""
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=100_000, delay=0.002))
+    out = tmp_path / "shared.h5"
+    cmd = [sys.executable, str(driver), "run", str(mini), "-o", str(out), "--flush-every", "5"]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    try:
+        _wait_for_steps(first, out)
+        second = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=60)
+        before = _steps_done_while_written(out)
+        assert first.poll() is None  # still writing
+        first.send_signal(signal.SIGINT)
+        _, first_err = first.communicate(timeout=60)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert second.returncode == 2, second.stderr
+    lines = second.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{out}: another gfo run (process {first.pid}) is writing this file" in lines[0]
+    assert first.returncode == 130, first_err
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        assert rf.steps_done >= before > 0 and np.all(rf.status == Status.OPTIMAL)
+        assert f"saved {rf.steps_done} of 100000 steps" in first_err
+
+
+def test_full_disk_saves_what_fits(mini, tmp_path):
+    """A file-size limit (as ``prlimit --fsize``) ends the run with one line saying how many steps were
+    saved, exit 2, and a readable file holding exactly those steps."""
+    import resource
+
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=100_000, delay=0.0))
+    out = tmp_path / "full.h5"
+    limit = 250_000
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    proc = subprocess.run(
+        [sys.executable, str(driver), "run", str(mini), "-o", str(out), "--flush-every", "20"],
+        capture_output=True, text=True, cwd=REPO, timeout=300, preexec_fn=cap,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f"gfo: error: {out}: cannot write the results (File too large); saved ")
+    saved = int(lines[0].split("saved ")[1].split(" of ")[0])
+    # the writer hands steps over in blocks of half the flush period: what is saved is whole blocks
+    assert saved > 0 and saved % 10 == 0 and f"saved {saved} of 100000 steps (partial file)" in lines[0]
+    assert out.stat().st_size <= limit
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        assert rf.steps_done == saved and rf.partial
+        assert np.all(rf.status == Status.OPTIMAL) and np.all(np.isfinite(rf.c))
+    assert not out.with_name("full.h5.lock").exists()
+
+
+def test_no_room_for_the_file_at_all(mini, tmp_path):
+    import resource
+
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=10, delay=0.0))
+    out = tmp_path / "none.h5"
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+
+    proc = subprocess.run([sys.executable, str(driver), "run", str(mini), "-o", str(out)],
+                          capture_output=True, text=True, cwd=REPO, timeout=120, preexec_fn=cap)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == (
+        f"gfo: error: {out}: cannot create results file: no room for it (File too large); saved 0 steps"
+    )
+    assert not out.exists() and not out.with_name("none.h5.lock").exists()
+
+
+def test_report_on_a_truncated_file_exits_2(mini, use_builder, tmp_path):
+    use_builder(steps=30)
+    out = tmp_path / "whole.h5"
+    assert invoke("run", mini, "-o", out).exit_code == 0
+    half = tmp_path / "half.h5"
+    half.write_bytes(out.read_bytes()[: out.stat().st_size // 2])
+    result = invoke("report", half, "--out", tmp_path / "rep")
+    assert result.exit_code == 2
+    assert "half.h5: not a complete HDF5 file (truncated" in one_line_error(result)
+
+
+def test_report_unwritable_folder_and_corrupt_count_exit_2(mini, use_builder, tmp_path, monkeypatch):
+    use_builder(steps=3)
+    out = tmp_path / "r.h5"
+    assert invoke("run", mini, "-o", out).exit_code == 0
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    result = invoke("report", out, "--out", blocker / "sub")
+    assert result.exit_code == 2
+    assert "cannot write the report" in one_line_error(result)
+
+    import gfocli.report as report_pkg
+
+    def read_only(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(tmp_path / "ro" / "report.html"))
+
+    monkeypatch.setattr(report_pkg, "make_report", read_only)
+    result = invoke("report", out, "--out", tmp_path / "ro")
+    assert result.exit_code == 2
+    assert "ro/report.html: cannot write the report: Permission denied" in one_line_error(result)
+
+    with h5py.File(out, "a") as f:
+        f.attrs["steps_done"] = "many"
+    result = invoke("report", out, "--out", tmp_path / "rep")
+    assert result.exit_code == 2
+    assert "steps_done = 'many', expected an integer >= 0" in one_line_error(result)
+
+
+def test_warnings_never_follow_a_bad_input(mini, use_builder, monkeypatch):
+    import warnings
+
+    from gfocli.exceptions import ScenarioError
+
+    def warn_then_fail(path):
+        warnings.warn("overflow encountered in multiply", RuntimeWarning, stacklevel=1)
+        raise ScenarioError(str(path), "object.mass", "out of range", 3)
+
+    monkeypatch.setattr(pipeline, "load_scenario", warn_then_fail)
+    result = invoke("run", mini)
+    assert result.exit_code == 2
+    assert "object.mass: out of range" in one_line_error(result)  # the only line: no warning
+
+    monkeypatch.undo()
+    use_builder(steps=2)
+    real_run = pipeline.run
+
+    def warn_twice(*args, **kwargs):
+        for _ in range(2):
+            warnings.warn("something odd", UserWarning, stacklevel=1)
+        return real_run(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "run", warn_twice)
+    result = invoke("run", mini)
+    assert result.exit_code == 0
+    assert result.stderr.strip().splitlines() == ["gfo: warning: UserWarning: something odd"]
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.05], ids=["at-once", "50ms"])
+def test_double_ctrl_c_still_exits_130(mini, tmp_path, gap):
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER.format(repo=str(REPO), tests=str(REPO / "tests"), steps=100_000, delay=0.002))
+    out = tmp_path / "twice.h5"
+    proc = subprocess.Popen(
+        [sys.executable, str(driver), "run", str(mini), "-o", str(out), "--flush-every", "5"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+    )
+    try:
+        _wait_for_steps(proc, out)
+        proc.send_signal(signal.SIGINT)
+        time.sleep(gap)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        assert rf.partial and f"saved {rf.steps_done} of 100000 steps" in stderr
+
+
+def test_after_an_interruption_further_signals_are_ignored(mini, monkeypatch):
+    """The CLI's exit path after an interruption ignores SIGINT/SIGTERM: a late second Ctrl-C while the
+    process winds down cannot kill it (Python would otherwise die of it with rc -2)."""
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pipeline, "load_scenario", interrupted)
+    try:
+        result = invoke("run", mini)
+        assert result.exit_code == 130 and "gfo: interrupted" in result.stderr
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
+
+
+class DriftingBuilder(PinchBuilder):
+    """The pinch whose fingertips slide apart on the box, 2 mm per step each."""
+
+    def problem(self, k: int):
+        return replace(pinch_problem(half_width=0.04 + 0.002 * k, limit=1.0), joint_names=self.joint_names)
+
+
+def test_contact_drift_warns_once_and_is_stored(mini, monkeypatch, tmp_path):
+    monkeypatch.setattr(pipeline, "make_builder", lambda scenario: DriftingBuilder(steps=10))
+    out = tmp_path / "drift.h5"
+    result = invoke("run", mini, "-o", out)
+    assert result.exit_code == 0, result.output
+    warnings = [line for line in result.stderr.splitlines() if line.startswith("gfo: warning:")]
+    assert len(warnings) == 1, result.stderr
+    assert "contact left_tip drifts on the object: 6 mm and 0 deg" in warnings[0]
+    assert "at t = 0.03 s (tolerances 5 mm, 5 deg)" in warnings[0]
+    from gfocli.results import open_results
+
+    with open_results(out) as rf:
+        np.testing.assert_allclose(rf.drift[:, :, 0], 0.002 * np.arange(10)[:, None] * np.ones((1, 2)), atol=1e-12)
+        np.testing.assert_allclose(rf.drift[:, :, 1], 0.0, atol=1e-7)
+        assert rf.units("contact/drift") == "m, rad"
+    # a grasp that holds still: no warning, zero drift
+    monkeypatch.setattr(pipeline, "make_builder", lambda scenario: PinchBuilder(steps=5))
+    result = invoke("run", mini, "-o", out)
+    assert "warning" not in result.stderr
+    with open_results(out) as rf:
+        np.testing.assert_allclose(rf.drift, 0.0, atol=1e-12)
+
+
 # -- gfo check feasibility -------------------------------------------------------------------------------
+def _pinch_margins(k: int, limit: float) -> tuple[float, float]:
+    """The pinch's force and torque margins by hand: each fingertip carries half the weight m g
+    tangentially, so its cone needs c_z >= m g (mu = 0.5); the joint torque is 0.05 c_z <= limit. Force
+    margin: c_z at the limit minus m g [N]; torque margin: 1 - 0.05 m g / limit [-]."""
+    weight = (0.5 + 0.1 * np.sin(2 * np.pi * DT * k)) * 9.81
+    return limit / 0.05 - weight, 1.0 - 0.05 * weight / limit
+
+
 def test_check_feasible(mini, use_builder):
     use_builder(steps=8)
     result = invoke("check", "feasibility", mini)
     assert result.exit_code == 0, result.output
     assert "mini-pinch: 8 of 8 steps feasible" in result.stdout
-    assert "worst step: t = " in result.stdout
-    assert "binding there: contact left_tip, contact right_tip" in result.stdout
+    out = result.stdout
+    assert "force margin (how far inside the friction cones, within the torque limits): worst " in out
+    assert "torque margin (fraction of each torque limit left, inside the friction cones): worst " in out
+    # the heaviest step is the worst; the upper limits bind, before the contacts
+    force, torque = _pinch_margins(7, 1.0)
+    assert f"worst {force:.4g} N at t = 0.07 s (step 7)" in out
+    assert f"worst {torque:.4g} of each limit at t = 0.07 s (step 7)" in out
+    assert "binding: joint finger_l (upper limit), joint finger_r (upper limit), contact" in out
+    assert "lower limit" not in out
 
 
 def test_check_infeasible_text_and_json(mini, use_builder):
@@ -489,15 +763,31 @@ def test_check_infeasible_text_and_json(mini, use_builder):
     data = json.loads(result.stdout)
     assert data["steps"] == 5 and data["feasible_steps"] == 3 and data["feasible"] is False
     assert data["failing_ranges"] == [[0.02, 0.03]]
-    assert data["worst"]["step"] in (2, 3) and data["worst"]["margin"] < 0
+    assert data["worst"]["force"]["step"] == 3 and data["worst"]["torque"]["step"] == 3
     assert len(data["per_step"]) == 5
     for k, s in enumerate(data["per_step"]):
         assert s["t"] == pytest.approx(DT * k)
-        assert (s["margin"] > 0) == (k not in (2, 3))
-        assert s["status"] == "solved"
-        assert "contact left_tip" in s["binding"]
-    # the margin of a pinch with tiny limits: the torque limits bind
-    assert "joint finger_r (upper limit)" in data["per_step"][2]["binding"]
+        assert s["feasible"] == (k not in (2, 3))
+        force, torque = _pinch_margins(k, 0.01 if k in (2, 3) else 1.0)
+        assert s["force"]["margin"] == pytest.approx(force, rel=1e-6, abs=1e-6)
+        assert s["torque"]["margin"] == pytest.approx(torque, rel=1e-6, abs=1e-6)
+        assert s["force"]["status"] == s["torque"]["status"] == "solved"
+        # most binding first: the torque limits while they can be met, the cones otherwise
+        first = {"contact left_tip", "contact right_tip"} if k in (2, 3) else {
+            "joint finger_l (upper limit)", "joint finger_r (upper limit)"}
+        assert set(s["torque"]["binding"][:2]) == first and len(s["torque"]["binding"]) == 4
+        assert not any("lower limit" in b for b in s["force"]["binding"] + s["torque"]["binding"])
+
+
+def test_check_unbounded_and_no_limits(mini, use_builder):
+    use_builder(steps=3)
+    result = invoke("check", "feasibility", mini, "--no-torque-limits")
+    assert result.exit_code == 0, result.output
+    assert "force margin: unbounded (no torque limit stops an ever harder squeeze)" in result.stdout
+    assert "torque margin: none (no torque limits)" in result.stdout
+    data = json.loads(invoke("check", "feasibility", mini, "--no-torque-limits", "--json").stdout)
+    assert data["worst"]["force"]["margin"] is None and data["worst"]["force"]["status"] == "unbounded"
+    assert data["per_step"][0]["torque"] == {"margin": None, "status": "no-limits", "binding": []}
 
 
 def test_check_verbose_table_and_quiet(mini, use_builder):
@@ -507,6 +797,7 @@ def test_check_verbose_table_and_quiet(mini, use_builder):
     rows = [line.split() for line in result.stdout.splitlines() if line.strip()[:1].isdigit()]
     assert [int(r[0]) for r in rows] == [0, 1, 2, 3]
     assert float(rows[1][2]) < 0 < float(rows[0][2])
+    assert float(rows[1][3]) < 0 < float(rows[0][3])
     result = invoke("-q", "check", "feasibility", mini)
     assert result.exit_code == 1 and result.stdout == ""
 

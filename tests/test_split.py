@@ -341,6 +341,6 @@ def test_joint_of_two_of_three_hands_is_named() -> None:
 
 def test_workers_setting_is_checked() -> None:
     for bad in (0, -1, 1.5, True, "2"):
-        with pytest.raises(SolverError, match="workers must be an integer >= 1"):
+        with pytest.raises(SolverError, match="workers: expected an integer >= 1"):
             SolverSettings(workers=bad)  # type: ignore[arg-type]
     assert SolverSettings(workers=7).workers == 7
