@@ -50,7 +50,7 @@ STEP_DATASETS = (
     "solver/objective",
     "solver/iterations",
     "solver/iterations_initial",
-    "solver/time",
+    "solver/solve_time",
     "solver/kkt_residual",
     "solver/active_constraints",
     "solver/lambda_min",
@@ -66,6 +66,32 @@ STATIC_DATASETS = (
 )
 
 REQUIRED_DATASETS = STATIC_DATASETS + STEP_DATASETS
+
+#: datasets renamed since an earlier layout: new name -> old name (readers accept either). ``solver/time``
+#: held the solve time until the groups got their own time coordinate of that name.
+LEGACY_NAMES = {"solver/solve_time": "solver/time"}
+
+#: named dimensions of the per-step datasets after their first axis, ``time`` (HDF5 dimension scales, so that
+#: netCDF readers such as ``xr.open_dataset(file, group="joint")`` get named dims and coordinates). A per-step
+#: dataset missing here gets generic dimensions ``<name>_1``, ``<name>_2``... indexed 0, 1, ...
+DIMENSIONS: dict[str, tuple[str, ...]] = {
+    "time": (),
+    "contact/wrench": ("contact", "component"),
+    "joint/tau_lower": ("joint",),
+    "joint/tau_upper": ("joint",),
+    "joint/torque": ("joint",),
+    "joint/residual": ("constraint",),
+    "problem/grasp_matrix": ("wrench_axis", "wrench_entry"),
+    "problem/jacobian": ("wrench_entry", "joint"),
+    "problem/tau_external": ("joint",),
+    "problem/wrench": ("wrench_axis",),
+    "problem/active": ("constraint",),
+    "load_sharing": ("hand",),
+}
+
+#: names of the components of a contact wrench c_i = [c_x, c_y, c_z(, c_t)] and of an object wrench
+COMPONENTS = ("x", "y", "z", "t")
+WRENCH_AXES = ("force_x", "force_y", "force_z", "moment_x", "moment_y", "moment_z")
 
 #: the weights stored as attributes of the ``problem`` group
 WEIGHT_NAMES = ("w_pf", "w_pt", "w_bF", "w_bT")
@@ -89,6 +115,11 @@ class _Spec:
     units: str
     compress: bool = False
     description: str = ""
+    #: names of the axes after time (default: :data:`DIMENSIONS`, else generic names)
+    dims: tuple[str, ...] = ()
+    #: for a dataset that mixes units along one axis: (that axis's dimension, the unit of each entry);
+    #: ``units`` is then the unit of the first entry
+    units_by: tuple[str, tuple[str, ...]] | None = None
 
     @property
     def fill(self) -> Any:
@@ -171,6 +202,7 @@ class ResultsWriter:
         self._joint_hands_written: NDArray[np.bool_] | None = None
         self._weights: Weights | None = None
         self._weights_constant = True
+        self._static_dims: dict[str, tuple[str, ...]] = {}
 
         rows = self.flush_every_steps
         self._buf: dict[str, NDArray[Any]] = {
@@ -235,6 +267,8 @@ class ResultsWriter:
             ds.attrs["units"] = s.units
             if s.description:
                 ds.attrs["description"] = s.description
+            if s.units_by is not None:
+                ds.attrs[f"units_by_{s.units_by[0]}"] = _str_array(list(s.units_by[1]))
             self._datasets[name] = ds
         st = f["solver/status"]
         codes = Status.codes()
@@ -246,6 +280,7 @@ class ResultsWriter:
         for name, shape in self._weight_shapes.items():
             f["problem"].attrs[name] = np.full(shape, np.nan)
         f["problem"].attrs["weights_constant"] = True
+        self._dimension_scales()
         # From here on only data and fixed-size attribute values are written (what SWMR allows).
         f.swmr_mode = True
         f.flush()
@@ -256,8 +291,9 @@ class ResultsWriter:
         specs = {
             "time": _Spec((), f8, "s", description="time of the step"),
             "contact/wrench": _Spec(
-                (n, self._m), f8, "N, N m",
+                (n, self._m), f8, "N",
                 description="contact-frame wrench c_i = [c_x, c_y, c_z(, c_t)]; pcwf contacts padded with 0",
+                units_by=("component", ("N", "N", "N", "N m")) if self._m == 4 else None,
             ),
             "joint/tau_lower": _Spec((N,), f8, "N m", description="lower torque limit tau_L (-inf: none)"),
             "joint/tau_upper": _Spec((N,), f8, "N m", description="upper torque limit tau_H (inf: none)"),
@@ -267,13 +303,20 @@ class ResultsWriter:
         if self.store_problem:
             specs |= {
                 "problem/grasp_matrix": _Spec(
-                    (6, nm), f8, "- (rows 0-2), m (rows 3-5)", True, "grasp map G, eq. (1)"
+                    (6, nm), f8, "-", True, "grasp map G, eq. (1)",
+                    units_by=("wrench_axis", ("-", "-", "-", "m", "m", "m")),
                 ),
                 "problem/jacobian": _Spec(
-                    (nm, N), f8, "m (force rows), - (torsion rows)", True, "hand Jacobian J, eq. (4)"
+                    (nm, N), f8, "m", True, "hand Jacobian J, eq. (4) (per rad)",
+                    units_by=("wrench_entry", tuple(
+                        "m" if j < 3 else "-" for mi in self.contacts.m for j in range(int(mi))
+                    )),
                 ),
                 "problem/tau_external": _Spec((N,), f8, "N m", True, "tau_e = M qdd + C qd + g, eq. (4)"),
-                "problem/wrench": _Spec((6,), f8, "N, N m", True, "h_e, the wrench G c must equal, eq. (1)"),
+                "problem/wrench": _Spec(
+                    (6,), f8, "N", True, "h_e, the wrench G c must equal, eq. (1)",
+                    units_by=("wrench_axis", ("N", "N", "N", "N m", "N m", "N m")),
+                ),
             }
         specs |= {
             "problem/active": _Spec(
@@ -283,12 +326,14 @@ class ResultsWriter:
             "solver/objective": _Spec((), f8, "-", description="Phi, eq. (18)"),
             "solver/iterations": _Spec((), i8, "-", description="optimisation iterations"),
             "solver/iterations_initial": _Spec((), i8, "-", description="initial-point iterations"),
-            "solver/time": _Spec((), f8, "s", description="wall time of the step's solve"),
+            "solver/solve_time": _Spec((), f8, "s", description="wall time of the step's solve"),
             "solver/kkt_residual": _Spec((), f8, "-", description="stopping measure of the solver"),
             "solver/active_constraints": _Spec(
                 (), i8, "-", description="number of active torque constraints"
             ),
-            "solver/lambda_min": _Spec((), f8, "N, N m", description="smallest eigenvalue of P"),
+            "solver/lambda_min": _Spec(
+                (), f8, "N", description="smallest eigenvalue of P (its cone blocks in N, its torque blocks in N m)"
+            ),
             "load_sharing": _Spec(
                 (2,), f8, "-", description="delta_h / (delta_r + delta_l) for the right and left hands"
             ),
@@ -296,9 +341,86 @@ class ResultsWriter:
         return specs
 
     def _static(self, name: str, data: NDArray[Any], units: str, description: str) -> None:
+        """A dataset without time axis; a 1-D one in group ``g`` runs along dimension ``g`` (``contact/mu``
+        along ``contact``)."""
         ds = self._file.create_dataset(name, data=data)
         ds.attrs["units"] = units
         ds.attrs["description"] = description
+        group = name.rpartition("/")[0]
+        if ds.ndim == 1 and group:
+            self._static_dims[name] = (group,)
+
+    def _coordinates(self) -> dict[str, tuple[NDArray[Any], str, str]]:
+        """Values, units and description of each named dimension's coordinate."""
+        contacts, joints = self.contacts, self.joint_names
+        m = self._m
+        return {
+            "contact": (_str_array(contacts.names), "-", "contact names"),
+            "component": (_str_array(list(COMPONENTS[:m])), "-", "components of a contact wrench c_i"),
+            "joint": (_str_array(joints), "-", "actuated joint names"),
+            "constraint": (
+                _str_array([f"{j}:lower" for j in joints] + [f"{j}:upper" for j in joints]), "-",
+                "torque constraints [lower; upper] of the joints, as in joint/residual and problem/active",
+            ),
+            "hand": (_str_array(list(HANDS)), "-", "hands of the load-sharing coefficients"),
+            "wrench_axis": (_str_array(list(WRENCH_AXES)), "-", "components of the object wrench h_e"),
+            "wrench_entry": (
+                _str_array([f"{name}:{COMPONENTS[j]}" for name, mi in zip(contacts.names, contacts.m,
+                                                                           strict=True) for j in range(int(mi))]),
+                "-", "entries of the stacked contact wrench c (contact:component)",
+            ),
+        }
+
+    def _dimension_scales(self) -> None:
+        """HDF5 dimension scales on every axis of every dataset (netCDF-4 conventions): each group that
+        holds per-step data gets its own ``time`` coordinate (a copy of ``/time``, written at each flush) and
+        a coordinate dataset for every other dimension it uses (``joint/joint``: the joint names)."""
+        f = self._file
+        coords = self._coordinates()
+        scales: dict[str, Any] = {}
+        self._time_copies: list[str] = []
+        T = self.steps_total
+
+        def scale(group: str, dim: str, size: int) -> Any:
+            path = f"{group}/{dim}" if group else dim
+            if path in scales:
+                return scales[path]
+            if dim == "time":
+                if path != "time":
+                    src = f["time"]
+                    ds = f.create_dataset(
+                        path, shape=(T,), maxshape=(None,), dtype=np.float64, chunks=src.chunks, fillvalue=np.nan
+                    )
+                    ds.attrs["units"] = "s"
+                    ds.attrs["description"] = "time of the step (a copy of /time)"
+                    self._time_copies.append(path)
+            else:
+                values, units, description = coords.get(dim, (np.arange(size, dtype=np.int64), "-", "index"))
+                if path in f or len(values) != size:
+                    raise ValueError(f"{path}: cannot make a coordinate of {size} entries for dimension {dim!r}")
+                ds = f.create_dataset(path, data=values)
+                ds.attrs["units"] = units
+                ds.attrs["description"] = description
+            ds = f[path]
+            ds.make_scale(dim)
+            scales[path] = ds
+            return ds
+
+        targets: list[tuple[str, tuple[str, ...]]] = list(self._static_dims.items())
+        for name, spec in self._specs.items():
+            base = name.rpartition("/")[2]
+            rest = spec.dims or DIMENSIONS.get(name, ())
+            if len(rest) != len(spec.row):
+                rest = tuple(f"{base}_{i}" for i in range(1, len(spec.row) + 1))
+            targets.append((name, ("time", *rest)))
+        for name, dims in targets:
+            ds = f[name]
+            group = name.rpartition("/")[0]
+            for axis, dim in enumerate(dims):
+                if name == "time":
+                    break  # the root time coordinate itself
+                ds.dims[axis].attach_scale(scale(group, dim, ds.shape[axis]))
+        f["time"].make_scale("time")
 
     # -- writing -------------------------------------------------------------------------------------
     @property
@@ -344,7 +466,7 @@ class ResultsWriter:
         b["solver/objective"][i] = result.objective
         b["solver/iterations"][i] = result.iterations
         b["solver/iterations_initial"][i] = result.iterations_initial
-        b["solver/time"][i] = result.solve_time
+        b["solver/solve_time"][i] = result.solve_time
         b["solver/kkt_residual"][i] = result.kkt_residual
         b["solver/active_constraints"][i] = result.n_active
         b["solver/lambda_min"][i] = result.lambda_min
@@ -381,6 +503,8 @@ class ResultsWriter:
         if z > a:
             for name, buf in self._buf.items():
                 self._datasets[name][a:z] = buf[: z - a]
+            for name in self._time_copies:
+                f[name][a:z] = self._buf["time"][: z - a]
         written = self._joint_hands_written
         if written is None or not np.array_equal(self._joint_hands, written):
             labels = [
@@ -484,11 +608,13 @@ class ResultsFile:
         missing = [a for a in ROOT_ATTRIBUTES if a not in f.attrs]
         if missing:
             raise ResultsFileError(f"{where}: missing root attributes: {', '.join(missing)}")
-        missing = [d for d in REQUIRED_DATASETS if d not in f]
+        missing = [d for d in REQUIRED_DATASETS if self._path(d) not in f]
         if missing:
             raise ResultsFileError(f"{where}: missing datasets: {', '.join(missing)}")
         done = int(f.attrs["steps_done"])
-        short = [d for d in STEP_DATASETS if f[d].shape[0] < done and not _constant_limits(f, d)]
+        short = [
+            d for d in STEP_DATASETS if f[self._path(d)].shape[0] < done and not _constant_limits(f, d)
+        ]
         if short:
             raise ResultsFileError(f"{where}: fewer rows than steps_done = {done} in: {', '.join(short)}")
 
@@ -562,19 +688,83 @@ class ResultsFile:
         return str(data.get("name", "")) if isinstance(data, dict) else ""
 
     # -- data ----------------------------------------------------------------------------------------
+    def _path(self, name: str) -> str:
+        """``name`` as stored in this file (a file of an earlier layout may use the old name)."""
+        old = LEGACY_NAMES.get(name)
+        if (
+            old is not None and name not in self._file and old in self._file
+            and self._file[old].attrs.get("CLASS") != b"DIMENSION_SCALE"  # today's time coordinate
+        ):
+            return old
+        return name
+
     def read(self, name: str) -> NDArray[Any]:
         """Any dataset by its path; per-step datasets truncated to ``steps_done``."""
+        name = self._path(name)
         if name not in self._file:
             raise ResultsFileError(f"{self.path}: no dataset {name!r}")
         ds = self._file[name]
         if ds.dtype.kind == "O" or _is_string(ds):
             return np.array(ds.asstr()[()], dtype=object)
-        if (name in STEP_DATASETS or name in PROBLEM_DATASETS) and not _constant_limits(self._file, name):
+        if self.is_per_step(name):
             return ds[: self.steps_done]
         return ds[()]
 
     def units(self, name: str) -> str:
-        return str(_py(self._file[name].attrs.get("units", "")))
+        return str(_py(self._file[self._path(name)].attrs.get("units", "")))
+
+    def dataset_names(self) -> list[str]:
+        """Every dataset of the file by path (``joint/torque``), coordinates included, in file order."""
+        import h5py
+
+        names: list[str] = []
+        self._file.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
+        return names
+
+    def is_per_step(self, name: str) -> bool:
+        """Whether dataset ``name`` has one row per time step (its first axis is a ``time`` dimension)."""
+        name = self._path(name)
+        if _constant_limits(self._file, name):
+            return False
+        if name in STEP_DATASETS or name in PROBLEM_DATASETS or name in LEGACY_NAMES.values():
+            return True
+        ds = self._file[name]
+        return ds.ndim >= 1 and self.dims(name)[0] == "time"
+
+    def dims(self, name: str) -> tuple[str, ...]:
+        """Dimension names of a dataset: from its HDF5 dimension scales, else (a file written before they
+        were stored) from :data:`DIMENSIONS`, else ``<name>_0``, ``<name>_1``..."""
+        name = self._path(name)
+        ds = self._file[name]
+        base = name.rpartition("/")[2]
+        out = []
+        for axis in range(ds.ndim):
+            scales = ds.dims[axis]
+            if len(scales):
+                out.append(scales[len(scales) - 1].name.rpartition("/")[2])
+            elif ds.attrs.get("CLASS") == b"DIMENSION_SCALE":
+                out.append(base)
+            else:
+                out.append("")
+        if all(out):
+            return tuple(out)
+        # no (or partial) scales: the layout's names
+        if name == "time":
+            return ("time",)
+        step = name in STEP_DATASETS or name in PROBLEM_DATASETS or name in LEGACY_NAMES.values()
+        if step and not _constant_limits(self._file, name):
+            rest = DIMENSIONS.get(name, ())
+            if name in LEGACY_NAMES.values():
+                rest = ()
+            if len(rest) == ds.ndim - 1:
+                return ("time", *rest)
+            return ("time", *(f"{base}_{i}" for i in range(1, ds.ndim)))
+        group = name.rpartition("/")[0]
+        if ds.ndim == 1 and group in ("contact", "joint"):
+            return (group,)
+        if _constant_limits(self._file, name):
+            return ("joint",)
+        return tuple(f"{base}_{i}" for i in range(ds.ndim))
 
     def _cached(self, name: str) -> NDArray[Any]:
         cache = self.__dict__.setdefault("_arrays", {})
@@ -663,7 +853,7 @@ class ResultsFile:
         return self._limits("joint/tau_upper")
 
     def _limits(self, name: str) -> Array:
-        a = self._file[name]
+        a = self._file[self._path(name)]
         if a.ndim == 1:
             return np.broadcast_to(a[()], (self.steps_done, a.shape[0]))
         return self._cached(name)
@@ -700,7 +890,7 @@ class ResultsFile:
     @property
     def solve_time(self) -> Array:
         """Wall time of each step's solve (T,) [s]."""
-        return self._cached("solver/time")
+        return self._cached("solver/solve_time")
 
     @property
     def kkt_residual(self) -> Array:

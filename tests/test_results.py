@@ -154,7 +154,7 @@ SHAPES = {
     "solver/objective": (10,),
     "solver/iterations": (10,),
     "solver/iterations_initial": (10,),
-    "solver/time": (10,),
+    "solver/solve_time": (10,),
     "solver/kkt_residual": (10,),
     "solver/active_constraints": (10,),
     "solver/lambda_min": (10,),
@@ -324,8 +324,8 @@ def test_error_not_gfocli(tmp_path: Path) -> None:
 def test_error_missing_dataset(run_file: Path) -> None:
     with h5py.File(run_file, "a") as f:
         del f["joint/torque"]
-        del f["solver/time"]
-    with pytest.raises(ResultsFileError, match=r"missing datasets: joint/torque, solver/time"):
+        del f["solver/solve_time"]
+    with pytest.raises(ResultsFileError, match=r"missing datasets: joint/torque, solver/solve_time"):
         open_results(run_file)
 
 
