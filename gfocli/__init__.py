@@ -5,6 +5,8 @@ With Multifingered Hands", IEEE T-RO 29(1), 2013, and goes beyond it (an exact N
 feasibility margin).
 """
 
+from __future__ import annotations
+
 from importlib.metadata import PackageNotFoundError, version
 
 try:
@@ -12,4 +14,20 @@ try:
 except PackageNotFoundError:  # running from a source tree that was not installed
     __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .results import ResultsFile
+
+__all__ = ["__version__", "open_results"]
+
+
+def open_results(path: Any) -> ResultsFile:
+    """Open a results file for reading: ``gfocli.open_results("run.h5").to_xarray()``.
+
+    The same as :func:`gfocli.results.open_results` (a context manager; see ``docs/python-api.md``). h5py
+    and the results module are imported on the first call, so ``import gfocli`` stays light.
+    """
+    from .results import open_results as _open
+
+    return _open(path)

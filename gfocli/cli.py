@@ -1,14 +1,25 @@
 """The ``gfo`` command line: a thin click layer over :mod:`gfocli.pipeline` and :mod:`gfocli.report`.
 
 Exit codes: 0 success; 1 some step infeasible or not converged (``run``) or not feasible (``check``);
-2 bad input (any :class:`~gfocli.exceptions.GfoError`, and click's usage errors); 3 internal error;
-130 interrupted (Ctrl-C, SIGTERM). Errors are one line on stderr; ``--debug`` shows the traceback.
+2 bad input (any :class:`~gfocli.exceptions.GfoError`, click's usage errors, an output that cannot be
+written); 3 internal error; 130 interrupted (Ctrl-C, SIGTERM). Errors are one line on stderr; ``--debug``
+shows the traceback.
+
+Conventions every command follows (``docs/cli.md``), so that a new command gets them by being added to
+the group: ``-q/-v/--debug`` before or after the subcommand (:class:`_GfoGroup` adds them to every
+subcommand); a command that prints a result takes ``--json`` (:data:`json_option`) and prints one JSON
+document with :func:`echo_json`; a command that writes takes ``-o/--output``.
 """
 
 from __future__ import annotations
 
+import collections
+import dataclasses
+import errno
 import json
+import math
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +33,9 @@ from .solvers import METHODS, STEP_RULES
 
 #: load sharing of the single-hand split (``--split``)
 SPLITS = ("weighted", "plain")
+#: ``gfo report --format`` and ``gfo export --format`` (kept here: listing them imports nothing heavy)
+FIGURE_FORMATS = ("png", "svg", "pdf")
+EXPORT_FORMATS = ("csv", "parquet")
 
 EXIT_OK = 0
 EXIT_STEPS_FAILED = 1
@@ -30,15 +44,82 @@ EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = pipeline.EXIT_INTERRUPTED
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Config:
-    verbosity: int  # 0 quiet, 1 normal, 2+ verbose
-    debug: bool
+    """The global options; ``-q/-v/--debug`` given before and after the subcommand add up."""
+
+    verbose: int = 0
+    quiet: bool = False
+    debug: bool = False
+
+    @property
+    def verbosity(self) -> int:
+        """0 quiet, 1 normal, 2+ verbose."""
+        return 0 if self.quiet else 1 + self.verbose
 
 
 def _config(ctx: click.Context) -> _Config:
     obj = ctx.find_object(_Config)
-    return obj if obj is not None else _Config(1, False)
+    return obj if obj is not None else _Config()
+
+
+def _global_option(ctx: click.Context, param: click.Parameter, value: Any) -> None:
+    """Callback of ``-q/-v/--debug`` on a subcommand: adds to the group's settings."""
+    cfg = ctx.find_object(_Config)
+    if cfg is None:
+        cfg = ctx.ensure_object(_Config)
+    if param.name == "verbose":
+        cfg.verbose += int(value or 0)
+    elif param.name == "quiet":
+        cfg.quiet |= bool(value)
+    elif param.name == "debug":
+        cfg.debug |= bool(value)
+
+
+def _global_options() -> list[click.Option]:
+    """``-v``, ``-q``, ``--debug`` as options of a subcommand (same meaning as on ``gfo`` itself)."""
+    kw: dict[str, Any] = {"expose_value": False, "callback": _global_option}
+    return [
+        click.Option(["-v", "--verbose"], count=True, help="More output (repeat for more).", **kw),
+        click.Option(["-q", "--quiet"], is_flag=True, help="No progress bar and no summary; errors only.", **kw),
+        click.Option(["--debug"], is_flag=True, help="Show the full traceback of an error.", **kw),
+    ]
+
+
+#: ``--json`` of a command that prints a result: one JSON document on stdout instead of the text
+json_option = click.option(
+    "--json", "as_json", is_flag=True, help="Print the result as one JSON document on stdout (docs/cli.md)."
+)
+
+
+def jsonable(obj: Any) -> Any:
+    """Plain JSON values: NaN and infinities become null, paths and other objects their text, dataclasses
+    and tuples dicts and lists, numpy scalars and arrays Python numbers and lists."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        obj = dataclasses.asdict(obj)
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [jsonable(v) for v in obj]
+    if hasattr(obj, "tolist") and not isinstance(obj, str | bytes):  # numpy arrays and scalars
+        return jsonable(obj.tolist())
+    if isinstance(obj, bool) or obj is None or isinstance(obj, int | str):
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    return str(obj)
+
+
+def echo_json(obj: Any) -> None:
+    """Print one JSON document on stdout (the ``--json`` convention: non-finite numbers as null)."""
+    click.echo(json.dumps(jsonable(obj), indent=2, allow_nan=False))
+
+
+#: errno values of an output (or input) path the user can fix: exit 2 with one line, not an internal error
+_PATH_ERRNOS = {
+    errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.ENOENT, errno.ENOTDIR, errno.EISDIR,
+    errno.EEXIST, errno.EDQUOT, errno.ENAMETOOLONG,
+}
 
 
 def _one_line(err: BaseException) -> str:
@@ -48,7 +129,14 @@ def _one_line(err: BaseException) -> str:
 
 class _GfoGroup(click.Group):
     """The top-level group: turns errors into one line on stderr and an exit code (once, for every
-    subcommand)."""
+    subcommand), and gives every subcommand (and sub-subcommand) the options ``-q/-v/--debug``."""
+
+    group_class = type  # subgroups (``gfo check``, ``gfo bench``) are _GfoGroups too
+
+    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
+        have = {opt for p in cmd.params for opt in getattr(p, "opts", ())}
+        cmd.params.extend(o for o in _global_options() if not have.intersection(o.opts))
+        super().add_command(cmd, name)
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
@@ -60,6 +148,14 @@ class _GfoGroup(click.Group):
                 raise
             click.echo(f"gfo: error: {_one_line(err)}", err=True)
             ctx.exit(EXIT_BAD_INPUT)
+        except OSError as err:
+            if _config(ctx).debug or ctx.params.get("debug"):
+                raise
+            if err.errno in _PATH_ERRNOS and err.filename:  # a path the user gave or can fix
+                click.echo(f"gfo: error: {err.filename}: {err.strerror or _one_line(err)}", err=True)
+                ctx.exit(EXIT_BAD_INPUT)
+            _internal(err)
+            ctx.exit(EXIT_INTERNAL)
         except KeyboardInterrupt:
             if _config(ctx).debug or ctx.params.get("debug"):
                 raise
@@ -68,12 +164,15 @@ class _GfoGroup(click.Group):
         except Exception as err:
             if _config(ctx).debug or ctx.params.get("debug"):
                 raise
-            click.echo(
-                f"gfo: internal error: {type(err).__name__}: {_one_line(err)}; "
-                "run with --debug for the traceback",
-                err=True,
-            )
+            _internal(err)
             ctx.exit(EXIT_INTERNAL)
+
+
+def _internal(err: BaseException) -> None:
+    click.echo(
+        f"gfo: internal error: {type(err).__name__}: {_one_line(err)}; run with --debug for the traceback",
+        err=True,
+    )
 
 
 @click.group(
@@ -96,7 +195,7 @@ def cli(ctx: click.Context, verbose: int, quiet: bool, debug: bool) -> None:
     Computes the contact wrenches of every time step of a scenario's trajectory (Lippiello, Siciliano,
     Villani, IEEE T-RO 2013), writes them to an HDF5 results file and reports on them.
     """
-    ctx.obj = _Config(verbosity=0 if quiet else 1 + verbose, debug=debug)
+    ctx.obj = _Config(verbose=verbose, quiet=quiet, debug=debug)
 
 
 def main() -> None:
@@ -105,26 +204,67 @@ def main() -> None:
 
 
 # -- progress --------------------------------------------------------------------------------------------
+class Eta:
+    """Time left, from the rate over a moving window of the last steps; None until it means something
+    (at least ``min_steps`` steps over at least ``min_seconds``), so the first steps (the robot model,
+    the compilation, a cold cache) do not make a 44-minute estimate of a 20-second run."""
+
+    def __init__(self, total: int, window: float = 5.0, min_steps: int = 10, min_seconds: float = 1.0):
+        self.total = total
+        self.window = window
+        self.min_steps = min_steps
+        self.min_seconds = min_seconds
+        self._marks: collections.deque[tuple[float, int]] = collections.deque()
+        self._first: float | None = None
+
+    def update(self, done: int, now: float | None = None) -> float | None:
+        """Record ``done`` steps at ``now`` [s, monotonic]; return the seconds left or None."""
+        now = time.monotonic() if now is None else now
+        if self._first is None:
+            self._first = now
+        marks = self._marks
+        marks.append((now, done))
+        while len(marks) > 2 and now - marks[1][0] >= self.window:
+            marks.popleft()
+        (t0, k0), (t1, k1) = marks[0], marks[-1]
+        if k1 - k0 < self.min_steps or t1 - t0 <= 0 or now - self._first < self.min_seconds:
+            return None
+        return max(0.0, (self.total - done) * (t1 - t0) / (k1 - k0))
+
+
+def _eta_text(seconds: float | None) -> str:
+    if seconds is None:
+        return ""
+    s = int(round(seconds))
+    return f", ETA {s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f", ETA {s // 60:d}:{s % 60:02d}"
+
+
 class _Progress:
-    """A progress bar on stderr, only when stderr is a terminal and not quiet."""
+    """A progress bar on stderr, only when stderr is a terminal and not quiet; its ETA is :class:`Eta`'s."""
 
     def __init__(self, enabled: bool, label: str):
         self.enabled = enabled and sys.stderr.isatty()
         self.label = label
         self._bar: Any = None
+        self._eta: Eta | None = None
+        self._done = 0
 
     def start(self, total: int) -> None:
         if not self.enabled or total <= 0:
             return
+        self._eta = Eta(total)
+        self._done = 0
         self._bar = click.progressbar(
-            length=total, label=self.label, file=sys.stderr, show_pos=True, show_eta=True,
-            item_show_func=lambda t: None if t is None else f"t = {t:.3f} s",
+            length=total, label=self.label, file=sys.stderr, show_pos=True, show_eta=False,
+            item_show_func=lambda item: None if item is None else item,
         )
         self._bar.__enter__()
 
     def step(self, t: float) -> None:
-        if self._bar is not None:
-            self._bar.update(1, current_item=t)
+        if self._bar is not None and self._eta is not None:
+            self._done += 1
+            left = self._eta.update(self._done)
+            self._bar.update(1, current_item=f"t = {t:.3f} s{_eta_text(left)}")
 
     def finish(self) -> None:
         if self._bar is not None:
@@ -192,6 +332,7 @@ Examples:
     "--flush-every", type=click.IntRange(min=1), default=200, show_default=True, metavar="STEPS",
     help="Put completed steps on disk at least every STEPS steps (and every 5 s).",
 )
+@json_option
 @click.pass_context
 def run(
     ctx: click.Context,
@@ -214,6 +355,7 @@ def run(
     steps: int | None,
     no_store_problem: bool,
     flush_every: int,
+    as_json: bool,
 ) -> None:
     """Solve every step of SCENARIO's trajectory and write the results file.
 
@@ -254,6 +396,8 @@ def run(
         stats = pipeline.run(sc, settings, options, on_start=progress.start, on_step=on_step)
     finally:
         progress.finish()
+    if as_json:
+        echo_json(run_summary_json(sc.name, stats))
     if stats.interrupted:
         click.echo(
             f"gfo: interrupted: saved {stats.steps_done} of {stats.steps_total} steps to {stats.output} "
@@ -261,7 +405,7 @@ def run(
             err=True,
         )
         ctx.exit(EXIT_INTERRUPTED)
-    if cfg.verbosity >= 1:
+    if cfg.verbosity >= 1 and not as_json:
         click.echo(format_run_summary(sc.name, stats))
     ctx.exit(EXIT_OK if stats.all_optimal else EXIT_STEPS_FAILED)
 
@@ -284,6 +428,13 @@ def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
         f"solving {stats.solve_time:.2f} s, writing {stats.write_time:.2f} s)"
     )
     return "\n".join(lines)
+
+
+def run_summary_json(name: str, stats: pipeline.RunStats) -> dict[str, Any]:
+    """The ``gfo run --json`` document: the run summary as data (times in seconds)."""
+    d = jsonable(stats)
+    d["not_optimal"] = {k: [list(r) for r in v] for k, v in stats.not_optimal.items()}
+    return {"scenario": name, **d, "all_optimal": stats.all_optimal}
 
 
 # -- gfo check -------------------------------------------------------------------------------------------
@@ -398,7 +549,14 @@ Examples:
     "--steps", type=click.IntRange(min=1), default=1000, show_default=True, metavar="K",
     help="Solve the first K steps of each trajectory.",
 )
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
+@click.option(
+    "--json", "json_arg", is_flag=False, flag_value="-", default=None, metavar="[FILE]",
+    help="Print the rows as JSON on stdout (with FILE: write them there, the same as -o FILE).",
+)
+@click.option(
+    "-o", "--output", "json_path", type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the rows as JSON to this file.",
+)
 @click.option(
     "--solver", "method", type=click.Choice(METHODS), default="gradient-flow", show_default=True,
     help="gradient-flow: the paper's flow with Dikin steps (eq. 25); newton: the exact solver.",
@@ -413,7 +571,8 @@ Examples:
 )
 @click.pass_context
 def table1(
-    ctx: click.Context, steps: int, json_path: Path | None, method: str, which: str, scenario_dir: Path | None
+    ctx: click.Context, steps: int, json_arg: str | None, json_path: Path | None, method: str, which: str,
+    scenario_dir: Path | None,
 ) -> None:
     """Table I re-measured: mean and median solve time per step of each case, beside the paper.
 
@@ -425,6 +584,11 @@ def table1(
     from . import bench as _bench
 
     cfg = _config(ctx)
+    as_json = json_arg == "-"
+    if json_arg not in (None, "-"):  # the older form --json FILE
+        if json_path is not None:
+            raise click.UsageError("give the JSON file once: -o FILE (or --json FILE)")
+        json_path = Path(json_arg)
     scenarios = ("n10", "n6") if which == "both" else (which,)
 
     def on_case(row: _bench.CaseRow) -> None:
@@ -440,7 +604,9 @@ def table1(
     )
     if json_path is not None:
         json_path.write_text(json.dumps([r.to_json() for r in rows], indent=2, allow_nan=False) + "\n")
-    if cfg.verbosity >= 1:
+    if as_json:
+        echo_json([r.to_json() for r in rows])
+    elif cfg.verbosity >= 1:
         click.echo(_bench.format_table(rows))
         click.echo()
         click.echo(_bench.format_flops())
@@ -458,16 +624,22 @@ Examples:
 )
 @click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
-    "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+    "-o", "--output", "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
     help="Folder for the figures and the HTML report [default: <first results stem>-report/ beside it].",
 )
+@click.option(
+    "--format", "fmt", type=click.Choice(FIGURE_FORMATS), default="png", show_default=True,
+    help="File format of the figures (the HTML report embeds them either way).",
+)
+@json_option
 @click.option(
     "--label", "labels", multiple=True, metavar="NAME",
     help="Name of each results file in the report, once per file, in order.",
 )
 @click.pass_context
 def report(
-    ctx: click.Context, results: tuple[Path, ...], out_dir: Path | None, labels: tuple[str, ...]
+    ctx: click.Context, results: tuple[Path, ...], out_dir: Path | None, fmt: str, as_json: bool,
+    labels: tuple[str, ...],
 ) -> None:
     """Summarise one or more results files and write figures and an HTML report.
 
@@ -484,14 +656,56 @@ def report(
     from .report import format_summary, make_report
 
     out = out_dir if out_dir is not None else pipeline.default_report_dir(results[0])
-    made = make_report(list(results), out, labels=list(labels) if labels else None)
-    if cfg.verbosity >= 1:
+    made = make_report(list(results), out, labels=list(labels) if labels else None, fmt=fmt)
+    if as_json:
+        echo_json({"summaries": [s.to_dict() for s in made.summaries], "figures": made.figures,
+                   "html": made.html, "notes": made.notes})
+    elif cfg.verbosity >= 1:
         for summary in made.summaries:
             click.echo(format_summary(summary))
             click.echo()
         for fig in made.figures:
             click.echo(f"figure: {fig}")
         click.echo(f"report: {made.html}")
+
+
+# -- gfo export ------------------------------------------------------------------------------------------
+@cli.command(
+    short_help="Per-step table of a results file as CSV or Parquet.",
+    epilog="""\b
+Examples:
+  gfo export scenarios/bottle-pouring-n10.h5
+  gfo export runs/newton.h5 --format parquet -o tables/newton.parquet""",
+)
+@click.argument("results", type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(EXPORT_FORMATS), default="csv", show_default=True)
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+    help="File to write [default: RESULTS with .csv or .parquet].",
+)
+@click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+@json_option
+@click.pass_context
+def export(ctx: click.Context, results: Path, fmt: str, output: Path | None, force: bool, as_json: bool) -> None:
+    """Write the per-step table of RESULTS: one row per step, one column per entry of every per-step
+    quantity (contact wrenches, joint torques, residuals, limits, status, solve time...), each header
+    with its unit (``joint_torque:right_index_j1 [N m]``). The problem matrices (G, J) are left out.
+    Parquet needs pyarrow (``pip install 'gfocli[parquet]'``).
+    """
+    from .results import open_results
+    from .tables import default_export_path
+    from .tables import export as _export
+
+    cfg = _config(ctx)
+    out = output if output is not None else default_export_path(results, fmt)
+    with open_results(results) as r:
+        path, rows, columns = _export(r, out, fmt, force=force)
+        partial = r.partial
+    if as_json:
+        echo_json({"output": path, "format": fmt, "rows": rows, "columns": columns, "partial": partial})
+    elif cfg.verbosity >= 1:
+        note = " (partial results)" if partial else ""
+        click.echo(f"{results}: {rows} steps x {columns} columns -> {path}{note}")
 
 
 if __name__ == "__main__":

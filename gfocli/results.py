@@ -922,6 +922,21 @@ class ResultsFile:
             vals[k] = float(v.flat[0]) if v.size and np.all(v == v.flat[0]) else v
         return Weights(**vals)
 
+    # -- labelled data -------------------------------------------------------------------------------
+    def to_xarray(self, *, include_problem: bool = True) -> Any:
+        """Every dataset as one ``xarray.Dataset`` with named dims, coordinates and units (needs the extra
+        ``gfocli[data]``); see :func:`gfocli.tables.to_xarray`."""
+        from .tables import to_xarray
+
+        return to_xarray(self, include_problem=include_problem)
+
+    def to_dataframe(self, *, include_problem: bool = False, quantities: Any = None) -> Any:
+        """The per-step data as a long ``pandas.DataFrame`` (``step, time, quantity, contact, joint, ...,
+        value, units``; needs ``gfocli[data]``); see :func:`gfocli.tables.to_dataframe`."""
+        from .tables import to_dataframe
+
+        return to_dataframe(self, include_problem=include_problem, quantities_=quantities)
+
     def problem(self, k: int) -> GraspProblem:
         """The grasp problem of step ``k``, rebuilt from the stored data, ready to be re-solved."""
         if not self.has_problem:
