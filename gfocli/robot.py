@@ -80,7 +80,10 @@ def example_robot_data_dir() -> Path:
         if found.is_dir():
             return found
     except PackageNotFoundError as err:
-        raise RobotModelError("example-robot-data is not installed: pip install example-robot-data") from err
+        raise RobotModelError(
+            "this scenario's robot comes from example-robot-data, which is not installed: "
+            "pip install 'gfocli[robots]'"
+        ) from err
     raise RobotModelError("cannot find the robots folder of example-robot-data; set EXAMPLE_ROBOT_DATA_MODEL_DIR")
 
 

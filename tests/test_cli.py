@@ -716,3 +716,86 @@ def test_run_section_vi_options_reach_the_settings(tmp_path):
     assert res.exit_code in (0, 1), res.output
     with open_results(out) as r:
         assert r.steps_done == 5
+
+
+# -- conventions: global options anywhere, --json, -o, unwritable outputs, ETA ------------------------------
+def test_global_options_after_the_subcommand(mini, use_builder, tmp_path):
+    use_builder(steps=3, infeasible=(1,))
+    result = invoke("run", mini, "-q", "-o", tmp_path / "q.h5")
+    assert result.exit_code == 1 and result.stdout == "" and result.stderr == ""
+    result = invoke("run", mini, "-o", tmp_path / "v.h5", "-v")
+    assert "step 1 (t = 0.01 s): infeasible" in result.stderr  # -v after the subcommand: per-step lines
+    result = invoke("check", "feasibility", mini, "-q")
+    assert result.exit_code == 1 and result.stdout == ""
+    result = invoke("run", tmp_path / "nope.yaml", "--debug")
+    from gfocli.exceptions import ScenarioError
+
+    assert isinstance(result.exception, ScenarioError)  # --debug after the subcommand lets it through
+
+
+def test_run_json(mini, use_builder, tmp_path):
+    use_builder(steps=6, infeasible=(2, 3))
+    out = tmp_path / "r.h5"
+    result = invoke("run", mini, "-o", out, "--json")
+    assert result.exit_code == 1
+    doc = json.loads(result.stdout)  # the whole stdout is one JSON document
+    assert doc["scenario"] == "mini-pinch" and doc["output"] == str(out)
+    assert doc["status_counts"] == {"optimal": 4, "infeasible": 2} and doc["steps_done"] == 6
+    assert doc["not_optimal"] == {"infeasible": [[0.02, 0.03]]} and doc["all_optimal"] is False
+    assert doc["wall_time"] >= doc["solve_time"] >= 0
+
+
+@needs_report
+def test_report_json_output_alias_and_format(mini, use_builder, tmp_path):
+    use_builder(steps=6)
+    a = tmp_path / "a.h5"
+    invoke("run", mini, "-o", a)
+    result = invoke("report", a, "-o", tmp_path / "rep", "--format", "svg", "--json")
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["html"] == str(tmp_path / "rep" / "report.html")
+    assert doc["figures"] and all(f.endswith(".svg") for f in doc["figures"])
+    assert doc["summaries"][0]["status_counts"]["optimal"] == 6
+    assert doc["summaries"][0]["min_residual"] is not None
+
+
+def test_unwritable_output_is_exit_2(mini, use_builder, tmp_path):
+    use_builder(steps=3)
+    a = tmp_path / "a.h5"
+    invoke("run", mini, "-o", a)
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for args in (("report", a, "-o", blocker / "rep"), ("export", a, "-o", blocker / "a.csv")):
+        result = invoke(*args)
+        assert result.exit_code == 2, (args, result.output)
+        assert str(blocker) in one_line_error(result)
+
+
+def test_export_command(mini, use_builder, tmp_path):
+    use_builder(steps=5)
+    a = tmp_path / "a.h5"
+    invoke("run", mini, "-o", a)
+    result = invoke("export", a)
+    assert result.exit_code == 0, result.output
+    csv_path = tmp_path / "a.csv"
+    assert "5 steps x" in result.stdout and str(csv_path) in result.stdout
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert "joint_torque:finger_l [N m]" in header and "solver_solve_time [s]" in header
+    result = invoke("export", a)  # never overwrites without --force
+    assert result.exit_code == 2 and "exists; pass --force" in one_line_error(result)
+    result = invoke("export", a, "--force", "--format", "parquet", "-o", tmp_path / "t" / "a.parquet", "--json")
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["rows"] == 5 and doc["format"] == "parquet" and Path(doc["output"]).exists()
+
+
+def test_eta_waits_for_a_window_of_steps():
+    from gfocli.cli import Eta
+
+    eta = Eta(total=1000, window=5.0, min_steps=10, min_seconds=1.0)
+    assert eta.update(1, now=0.0) is None  # the first step (model loading, compiling) takes 30 s
+    assert eta.update(2, now=30.0) is None
+    # then 10 ms per step
+    left = [eta.update(k, now=30.0 + 0.01 * (k - 2)) for k in range(3, 600)]
+    assert all(x is None for x in left[:7])  # fewer than 10 steps in the window
+    assert left[-1] == pytest.approx((1000 - 599) * 0.01, rel=1e-6)  # the recent rate, not the mean of 30 s

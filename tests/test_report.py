@@ -7,6 +7,7 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
@@ -121,16 +122,25 @@ def test_format_summary(tmp_path: Path) -> None:
         assert key in text, key
 
 
-def check_report(out: ReportOutput, out_dir: Path) -> str:
-    assert [p.name for p in out.figures] == [f"{name}.png" for name in FIGURES]
+#: the synthetic runs have a constant number of active constraints: that figure is a line of the report
+CONSTANT = ("active_constraints",)
+
+
+def check_report(out: ReportOutput, out_dir: Path, left_out: tuple[str, ...] = CONSTANT) -> str:
+    names = [name for name in FIGURES if name not in left_out]
+    assert [p.name for p in out.figures] == [f"{name}.png" for name in names]
     for png in out.figures:
         assert png.parent == out_dir and png.read_bytes()[:8] == PNG_MAGIC
     html = out.html.read_text()
     uris = re.findall(r'src="data:image/png;base64,([^"]+)"', html)
-    assert len(uris) == len(FIGURES)
+    assert len(uris) == len(names)
     for uri, png in zip(uris, out.figures, strict=True):
         assert base64.b64decode(uri) == png.read_bytes()
     assert '<img src="file' not in html and "href=" not in html  # self-contained
+    for name in names:  # a caption and a sentence per figure
+        assert FIGURES[name].about.split(";")[0][:40].replace("'", "&#x27;") in html, name
+    for note in out.notes:
+        assert note.split("(")[0] in html
     return html
 
 
@@ -183,3 +193,125 @@ def test_make_report_mixed_grasp(tmp_path: Path) -> None:
     out = make_report([path], tmp_path / "rep")
     check_report(out, tmp_path / "rep")
     assert out.summaries[0].units["wrench_norm"] == "N, N m"
+
+
+# -- figures ---------------------------------------------------------------------------------------------
+def _runs(*paths: Path) -> list:
+    return [(p.stem, open_results(p)) for p in paths]
+
+
+def test_friction_and_torque_use_values(tmp_path: Path) -> None:
+    """||c_t|| / (mu c_z) and |tau - mid| / half range, against the synthetic steps' own numbers."""
+    from gfocli.report.figures import friction_use, torque_use
+
+    with open_results(write_synthetic(tmp_path / "run.h5")) as r:
+        use_c = friction_use(r, 0)
+        use_tau, joints = torque_use(r)
+    assert joints == [0, 1, 2, 3, 4]
+    for k in range(10):
+        problem, result = synthetic_step(k)
+        if k == INFEASIBLE_STEP:
+            assert np.isnan(use_c[k]) and np.isnan(use_tau[k]).all()
+            continue
+        c = result.c
+        assert use_c[k] == pytest.approx(np.hypot(c[0], c[1]) / (0.5 * c[2]), rel=1e-12)
+        tau = problem.torque(c)
+        mid, half = 0.5 * (problem.tau_H + problem.tau_L), 0.5 * (problem.tau_H - problem.tau_L)
+        np.testing.assert_allclose(use_tau[k], np.abs(tau - mid) / half, rtol=1e-12, atol=1e-15)
+
+
+def test_every_time_plot_marks_the_steps_not_optimal(tmp_path: Path) -> None:
+    """Steps 0, 3, 6, 9 stop at the iteration cap, step 4 is infeasible: ticks at those times."""
+    from gfocli.report.figures import plot_friction_use, plot_min_residual, plot_norms, plot_torque_use
+
+    runs = _runs(write_synthetic(tmp_path / "run.h5"))
+    for draw in (plot_norms, plot_min_residual, plot_friction_use, plot_torque_use):
+        fig = draw(runs)
+        marks = {}
+        for ax in fig.axes:
+            for line in ax.get_lines():
+                if line.get_label().startswith("step "):
+                    marks.setdefault(line.get_label(), set()).update(np.round(line.get_xdata(), 9).tolist())
+        assert marks == {"step max-iterations": {0.0, 0.03, 0.06, 0.09}, "step infeasible": {0.04}}, draw.__name__
+        assert all(ax.get_legend() is None for ax in fig.axes) and fig.legends  # legends below the axes
+
+
+def test_no_offset_tick_labels(tmp_path: Path) -> None:
+    from gfocli.report.figures import _figure, _no_offsets
+
+    def offset_text(fix: bool) -> str:
+        fig, axes = _figure()
+        ax = axes[0, 0]
+        ax.plot([0, 1, 2], [5.725, 5.725 + 1e-5, 5.725 + 2e-5])
+        if fix:
+            _no_offsets(fig)
+        fig.canvas.draw()
+        return ax.yaxis.get_offset_text().get_text()
+
+    assert offset_text(False) != ""  # matplotlib would write "+5.725" over the axis
+    assert offset_text(True) == ""
+
+
+def test_solve_time_ecdf_draws_the_budget(tmp_path: Path) -> None:
+    from gfocli.report.figures import plot_solve_time
+
+    fig = plot_solve_time(_runs(write_synthetic(tmp_path / "run.h5")))
+    ax = fig.axes[0]
+    budget = [ln for ln in ax.get_lines() if ln.get_label().startswith("real-time budget")]
+    assert len(budget) == 1 and budget[0].get_xdata()[0] == pytest.approx(10.0)  # dt = 0.01 s
+    ecdf = [ln for ln in ax.get_lines() if "within dt" in ln.get_label()][0]
+    # solve times 1..10 ms, step 4: 2 ms -> every step within 10 ms
+    assert "100.0 % within dt" in ecdf.get_label()
+    assert ecdf.get_ydata()[-1] == pytest.approx(1.0)
+
+
+def _edit(path: Path, name: str, values) -> None:
+    with h5py.File(path, "r+") as f:
+        f[name][...] = values
+
+
+def test_one_hand_has_no_load_sharing_figure(tmp_path: Path) -> None:
+    path = write_synthetic(tmp_path / "one.h5")
+    _edit(path, "contact/hand", np.array(["right", "right"], dtype=object))
+    out = make_report([path], tmp_path / "rep")
+    check_report(out, tmp_path / "rep", left_out=("active_constraints", "load_sharing"))
+    assert "One hand: no load sharing to show." in out.notes
+    assert out.summaries[0].load_sharing == {}
+
+
+def test_active_constraints_figure_only_when_the_count_changes(tmp_path: Path) -> None:
+    from gfocli.report.figures import plot_active_constraints, skipped_note
+
+    path = write_synthetic(tmp_path / "run.h5")
+    with open_results(path) as r:
+        assert plot_active_constraints([("run", r)]) is None
+        assert skipped_note("active_constraints", [("run", r)]).startswith(
+            "Active torque constraints constant over every step (run: 10)")
+        assert "active torque constraints        10 at every step" in format_summary(summarise(r))
+    _edit(path, "solver/active_constraints", np.arange(10))
+    with open_results(path) as r:
+        fig = plot_active_constraints([("run", r)])
+        assert fig is not None
+        np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_ydata(), np.arange(10))
+        assert "min 0  median 4  max 9" in format_summary(summarise(r))
+
+
+@pytest.mark.parametrize("fmt, magic", [("svg", b"<?xml"), ("pdf", b"%PDF")])
+def test_figure_formats(tmp_path: Path, fmt: str, magic: bytes) -> None:
+    out = make_report([write_synthetic(tmp_path / "run.h5")], tmp_path / "rep", fmt=fmt)
+    assert out.figures and all(p.suffix == f".{fmt}" and p.read_bytes()[:len(magic)] == magic for p in out.figures)
+    html = out.html.read_text()
+    mime = "image/svg+xml" if fmt == "svg" else "image/png"  # a PDF is embedded as its PNG rendering
+    uris = re.findall(rf'src="data:{re.escape(mime)};base64,([^"]+)"', html)
+    assert len(uris) == len(out.figures)
+    if fmt == "svg":
+        assert base64.b64decode(uris[0]) == out.figures[0].read_bytes()
+    else:
+        assert base64.b64decode(uris[0])[:8] == PNG_MAGIC
+
+
+def test_report_folder_that_cannot_be_written(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(GfoError, match="cannot write the report there"):
+        make_report([write_synthetic(tmp_path / "run.h5")], blocker / "rep")

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..exceptions import GfoError
 from ..results import open_results
-from .figures import FIGURES, make_figures
+from .figures import FIGURES, FORMATS, make_figures
 from .html import render
 from .summary import Stats, Summary, format_summary, summarise
 
-__all__ = ["ReportOutput", "Stats", "Summary", "format_summary", "make_report", "summarise"]
+__all__ = ["FIGURES", "FORMATS", "ReportOutput", "Stats", "Summary", "format_summary", "make_report", "summarise"]
 
 HTML_NAME = "report.html"
 
@@ -25,6 +26,8 @@ class ReportOutput:
     figures: list[Path]
     html: Path
     summaries: list[Summary]
+    #: one line per figure left out (nothing to show) or fact said instead of a figure
+    notes: list[str] = field(default_factory=list)
 
 
 def _labels(paths: Sequence[Path], labels: Sequence[str] | None) -> list[str]:
@@ -40,28 +43,41 @@ def _labels(paths: Sequence[Path], labels: Sequence[str] | None) -> list[str]:
     return [str(x) for x in labels]
 
 
+def _writable_dir(out: Path) -> None:
+    """Create the report folder; a folder that cannot be created or written is bad input (one line)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".gfo-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise GfoError(f"{out}: cannot write the report there: {err.strerror or err}") from err
+
+
 def make_report(
-    paths: Sequence[str | Path], out_dir: str | Path, labels: Sequence[str] | None = None
+    paths: Sequence[str | Path], out_dir: str | Path, labels: Sequence[str] | None = None, fmt: str = "png"
 ) -> ReportOutput:
     """Figures and an HTML report of one or several runs (overlaid, labelled by file stem by default).
 
-    Writes ``out_dir/<figure>.png`` for every figure of :data:`gfocli.report.figures.FIGURES` and
-    ``out_dir/report.html`` with the figures embedded. Raises ResultsFileError for an unreadable file.
+    Writes ``out_dir/<figure>.<fmt>`` (``fmt``: png, svg or pdf) for every figure of
+    :data:`gfocli.report.figures.FIGURES` that has something to show, and ``out_dir/report.html`` with the
+    figures embedded, the summary table and a sentence per figure. Raises ResultsFileError for an
+    unreadable file, GfoError for a folder that cannot be written.
     """
     if not paths:
         raise GfoError("no results file given for the report")
+    if fmt not in FORMATS:
+        raise GfoError(f"unknown figure format {fmt!r}; expected one of {', '.join(FORMATS)}")
     files_in = [Path(p) for p in paths]
     out = Path(out_dir)
     names = _labels(files_in, labels)
     with ExitStack() as stack:
         files = [stack.enter_context(open_results(p)) for p in files_in]
+        _writable_dir(out)
         runs = list(zip(names, files, strict=True))
         summaries = [summarise(r, label) for label, r in runs]
-        figures = make_figures(runs, out)
-        captions = [caption for _, caption in FIGURES.values()]
+        figures, notes = make_figures(runs, out, fmt)
         html_path = out / HTML_NAME
-        html_path.write_text(
-            render(summaries, [r.scenario_yaml for r in files], list(zip(figures, captions, strict=True))),
-            encoding="utf-8",
-        )
-    return ReportOutput(figures=figures, html=html_path, summaries=summaries)
+        html_path.write_text(render(summaries, [r.scenario_yaml for r in files], figures, notes=notes),
+                             encoding="utf-8")
+    return ReportOutput(figures=[f.path for f in figures], html=html_path, summaries=summaries, notes=notes)

@@ -1,4 +1,10 @@
-"""The paper's plots of a run (Figs. 4-8, 12), as PNG files; several runs overlay on the same axes.
+"""The report's figures of a run (the paper's Figs. 4-8, 12, and the limits' use); several runs overlay.
+
+Each figure answers one question: does the grasp hold (status marks, minimum residual per hand), how close
+to the limits (torque use per joint, friction use per contact, the cones), how is the load shared, how fast
+(solve time against the real-time budget). Every plot against time marks the steps that are infeasible or
+stopped at the iteration cap. A figure with nothing to show (one hand: no load sharing; a constant number
+of active constraints) is left out and said in one line of the report instead.
 
 Figures are built on matplotlib's object API with the Agg canvas: no global backend or pyplot state is
 touched, so reports can be made in threads, on servers, in tests.
@@ -6,7 +12,10 @@ touched, so reports can be made in threads, on servers, in tests.
 
 from __future__ import annotations
 
+import io
+import re
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -14,16 +23,27 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import GfoError
-from ..hands import HANDS
+from ..result import Status
 from ..results import ResultsFile
-from .summary import min_residual_per_step
+from .summary import hand_joint_masks, hands_of, load_sharing_hands, min_residual_per_step
 
 Array = NDArray[np.float64]
 Run = tuple[str, ResultsFile]  # (label, results)
 
 #: most points drawn per line; longer runs are subsampled for drawing only
 MAX_POINTS = 20_000
+#: most time columns of the torque-use heatmap (bins keep their largest value)
+MAX_COLUMNS = 1500
 DPI = 110
+#: file formats of the figures
+FORMATS = ("png", "svg", "pdf")
+
+#: status marks on the time plots: label -> colour
+MARKED = {
+    Status.MAX_ITERATIONS.label: "tab:orange",
+    Status.INFEASIBLE.label: "tab:red",
+    Status.NUMERICAL_ERROR.label: "tab:purple",
+}
 
 
 def _matplotlib() -> tuple[Any, Any]:
@@ -43,9 +63,15 @@ def _figure(nrows: int = 1, ncols: int = 1, *, width: float = 7.0, height: float
     return fig, axes
 
 
-def _save(fig: Any, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, format="png")
-    return path
+def _no_offsets(fig: Any) -> None:
+    """Plain tick labels: no ``1e-5 + 5.725`` offset text on any axis."""
+    from matplotlib.ticker import ScalarFormatter
+
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            fmt = axis.get_major_formatter()
+            if isinstance(fmt, ScalarFormatter):
+                fmt.set_useOffset(False)
 
 
 def _every(T: int) -> slice:
@@ -56,11 +82,7 @@ def _color(i: int) -> str:
     return f"C{i % 10}"
 
 
-def _legend(ax: Any, runs: Sequence[Run]) -> None:
-    if len(runs) > 1 or any(r.partial for _, r in runs):
-        handles, labels = ax.get_legend_handles_labels()
-        if handles:
-            ax.legend(fontsize="small")
+_STYLES = ("-", "--", ":", "-.")
 
 
 def _run_label(label: str, r: ResultsFile) -> str:
@@ -71,8 +93,36 @@ def _no_data(ax: Any) -> None:
     ax.text(0.5, 0.5, "no data", ha="center", va="center", transform=ax.transAxes, color="0.5")
 
 
+def _legend(fig: Any, ncols: int = 3) -> None:
+    """One legend below the axes (never over the curves), with each label once."""
+    seen: dict[str, Any] = {}
+    for ax in fig.axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if not lab.startswith("_") and lab not in seen:
+                seen[lab] = h
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="outside lower center", fontsize="small",
+                   ncols=min(ncols, len(seen)), frameon=False)
+
+
+def mark_steps(ax: Any, runs: Sequence[Run], top: bool = False) -> None:
+    """Ticks at the bottom (or top) of ``ax`` at the times of the steps that are not optimal."""
+    y = 1.0 if top else 0.0
+    for _, r in runs:
+        status = r.status
+        for label, code in r.status_codes.items():
+            if label not in MARKED:
+                continue
+            ks = np.flatnonzero(status == code)
+            if ks.size == 0:
+                continue
+            ks = ks[_every(ks.size)]
+            ax.plot(r.time[ks], np.full(ks.size, y), ls="none", marker="|", ms=9, mew=1.2, color=MARKED[label],
+                    transform=ax.get_xaxis_transform(), clip_on=False, label=f"step {label}", zorder=5)
+
+
 # -- Fig. 5: norms ----------------------------------------------------------------------------------------
-def plot_norms(runs: Sequence[Run], path: Path) -> Path:
+def plot_norms(runs: Sequence[Run]) -> Any:
     """Norm of the contact wrenches and of the joint torques over time (Fig. 5)."""
     fig, axes = _figure(2, 1, height=5.0, sharex=True)
     top, bottom = axes[0, 0], axes[1, 0]
@@ -89,96 +139,147 @@ def plot_norms(runs: Sequence[Run], path: Path) -> Path:
     top.set_title("Norm of the contact wrenches and of the joint torques")
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
-    _legend(top, runs)
-    return _save(fig, path)
+        mark_steps(ax, runs)
+    if len(runs) > 1 or any(r.partial for _, r in runs) or _any_marked(runs):
+        _legend(fig)
+    return fig
 
 
-def _time_series(
-    runs: Sequence[Run],
-    path: Path,
-    series: Callable[[ResultsFile], np.ndarray],
-    ylabel: str,
-    title: str,
-    zero_line: bool = False,
-    log: bool = False,
-    **style: Any,
-) -> Path:
-    """One quantity per step against time, one line per run (Figs. 6, 7, 8)."""
-    fig, axes = _figure()
-    ax = axes[0, 0]
-    for i, (label, r) in enumerate(runs):
-        s = _every(r.steps_done)
-        ax.plot(r.time[s], series(r)[s], color=_color(i), label=_run_label(label, r), **style)
-    if zero_line:
-        ax.axhline(0.0, color="k", lw=0.8, ls="--")
-    elif log:
-        ax.set_yscale("log")  # spikes of a shared machine would flatten a linear axis
-    else:
-        ax.set_ylim(bottom=0)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    _legend(ax, runs)
-    return _save(fig, path)
-
-
-def plot_min_residual(runs: Sequence[Run], path: Path) -> Path:
-    """Minimum residual torque over all limited joints over time (Fig. 6); below 0 a limit is violated."""
-    return _time_series(
-        runs, path, lambda r: min_residual_per_step(r.residual), "min residual torque [N m]",
-        "Minimum residual torque", zero_line=True,
-    )
-
-
-def plot_solve_time(runs: Sequence[Run], path: Path) -> Path:
-    """Wall time of each step's solve (Fig. 7)."""
-    return _time_series(
-        runs, path, lambda r: 1e3 * r.solve_time, "solve time per step [ms]", "Computation time", log=True,
-        lw=0.8,
-    )
-
-
-def plot_active_constraints(runs: Sequence[Run], path: Path) -> Path:
-    """Number of active torque constraints per step (Fig. 8)."""
-    return _time_series(
-        runs, path, lambda r: r.active_constraints, "active torque constraints [-]",
-        "Number of active torque constraints", drawstyle="steps-post",
-    )
-
-
-# -- Fig. 12: load sharing -----------------------------------------------------------------------------------
-def plot_load_sharing(runs: Sequence[Run], path: Path) -> Path:
-    """Normalised load-sharing coefficients of the two hands over time (Fig. 12)."""
-    fig, axes = _figure()
-    ax = axes[0, 0]
-    for i, (label, r) in enumerate(runs):
-        s = _every(r.steps_done)
-        for h, (hand, ls) in enumerate(zip(HANDS, ("-", "--"), strict=True)):
-            ax.plot(r.time[s], r.load_sharing[s, h], color=_color(i), ls=ls,
-                    label=f"{_run_label(label, r)}, {hand} hand" if len(runs) > 1 else f"{hand} hand")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("load-sharing coefficient [-]")
-    ax.set_title("Load sharing: delta_h / (delta_r + delta_l)")
-    ax.grid(True, alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize="small")
-    return _save(fig, path)
-
-
-# -- Fig. 4: friction cones ----------------------------------------------------------------------------------
-def _contact_layout(runs: Sequence[Run]) -> dict[str, list[str]]:
-    """Contact names per hand, in order of first appearance over the runs."""
-    layout: dict[str, list[str]] = {}
+def _any_marked(runs: Sequence[Run]) -> bool:
     for _, r in runs:
-        for name, hand in zip(r.contact_names, r.contact_hands, strict=True):
-            names = layout.setdefault(hand, [])
-            if name not in names:
-                names.append(name)
-    order = [h for h in HANDS if h in layout] + [h for h in layout if h not in HANDS]
-    return {h: layout[h] for h in order}
+        codes = [c for label, c in r.status_codes.items() if label in MARKED]
+        if np.isin(r.status, codes).any():
+            return True
+    return False
 
 
+# -- Fig. 6: minimum residual per hand -------------------------------------------------------------------
+def plot_min_residual(runs: Sequence[Run]) -> Any:
+    """Minimum residual torque of each hand over time (Fig. 6, one line per hand); below 0 a limit is
+    violated."""
+    fig, axes = _figure(height=3.6)
+    ax = axes[0, 0]
+    for i, (label, r) in enumerate(runs):
+        s = _every(r.steps_done)
+        N = len(r.joint_names)
+        for h, (hand, mask) in enumerate(hand_joint_masks(r).items()):
+            if not mask.any():
+                continue
+            series = min_residual_per_step(r.residual[:, np.concatenate([mask, mask])] if N else r.residual)
+            if len(runs) == 1:
+                color, ls, name = _color(h), "-", f"{hand} hand"
+            else:
+                color, ls, name = _color(i), _STYLES[h % len(_STYLES)], f"{_run_label(label, r)}, {hand} hand"
+            ax.plot(r.time[s], series[s], color=color, ls=ls, lw=1.0, label=name)
+    ax.axhline(0.0, color="k", lw=0.8, ls="--")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("min residual torque [N m]")
+    ax.set_title("Minimum residual torque per hand (below 0: a torque limit is violated)")
+    ax.grid(True, alpha=0.3)
+    mark_steps(ax, runs)
+    _legend(fig, ncols=4)
+    return fig
+
+
+# -- torque use ------------------------------------------------------------------------------------------------
+def _finger(name: str, hand: str) -> str:
+    """``right_index_j2`` of hand ``right`` -> ``index``: the name without the hand and the joint number."""
+    base = name
+    if hand and base.lower().startswith(hand.lower()):
+        base = base[len(hand):].lstrip("_-")
+    base = re.sub(r"[_-]?j?\d+$", "", base)
+    return base or name
+
+
+def torque_use(r: ResultsFile) -> tuple[Array, list[int]]:
+    """``|tau_j - mid_j| / half_range_j`` (T, N') of the joints with both limits finite, 1 at a limit and
+    above 1 beyond it, and the indices of those joints. Equals ``|tau_j| / limit_j`` for symmetric limits."""
+    N = len(r.joint_names)
+    lo, hi = r.tau_lower, r.tau_upper
+    half = 0.5 * (hi - lo)
+    limited = np.flatnonzero(np.all(np.isfinite(half) & (half > 0), axis=0)) if r.steps_done else np.arange(0)
+    res = r.residual
+    use = 1.0 - np.minimum(res[:, limited], res[:, N + limited]) / half[:, limited]
+    return use, [int(j) for j in limited]
+
+
+def _joint_order(r: ResultsFile, joints: list[int]) -> tuple[list[int], list[tuple[str, str]]]:
+    """Joints grouped by hand (the hands of the file, then ``both`` and others) and by finger, and the
+    (hand, finger) of each."""
+    labels = r.joint_hands
+    hands = list(hands_of(r))
+    rank = {h: k for k, h in enumerate(hands)}
+
+    def hand_of(j: int) -> str:
+        lab = labels[j]
+        if lab:
+            return lab
+        name = r.joint_names[j].lower()
+        return next((h for h in hands if name.startswith(h.lower())), "")
+
+    fingers: dict[tuple[str, str], int] = {}
+    keys = []
+    for j in joints:
+        h = hand_of(j)
+        f = _finger(r.joint_names[j], h)
+        fingers.setdefault((h, f), len(fingers))
+        keys.append((rank.get(h, len(hands)), fingers[(h, f)], j, (h, f)))
+    keys.sort()
+    return [k[2] for k in keys], [k[3] for k in keys]
+
+
+def _binned_max(values: Array, columns: int) -> tuple[Array, int]:
+    """Columns of at most ``columns`` bins over time, each the largest value of its bin (peaks survive)."""
+    T = values.shape[0]
+    b = max(1, -(-T // columns))
+    pad = (-T) % b
+    v = np.pad(values, ((0, pad), (0, 0)), constant_values=np.nan) if pad else values
+    with np.errstate(all="ignore"):
+        out = np.fmax.reduce(v.reshape(-1, b, v.shape[1]), axis=1)
+    return out, b
+
+
+def plot_torque_use(runs: Sequence[Run]) -> Any | None:
+    """Heatmap of each limited joint's torque use over time (1 = at its limit), joints grouped by hand and
+    finger; one panel per run."""
+    data = [(label, r, *torque_use(r)) for label, r in runs]
+    data = [d for d in data if d[3]]
+    if not data:
+        return None
+    rows = max(len(d[3]) for d in data)
+    height = min(9.0, 1.2 + 0.16 * rows) * len(data) + 0.6
+    fig, axes = _figure(len(data), 1, height=height, width=8.0, sharex=True)
+    from matplotlib import colormaps
+
+    cmap = colormaps["viridis"].with_extremes(over="red", bad="0.85")
+    image = None
+    for ax, (label, r, use, joints) in zip(axes[:, 0], data, strict=True):
+        order, groups = _joint_order(r, joints)
+        cols = [joints.index(j) for j in order]
+        binned, _ = _binned_max(use[:, cols], MAX_COLUMNS)
+        t = r.time
+        t0, t1 = (float(t[0]), float(t[-1])) if t.size else (0.0, 1.0)
+        dt = (t1 - t0) / (t.size - 1) if t.size > 1 and t1 > t0 else 1.0
+        image = ax.imshow(binned.T, aspect="auto", interpolation="nearest", cmap=cmap, vmin=0.0, vmax=1.0,
+                          extent=(t0 - dt / 2, t1 + dt / 2, len(order) - 0.5, -0.5))
+        ax.set_yticks(range(len(order)))
+        ax.set_yticklabels([r.joint_names[j] for j in order], fontsize=max(4.5, min(7.0, 200 / len(order))))
+        for k in range(1, len(groups)):  # white between fingers, black between hands
+            if groups[k] != groups[k - 1]:
+                hand_change = groups[k][0] != groups[k - 1][0]
+                ax.axhline(k - 0.5, color="k" if hand_change else "w", lw=1.5 if hand_change else 0.6)
+        ax.set_title(f"{_run_label(label, r)}: torque use per joint" if len(data) > 1 else
+                     "Torque use per joint: |tau - mid| / half range (1 = at the limit; red: beyond)",
+                     fontsize="medium")
+        mark_steps(ax, [(label, r)], top=True)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.colorbar(image, ax=axes[:, 0].tolist(), extend="max", label="torque use [-]", shrink=0.9)
+    if _any_marked(runs):
+        _legend(fig)
+    return fig
+
+
+# -- friction use ----------------------------------------------------------------------------------------------
 def _cone_coordinates(r: ResultsFile, i: int) -> tuple[Array, Array, float]:
     """(normal force c_z [N], tangential magnitude [N], mu) of contact i.
 
@@ -193,21 +294,79 @@ def _cone_coordinates(r: ResultsFile, i: int) -> tuple[Array, Array, float]:
     return w[:, 2], tangential, mu
 
 
-def plot_friction_cones(runs: Sequence[Run], path: Path) -> Path:
+def friction_use(r: ResultsFile, i: int) -> Array:
+    """``||c_t|| / (mu c_z)`` of contact i per step [-]: 0 along the normal, 1 on the cone."""
+    z, t, mu = _cone_coordinates(r, i)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(z > 0, t / (mu * z), np.where(np.isnan(z), np.nan, np.inf))
+
+
+def plot_friction_use(runs: Sequence[Run]) -> Any | None:
+    """Friction use of every contact over time on one axis per run (1 = on the cone)."""
+    if not any(r.contact_names for _, r in runs):
+        return None
+    fig, axes = _figure(len(runs), 1, height=2.0 + 1.8 * len(runs), sharex=True, sharey=True)
+    top = 1.0
+    for ax, (label, r) in zip(axes[:, 0], runs, strict=True):
+        s = _every(r.steps_done)
+        hands = list(hands_of(r))
+        for i, (name, hand) in enumerate(zip(r.contact_names, r.contact_hands, strict=True)):
+            u = friction_use(r, i)
+            finite = u[np.isfinite(u)]
+            if finite.size:
+                top = max(top, float(finite.max()))
+            ax.plot(r.time[s], u[s], color=_color(i), ls=_STYLES[hands.index(hand) % len(_STYLES)], lw=1.0,
+                    label=name)
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_ylabel("friction use [-]")
+        ax.set_title(f"{_run_label(label, r)}" if len(runs) > 1 else
+                     "Friction use ||c_t|| / (mu c_z) per contact (1 = on the cone, dashed)", fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        mark_steps(ax, [(label, r)])
+    axes[0, 0].set_ylim(0.0, 1.05 * top)
+    axes[-1, 0].set_xlabel("time [s]")
+    _legend(fig, ncols=6)
+    return fig
+
+
+def _contact_layout(runs: Sequence[Run]) -> dict[str, list[str]]:
+    """Contact names per hand, in order of first appearance over the runs."""
+    layout: dict[str, list[str]] = {}
+    for _, r in runs:
+        for name, hand in zip(r.contact_names, r.contact_hands, strict=True):
+            names = layout.setdefault(hand, [])
+            if name not in names:
+                names.append(name)
+    return layout
+
+
+def plot_friction_cones(runs: Sequence[Run]) -> Any:
     """Each contact's force trajectory inside its friction cone (Fig. 4 style): tangential force magnitude
-    against normal force, with the cone edge ``mu c_z``; one subplot per contact, a row per hand."""
+    against normal force, with the cone edge ``mu c_z``; a row per hand with shared scales, the closest
+    approach to the cone marked."""
     layout = _contact_layout(runs)
     rows = max(1, len(layout))
     cols = max([1] + [len(v) for v in layout.values()])
-    fig, axes = _figure(rows, cols, width=max(7.0, 2.4 * cols), height=2.6 * rows + 0.6)
+    fig, axes = _figure(rows, cols, width=max(7.0, 2.4 * cols), height=2.7 * rows + 0.9)
     for ax in axes.ravel():
         ax.set_visible(False)
     any_sfc = False
     for row, (hand, names) in enumerate(layout.items()):
+        zmax, tmax, mus = 0.0, 0.0, [1.0]
+        for _, r in runs:  # the row's shared scales
+            for i, (name, h) in enumerate(zip(r.contact_names, r.contact_hands, strict=True)):
+                if h == hand and name in names:
+                    z, t, mu = _cone_coordinates(r, i)
+                    ok = np.isfinite(z) & np.isfinite(t)
+                    if ok.any():
+                        zmax, tmax = max(zmax, float(z[ok].max())), max(tmax, float(t[ok].max()))
+                    mus.append(mu)
+        zlim = 1.1 * zmax if zmax > 0 else 1.0
+        tlim = 1.1 * max(tmax, 1e-12) if zmax > 0 else 1.0
         for col, name in enumerate(names):
             ax = axes[row, col]
             ax.set_visible(True)
-            zmax, tmax, cones = 0.0, 0.0, []
+            cones = []
             for k, (label, r) in enumerate(runs):
                 if name not in r.contact_names:
                     continue
@@ -217,22 +376,28 @@ def plot_friction_cones(runs: Sequence[Run], path: Path) -> Path:
                 s = _every(z.size)
                 ok = np.isfinite(z) & np.isfinite(t)
                 if ok.any():
-                    zmax = max(zmax, float(np.max(z[ok])))
-                    tmax = max(tmax, float(np.max(t[ok])))
                     ax.plot(z[s], t[s], color=_color(k), lw=1.0, label=_run_label(label, r))
                     first, last = np.flatnonzero(ok)[[0, -1]]
                     ax.plot(z[first], t[first], "o", color=_color(k), ms=4)
                     ax.plot(z[last], t[last], "s", color=_color(k), ms=4)
+                    use = friction_use(r, i)
+                    j = int(np.nanargmax(np.where(np.isfinite(use), use, np.nan))) if np.isfinite(use).any() else -1
+                    if j >= 0:
+                        ax.plot(z[j], t[j], "*", color="tab:red", ms=9, mec="k", mew=0.5,
+                                label="closest to the cone")
+                        right = z[j] > 0.55 * zlim  # keep the label inside the panel
+                        ax.annotate(f"{use[j]:.2f} at {r.time[j]:.3g} s", (z[j], t[j]), fontsize="x-small",
+                                    xytext=(-5 if right else 5, -10 if t[j] > 0.85 * tlim else 4),
+                                    textcoords="offset points", ha="right" if right else "left")
                 if mu not in cones:
                     cones.append(mu)
-            zlim = 1.1 * zmax if zmax > 0 else 1.0
             for mu in cones:
                 ax.plot([0.0, zlim], [0.0, mu * zlim], color="0.3", lw=1.0, ls="--")
                 ax.fill_between([0.0, zlim], [0.0, 0.0], [0.0, mu * zlim], color="0.85", alpha=0.4, lw=0)
             if not cones:
                 _no_data(ax)
             ax.set_xlim(0.0, zlim)
-            ax.set_ylim(0.0, 1.1 * max(tmax, max(cones, default=1.0) * zlim))
+            ax.set_ylim(0.0, tlim)
             mu_text = ", ".join(f"{m:g}" for m in cones)
             ax.set_title(f"{hand}: {name} (mu {mu_text})", fontsize="small")
             ax.set_xlabel("normal force c_z [N]", fontsize="small")
@@ -240,27 +405,213 @@ def plot_friction_cones(runs: Sequence[Run], path: Path) -> Path:
                 ax.set_ylabel("tangential force [N]", fontsize="small")
             ax.tick_params(labelsize="small")
             ax.grid(True, alpha=0.3)
-    first_ax = axes[0, 0]
-    if len(runs) > 1 and first_ax.get_legend_handles_labels()[0]:
-        first_ax.legend(fontsize="x-small")
     note = "; SFC: tangential includes torsion" if any_sfc else ""
     fig.suptitle(f"Contact forces in their friction cones (dashed: mu c_z; o start, s end){note}",
                  fontsize="medium")
-    return _save(fig, path)
+    _legend(fig, ncols=4)
+    return fig
 
 
-#: figure file stem -> (plotting function, caption)
-FIGURES: dict[str, tuple[Callable[[Sequence[Run], Path], Path], str]] = {
-    "norms": (plot_norms, "Norm of the contact wrenches and of the joint torques (Fig. 5)"),
-    "min_residual": (plot_min_residual, "Minimum residual torque; below 0 a torque limit is violated (Fig. 6)"),
-    "solve_time": (plot_solve_time, "Computation time per step (Fig. 7)"),
-    "active_constraints": (plot_active_constraints, "Number of active torque constraints (Fig. 8)"),
-    "load_sharing": (plot_load_sharing, "Normalised load-sharing coefficients of the hands (Fig. 12)"),
-    "friction_cones": (plot_friction_cones, "Contact forces inside their friction cones (Fig. 4)"),
+# -- Fig. 7: solve time ------------------------------------------------------------------------------------
+def step_dt(r: ResultsFile) -> float:
+    """The step period [s] (the median spacing of the times; NaN for fewer than two steps)."""
+    t = r.time
+    return float(np.median(np.diff(t))) if t.size > 1 else float("nan")
+
+
+def plot_solve_time(runs: Sequence[Run]) -> Any:
+    """Empirical distribution (ECDF) of the solve time per step, with the real-time budget dt (Fig. 7)."""
+    fig, axes = _figure(height=3.6)
+    ax = axes[0, 0]
+    budgets = []
+    for i, (label, r) in enumerate(runs):
+        ms = np.sort(1e3 * r.solve_time[np.isfinite(r.solve_time)])
+        dt = step_dt(r)
+        if ms.size == 0:
+            continue
+        y = np.arange(1, ms.size + 1) / ms.size
+        within = float(np.mean(ms <= 1e3 * dt)) if np.isfinite(dt) else float("nan")
+        text = f"{_run_label(label, r)}: median {np.median(ms):.3g} ms, p99 {np.percentile(ms, 99):.3g} ms"
+        if np.isfinite(within):
+            text += f", {100 * within:.1f} % within dt"
+        s = _every(ms.size)
+        ax.step(ms[s], y[s], where="post", color=_color(i), label=text)
+        if np.isfinite(dt):
+            budgets.append(1e3 * dt)
+    for b in sorted(set(np.round(budgets, 12))):
+        ax.axvline(b, color="k", lw=1.0, ls="--", label=f"real-time budget dt = {b:.3g} ms")
+    ax.set_xscale("log")
+    ax.set_ylim(0.0, 1.0)
+    ax.set_xlabel("solve time per step [ms]")
+    ax.set_ylabel("fraction of steps [-]")
+    ax.set_title("Solve time per step: fraction of steps solved within a time (ECDF)")
+    ax.grid(True, which="both", alpha=0.3)
+    _legend(fig, ncols=1)
+    return fig
+
+
+# -- Fig. 8: active constraints -------------------------------------------------------------------------------
+def constant_active_constraints(runs: Sequence[Run]) -> bool:
+    """Whether every run has the same number of active torque constraints at every step."""
+    for _, r in runs:
+        a = r.active_constraints
+        if a.size and np.any(a != a[0]):
+            return False
+    return True
+
+
+def plot_active_constraints(runs: Sequence[Run]) -> Any | None:
+    """Number of active torque constraints per step (Fig. 8); left out when it never changes."""
+    if constant_active_constraints(runs):
+        return None
+    fig, axes = _figure()
+    ax = axes[0, 0]
+    for i, (label, r) in enumerate(runs):
+        s = _every(r.steps_done)
+        ax.plot(r.time[s], r.active_constraints[s], color=_color(i), drawstyle="steps-post",
+                label=_run_label(label, r))
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("active torque constraints [-]")
+    ax.set_title("Number of active torque constraints")
+    ax.grid(True, alpha=0.3)
+    mark_steps(ax, runs)
+    if len(runs) > 1 or _any_marked(runs):
+        _legend(fig)
+    return fig
+
+
+# -- Fig. 12: load sharing -----------------------------------------------------------------------------------
+def shares_load(r: ResultsFile) -> bool:
+    """Whether the run has load-sharing coefficients to draw: two hands or more, some finite value."""
+    return len(hands_of(r)) > 1 and bool(np.isfinite(r.load_sharing).any())
+
+
+def plot_load_sharing(runs: Sequence[Run]) -> Any | None:
+    """Normalised load-sharing coefficients of the hands over time (Fig. 12); left out for one hand."""
+    drawn = [(i, label, r) for i, (label, r) in enumerate(runs) if shares_load(r)]
+    if not drawn:
+        return None
+    fig, axes = _figure()
+    ax = axes[0, 0]
+    for i, label, r in drawn:
+        s = _every(r.steps_done)
+        for h, hand in enumerate(load_sharing_hands(r)[: r.load_sharing.shape[1]]):
+            if len(runs) == 1:
+                color, ls, name = _color(h), "-", f"{hand} hand"
+            else:
+                color, ls, name = _color(i), _STYLES[h % len(_STYLES)], f"{_run_label(label, r)}, {hand} hand"
+            ax.plot(r.time[s], r.load_sharing[s, h], color=color, ls=ls, label=name)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("load-sharing coefficient [-]")
+    ax.set_title("Load sharing: delta_h / sum of the hands' delta")
+    ax.grid(True, alpha=0.3)
+    mark_steps(ax, [(label, r) for _, label, r in drawn])
+    _legend(fig, ncols=4)
+    return fig
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """A report figure: how to draw it, its caption, and one sentence on what it shows and what to look
+    for (the HTML report prints both)."""
+
+    draw: Callable[[Sequence[Run]], Any | None]
+    caption: str
+    about: str
+
+
+#: figure file stem -> spec, in the report's order
+FIGURES: dict[str, FigureSpec] = {
+    "norms": FigureSpec(
+        plot_norms, "Norm of the contact wrenches and of the joint torques (Fig. 5)",
+        "How hard the hands squeeze and how much torque it costs over the trajectory; look for jumps, which "
+        "come with a change of the active constraints or a step the solver did not finish (ticks at the "
+        "bottom).",
+    ),
+    "min_residual": FigureSpec(
+        plot_min_residual, "Minimum residual torque per hand; below 0 a torque limit is violated (Fig. 6)",
+        "The torque margin left to the closest limit of each hand; the grasp holds while every line stays "
+        "above the dashed zero line, and the lowest point is where the grasp is closest to failing.",
+    ),
+    "torque_use": FigureSpec(
+        plot_torque_use, "Torque use of every limited joint, grouped by hand and finger",
+        "Which joint works closest to its limit and when: yellow rows are joints near a limit (1), red cells a "
+        "limit exceeded; a finger whose rows are dark has torque to spare.",
+    ),
+    "friction_use": FigureSpec(
+        plot_friction_use, "Friction use ||c_t|| / (mu c_z) of every contact",
+        "How close each contact is to slipping: 1 (dashed) is the cone's edge; the contact whose line is "
+        "highest slips first if the friction is lower than assumed.",
+    ),
+    "friction_cones": FigureSpec(
+        plot_friction_cones, "Contact forces inside their friction cones (Fig. 4)",
+        "Each contact's force path (o start, s end) against its cone, with the same scales along a hand; "
+        "the star is the closest approach to the cone edge, labelled with its friction use and time.",
+    ),
+    "solve_time": FigureSpec(
+        plot_solve_time, "Solve time per step against the real-time budget (Fig. 7)",
+        "The fraction of steps solved within a given time; a controller at the run's rate needs the curve "
+        "to reach 1 left of the dashed budget dt, and the legend gives the share of steps within it.",
+    ),
+    "active_constraints": FigureSpec(
+        plot_active_constraints, "Number of active torque constraints (Fig. 8)",
+        "How many torque limits the solver enforces at each step; with the dynamic selection (sigma_tau) "
+        "it follows the torque use, and each change can come with a jump of the forces.",
+    ),
+    "load_sharing": FigureSpec(
+        plot_load_sharing, "Normalised load-sharing coefficients of the hands (Fig. 12)",
+        "Each hand's share of the torque margin (eq. 35); near 1/M for M hands the load is balanced, and a "
+        "hand whose share falls towards 0 is the one close to its limits.",
+    ),
 }
 
 
-def make_figures(runs: Sequence[Run], out_dir: Path) -> list[Path]:
-    """Every figure of :data:`FIGURES` as ``out_dir/<name>.png``."""
+@dataclass(frozen=True)
+class FigureOutput:
+    """A figure written by :func:`make_figures`: its file, the image embedded in the HTML (bytes and
+    MIME type), caption and sentence."""
+
+    name: str
+    path: Path
+    image: bytes
+    mime: str
+    caption: str
+    about: str
+
+
+def skipped_note(name: str, runs: Sequence[Run]) -> str:
+    """The report's line for a figure left out."""
+    if name == "active_constraints":
+        counts = ", ".join(
+            f"{label}: {int(r.active_constraints[0]) if r.steps_done else 0}" for label, r in runs
+        )
+        return f"Active torque constraints constant over every step ({counts}); no figure."
+    if name == "load_sharing":
+        return "One hand: no load sharing to show."
+    return f"No data for the {name.replace('_', ' ')} figure."
+
+
+def make_figures(runs: Sequence[Run], out_dir: Path, fmt: str = "png") -> tuple[list[FigureOutput], list[str]]:
+    """Every applicable figure of :data:`FIGURES` as ``out_dir/<name>.<fmt>``, and a note per figure left
+    out. The HTML gets the PNG (or, for ``svg``, the SVG itself)."""
+    if fmt not in FORMATS:
+        raise GfoError(f"unknown figure format {fmt!r}; expected one of {', '.join(FORMATS)}")
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [fn(runs, out_dir / f"{name}.png") for name, (fn, _) in FIGURES.items()]
+    written, notes = [], []
+    for name, spec in FIGURES.items():
+        fig = spec.draw(runs)
+        if fig is None:
+            notes.append(skipped_note(name, runs))
+            continue
+        _no_offsets(fig)
+        path = out_dir / f"{name}.{fmt}"
+        fig.savefig(path, dpi=DPI, format=fmt)
+        if fmt == "pdf":
+            buf = io.BytesIO()
+            fig.savefig(buf, dpi=DPI, format="png")
+            image, mime = buf.getvalue(), "image/png"
+        else:
+            image, mime = path.read_bytes(), "image/svg+xml" if fmt == "svg" else "image/png"
+        written.append(FigureOutput(name, path, image, mime, spec.caption, spec.about))
+    return written, notes

@@ -1,13 +1,17 @@
-"""One self-contained HTML report: run attributes, summary tables, figures as base64 PNG data URIs."""
+"""One self-contained HTML report: run attributes, summary table, figures as base64 data URIs with a
+caption and a sentence each."""
 
 from __future__ import annotations
 
 import base64
 import html
 from collections.abc import Sequence
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .summary import Summary, state_line, summary_rows
+
+if TYPE_CHECKING:
+    from .figures import FigureOutput
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 72em; color: #222; }
@@ -19,6 +23,8 @@ th { background: #f3f3f3; }
 figure { margin: 1em 0 2em; }
 figure img { max-width: 100%; }
 figcaption { color: #555; }
+figcaption b { color: #222; }
+.notes li { color: #555; }
 pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; }
 """
 
@@ -35,17 +41,19 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def data_uri(png: Path) -> str:
-    return "data:image/png;base64," + base64.b64encode(png.read_bytes()).decode("ascii")
+def data_uri(image: bytes, mime: str = "image/png") -> str:
+    return f"data:{mime};base64," + base64.b64encode(image).decode("ascii")
 
 
 def render(
     summaries: Sequence[Summary],
     scenarios: Sequence[str],
-    figures: Sequence[tuple[Path, str]],
+    figures: Sequence[FigureOutput],
     title: str = "gfocli report",
+    notes: Sequence[str] = (),
 ) -> str:
-    """The HTML text. ``scenarios`` holds each run's scenario YAML; ``figures`` (png, caption) pairs."""
+    """The HTML text. ``scenarios`` holds each run's scenario YAML; ``notes`` the lines said instead of a
+    figure."""
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -78,10 +86,12 @@ def render(
     parts.append(_table(["quantity", *labels], [[k, *(r[i][1] for r in rows)] for i, (k, _) in
                                                  enumerate(rows[0])]))
     parts.append("<h2>Figures</h2>")
-    for png, caption in figures:
+    if notes:
+        parts.append('<ul class="notes">' + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    for fig in figures:
         parts.append(
-            f'<figure><img src="{data_uri(png)}" alt="{_e(caption)}"><figcaption>{_e(caption)}'
-            f"</figcaption></figure>"
+            f'<figure id="{_e(fig.name)}"><img src="{data_uri(fig.image, fig.mime)}" alt="{_e(fig.caption)}">'
+            f"<figcaption><b>{_e(fig.caption)}.</b> {_e(fig.about)}</figcaption></figure>"
         )
     parts.append("<h2>Scenarios</h2>")
     for s, text in zip(summaries, scenarios, strict=True):

@@ -88,13 +88,26 @@ def min_residual_per_step(residual: Array) -> Array:
     return out
 
 
+def hands_of(results: ResultsFile) -> tuple[str, ...]:
+    """The hands found in the file: the distinct ``contact/hand`` values, in order of appearance."""
+    return tuple(dict.fromkeys(results.contact_hands))
+
+
+def load_sharing_hands(results: ResultsFile) -> tuple[str, ...]:
+    """The hands of the columns of ``load_sharing`` (its attribute ``hands``)."""
+    stored = results._file["load_sharing"].attrs.get("hands")
+    if stored is None:
+        return tuple(HANDS)
+    return tuple(x.decode() if isinstance(x, bytes) else str(x) for x in stored)
+
+
 def hand_joint_masks(results: ResultsFile) -> dict[str, NDArray[np.bool_]]:
-    """Joints of each hand (N,) from the file's ``joint/hand`` (a joint of both hands counts for both);
-    joints with no recorded hand fall back to their name (``right...`` / ``left...``)."""
+    """Joints of each hand found in the file (N,) from ``joint/hand`` (a joint of ``both`` hands counts for
+    both); joints with no recorded hand fall back to their name (``right...`` / ``left...``)."""
     labels = results.joint_hands
     names = results.joint_names
     out = {}
-    for hand in HANDS:
+    for hand in hands_of(results):
         out[hand] = np.array(
             [lab in (hand, "both") or (lab == "" and n.lower().startswith(hand)) for lab, n in
              zip(labels, names, strict=True)],
@@ -128,6 +141,7 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
     masks = hand_joint_masks(results)
     per_hand = {h: _min(residual[:, np.concatenate([m, m])]) for h, m in masks.items()}
     ls = results.load_sharing
+    ls_hands = load_sharing_hands(results)
     sfc = any(m == "sfc" for m in results.contact_models)
     return Summary(
         label=label if label is not None else results.path.stem,
@@ -147,7 +161,8 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
         violation_steps=int(np.count_nonzero(violated.any(axis=1))),
         violation_joints=int(bad_joints.size),
         violating_joints=tuple(results.joint_names[j] for j in bad_joints),
-        load_sharing={h: Stats.of(ls[:, i]) for i, h in enumerate(HANDS)},
+        load_sharing={h: Stats.of(ls[:, i]) for i, h in enumerate(ls_hands) if i < ls.shape[1]}
+        if len(hands_of(results)) > 1 else {},
         solve_time_ms=Stats.of(results.solve_time * 1e3),
         iterations=Stats.of(results.iterations),
         iterations_initial=Stats.of(results.iterations_initial),
@@ -205,7 +220,9 @@ def summary_rows(s: Summary) -> list[tuple[str, str]]:
         ),
         (
             "active torque constraints",
-            f"median {_i(s.active_constraints.median)}  max {_i(s.active_constraints.max)}",
+            f"{_i(s.active_constraints.min)} at every step" if s.active_constraints.min == s.active_constraints.max
+            else f"min {_i(s.active_constraints.min)}  median {_i(s.active_constraints.median)}  "
+            f"max {_i(s.active_constraints.max)}",
         ),
     ]
 
