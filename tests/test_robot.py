@@ -236,6 +236,30 @@ def test_example_robot_data_by_name():
         robot.resolve_uri("package://no_such_package/mesh.stl")
 
 
+def test_missing_example_robot_data_names_the_extra(monkeypatch):
+    """example-robot-data is the extra gfocli[robots]: without it, the error says what to install."""
+    import importlib.metadata
+    import sys
+
+    import yaml
+
+    from gfocli.robot import example_robot_data_dir
+
+    def not_installed(name):
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.delenv("EXAMPLE_ROBOT_DATA_MODEL_DIR", raising=False)
+    monkeypatch.setitem(sys.modules, "example_robot_data", None)
+    monkeypatch.setitem(sys.modules, "example_robot_data.path", None)
+    monkeypatch.setattr(importlib.metadata, "distribution", not_installed)
+    with pytest.raises(RobotModelError, match=r"pip install 'gfocli\[robots\]'"):
+        example_robot_data_dir()
+    # the README's first command runs without the extra: its scenarios bring their own URDF
+    for name in ("bottle-pouring-n10.yaml", "bottle-pouring-n6.yaml"):
+        robot = yaml.safe_load((REPO / "scenarios" / name).read_text())["robot"]
+        assert "urdf" in robot and "example_robot_data" not in robot
+
+
 # ----------------------------------------------------------------------------------------- the case-study robot
 def test_dexmart_has_30_independent_of_40_hand_joints(dexmart):
     def hand(names):
