@@ -185,11 +185,11 @@ def to_xarray(results: ResultsFile, *, include_problem: bool = True) -> Any:
         values = coords_values[dim]
         if values.dtype.kind == "O":
             values = values.astype(str)
-        attrs = {"units": "s", "description": "time of the step"} if dim == "time" else {}
-        coords[dim] = xr.Variable((dim,), values, attrs)
+        coord_attrs = {"units": "s", "description": "time of the step"} if dim == "time" else {}
+        coords[dim] = xr.Variable((dim,), values, coord_attrs)
     data_vars: dict[str, Any] = {}
     for q in qs:
-        attrs = {"units": q.units, **q.attrs}
+        attrs: dict[str, Any] = {"units": q.units, **q.attrs}
         if q.units_by is not None:
             attrs[f"units_by_{q.units_by[0]}"] = list(q.units_by[1])
         values = q.data.astype(str) if q.data.dtype.kind == "O" else q.data
@@ -198,9 +198,9 @@ def to_xarray(results: ResultsFile, *, include_problem: bool = True) -> Any:
             data_vars[q.name] = var
         else:
             coords[q.name] = var
-    attrs = {k: (int(v) if isinstance(v, bool | np.bool_) else v) for k, v in results.attrs.items()}
-    attrs["source"] = str(results.path)
-    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    root: dict[str, Any] = {k: (int(v) if isinstance(v, bool | np.bool_) else v) for k, v in results.attrs.items()}
+    root["source"] = str(results.path)
+    return xr.Dataset(data_vars, coords=coords, attrs=root)
 
 
 def _labels(coords: dict[str, NDArray[Any]], dim: str) -> NDArray[Any]:

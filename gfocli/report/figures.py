@@ -101,8 +101,10 @@ def _legend(fig: Any, ncols: int = 3) -> None:
             if not lab.startswith("_") and lab not in seen:
                 seen[lab] = h
     if seen:
+        width = fig.get_figwidth() * 14  # characters of small text across the figure, about
+        fit = max(1, int(width // (max(len(lab) for lab in seen) + 6)))
         fig.legend(list(seen.values()), list(seen), loc="outside lower center", fontsize="small",
-                   ncols=min(ncols, len(seen)), frameon=False)
+                   ncols=max(1, min(ncols, len(seen), fit)), frameon=False)
 
 
 def mark_steps(ax: Any, runs: Sequence[Run], top: bool = False) -> None:
@@ -273,7 +275,8 @@ def plot_torque_use(runs: Sequence[Run]) -> Any | None:
                      fontsize="medium")
         mark_steps(ax, [(label, r)], top=True)
     axes[-1, 0].set_xlabel("time [s]")
-    fig.colorbar(image, ax=axes[:, 0].tolist(), extend="max", label="torque use [-]", shrink=0.9)
+    fig.colorbar(image, ax=axes[:, 0].tolist(), extend="max", label="torque use [-]",
+                 shrink=0.9 if len(data) == 1 else 0.5)
     if _any_marked(runs):
         _legend(fig)
     return fig
@@ -383,12 +386,13 @@ def plot_friction_cones(runs: Sequence[Run]) -> Any:
                     use = friction_use(r, i)
                     j = int(np.nanargmax(np.where(np.isfinite(use), use, np.nan))) if np.isfinite(use).any() else -1
                     if j >= 0:
-                        ax.plot(z[j], t[j], "*", color="tab:red", ms=9, mec="k", mew=0.5,
-                                label="closest to the cone")
+                        ax.plot(z[j], t[j], "*", color=_color(k) if len(runs) > 1 else "tab:red", ms=10,
+                                mec="k", mew=0.6, label="closest to the cone")
                         right = z[j] > 0.55 * zlim  # keep the label inside the panel
                         ax.annotate(f"{use[j]:.2f} at {r.time[j]:.3g} s", (z[j], t[j]), fontsize="x-small",
-                                    xytext=(-5 if right else 5, -10 if t[j] > 0.85 * tlim else 4),
-                                    textcoords="offset points", ha="right" if right else "left")
+                                    xytext=(-5 if right else 5, -10 if t[j] > 0.85 * tlim else 4 + 9 * k),
+                                    textcoords="offset points", ha="right" if right else "left",
+                                    color=_color(k) if len(runs) > 1 else "k")
                 if mu not in cones:
                     cones.append(mu)
             for mu in cones:
