@@ -12,7 +12,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -340,17 +339,17 @@ def export(results: ResultsFile, path: str | Path, fmt: str = "csv", *, force: b
     if fmt == "parquet":
         _pyarrow()  # before any file is made
     cols = step_columns(results)
+    tmp = out.parent / f".{out.name}.{os.getpid()}.part"  # beside it; created with the usual permissions
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent)
+        tmp.unlink(missing_ok=True)
     except OSError as err:
         raise GfoError(f"{out}: cannot write the export: {err.strerror or err}") from err
-    os.close(fd)
     try:
-        write(cols, Path(tmp), results)
+        write(cols, tmp, results)
         os.replace(tmp, out)
     except BaseException as err:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         if isinstance(err, OSError):
             raise GfoError(f"{out}: cannot write the export: {err.strerror or err}") from err
         raise
