@@ -746,7 +746,10 @@ def test_run_json(mini, use_builder, tmp_path):
 
 
 @needs_report
-def test_report_json_output_alias_and_format(mini, use_builder, tmp_path):
+def test_report_json_output_alias_and_format(mini, use_builder, tmp_path, monkeypatch):
+    from gfocli.report import figures
+
+    monkeypatch.setattr(figures, "FIGURES", {"norms": figures.FIGURES["norms"]})  # one figure is enough here
     use_builder(steps=6)
     a = tmp_path / "a.h5"
     invoke("run", mini, "-o", a)

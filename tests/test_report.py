@@ -270,13 +270,22 @@ def _edit(path: Path, name: str, values) -> None:
         f[name][...] = values
 
 
-def test_one_hand_has_no_load_sharing_figure(tmp_path: Path) -> None:
+def _only(monkeypatch: pytest.MonkeyPatch, *names: str) -> None:
+    """Draw only these figures (the others are tested elsewhere; each costs a second or more)."""
+    from gfocli.report import figures
+
+    monkeypatch.setattr(figures, "FIGURES", {n: FIGURES[n] for n in names})
+
+
+def test_one_hand_has_no_load_sharing_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     path = write_synthetic(tmp_path / "one.h5")
     _edit(path, "contact/hand", np.array(["right", "right"], dtype=object))
+    _only(monkeypatch, "min_residual", "load_sharing")
     out = make_report([path], tmp_path / "rep")
-    check_report(out, tmp_path / "rep", left_out=("active_constraints", "load_sharing"))
-    assert "One hand: no load sharing to show." in out.notes
+    assert [p.name for p in out.figures] == ["min_residual.png"]
+    assert out.notes == ["One hand: no load sharing to show."] and "One hand: no load sharing" in out.html.read_text()
     assert out.summaries[0].load_sharing == {}
+    assert "load sharing" not in format_summary(out.summaries[0])
 
 
 def test_active_constraints_figure_only_when_the_count_changes(tmp_path: Path) -> None:
@@ -297,9 +306,10 @@ def test_active_constraints_figure_only_when_the_count_changes(tmp_path: Path) -
 
 
 @pytest.mark.parametrize("fmt, magic", [("svg", b"<?xml"), ("pdf", b"%PDF")])
-def test_figure_formats(tmp_path: Path, fmt: str, magic: bytes) -> None:
+def test_figure_formats(tmp_path: Path, fmt: str, magic: bytes, monkeypatch: pytest.MonkeyPatch) -> None:
+    _only(monkeypatch, "min_residual", "solve_time")
     out = make_report([write_synthetic(tmp_path / "run.h5")], tmp_path / "rep", fmt=fmt)
-    assert out.figures and all(p.suffix == f".{fmt}" and p.read_bytes()[:len(magic)] == magic for p in out.figures)
+    assert len(out.figures) == 2 and all(p.suffix == f".{fmt}" and p.read_bytes()[:len(magic)] == magic for p in out.figures)
     html = out.html.read_text()
     mime = "image/svg+xml" if fmt == "svg" else "image/png"  # a PDF is embedded as its PNG rendering
     uris = re.findall(rf'src="data:{re.escape(mime)};base64,([^"]+)"', html)
