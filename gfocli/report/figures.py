@@ -427,7 +427,7 @@ def plot_solve_time(runs: Sequence[Run]) -> Any:
     """Empirical distribution (ECDF) of the solve time per step, with the real-time budget dt (Fig. 7)."""
     fig, axes = _figure(height=3.6)
     ax = axes[0, 0]
-    budgets = []
+    budgets, tails, lows = [], [], []
     for i, (label, r) in enumerate(runs):
         ms = np.sort(1e3 * r.solve_time[np.isfinite(r.solve_time)])
         dt = step_dt(r)
@@ -435,7 +435,10 @@ def plot_solve_time(runs: Sequence[Run]) -> Any:
             continue
         y = np.arange(1, ms.size + 1) / ms.size
         within = float(np.mean(ms <= 1e3 * dt)) if np.isfinite(dt) else float("nan")
-        text = f"{_run_label(label, r)}: median {np.median(ms):.3g} ms, p99 {np.percentile(ms, 99):.3g} ms"
+        text = (f"{_run_label(label, r)}: median {np.median(ms):.3g} ms, p99 {np.percentile(ms, 99):.3g} ms, "
+                f"max {ms[-1]:.3g} ms")
+        tails.append(float(np.percentile(ms, 99.9)))
+        lows.append(float(ms[0]))
         if np.isfinite(within):
             text += f", {100 * within:.1f} % within dt"
         s = _every(ms.size)
@@ -445,6 +448,8 @@ def plot_solve_time(runs: Sequence[Run]) -> Any:
     for b in sorted(set(np.round(budgets, 12))):
         ax.axvline(b, color="k", lw=1.0, ls="--", label=f"real-time budget dt = {b:.3g} ms")
     ax.set_xscale("log")
+    if tails and lows[0] > 0:  # a few outliers (the first step's compilation) must not squeeze the curves
+        ax.set_xlim(0.7 * min(lows + budgets), 3.0 * max(tails + budgets))
     ax.set_ylim(0.0, 1.0)
     ax.set_xlabel("solve time per step [ms]")
     ax.set_ylabel("fraction of steps [-]")
