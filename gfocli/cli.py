@@ -666,6 +666,8 @@ def report(
             click.echo()
         for fig in made.figures:
             click.echo(f"figure: {fig}")
+        for note in made.notes:
+            click.echo(f"note: {note}")
         click.echo(f"report: {made.html}")
 
 

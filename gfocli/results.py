@@ -87,6 +87,13 @@ DIMENSIONS: dict[str, tuple[str, ...]] = {
     "problem/wrench": ("wrench_axis",),
     "problem/active": ("constraint",),
     "load_sharing": ("hand",),
+    # world-frame data of the 3D view (when the writer stores them)
+    "robot/q": ("configuration",),
+    "contact/position_world": ("contact", "xyz"),
+    "contact/force_world": ("contact", "xyz"),
+    "contact/frame_world": ("contact", "xyz", "frame_axis"),
+    "object/position": ("xyz",),
+    "object/rotation": ("xyz", "frame_axis"),
 }
 
 #: names of the components of a contact wrench c_i = [c_x, c_y, c_z(, c_t)] and of an object wrench
@@ -364,6 +371,8 @@ class ResultsWriter:
             ),
             "hand": (_str_array(list(HANDS)), "-", "hands of the load-sharing coefficients"),
             "wrench_axis": (_str_array(list(WRENCH_AXES)), "-", "components of the object wrench h_e"),
+            "xyz": (_str_array(["x", "y", "z"]), "-", "world axes (rows of a rotation matrix)"),
+            "frame_axis": (_str_array(["x", "y", "z"]), "-", "axes of a frame (columns of a rotation matrix)"),
             "wrench_entry": (
                 _str_array([f"{name}:{COMPONENTS[j]}" for name, mi in zip(contacts.names, contacts.m,
                                                                            strict=True) for j in range(int(mi))]),
@@ -396,8 +405,6 @@ class ResultsWriter:
                     self._time_copies.append(path)
             else:
                 values, units, description = coords.get(dim, (np.arange(size, dtype=np.int64), "-", "index"))
-                if path in f or len(values) != size:
-                    raise ValueError(f"{path}: cannot make a coordinate of {size} entries for dimension {dim!r}")
                 ds = f.create_dataset(path, data=values)
                 ds.attrs["units"] = units
                 ds.attrs["description"] = description
@@ -406,12 +413,25 @@ class ResultsWriter:
             scales[path] = ds
             return ds
 
+        def fits(group: str, dim: str, size: int) -> bool:
+            """A dimension of that name can label an axis of that size (else the axis gets a generic name)."""
+            path = f"{group}/{dim}" if group else dim
+            if path in scales:
+                return scales[path].shape[0] == size
+            if path in f:  # a data variable of that name: not a coordinate
+                return False
+            return dim not in coords or len(coords[dim][0]) == size
+
         targets: list[tuple[str, tuple[str, ...]]] = list(self._static_dims.items())
         for name, spec in self._specs.items():
-            base = name.rpartition("/")[2]
+            group, _, base = name.rpartition("/")
             rest = spec.dims or DIMENSIONS.get(name, ())
             if len(rest) != len(spec.row):
-                rest = tuple(f"{base}_{i}" for i in range(1, len(spec.row) + 1))
+                rest = ()
+            rest = tuple(
+                dim if rest and fits(group, dim, size) and rest.index(dim) == i else f"{base}_{i + 1}"
+                for i, (dim, size) in enumerate(zip(rest or (None,) * len(spec.row), spec.row, strict=True))
+            )
             targets.append((name, ("time", *rest)))
         for name, dims in targets:
             ds = f[name]
@@ -419,6 +439,8 @@ class ResultsWriter:
             for axis, dim in enumerate(dims):
                 if name == "time":
                     break  # the root time coordinate itself
+                if dim != "time" and not fits(group, dim, ds.shape[axis]):
+                    dim = f"{name.rpartition('/')[2]}_{axis}"
                 ds.dims[axis].attach_scale(scale(group, dim, ds.shape[axis]))
         f["time"].make_scale("time")
 

@@ -309,7 +309,8 @@ def test_active_constraints_figure_only_when_the_count_changes(tmp_path: Path) -
 def test_figure_formats(tmp_path: Path, fmt: str, magic: bytes, monkeypatch: pytest.MonkeyPatch) -> None:
     _only(monkeypatch, "min_residual", "solve_time")
     out = make_report([write_synthetic(tmp_path / "run.h5")], tmp_path / "rep", fmt=fmt)
-    assert len(out.figures) == 2 and all(p.suffix == f".{fmt}" and p.read_bytes()[:len(magic)] == magic for p in out.figures)
+    assert len(out.figures) == 2
+    assert all(p.suffix == f".{fmt}" and p.read_bytes()[: len(magic)] == magic for p in out.figures)
     html = out.html.read_text()
     mime = "image/svg+xml" if fmt == "svg" else "image/png"  # a PDF is embedded as its PNG rendering
     uris = re.findall(rf'src="data:{re.escape(mime)};base64,([^"]+)"', html)

@@ -119,13 +119,16 @@ def test_mixed_grasp_units_per_component(tmp_path: Path) -> None:
 
 
 class _WriterWithQ(ResultsWriter):
-    """A writer with two per-step datasets the layout does not know (as a later version may add): one with
-    its dimensions named, one without."""
+    """A writer with per-step datasets the layout does not have (as a later version may add): with
+    dimensions named by the spec, by the table DIMENSIONS, by neither, and named wrongly (q has 7 entries,
+    not one per joint)."""
 
     def _make_specs(self, n, nm, N):
         return super()._make_specs(n, nm, N) | {
-            "robot/q": _Spec((N,), np.float64, "rad", description="joint configuration", dims=("joint",)),
+            "robot/tau_ff": _Spec((N,), np.float64, "N m", description="feed-forward torque", dims=("joint",)),
             "object/rotation": _Spec((3, 3), np.float64, "-", description="object rotation"),
+            "extra/matrix": _Spec((2, 4), np.float64, "-", description="something new"),
+            "robot/q": _Spec((7,), np.float64, "rad", description="configuration", dims=("joint",)),
         }
 
 
@@ -138,15 +141,18 @@ def test_new_per_step_datasets_appear_everywhere(tmp_path: Path) -> None:
         for k in range(3):
             w.write_step(k, 0.01 * k, *synthetic_step(k))
     robot = xr.open_dataset(path, group="robot", engine="h5netcdf")
-    assert robot["q"].dims == ("time", "joint") and robot["time"].values.tolist() == [0.0, 0.01, 0.02]
+    assert robot["tau_ff"].dims == ("time", "joint") and robot["time"].values.tolist() == [0.0, 0.01, 0.02]
+    assert robot["q"].dims == ("time", "q_1")  # "joint" does not fit 7 entries: a generic dimension
     with gfocli.open_results(path) as r:
         ds = r.to_xarray()
         headers = [c.header for c in step_columns(r)]
         df = r.to_dataframe(quantities=["object_rotation"])
-    assert ds["robot_q"].dims == ("time", "joint") and ds["robot_q"].attrs["units"] == "rad"
-    assert ds["object_rotation"].dims == ("time", "rotation_1", "rotation_2")
-    assert "robot_q:l_j1 [rad]" in headers and "object_rotation:2:1 [-]" in headers
-    assert len(df) == 3 * 9
+    assert ds["robot_tau_ff"].dims == ("time", "joint") and ds["robot_tau_ff"].attrs["units"] == "N m"
+    assert ds["object_rotation"].dims == ("time", "xyz", "frame_axis")
+    assert ds["extra_matrix"].dims == ("time", "matrix_1", "matrix_2")
+    assert "robot_tau_ff:l_j1 [N m]" in headers and "object_rotation:z:y [-]" in headers
+    assert "extra_matrix:1:3 [-]" in headers and "robot_q:6 [rad]" in headers
+    assert len(df) == 3 * 9 and set(df.xyz.dropna()) == {"x", "y", "z"}
 
 
 def _legacy_copy(src: Path, dst: Path) -> None:
