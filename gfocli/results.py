@@ -24,13 +24,26 @@ from numpy.typing import NDArray
 from . import __version__
 from .contacts import ContactSet
 from .exceptions import GfoError, ResultsFileError
-from .hands import HANDS, hands_by_name, joint_hands, joint_hands_from_rows, load_sharing
+from .hands import (
+    HANDS,
+    LEGACY_HANDS,
+    contact_hand_names,
+    hand_rows,
+    hands_by_name,
+    joint_hand_labels,
+    joint_hands,
+    joint_hands_from_rows,
+    load_sharing,
+    masks_from_labels,
+)
 from .problem import GraspProblem, Weights
 from .result import SolveResult, Status
 
 Array = NDArray[np.float64]
 
-#: the two hands of the load-sharing coefficients, in the column order of ``load_sharing``
+#: the hands' names (M,), in the column order of ``load_sharing`` (files written before hands had names
+#: lack it: their hands are :data:`gfocli.hands.LEGACY_HANDS`)
+HAND_DATASET = "hand/name"
 
 #: root attributes every results file has
 ROOT_ATTRIBUTES = (
@@ -86,7 +99,7 @@ DIMENSIONS: dict[str, tuple[str, ...]] = {
     "problem/tau_external": ("joint",),
     "problem/wrench": ("wrench_axis",),
     "problem/active": ("constraint",),
-    "load_sharing": ("hand",),
+    "load_sharing": ("hands",),
     # world-frame data of the 3D view (when the writer stores them)
     "robot/q": ("configuration",),
     "contact/position_world": ("contact", "xyz"),
@@ -95,6 +108,12 @@ DIMENSIONS: dict[str, tuple[str, ...]] = {
     "object/position": ("xyz",),
     "object/rotation": ("xyz", "frame_axis"),
 }
+
+#: dimensions of static datasets that are not simply their group's (``contact/mu`` runs along ``contact``)
+STATIC_DIMENSIONS: dict[str, tuple[str, ...]] = {HAND_DATASET: ("hands",)}
+#: dimensions whose coordinate is in the root group, for every group (``/hand`` is the group of the hands'
+#: names, so the hands' dimension is ``hands``)
+ROOT_DIMENSIONS = ("hands",)
 
 #: names of the components of a contact wrench c_i = [c_x, c_y, c_z(, c_t)] and of an object wrench
 COMPONENTS = ("x", "y", "z", "t")
@@ -203,9 +222,10 @@ class ResultsWriter:
         self._wrench_index = np.concatenate(
             [i * self._m + np.arange(int(mi)) for i, mi in enumerate(contacts.m)]
         ).astype(np.int64) if n else np.zeros(0, dtype=np.int64)
-        self._by_name = hands_by_name(self.joint_names, N)
-        self._hand_rows = np.array([contacts.c_mask(contacts.hand_mask(h)) for h in HANDS], dtype=np.float64)
-        self._joint_hands = np.zeros((2, N), dtype=bool)  # union over steps, stored as joint/hand
+        self.hands = contact_hand_names(contacts)
+        self._by_name = hands_by_name(self.joint_names, N, self.hands)
+        self._hand_rows = hand_rows(contacts, self.hands)
+        self._joint_hands = np.zeros((len(self.hands), N), dtype=bool)  # union over steps, stored as joint/hand
         self._joint_hands_written: NDArray[np.bool_] | None = None
         self._weights: Weights | None = None
         self._weights_constant = True
@@ -257,10 +277,13 @@ class ResultsWriter:
             "torsional friction coefficient (1 for pcwf contacts, unused)",
         )
         self._static("joint/name", _str_array(self.joint_names), "-", "actuated joint names")
-        # fixed-length strings: rewritten during the run, in place
-        hand_dtype = h5py.string_dtype("ascii", 5)
+        self._static(HAND_DATASET, _str_array(self.hands), "-", "the hands, in the column order of load_sharing")
+        # fixed-length strings: rewritten during the run, in place; long enough for every hand at once
+        self._hand_label_bytes = max(5, len("+".join(self.hands).encode()))
+        self._hand_dtype = hand_dtype = h5py.string_dtype("utf-8", self._hand_label_bytes)
         self._static(
-            "joint/hand", np.array([b""] * N, dtype=hand_dtype), "-", "hand of each joint: right, left, both or ''"
+            "joint/hand", np.array([b""] * N, dtype=hand_dtype), "-",
+            "hand of each joint: a hand name, hands joined by '+' (a joint of several hands) or ''",
         )
         for name, s in self._specs.items():
             # one chunk per flush block, so that a chunk is written once in a run flushed by steps
@@ -281,7 +304,7 @@ class ResultsWriter:
         codes = Status.codes()
         st.attrs["names"] = _str_array(list(codes))
         st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
-        f["load_sharing"].attrs["hands"] = _str_array(list(HANDS))
+        f["load_sharing"].attrs["hands"] = _str_array(list(self.hands))
         # weights: known at the first step; stored at their full sizes, so that they are written in place
         self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
         for name, shape in self._weight_shapes.items():
@@ -294,6 +317,7 @@ class ResultsWriter:
 
     # -- layout --------------------------------------------------------------------------------------
     def _make_specs(self, n: int, nm: int, N: int) -> dict[str, _Spec]:
+        M = len(contact_hand_names(self.contacts))
         f8, i4, i8, b = np.float64, np.int32, np.int64, np.bool_
         specs = {
             "time": _Spec((), f8, "s", description="time of the step"),
@@ -342,7 +366,7 @@ class ResultsWriter:
                 (), f8, "N", description="smallest eigenvalue of P (its cone blocks in N, its torque blocks in N m)"
             ),
             "load_sharing": _Spec(
-                (2,), f8, "-", description="delta_h / (delta_r + delta_l) for the right and left hands"
+                (M,), f8, "-", description="delta_h / (delta_1 + ... + delta_M) per hand, columns as hand/name"
             ),
         }
         return specs
@@ -355,7 +379,7 @@ class ResultsWriter:
         ds.attrs["description"] = description
         group = name.rpartition("/")[0]
         if ds.ndim == 1 and group:
-            self._static_dims[name] = (group,)
+            self._static_dims[name] = STATIC_DIMENSIONS.get(name, (group,))
 
     def _coordinates(self) -> dict[str, tuple[NDArray[Any], str, str]]:
         """Values, units and description of each named dimension's coordinate."""
@@ -369,7 +393,7 @@ class ResultsWriter:
                 _str_array([f"{j}:lower" for j in joints] + [f"{j}:upper" for j in joints]), "-",
                 "torque constraints [lower; upper] of the joints, as in joint/residual and problem/active",
             ),
-            "hand": (_str_array(list(HANDS)), "-", "hands of the load-sharing coefficients"),
+            "hands": (_str_array(list(self.hands)), "-", "the hands, in the column order of load_sharing"),
             "wrench_axis": (_str_array(list(WRENCH_AXES)), "-", "components of the object wrench h_e"),
             "xyz": (_str_array(["x", "y", "z"]), "-", "world axes (rows of a rotation matrix)"),
             "frame_axis": (_str_array(["x", "y", "z"]), "-", "axes of a frame (columns of a rotation matrix)"),
@@ -391,6 +415,8 @@ class ResultsWriter:
         T = self.steps_total
 
         def scale(group: str, dim: str, size: int) -> Any:
+            if dim in ROOT_DIMENSIONS:
+                group = ""
             path = f"{group}/{dim}" if group else dim
             if path in scales:
                 return scales[path]
@@ -415,6 +441,8 @@ class ResultsWriter:
 
         def fits(group: str, dim: str, size: int) -> bool:
             """A dimension of that name can label an axis of that size (else the axis gets a generic name)."""
+            if dim in ROOT_DIMENSIONS:
+                group = ""
             path = f"{group}/{dim}" if group else dim
             if path in scales:
                 return scales[path].shape[0] == size
@@ -529,11 +557,8 @@ class ResultsWriter:
                 f[name][a:z] = self._buf["time"][: z - a]
         written = self._joint_hands_written
         if written is None or not np.array_equal(self._joint_hands, written):
-            labels = [
-                "both" if r and lft else "right" if r else "left" if lft else ""
-                for r, lft in zip(self._joint_hands[0], self._joint_hands[1], strict=True)
-            ]
-            f["joint/hand"][:] = np.array(labels, dtype="S5")
+            labels = [lab.encode() for lab in joint_hand_labels(self._joint_hands, self.hands)]
+            f["joint/hand"][:] = np.array(labels, dtype=self._hand_dtype)
             self._joint_hands_written = self._joint_hands.copy()
         if not self._weights_constant:
             f["problem"].attrs.modify("weights_constant", False)
@@ -782,6 +807,8 @@ class ResultsFile:
                 return ("time", *rest)
             return ("time", *(f"{base}_{i}" for i in range(1, ds.ndim)))
         group = name.rpartition("/")[0]
+        if name in STATIC_DIMENSIONS:
+            return STATIC_DIMENSIONS[name]
         if ds.ndim == 1 and group in ("contact", "joint"):
             return (group,)
         if _constant_limits(self._file, name):
@@ -833,8 +860,31 @@ class ResultsFile:
 
     @property
     def joint_hands(self) -> tuple[str, ...]:
-        """Hand of each joint: ``right``, ``left``, ``both`` or ``""`` (see ``docs/results.md``)."""
+        """Hand of each joint as stored: a hand name, several joined by ``+`` (``both`` in files written
+        before hands had names) or ``""`` (see ``docs/results.md``)."""
         return tuple(self._cached("joint/hand"))
+
+    @cached_property
+    def hands(self) -> tuple[str, ...]:
+        """The hands, in the column order of :attr:`load_sharing` (``right``, ``left`` in files written
+        before hands had names)."""
+        if HAND_DATASET in self._file:
+            return tuple(str(h) for h in self.read(HAND_DATASET))
+        stored = self._file["load_sharing"].attrs.get("hands")
+        if stored is not None and len(stored) == self._file["load_sharing"].shape[-1]:
+            return tuple(str(_py(h)) for h in stored)
+        return LEGACY_HANDS
+
+    @cached_property
+    def joint_hand_masks(self) -> NDArray[np.bool_]:
+        """Joints of each hand (M, N) over :attr:`hands` from ``joint/hand`` (a joint of several hands
+        counts for each); a joint with no recorded hand falls back to its name (``right...``)."""
+        masks = masks_from_labels(self.joint_hands, self.hands)
+        free = ~masks.any(axis=0)
+        if free.any():
+            by_name = hands_by_name(self.joint_names, len(self.joint_names), self.hands)
+            masks[:, free] = by_name[:, free]
+        return masks
 
     @property
     def time(self) -> Array:
@@ -928,7 +978,7 @@ class ResultsFile:
 
     @property
     def load_sharing(self) -> Array:
-        """Load-sharing coefficients (T, 2) of the right and left hands [-]."""
+        """Load-sharing coefficients (T, M) of the hands [-], columns as :attr:`hands`."""
         return self._cached("load_sharing")
 
     @cached_property
@@ -1014,6 +1064,7 @@ def open_results(path: str | Path) -> ResultsFile:
 
 
 __all__ = [
-    "HANDS", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS", "STEP_DATASETS",
+    "HANDS", "HAND_DATASET", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "STATIC_DATASETS",
+    "STEP_DATASETS",
     "ResultsFile", "ResultsWriter", "joint_hands", "load_sharing", "open_results",
 ]

@@ -21,7 +21,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .exceptions import GfoError
-from .hands import HANDS
 from .results import COMPONENTS, LEGACY_NAMES, WRENCH_AXES
 
 if TYPE_CHECKING:
@@ -93,7 +92,8 @@ def coordinates(results: ResultsFile) -> dict[str, NDArray[Any]]:
         "joint": joints,
         "component": COMPONENTS[:m_max],
         "constraint": [f"{j}:lower" for j in joints] + [f"{j}:upper" for j in joints],
-        "hand": tuple(_attr(results._file["load_sharing"].attrs.get("hands", HANDS))),
+        "hands": results.hands,
+        "hand": results.hands,  # the name of that dimension in files of the first layout with scales
         "wrench_axis": WRENCH_AXES,
         "wrench_entry": [f"{c}:{COMPONENTS[j]}" for c, model in zip(contacts, results.contact_models, strict=True)
                          for j in range(4 if model == "sfc" else 3)],

@@ -278,8 +278,18 @@ def _only(monkeypatch: pytest.MonkeyPatch, *names: str) -> None:
 
 
 def test_one_hand_has_no_load_sharing_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    path = write_synthetic(tmp_path / "one.h5")
-    _edit(path, "contact/hand", np.array(["right", "right"], dtype=object))
+    from test_results import JOINTS, SCENARIO
+
+    from gfocli.contacts import ContactSet
+    from gfocli.results import ResultsWriter
+
+    one = ContactSet(models=("pcwf", "pcwf"), mu=np.array([0.5, 0.7]), mu_t=np.ones(2), names=("thumb", "index"),
+                     hands=("right", "right"))
+    path = tmp_path / "one.h5"
+    with ResultsWriter(path, scenario_text=SCENARIO, solver_name="test", contacts=one, joint_names=JOINTS,
+                       steps_total=5) as w:
+        for k in range(5):
+            w.write_step(k, 0.01 * k, *synthetic_step(k))
     _only(monkeypatch, "min_residual", "load_sharing")
     out = make_report([path], tmp_path / "rep")
     assert [p.name for p in out.figures] == ["min_residual.png"]

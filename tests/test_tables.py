@@ -57,7 +57,9 @@ def test_netcdf_readers_get_named_dims_and_coordinates(run_file: Path) -> None:
     assert problem["jacobian"].dims == ("time", "wrench_entry", "joint")
     assert list(problem["wrench"].attrs["units_by_wrench_axis"]) == ["N", "N", "N", "N m", "N m", "N m"]
     root = xr.open_dataset(run_file, engine="h5netcdf")
-    assert root["load_sharing"].dims == ("time", "hand") and list(root["hand"].values) == ["right", "left"]
+    assert root["load_sharing"].dims == ("time", "hands") and list(root["hands"].values) == ["right", "left"]
+    hand = xr.open_dataset(run_file, group="hand", engine="h5netcdf")
+    assert hand["name"].dims == ("hands",) and list(hand["name"].values) == ["right", "left"]
     with h5py.File(run_file, "r") as f:
         units = []
         f.visititems(lambda name, obj: units.append((name, obj.attrs.get("units"))) if isinstance(obj, h5py.Dataset)
@@ -254,3 +256,15 @@ def test_python_api_page_example_runs(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "joint_torque" in out.stdout
+
+
+def test_the_shipped_file_of_the_first_layout(tmp_path: Path) -> None:
+    """tests/data/results-v0-right-left.h5 (gfocli 0.1.0: no scales, right/left, solver/time)."""
+    with gfocli.open_results(REPO / "tests" / "data" / "results-v0-right-left.h5") as r:
+        ds = r.to_xarray()
+        solve_time, steps = r.solve_time, r.steps_done
+        path, rows, _ = export(r, tmp_path / "v0.csv")
+    assert ds["load_sharing"].dims == ("time", "hands") and list(ds["hands"].values) == ["right", "left"]
+    np.testing.assert_array_equal(ds["solver_solve_time"].values, solve_time)
+    assert ds.sizes["time"] == steps == rows
+    assert "solver_solve_time [s]" in path.read_text().splitlines()[0]

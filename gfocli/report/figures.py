@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from ..exceptions import GfoError
 from ..result import Status
 from ..results import ResultsFile
-from .summary import hand_joint_masks, hands_of, load_sharing_hands, min_residual_per_step
+from .summary import hand_joint_masks, min_residual_per_step
 
 Array = NDArray[np.float64]
 Run = tuple[str, ResultsFile]  # (label, results)
@@ -209,7 +209,7 @@ def _joint_order(r: ResultsFile, joints: list[int]) -> tuple[list[int], list[tup
     """Joints grouped by hand (the hands of the file, then ``both`` and others) and by finger, and the
     (hand, finger) of each."""
     labels = r.joint_hands
-    hands = list(hands_of(r))
+    hands = list(r.hands)
     rank = {h: k for k, h in enumerate(hands)}
 
     def hand_of(j: int) -> str:
@@ -312,7 +312,7 @@ def plot_friction_use(runs: Sequence[Run]) -> Any | None:
     top = 1.0
     for ax, (label, r) in zip(axes[:, 0], runs, strict=True):
         s = _every(r.steps_done)
-        hands = list(hands_of(r))
+        hands = list(r.hands)
         for i, (name, hand) in enumerate(zip(r.contact_names, r.contact_hands, strict=True)):
             u = friction_use(r, i)
             finite = u[np.isfinite(u)]
@@ -493,7 +493,7 @@ def plot_active_constraints(runs: Sequence[Run]) -> Any | None:
 # -- Fig. 12: load sharing -----------------------------------------------------------------------------------
 def shares_load(r: ResultsFile) -> bool:
     """Whether the run has load-sharing coefficients to draw: two hands or more, some finite value."""
-    return len(hands_of(r)) > 1 and bool(np.isfinite(r.load_sharing).any())
+    return len(r.hands) > 1 and bool(np.isfinite(r.load_sharing).any())
 
 
 def plot_load_sharing(runs: Sequence[Run]) -> Any | None:
@@ -505,7 +505,7 @@ def plot_load_sharing(runs: Sequence[Run]) -> Any | None:
     ax = axes[0, 0]
     for i, label, r in drawn:
         s = _every(r.steps_done)
-        for h, hand in enumerate(load_sharing_hands(r)[: r.load_sharing.shape[1]]):
+        for h, hand in enumerate(r.hands[: r.load_sharing.shape[1]]):
             if len(runs) == 1:
                 color, ls, name = _color(h), "-", f"{hand} hand"
             else:
@@ -513,7 +513,7 @@ def plot_load_sharing(runs: Sequence[Run]) -> Any | None:
             ax.plot(r.time[s], r.load_sharing[s, h], color=color, ls=ls, label=name)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("load-sharing coefficient [-]")
-    ax.set_title("Load sharing: delta_h / sum of the hands' delta")
+    ax.set_title("Load sharing: delta_h / (delta_1 + ... + delta_M)")
     ax.grid(True, alpha=0.3)
     mark_steps(ax, [(label, r) for _, label, r in drawn])
     _legend(fig, ncols=4)
