@@ -336,3 +336,14 @@ def test_report_folder_that_cannot_be_written(tmp_path: Path) -> None:
     blocker.write_text("")
     with pytest.raises(GfoError, match="cannot write the report there"):
         make_report([write_synthetic(tmp_path / "run.h5")], blocker / "rep")
+
+
+def test_joints_grouped_by_hand_and_finger(tmp_path: Path) -> None:
+    from gfocli.report.figures import _finger, _joint_order
+
+    assert _finger("right_index_j2", "right") == "index" and _finger("h1_joint_3.0", "h1") == "joint"
+    with open_results(write_synthetic(tmp_path / "run.h5")) as r:
+        order, groups = _joint_order(r, [4, 3, 2, 1, 0])
+    assert order == [0, 1, 2, 3, 4]  # right hand first (r_j0, r_j1), then left (l_j0, l_j1, left_wrist)
+    assert [g[0] for g in groups] == ["right", "right", "left", "left", "left"]
+    assert groups[2] == groups[3] == ("left", "l") and groups[4] == ("left", "wrist")

@@ -189,7 +189,7 @@ def _finger(name: str, hand: str) -> str:
     base = name
     if hand and base.lower().startswith(hand.lower()):
         base = base[len(hand):].lstrip("_-")
-    base = re.sub(r"[_-]?j?\d+$", "", base)
+    base = re.sub(r"[_-]?j?\d+(\.\d+)?$", "", base)  # right_index_j2, h1_joint_3.0
     return base or name
 
 
@@ -219,14 +219,11 @@ def _joint_order(r: ResultsFile, joints: list[int]) -> tuple[list[int], list[tup
         name = r.joint_names[j].lower()
         return next((h for h in hands if name.startswith(h.lower())), "")
 
-    fingers: dict[tuple[str, str], int] = {}
-    keys = []
-    for j in joints:
-        h = hand_of(j)
-        f = _finger(r.joint_names[j], h)
-        fingers.setdefault((h, f), len(fingers))
-        keys.append((rank.get(h, len(hands)), fingers[(h, f)], j, (h, f)))
-    keys.sort()
+    group = {j: (hand_of(j), _finger(r.joint_names[j], hand_of(j))) for j in joints}
+    first: dict[tuple[str, str], int] = {}
+    for j in sorted(joints):  # a finger sits where its first joint is
+        first.setdefault(group[j], j)
+    keys = sorted((rank.get(group[j][0], len(hands)), first[group[j]], j, group[j]) for j in joints)
     return [k[2] for k in keys], [k[3] for k in keys]
 
 
