@@ -182,7 +182,8 @@ def _internal(err: BaseException) -> None:
 Examples:
   gfo check feasibility scenarios/bottle-pouring-n10.yaml
   gfo run scenarios/bottle-pouring-n10.yaml
-  gfo report scenarios/bottle-pouring-n10.h5""",
+  gfo report scenarios/bottle-pouring-n10.h5
+  gfo export scenarios/bottle-pouring-n10.h5 --format csv""",
 )
 @click.version_option(__version__, "--version", prog_name="gfo", message="%(prog)s %(version)s")
 @click.option("-v", "--verbose", count=True, help="More output (repeat for more).")
@@ -682,7 +683,10 @@ Examples:
   gfo export runs/newton.h5 --format parquet -o tables/newton.parquet""",
 )
 @click.argument("results", type=click.Path(path_type=Path))
-@click.option("--format", "fmt", type=click.Choice(EXPORT_FORMATS), default="csv", show_default=True)
+@click.option(
+    "--format", "fmt", type=click.Choice(EXPORT_FORMATS), default="csv", show_default=True,
+    help="CSV (no extra needed) or Apache Parquet (the extra gfocli[parquet]).",
+)
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
     help="File to write [default: RESULTS with .csv or .parquet].",
@@ -693,8 +697,8 @@ Examples:
 def export(ctx: click.Context, results: Path, fmt: str, output: Path | None, force: bool, as_json: bool) -> None:
     """Write the per-step table of RESULTS: one row per step, one column per entry of every per-step
     quantity (contact wrenches, joint torques, residuals, limits, status, solve time...), each header
-    with its unit (``joint_torque:right_index_j1 [N m]``). The problem matrices (G, J) are left out.
-    Parquet needs pyarrow (``pip install 'gfocli[parquet]'``).
+    with its unit ("joint_torque:right_index_j1 [N m]"). The problem matrices (G, J) are left out.
+    Parquet needs pyarrow: pip install 'gfocli[parquet]'.
     """
     from .results import open_results
     from .tables import default_export_path

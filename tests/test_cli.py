@@ -129,7 +129,8 @@ def test_version():
 
 
 @pytest.mark.parametrize(
-    "args", [[], ["run"], ["check"], ["check", "feasibility"], ["report"]], ids=lambda a: " ".join(a) or "gfo"
+    "args", [[], ["run"], ["check"], ["check", "feasibility"], ["report"], ["export"]],
+    ids=lambda a: " ".join(a) or "gfo",
 )
 def test_help_has_an_example(args):
     result = invoke(*args, "--help")
