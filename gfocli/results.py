@@ -494,12 +494,12 @@ class ResultsWriter:
         targets: list[tuple[str, tuple[str, ...]]] = list(self._static_dims.items())
         for name, spec in self._specs.items():
             group, _, base = name.rpartition("/")
-            rest = spec.dims or DIMENSIONS.get(name, ())
-            if len(rest) != len(spec.row):
-                rest = ()
+            named = spec.dims or DIMENSIONS.get(name, ())
+            if len(named) != len(spec.row):
+                named = ("",) * len(spec.row)
             rest = tuple(
-                dim if rest and fits(group, dim, size) and rest.index(dim) == i else f"{base}_{i + 1}"
-                for i, (dim, size) in enumerate(zip(rest or (None,) * len(spec.row), spec.row, strict=True))
+                dim if dim and fits(group, dim, size) and named.index(dim) == i else f"{base}_{i + 1}"
+                for i, (dim, size) in enumerate(zip(named, spec.row, strict=True))
             )
             targets.append((name, ("time", *rest)))
         for name, dims in targets:
