@@ -5,9 +5,14 @@ With Multifingered Hands", IEEE T-RO 29(1), 2013, and goes beyond it (an exact N
 feasibility margin).
 """
 
-from typing import Any
+from __future__ import annotations
 
-__all__ = ["__version__"]
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .results import ResultsFile
+
+__all__ = ["__version__", "open_results"]
 
 
 def __getattr__(name: str) -> Any:
@@ -23,3 +28,14 @@ def __getattr__(name: str) -> Any:
         value = "0.1.0"
     globals()["__version__"] = value
     return value
+
+
+def open_results(path: Any) -> ResultsFile:
+    """Open a results file for reading: ``gfocli.open_results("run.h5").to_xarray()``.
+
+    The same as :func:`gfocli.results.open_results` (a context manager; see ``docs/python-api.md``). h5py
+    and the results module are imported on the first call, so ``import gfocli`` stays light.
+    """
+    from .results import open_results as _open
+
+    return _open(path)
