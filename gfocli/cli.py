@@ -135,6 +135,12 @@ class _Progress:
 # -- gfo run ---------------------------------------------------------------------------------------------
 _SCENARIO = click.Path(path_type=Path)
 
+_SET_OPTION = click.option(
+    "--set", "overrides", multiple=True, metavar="KEY=VALUE",
+    help='Override a scenario key before validation (repeatable): contacts[*].mu=0.6, object.mass=0.8, '
+    'torque_limits.joints[".*_thumb_j."]=0.4, steps=500 (docs/scenario.md, "Overrides").',
+)
+
 
 @cli.command(
     short_help="Solve every step of a scenario; write the results file.",
@@ -143,9 +149,11 @@ Examples:
   gfo run scenarios/bottle-pouring-n10.yaml
   gfo run scenarios/bottle-pouring-n10.yaml -o runs/newton.h5 --solver newton --steps 100
   gfo run scenarios/allegro-pinch.yaml --no-torque-limits --no-warm-start
-  gfo run scenarios/bottle-pouring-n10.yaml --split weighted --workers 2""",
+  gfo run scenarios/bottle-pouring-n10.yaml --split weighted --workers 2
+  gfo run scenarios/bottle-pouring-n6.yaml --set 'contacts[*].mu=0.6' --set object.mass=0.3 -o mu06.h5""",
 )
 @click.argument("scenario", type=_SCENARIO)
+@_SET_OPTION
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
     help="Results file [default: next to the scenario, SCENARIO with .h5].",
@@ -196,6 +204,7 @@ Examples:
 def run(
     ctx: click.Context,
     scenario: Path,
+    overrides: tuple[str, ...],
     output: Path | None,
     method: str | None,
     step_rule: str | None,
@@ -225,7 +234,7 @@ def run(
     130 interrupted.
     """
     cfg = _config(ctx)
-    sc = pipeline.load_scenario(scenario)
+    sc = pipeline.load_scenario(scenario, overrides)
     settings = pipeline.solver_settings(
         sc, method=method, step_rule=step_rule, tol=tol, max_iter=max_iter, sigma_tau=sigma_tau,
         warm_start=False if no_warm_start else None, split=split, workers=workers, hysteresis=hysteresis,
@@ -303,15 +312,28 @@ def check() -> None:
     epilog="""\b
 Examples:
   gfo check feasibility scenarios/bottle-pouring-n10.yaml
-  gfo check feasibility scenarios/allegro-pinch.yaml --json > margins.json""",
+  gfo check feasibility scenarios/allegro-pinch.yaml --json > margins.json
+  gfo check feasibility scenarios/bottle-pouring-n6.yaml --find mu
+  gfo check feasibility scenarios/bottle-pouring-n6.yaml --find mass --no-torque-limits --tol 1e-4""",
 )
 @click.argument("scenario", type=_SCENARIO)
+@_SET_OPTION
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
 @click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Check the first K steps only.")
 @click.option("--no-torque-limits", is_flag=True, help="Check the friction cones alone.")
+@click.option(
+    "--find", "find", type=click.Choice(("mu", "torque", "mass")),
+    help="Find the smallest uniform scale of the friction coefficients (of the torque limits; the largest "
+    "of the object mass) with every step feasible, and the step that decides it.",
+)
+@click.option(
+    "--tol", type=click.FloatRange(0, 1, min_open=True, max_open=True), default=1e-3, show_default=True,
+    help="With --find: relative tolerance of the scale.",
+)
 @click.pass_context
 def feasibility(
-    ctx: click.Context, scenario: Path, as_json: bool, steps: int | None, no_torque_limits: bool
+    ctx: click.Context, scenario: Path, overrides: tuple[str, ...], as_json: bool, steps: int | None,
+    no_torque_limits: bool, find: str | None, tol: float,
 ) -> None:
     """Feasibility margin of every step of SCENARIO, and what binds.
 
@@ -319,10 +341,17 @@ def feasibility(
     cone block and every torque residual >= t [N | N m] (the paper's lambda_min(P) maximised exactly);
     a step is feasible when its margin is > 0. The binding contacts and joints are those at the margin.
 
-    Exit status: 0 feasible at every step, 1 not, 2 bad input, 130 interrupted.
+    With --find mu|torque|mass: the scale of the scenario's friction coefficients (torque limits, mass)
+    at which the whole trajectory just stays feasible, by bisection on the margin to --tol.
+
+    Exit status: 0 feasible at every step (with --find: a scale was found), 1 not, 2 bad input,
+    130 interrupted.
     """
     cfg = _config(ctx)
-    sc = pipeline.load_scenario(scenario)
+    sc = pipeline.load_scenario(scenario, overrides)
+    if find is not None:
+        _find(ctx, sc, find, tol, steps, not no_torque_limits, as_json)
+        return
     progress = _Progress(cfg.verbosity >= 1 and not as_json, f"{sc.name} feasibility")
     try:
         report = pipeline.check_feasibility(
@@ -341,6 +370,26 @@ def feasibility(
     elif cfg.verbosity >= 1:
         click.echo(format_feasibility(sc.name, report, per_step=cfg.verbosity >= 2))
     ctx.exit(EXIT_OK if report.feasible else EXIT_STEPS_FAILED)
+
+
+def _find(
+    ctx: click.Context, sc: Any, kind: str, tol: float, steps: int | None, torque_limits: bool, as_json: bool
+) -> None:
+    from .design import find_scale, format_scale
+
+    cfg = _config(ctx)
+    progress = _Progress(cfg.verbosity >= 1 and not as_json, f"{sc.name} --find {kind}")
+    try:
+        with pipeline.Interrupts():
+            result = find_scale(sc, kind, tol=tol, steps=steps, torque_limits=torque_limits,
+                                on_start=progress.start, on_step=lambda k, t: progress.step(t))
+    finally:
+        progress.finish()
+    if as_json:
+        click.echo(json.dumps(result.to_json(), indent=2, allow_nan=False))
+    elif cfg.verbosity >= 1:
+        click.echo(format_scale(sc.name, result))
+    ctx.exit(EXIT_OK if result.status == "found" or result.status == "every-scale" else EXIT_STEPS_FAILED)
 
 
 def _margin_text(m: float) -> str:
@@ -373,6 +422,93 @@ def format_feasibility(name: str, report: pipeline.FeasibilityReport, per_step: 
                 f"  {s.k:>6} {s.t:>10.4g} {_margin_text(s.margin):>12}  {', '.join(s.binding) or '-'}"
             )
     return "\n".join(lines)
+
+
+# -- gfo sweep -------------------------------------------------------------------------------------------
+@cli.command(
+    short_help="Run scenario variants (a grid of --set overrides) on Dask; tabulate them.",
+    epilog="""\b
+Examples:
+  gfo sweep sweeps/mu-mass.yaml
+  gfo sweep sweeps/mu-mass.yaml -o runs/mu-mass --workers 4
+  gfo sweep sweeps/mu-mass.yaml --scheduler tcp://10.0.0.5:8786
+  gfo report runs/mu-mass""",
+)
+@click.argument("sweep_file", metavar="SWEEP", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+    help="Folder of the results files and summary [default: next to SWEEP, named after it].",
+)
+@click.option(
+    "--scheduler", metavar="ADDRESS",
+    help="An existing Dask scheduler (tcp://host:8786) whose workers have gfocli installed and see the same "
+    "files [default: a local cluster].",
+)
+@click.option(
+    "--workers", type=click.IntRange(min=1), metavar="K",
+    help="Worker processes of the local cluster [default: one per CPU].",
+)
+@click.pass_context
+def sweep(
+    ctx: click.Context, sweep_file: Path, out_dir: Path | None, scheduler: str | None, workers: int | None
+) -> None:
+    """Run every variant of SWEEP (docs/sweeps.md) on dask.distributed, one results file each.
+
+    Each variant is the sweep's base scenario with its overrides, run like `gfo run`. A variant whose
+    results file is complete is skipped (rerun to resume); an invalid or failed variant is recorded with
+    its error and the sweep goes on. Writes DIR/summary.csv (and summary.parquet with pyarrow), one row
+    per variant; `gfo report DIR` draws it.
+
+    Exit status: 0 every variant complete, 1 some variant invalid or failed, 2 bad input, 130 interrupted.
+    """
+    from .sweep import load_sweep
+    from .sweep.runner import import_distributed, run_sweep
+
+    cfg = _config(ctx)
+    if scheduler is not None and workers is not None:
+        raise click.UsageError("--workers sizes the local cluster: it cannot be used with --scheduler")
+    spec = load_sweep(sweep_file)
+    import_distributed()  # the install hint before any work
+    bar: list[Any] = []
+
+    def on_cluster(dashboard: str, n: int) -> None:
+        if cfg.verbosity >= 2:
+            where = scheduler or "local cluster"
+            board = dashboard or "none (pip install bokeh)"
+            click.echo(f"dask: {where}, {n} workers, dashboard: {board}", err=True)
+
+    def on_start(total: int) -> None:
+        if cfg.verbosity >= 1 and sys.stderr.isatty():
+            bar.append(click.progressbar(length=total, label=f"{spec.path.stem}: variants", file=sys.stderr,
+                                         show_pos=True, show_eta=True))
+            bar[0].__enter__()
+
+    def on_row(row: dict[str, Any]) -> None:
+        if bar:
+            bar[0].update(1)
+        if cfg.verbosity >= 2 and row.get("state") != "ran":
+            click.echo(f"{row['variant']}: {row['state']}: {row.get('error') or ''}", err=True)
+
+    try:
+        outcome = run_sweep(spec, out_dir, scheduler=scheduler, workers=workers, on_start=on_start,
+                            on_row=on_row, on_cluster=on_cluster)
+    finally:
+        if bar:
+            bar[0].__exit__(None, None, None)
+    if cfg.verbosity >= 1:
+        order = ("ran", "skipped", "invalid", "failed", "interrupted", "pending")
+        counts = ", ".join(f"{outcome.counts[k]} {k}" for k in order if outcome.counts.get(k))
+        click.echo(f"{spec.path.name}: {len(outcome.rows)} variants: {counts}")
+        for row in outcome.rows:
+            if row["state"] in ("invalid", "failed"):
+                click.echo(f"  {row['variant']}: {row['state']}: {row.get('error')}")
+        click.echo(f"summary: {outcome.summary_csv}")
+        if outcome.summary_parquet is not None:
+            click.echo(f"summary: {outcome.summary_parquet}")
+    if outcome.interrupted:
+        click.echo("gfo: interrupted: the finished variants are kept; run the sweep again to resume", err=True)
+        ctx.exit(EXIT_INTERRUPTED)
+    ctx.exit(EXIT_OK if outcome.all_complete else EXIT_STEPS_FAILED)
 
 
 # -- gfo bench -------------------------------------------------------------------------------------------
@@ -469,7 +605,10 @@ Examples:
 def report(
     ctx: click.Context, results: tuple[Path, ...], out_dir: Path | None, labels: tuple[str, ...]
 ) -> None:
-    """Summarise one or more results files and write figures and an HTML report.
+    """Summarise one or more results files and write figures and an HTML report; or draw a sweep folder.
+
+    Given a folder written by `gfo sweep`, draws its summary.csv (a heatmap over two swept keys, lines over
+    one) and writes an HTML page linking each variant's own report (made when missing).
 
     Prints a summary of each file (a partial file from an interrupted run says so), writes the figures
     and one HTML report comparing the files to --out, and prints their paths.
@@ -477,6 +616,15 @@ def report(
     from .results import open_results
 
     cfg = _config(ctx)
+    if len(results) == 1 and results[0].is_dir():
+        from .report.sweep import make_sweep_report
+
+        made_sweep = make_sweep_report(results[0], out_dir)
+        if cfg.verbosity >= 1:
+            for fig in made_sweep.figures:
+                click.echo(f"figure: {fig}")
+            click.echo(f"report: {made_sweep.html}")
+        return
     if labels and len(labels) != len(results):
         raise click.UsageError(f"got {len(labels)} --label for {len(results)} results files")
     for path in results:  # every file readable before any figure is drawn

@@ -58,10 +58,13 @@ class Builder(Protocol):
 
 
 # -- inputs ----------------------------------------------------------------------------------------------
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file (raises :class:`~gfocli.exceptions.ScenarioError`)."""
+def load_scenario(path: str | Path, overrides: Sequence[Any] = ()) -> Scenario:
+    """Read and validate a scenario file (raises :class:`~gfocli.exceptions.ScenarioError`), with
+    ``--set KEY=VALUE`` overrides applied before validation (:mod:`gfocli.overrides`)."""
     from . import scenario as _scenario
 
+    if overrides:
+        return _scenario.Scenario.load(path, overrides)
     loader = getattr(_scenario, "load_scenario", None)
     if loader is not None:
         return loader(path)

@@ -229,24 +229,29 @@ class Scenario:
         return ScenarioError(str(self.path), key, message, self.line(key))
 
     @classmethod
-    def load(cls, path: str | Path) -> Scenario:
-        """Read and validate a scenario file."""
+    def load(cls, path: str | Path, overrides: Sequence[Any] = ()) -> Scenario:
+        """Read and validate a scenario file, with ``--set`` overrides (:mod:`gfocli.overrides`)."""
         p = Path(path)
         try:
             text = p.read_text()
         except OSError as err:
             raise ScenarioError(str(p), "", f"cannot read the scenario: {err.strerror or err}") from err
-        return cls.from_text(text, p)
+        return cls.from_text(text, p, overrides)
 
     @classmethod
-    def from_text(cls, text: str, path: str | Path = "<scenario>") -> Scenario:
-        """Validate YAML text; relative paths resolve against ``path``'s folder."""
+    def from_text(cls, text: str, path: str | Path = "<scenario>", overrides: Sequence[Any] = ()) -> Scenario:
+        """Validate YAML text; relative paths resolve against ``path``'s folder. ``overrides``
+        (``KEY=VALUE`` strings or :class:`gfocli.overrides.Override`) change the tree before validation."""
+        if overrides:
+            from .overrides import load_with_overrides
+
+            return load_with_overrides(text, Path(path), overrides)
         return _parse(text, Path(path))
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path, overrides: Sequence[Any] = ()) -> Scenario:
     """Read and validate a scenario file (:meth:`Scenario.load`)."""
-    return Scenario.load(path)
+    return Scenario.load(path, overrides)
 
 
 # -- YAML with line numbers ---------------------------------------------------------------------------
