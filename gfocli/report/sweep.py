@@ -54,8 +54,11 @@ def swept_keys(header: list[str]) -> list[str]:
         raise GfoError(f"not a sweep summary (columns {', '.join(header[:4])}...)") from err
 
 
-def make_sweep_report(sweep_dir: str | Path, out_dir: str | Path | None = None) -> SweepReport:
-    """Figures and ``report.html`` of a folder written by ``gfo sweep`` (default ``DIR/report/``)."""
+def make_sweep_report(
+    sweep_dir: str | Path, out_dir: str | Path | None = None, variant_reports: bool = True
+) -> SweepReport:
+    """Figures and ``report.html`` of a folder written by ``gfo sweep`` (default ``DIR/report/``);
+    ``variant_reports=False`` links only the variant reports already made."""
     import csv
 
     from ..sweep.table import SUMMARY_CSV, UNITS, read_csv
@@ -136,13 +139,13 @@ def make_sweep_report(sweep_dir: str | Path, out_dir: str | Path | None = None) 
         ax.set_ylabel("feasible fraction [-]")
         ax.set_ylim(0, 1.05)
         figures.append(_save(fig, out / "sweep-variants.png"))
-    reports = _variant_reports(d, out, done)
+    reports = _variant_reports(d, out, done, make=variant_reports)
     page = out / HTML_NAME
     page.write_text(_render(d, header, rows, figures, reports, out), encoding="utf-8")
     return SweepReport(figures, page, reports)
 
 
-def _variant_reports(d: Path, out: Path, rows: list[dict[str, Any]]) -> dict[str, Path]:
+def _variant_reports(d: Path, out: Path, rows: list[dict[str, Any]], make: bool = True) -> dict[str, Path]:
     from . import make_report
 
     made: dict[str, Path] = {}
@@ -152,7 +155,9 @@ def _variant_reports(d: Path, out: Path, rows: list[dict[str, Any]]) -> dict[str
             continue
         target = out / "variants" / str(r["variant"])
         page = target / HTML_NAME
-        if not page.is_file() or page.stat().st_mtime < results.stat().st_mtime:
+        if not make and not page.is_file():
+            continue
+        if make and (not page.is_file() or page.stat().st_mtime < results.stat().st_mtime):
             target.mkdir(parents=True, exist_ok=True)
             page = make_report([results], target, labels=[str(r["variant"])]).html
         made[str(r["variant"])] = page

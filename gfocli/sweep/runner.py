@@ -32,6 +32,9 @@ EXTRA = "gfocli[sweep]"
 
 RowCallback = Callable[[dict[str, Any]], None]
 
+#: how long to wait for an existing scheduler to answer
+CONNECT_TIMEOUT = "20s"
+
 
 @dataclass
 class SweepOutcome:
@@ -249,7 +252,7 @@ def _run_on_dask(
             client = dd.Client(cluster)
         else:
             try:
-                client = dd.Client(scheduler, timeout="20s")
+                client = dd.Client(scheduler, timeout=CONNECT_TIMEOUT)
             except (OSError, TimeoutError) as err:
                 raise GfoError(f"cannot reach the Dask scheduler at {scheduler}: {_one_line(err)}") from None
         try:

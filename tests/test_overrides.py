@@ -1,0 +1,118 @@
+"""``--set KEY=VALUE``: key paths, wildcards, rule keys, validation errors naming the override, the
+effective scenario stored in the results file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from gfocli.cli import cli
+from gfocli.exceptions import ScenarioError
+from gfocli.overrides import Override, apply, parse_key, parse_override
+from gfocli.scenario import Scenario
+
+REPO = Path(__file__).resolve().parents[1]
+N6 = REPO / "scenarios" / "bottle-pouring-n6.yaml"
+
+
+def load(*sets: str) -> Scenario:
+    return Scenario.load(N6, list(sets))
+
+
+def test_parse_key_tokens():
+    assert parse_key("contacts[*].mu") == [("name", "contacts"), ("all", None), ("name", "mu")]
+    assert parse_key("contacts[2].normal.object") == [("name", "contacts"), ("index", 2), ("name", "normal"),
+                                                      ("name", "object")]
+    assert parse_key('torque_limits.joints[".*_thumb_j."]') == [("name", "torque_limits"), ("name", "joints"),
+                                                                ("item", ".*_thumb_j.")]
+    assert parse_override("steps=500") == Override("steps", 500, "--set steps=500")
+    # the first = outside brackets and quotes splits key and value; the value is YAML
+    ov = parse_override('trajectory.q["a=b"]=1e-6')
+    assert ov.key == 'trajectory.q["a=b"]' and ov.value == 1e-6
+    assert parse_override("torque_limits.default=[-0.2, 0.3]").value == [-0.2, 0.3]
+    for bad in ("steps", "=3", "contacts[*.mu=1", "a..b=1", "contacts[]=1"):
+        with pytest.raises(ScenarioError):
+            parse_override(bad)
+
+
+def test_wildcards_names_and_new_keys():
+    tree = {"contacts": [{"name": "a", "mu": 1.0}, {"name": "b", "mu": 1.0}], "object": {"mass": 0.4}}
+    assert apply(tree, Override("contacts[*].mu", 0.6)) == ["contacts[0].mu", "contacts[1].mu"]
+    assert apply(tree, Override("contacts[b].mu", 0.7)) == ["contacts[1].mu"]
+    assert apply(tree, Override("solver.method", "newton")) == ["solver.method"]  # created
+    assert tree["contacts"][0]["mu"] == 0.6 and tree["contacts"][1]["mu"] == 0.7
+    assert tree["solver"] == {"method": "newton"}
+
+
+def test_overrides_reach_the_validated_scenario():
+    sc = load("contacts[*].mu=0.6", "object.mass=0.8", "steps=300", "solver.method=newton")
+    assert [c.mu for c in sc.contacts] == [0.6] * 6
+    assert float(sc.object.mass(np.array([5.0]))[0]) == 0.8  # the schedule replaced by a constant
+    assert sc.steps == 300 and sc.solver.method == "newton"
+    # the untouched keys keep their values and their lines in the file
+    base = Scenario.load(N6)
+    assert [c.name for c in sc.contacts] == [c.name for c in base.contacts]
+    assert sc.line("contacts[2].mu") == base.line("contacts[2].mu")
+    # the stored text is the effective scenario: a YAML tree with the overrides, naming them
+    data = yaml.safe_load(sc.text)
+    assert [c["mu"] for c in data["contacts"]] == [0.6] * 6 and data["steps"] == 300
+    assert "--set contacts[*].mu=0.6" in sc.text.splitlines()[1]
+    assert Scenario.from_text(sc.text, N6).contacts[0].mu == 0.6  # and it is a valid scenario itself
+
+
+def test_rule_key_is_set_last_and_wins():
+    """A regex key of torque_limits.joints is (re)inserted as the last rule, so it wins for its joints."""
+    sc = load('torque_limits.joints[".*_thumb_j."]=0.4')
+    rules = sc.torque_limits.joints
+    assert rules[-1].pattern == ".*_thumb_j." and (rules[-1].lower, rules[-1].upper) == (-0.4, 0.4)
+    assert len(rules) == 3  # added: the file's rules stay
+    # an existing key is moved to the end with its new value
+    sc = load('torque_limits.joints[".*_thumb_j[1-3]"]=[-0.3, 0.2]')
+    rules = sc.torque_limits.joints
+    assert len(rules) == 2 and rules[-1].pattern == ".*_thumb_j[1-3]" and (rules[-1].lower, rules[-1].upper) == (
+        -0.3, 0.2)
+    # every rule at once
+    sc = load("torque_limits.joints[*]=0.1")
+    assert all((r.lower, r.upper) == (-0.1, 0.1) for r in sc.torque_limits.joints)
+
+
+@pytest.mark.parametrize(
+    "override, line, key, part",
+    [
+        ("contacts[*].mu=-1", 32, "contacts[0].mu", "must be > 0, got -1 (--set contacts[*].mu=-1)"),
+        ("contacts[9].mu=1", 29, "contacts", "index 9 out of range: the list has 6 items"),
+        ("contacts[right_thum].mu=1", 29, "contacts", "no item named 'right_thum'"),
+        ("object.mas=1", 15, "object.mas", "unknown key 'mas'; did you mean 'mass'? (--set object.mas=1)"),
+        ("steps=1.5", None, "steps", "expected an integer, got a number (--set steps=1.5)"),
+        ("contact[*].mu=1", None, "contact", "did you mean 'contacts'?"),
+    ],
+)
+def test_bad_override_is_a_one_line_error_naming_it(override, line, key, part):
+    with pytest.raises(ScenarioError) as info:
+        load(override)
+    err = info.value
+    assert err.file == str(N6) and err.key == key and err.line == line
+    assert part in str(err)
+
+
+def test_run_stores_the_effective_scenario_and_errors_exit_2(tmp_path):
+    out = tmp_path / "x.h5"
+    res = CliRunner().invoke(cli, ["-q", "run", str(N6), "--set", "contacts[*].mu=0.8", "--set", "steps=3",
+                                   "--set", "solver.method=newton", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    with h5py.File(out, "r") as f:
+        data = yaml.safe_load(f.attrs["scenario_yaml"])
+        assert int(f.attrs["steps_done"]) == 3
+        np.testing.assert_array_equal(f["contact/mu"][()], 0.8)
+    assert [c["mu"] for c in data["contacts"]] == [0.8] * 6 and data["solver"]["method"] == "newton"
+    res = CliRunner().invoke(cli, ["run", str(N6), "--set", "contacts[*].mu=-1", "-o", str(tmp_path / "y.h5")])
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"gfo: error: {N6}:32: contacts[0].mu: must be > 0")
+    assert "--set contacts[*].mu=-1" in lines[0]
+    assert not (tmp_path / "y.h5").exists()

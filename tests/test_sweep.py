@@ -1,0 +1,285 @@
+"""``gfo sweep``: variants of the n = 6 case study on dask.distributed (a LocalCluster, and a scheduler and
+worker started as separate processes), resumability, invalid variants, the summary and its report."""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from gfocli.cli import cli
+from gfocli.result import Status
+from gfocli.results import open_results
+from gfocli.sweep import load_sweep
+from gfocli.sweep.spec import key_labels, variant_names
+
+pytest.importorskip("dask.distributed", reason="gfo sweep needs the gfocli[sweep] extra (in dev)")
+
+REPO = Path(__file__).resolve().parents[1]
+N6 = REPO / "scenarios" / "bottle-pouring-n6.yaml"
+MUS, MASSES = (0.8, 1.0), (0.3, 0.35, 0.4)
+
+
+def sweep_file(tmp_path: Path, steps: int = 300, mus=MUS, masses=MASSES, extra: str = "") -> Path:
+    path = tmp_path / "mu-mass.yaml"
+    path.write_text(textwrap.dedent(f"""\
+        scenario: {N6}
+        set: {{steps: {steps}, solver.method: newton}}
+        grid:
+          contacts[*].mu: {list(mus)}
+          object.mass: {list(masses)}
+        """) + extra)
+    return path
+
+
+def invoke(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+def read_summary(path: Path) -> list[dict]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def check_variant_file(path: Path, mu: float, mass: float, steps: int) -> None:
+    """A complete results file of this variant whose optimal steps pass the physics checks."""
+    with open_results(path) as r:
+        assert r.complete and r.steps_done == steps
+        data = yaml.safe_load(r.scenario_yaml)  # the effective scenario
+        assert [c["mu"] for c in data["contacts"]] == [mu] * 6 and data["object"]["mass"] == mass
+        np.testing.assert_array_equal(r.mu, mu)
+        assert np.all(r.status == Status.OPTIMAL)
+        for k in (0, steps // 2, steps - 1):
+            p = r.problem(k)
+            c = r.c[k]
+            scale = max(1.0, float(np.abs(p.h_e).max()))
+            assert np.max(np.abs(p.G @ c - p.h_e)) < 1e-6 * scale  # balance, eq. (1)
+            f = c.reshape(6, 3)
+            assert np.all(np.hypot(f[:, 0], f[:, 1]) < mu * f[:, 2])  # strictly inside the friction cones
+            assert np.all(p.residuals(c)[p.active] > 0)  # strictly inside the torque limits
+            # the load is the variant's: the weight of `mass` at rest dominates h_e's force
+            assert abs(np.linalg.norm(p.h_e[:3]) - mass * 9.81) < 0.2 * mass * 9.81
+
+
+def test_variant_names_are_readable_and_stable(tmp_path):
+    spec = load_sweep(sweep_file(tmp_path))
+    assert [v.name for v in spec.variants] == [
+        "mu=0.8,mass=0.3", "mu=0.8,mass=0.35", "mu=0.8,mass=0.4", "mu=1.0,mass=0.3", "mu=1.0,mass=0.35",
+        "mu=1.0,mass=0.4",
+    ]
+    assert spec.default_output == tmp_path / "mu-mass"
+    assert key_labels(["contacts[*].mu", "weights.mu", "object.mass"]) == {
+        "contacts[*].mu": "contacts.mu", "weights.mu": "weights.mu", "object.mass": "mass"}
+    # names that would collide fall back to an index
+    assert variant_names([{"a": "x/y"}, {"a": "x?y"}], ["a"]) == ["v000", "v001"]
+
+
+def test_sweep_file_errors_name_file_key_and_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"scenario: {N6}\ngrid:\n  contacts[*].mu: 0.5\n")
+    res = invoke("sweep", bad)
+    assert res.exit_code == 2
+    assert f"{bad}:3: grid['contacts[*].mu']: expected a non-empty list of values" in res.stderr
+    bad.write_text(f"scenario: {N6}\nzip:\n  contacts[*].mu: [0.5, 0.6]\n  object.mass: [0.3]\n")
+    res = invoke("sweep", bad)
+    assert res.exit_code == 2 and "equal lengths" in res.stderr
+
+
+def test_local_cluster_sweep_resume_and_invalid_variant(tmp_path):
+    """2 x 3 variants of the n = 6 case study (300 steps each) on a LocalCluster with 2 workers."""
+    path = sweep_file(tmp_path)
+    res = invoke("sweep", path, "--workers", "2")
+    assert res.exit_code == 0, res.output + res.stderr
+    out = tmp_path / "mu-mass"
+    rows = read_summary(out / "summary.csv")
+    assert len(rows) == 6 and {r["state"] for r in rows} == {"ran"}
+    for r in rows:
+        mu, mass = float(r["contacts[*].mu"]), float(r["object.mass"])
+        check_variant_file(out / r["results"], mu, mass, 300)
+        assert r["results"] == f"mu={mu},mass={mass}.h5"
+        assert int(r["status_optimal"]) == 300 and float(r["feasible_fraction"]) == 1.0
+        assert float(r["force_margin_min"]) > 0 and float(r["torque_margin_min"]) > 0
+        assert 0 < float(r["friction_use_peak"]) < 1 and 0 < float(r["torque_use_peak"]) < 1
+        assert float(r["solve_time_p99_ms"]) >= float(r["solve_time_median_ms"]) > 0
+        assert float(r["wall_time_s"]) > 0
+        # the margins and uses, recomputed here from the stored wrenches and torques
+        with open_results(out / r["results"]) as f:
+            w = f.wrench  # (T, 6, 3): PCWF contacts
+            tangential, normal = np.hypot(w[..., 0], w[..., 1]), w[..., 2]
+            np.testing.assert_allclose(float(r["force_margin_min"]), np.min(normal - tangential / mu), rtol=1e-9)
+            np.testing.assert_allclose(float(r["friction_use_peak"]), np.max(tangential / (mu * normal)), rtol=1e-9)
+            lo, hi, tau = f.tau_lower, f.tau_upper, f.torque
+            np.testing.assert_allclose(float(r["torque_margin_min"]), np.min(np.minimum(tau - lo, hi - tau)),
+                                       rtol=1e-9)
+            np.testing.assert_allclose(float(r["torque_use_peak"]), np.max(np.abs(tau) / hi), rtol=1e-9)
+    # more friction, more room: the peak friction use drops at every mass
+    use = {(float(r["contacts[*].mu"]), float(r["object.mass"])): float(r["friction_use_peak"]) for r in rows}
+    for mass in MASSES:
+        assert use[(1.0, mass)] < use[(0.8, mass)]
+    assert (out / "summary.parquet").is_file()
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "summary.parquet")
+    assert table.num_rows == 6 and table.column("feasible_fraction").to_pylist() == [1.0] * 6
+
+    # a rerun computes nothing: every variant is skipped, no results file is touched
+    mtimes = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
+    res = invoke("sweep", path, "--workers", "2")
+    assert res.exit_code == 0, res.output
+    assert "6 variants: 6 skipped" in res.stdout
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == mtimes
+    assert [r["wall_time_s"] for r in read_summary(out / "summary.csv")] == [r["wall_time_s"] for r in rows]
+
+    # an invalid variant is a row with its error; the others are kept; exit 1
+    sweep_file(tmp_path, extra="variants:\n  - contacts[*].mu: -1\n")
+    res = invoke("sweep", path)
+    assert res.exit_code == 1, res.output
+    rows = read_summary(out / "summary.csv")
+    assert len(rows) == 7 and [r["state"] for r in rows] == ["skipped"] * 6 + ["invalid"]
+    assert rows[6]["variant"] == "mu=-1" and rows[6]["results"] == ""
+    assert f"{N6}:32: contacts[0].mu: must be > 0, got -1" in rows[6]["error"]
+    assert "mu-mass.yaml: variant mu=-1: contacts[*].mu=-1" in rows[6]["error"]
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == mtimes
+
+
+def test_never_overwrites_another_variant_and_reruns_a_partial_one(tmp_path):
+    path = sweep_file(tmp_path, steps=20, mus=(1.0,), masses=(0.3, 0.4))
+    out = tmp_path / "mu-mass"
+    out.mkdir()
+    # the file of mass=0.3 holds another run; the file of mass=0.4 is a partial run of this variant
+    assert invoke("-q", "run", N6, "--set", "steps=5", "-o", out / "mu=1.0,mass=0.3.h5").exit_code == 0
+    spec = load_sweep(path)
+    from gfocli import pipeline
+
+    sc = pipeline.load_scenario(spec.scenario, spec.variants[1].overrides)
+    partial = out / "mu=1.0,mass=0.4.h5"
+    stats = pipeline.run(sc, pipeline.solver_settings(sc), pipeline.RunOptions(output=partial, steps=4))
+    with h5py.File(partial, "r+") as f:
+        f.attrs["complete"] = False  # as an interrupted run leaves it
+    assert stats.steps_done == 4
+    before = (out / "mu=1.0,mass=0.3.h5").read_bytes()
+    res = invoke("sweep", path, "--workers", "1")
+    assert res.exit_code == 1, res.output
+    rows = read_summary(out / "summary.csv")
+    assert [r["state"] for r in rows] == ["failed", "ran"]
+    assert "holds results of a different scenario; not overwritten" in rows[0]["error"]
+    assert (out / "mu=1.0,mass=0.3.h5").read_bytes() == before
+    check_variant_file(partial, 1.0, 0.4, 20)
+
+
+def test_sweep_report_heatmap_and_links(tmp_path):
+    """The report of a sweep folder: a heatmap over the two keys, a page linking each variant's report."""
+    from gfocli.report.sweep import make_sweep_report
+
+    out = tmp_path / "sweep"
+    out.mkdir()
+    header = ["variant", "state", "contacts[*].mu", "object.mass", "steps", "feasible_fraction",
+              "force_margin_min", "torque_margin_min", "results", "error"]
+    lines = [",".join(header)]
+    for mu in (0.6, 1.0):
+        for mass in (0.3, 0.4, 0.5):
+            ff = 1.0 if mu == 1.0 or mass < 0.5 else 0.5
+            lines.append(f'"mu={mu},mass={mass}",ran,{mu},{mass},300,{ff},{mu / mass / 10},0.01,'
+                         f'"mu={mu},mass={mass}.h5",')
+    (out / "summary.csv").write_text("\n".join(lines) + "\n")
+    # one variant has its results file: its report is made and linked
+    assert invoke("-q", "run", N6, "--set", "steps=3", "--set", "solver.method=newton",
+                  "-o", out / "mu=1.0,mass=0.3.h5").exit_code == 0
+    res = invoke("report", out)
+    assert res.exit_code == 0, res.output + res.stderr
+    made = out / "report"
+    assert (made / "sweep-heatmap.png").stat().st_size > 10_000
+    page = (made / "report.html").read_text()
+    assert page.count("<tr>") == 6 + 1 and 'href="variants/mu%3D1.0%2Cmass%3D0.3/report.html"' in page
+    assert (made / "variants" / "mu=1.0,mass=0.3" / "report.html").is_file()
+    # one swept key: lines
+    (out / "summary.csv").write_text("\n".join(lines[:1] + lines[4:]) + "\n")  # mu = 1 only: mass varies
+    made = make_sweep_report(out, tmp_path / "one", variant_reports=False)
+    assert [f.name for f in made.figures] == ["sweep-lines.png"] and not made.variant_reports
+    assert invoke("report", tmp_path).exit_code == 2  # not a sweep folder
+
+
+# -- a scheduler and a worker started as separate processes ------------------------------------------------
+def _dask_cli() -> str | None:
+    here = Path(sys.executable).parent / "dask"
+    return str(here) if here.exists() else shutil.which("dask")
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """``dask scheduler`` and one ``dask worker`` on 127.0.0.1, as separate processes; yields the address."""
+    dask = _dask_cli()
+    if dask is None:
+        pytest.skip("no dask command line")
+    info = tmp_path / "scheduler.json"
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(info)], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.monotonic() + 60
+        while not info.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        worker = [dask, "worker", "--scheduler-file", str(info), "--nworkers", "1", "--nthreads", "1",
+                  "--no-nanny", "--no-dashboard", "--host", "127.0.0.1"]
+        procs.append(subprocess.Popen(worker, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        import json
+
+        from dask.distributed import Client
+
+        address = json.loads(info.read_text())["address"]
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(1, timeout=60)
+        yield address
+    finally:
+        for p in reversed(procs):  # the test's own two processes (the worker has no nanny child)
+            p.kill()
+        for p in procs:
+            p.wait(timeout=20)
+
+
+def _scheduler_sweep(tmp_path: Path, address: str, steps: int, mus, masses) -> None:
+    path = sweep_file(tmp_path, steps=steps, mus=mus, masses=masses)
+    res = invoke("sweep", path, "--scheduler", address)
+    assert res.exit_code == 0, res.output + res.stderr
+    rows = read_summary(tmp_path / "mu-mass" / "summary.csv")
+    assert len(rows) == len(mus) * len(masses) and {r["state"] for r in rows} == {"ran"}
+    for r in rows:
+        check_variant_file(tmp_path / "mu-mass" / r["results"], float(r["contacts[*].mu"]),
+                           float(r["object.mass"]), steps)
+    res = invoke("sweep", path, "--scheduler", address)
+    assert res.exit_code == 0 and f"{len(rows)} skipped" in res.stdout
+
+
+def test_existing_scheduler_reduced(tmp_path, dask_cluster):
+    """The reduced form: 2 variants of 50 steps on a separate scheduler and worker."""
+    _scheduler_sweep(tmp_path, dask_cluster, 50, (1.0,), (0.3, 0.4))
+
+
+@pytest.mark.slow
+def test_existing_scheduler_full(tmp_path, dask_cluster):
+    """The 2 x 3 sweep of 300 steps on a separate scheduler and worker."""
+    _scheduler_sweep(tmp_path, dask_cluster, 300, MUS, MASSES)
+
+
+def test_unreachable_scheduler_is_exit_2(tmp_path, monkeypatch):
+    from gfocli.sweep import runner
+
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", "1s")
+    res = invoke("sweep", sweep_file(tmp_path, steps=5, mus=(1.0,), masses=(0.3,)), "--scheduler",
+                 "tcp://127.0.0.1:9", "--workers", "2")
+    assert res.exit_code == 2  # --workers with --scheduler: a usage error
+    res = invoke("sweep", sweep_file(tmp_path, steps=5, mus=(1.0,), masses=(0.3,)), "--scheduler",
+                 "tcp://127.0.0.1:9")
+    assert res.exit_code == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in res.stderr
