@@ -58,7 +58,8 @@ class ScaleResult:
         bound: the other end of the final bracket: the deciding step is infeasible there.
         tol: the relative tolerance of the bracket.
         step, t: the deciding step and its time [s] (None when every step is feasible everywhere).
-        binding: what binds at the deciding step at ``scale``.
+        binding: what binds at the deciding step at ``scale`` (at ``bound`` where nothing binds at
+            ``scale``: without torque limits the margin of a feasible step is unbounded).
         values: the scaled quantity at ``scale``, per contact (mu) or joint (upper torque limit) or the
             mass at the first step [kg].
         steps: steps checked; solves: margin problems solved; time: wall time [s].
@@ -238,11 +239,16 @@ def find_scale(
     bound = to_s(below) if math.isfinite(below) else math.nan
     binding: tuple[str, ...] = ()
     if decider is not None and not no_scale:
-        m = feasibility_margin(scaler(problems[decider], decider, scale))
-        solves += 1
         names = tuple(builder.contact_set.names)
         joints = tuple(builder.joint_names) or problems[decider].joint_names
-        binding = binding_names(m.limiting, names, joints, problems[decider].N)
+        # at the scale the margin is just positive; without torque limits it is unbounded there (a harder
+        # squeeze always helps) and nothing binds, so name what fails at the other end of the bracket
+        for at in (scale, bound):
+            m = feasibility_margin(scaler(problems[decider], decider, at))
+            solves += 1
+            binding = binding_names(m.limiting, names, joints, problems[decider].N)
+            if binding or not math.isfinite(bound):
+                break
     values: dict[str, float] = {}
     if problems and math.isfinite(scale):
         p0 = problems[0]

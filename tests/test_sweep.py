@@ -159,15 +159,27 @@ def test_never_overwrites_another_variant_and_reruns_a_partial_one(tmp_path):
     out.mkdir()
     # the file of mass=0.3 holds another run; the file of mass=0.4 is a partial run of this variant
     assert invoke("-q", "run", N6, "--set", "steps=5", "-o", out / "mu=1.0,mass=0.3.h5").exit_code == 0
-    spec = load_sweep(path)
-    from gfocli import pipeline
-
-    sc = pipeline.load_scenario(spec.scenario, spec.variants[1].overrides)
+    # the partial file: this variant's own run, killed outright (os._exit) after step 3, as a sweep
+    # interrupted on a cluster leaves it (still flagged as open by its SWMR writer)
     partial = out / "mu=1.0,mass=0.4.h5"
-    stats = pipeline.run(sc, pipeline.solver_settings(sc), pipeline.RunOptions(output=partial, steps=4))
-    with h5py.File(partial, "r+") as f:
-        f.attrs["complete"] = False  # as an interrupted run leaves it
-    assert stats.steps_done == 4
+    code = textwrap.dedent(f"""\
+        import os
+        from gfocli import pipeline
+        from gfocli.sweep import load_sweep
+        v = load_sweep({str(path)!r}).variants[1]
+        sc = pipeline.load_scenario({str(N6)!r}, v.overrides)
+        def die(k, t, result):
+            if k == 3:
+                os._exit(9)
+        pipeline.run(sc, pipeline.solver_settings(sc),
+                     pipeline.RunOptions(output={str(partial)!r}, flush_every_steps=2), on_step=die)
+        """)
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    assert subprocess.run([sys.executable, "-c", code], env=env, timeout=120).returncode == 9
+    with h5py.File(partial, "r", swmr=True) as f:
+        assert int(f.attrs["steps_done"]) == 4 and not f.attrs["complete"]
+    with pytest.raises(OSError):  # the writer's flag: a plain reader is refused
+        h5py.File(partial, "r")
     before = (out / "mu=1.0,mass=0.3.h5").read_bytes()
     res = invoke("sweep", path, "--workers", "1")
     assert res.exit_code == 1, res.output

@@ -107,7 +107,11 @@ def existing(path: Path, scenario_text: str) -> str:
     try:
         import h5py
 
-        with h5py.File(path, "r") as f:
+        try:
+            f = h5py.File(path, "r")
+        except OSError:  # a writer killed outright leaves its SWMR flag: open it as a SWMR reader
+            f = h5py.File(path, "r", swmr=True)
+        with f:
             text = f.attrs.get("scenario_yaml")
             complete = bool(f.attrs.get("complete", False))
     except Exception:  # not HDF5, truncated, unreadable: not ours to replace
@@ -247,8 +251,9 @@ def _run_on_dask(
                 dashboard_address = "127.0.0.1:0"
             except ImportError:
                 dashboard_address = None
+            # a free port for the scheduler's HTTP server (and dashboard): 8787 may be taken
             cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                      dashboard_address=dashboard_address, silence_logs=logging.ERROR)
+                                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
             client = dd.Client(cluster)
         else:
             try:
