@@ -590,7 +590,8 @@ def table1(
     epilog="""\b
 Examples:
   gfo report scenarios/bottle-pouring-n10.h5
-  gfo report runs/euler.h5 runs/dikin.h5 --label Euler --label Dikin --out runs/compare""",
+  gfo report runs/euler.h5 runs/dikin.h5 --label Euler --label Dikin --out runs/compare
+  gfo report runs/mu-mass          # a folder written by gfo sweep""",
 )
 @click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(

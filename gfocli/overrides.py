@@ -303,9 +303,9 @@ def load_with_overrides(text: str, path: Path, overrides: Iterable[Override | st
     except ScenarioError as err:
         if err.file != file:  # an error inside another file (a trajectory CSV): as it is
             raise
-        ov = _culprit(set_by, err.key)
+        culprit = _culprit(set_by, err.key)
         line = _line(locations, err.key)
-        message = err.message if ov is None else f"{err.message} ({ov.label})"
+        message = err.message if culprit is None else f"{err.message} ({culprit.label})"
         raise ScenarioError(file, err.key, message, line) from None
     locs = dict(sc.locations)
     for key in locs:

@@ -295,3 +295,9 @@ def test_unreachable_scheduler_is_exit_2(tmp_path, monkeypatch):
     res = invoke("sweep", sweep_file(tmp_path, steps=5, mus=(1.0,), masses=(0.3,)), "--scheduler",
                  "tcp://127.0.0.1:9")
     assert res.exit_code == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in res.stderr
+
+
+def test_sweep_help_has_examples():
+    res = invoke("sweep", "--help")
+    assert res.exit_code == 0 and "gfo sweep sweeps/mu-mass.yaml --scheduler tcp://" in res.output
+    assert "--workers" in res.output and "summary.csv" in res.output

@@ -43,7 +43,7 @@ def _is_number(v: Any) -> bool:
 
 def _value(row: dict[str, Any], col: str) -> float:
     v = row.get(col)
-    return float(v) if _is_number(v) else math.nan
+    return float(v) if v is not None and _is_number(v) else math.nan
 
 
 def swept_keys(header: list[str]) -> list[str]:
