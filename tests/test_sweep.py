@@ -301,3 +301,11 @@ def test_sweep_help_has_examples():
     res = invoke("sweep", "--help")
     assert res.exit_code == 0 and "gfo sweep sweeps/mu-mass.yaml --scheduler tcp://" in res.output
     assert "--workers" in res.output and "summary.csv" in res.output
+
+
+def test_missing_extra_names_it(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if dask.distributed were not installed
+    res = invoke("sweep", sweep_file(tmp_path, steps=5, mus=(1.0,), masses=(0.3,)))
+    assert res.exit_code == 2
+    assert "gfo sweep needs dask.distributed: pip install 'gfocli[sweep]'" in res.stderr
+    assert not (tmp_path / "mu-mass").exists()
