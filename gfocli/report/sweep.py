@@ -178,14 +178,19 @@ def _render(d: Path, header: list[str], rows: list[dict[str, Any]], figures: lis
              f"<p>{len(rows)} variants in {_e(d)}; the summary table is <code>summary.csv</code>.</p>"]
     for png in figures:
         parts.append(f'<figure><img src="{data_uri(png)}" alt="{_e(png.stem)}"></figure>')
-    cols = [c for c in header if c not in ("results",)]
-    parts.append("<h2>Variants</h2><table><thead><tr>" + "".join(f"<th>{_e(c)}</th>" for c in cols)
-                 + "<th>report</th></tr></thead><tbody>")
+    keys = swept_keys(header)
+    shown = ["state", *keys, "feasible_fraction", "force_margin_min", "torque_margin_min", "friction_use_peak",
+             "torque_use_peak", "solve_time_p99_ms", "wall_time_s", "error"]
+    cols = [c for c in shown if c in header]
+    parts.append("<h2>Variants</h2><p>Each name links to the variant's own report; every column is in "
+                 "<code>summary.csv</code>.</p><table><thead><tr><th>variant</th>"
+                 + "".join(f"<th>{_e(c)}</th>" for c in cols) + "</tr></thead><tbody>")
     for r in rows:
         link = reports.get(str(r.get("variant")))
-        href = urllib.parse.quote(link.relative_to(out).as_posix()) if link is not None else ""
-        cell = f'<a href="{href}">report</a>' if link is not None else "-"
-        parts.append("<tr>" + "".join(f"<td>{_e(r.get(c))}</td>" for c in cols) + f"<td>{cell}</td></tr>")
+        name = _e(r.get("variant"))
+        if link is not None:
+            name = f'<a href="{urllib.parse.quote(link.relative_to(out).as_posix())}">{name}</a>'
+        parts.append(f"<tr><td>{name}</td>" + "".join(f"<td>{_e(r.get(c))}</td>" for c in cols) + "</tr>")
     parts.append("</tbody></table></body></html>")
     return "\n".join(parts) + "\n"
 
