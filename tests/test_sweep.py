@@ -309,3 +309,41 @@ def test_missing_extra_names_it(tmp_path, monkeypatch):
     assert res.exit_code == 2
     assert "gfo sweep needs dask.distributed: pip install 'gfocli[sweep]'" in res.stderr
     assert not (tmp_path / "mu-mass").exists()
+
+
+def test_interrupted_sweep_keeps_finished_variants_and_resumes(tmp_path):
+    """SIGINT while the second variant runs: exit 130, the first variant's row and file are kept, the
+    second is pending (resuming is tested above: a rerun skips complete files, runs partial ones)."""
+    import signal
+
+    path = tmp_path / "stop.yaml"
+    path.write_text(textwrap.dedent(f"""\
+        scenario: {N6}
+        set: {{solver.method: newton, "contacts[*].mu": 1.0}}
+        zip:
+          steps: [20, 1500]
+        """))
+    out = tmp_path / "stop"
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "gfocli.cli", "sweep", str(path), "--workers", "1"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        if (out / "summary.csv").is_file() and any(r["state"] == "ran" for r in read_summary(out / "summary.csv")):
+            proc.send_signal(signal.SIGINT)
+            break
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted: the finished variants are kept" in stderr
+    rows = read_summary(out / "summary.csv")
+    assert [r["state"] for r in rows] == ["ran", "pending"]
+    first = out / "steps=20.h5"
+    with open_results(first) as r:
+        assert r.complete and r.steps_done == 20
+    # the second, cut short: no file yet, or a partial one of this variant, which a rerun runs again
+    from gfocli import pipeline
+    from gfocli.sweep.runner import existing
+
+    text = pipeline.load_scenario(N6, load_sweep(path).variants[1].overrides).text
+    assert existing(out / "steps=1500.h5", text) in ("missing", "partial")

@@ -87,7 +87,10 @@ def load_sweep(path: str | Path) -> SweepSpec:
         data = yaml.load(text, Loader=_LineLoader)  # noqa: S506 -- a SafeLoader subclass
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
-        raise ScenarioError(file, "", f"invalid YAML: {err.problem or 'invalid YAML'}",
+        line = text.splitlines()[mark.line] if mark and mark.line < len(text.splitlines()) else ""
+        hint = ("; in a flow mapping {...} quote a key path with [ or * in it ('contacts[*].mu': ...)"
+                if "[*" in line or "[\"" in line else "")
+        raise ScenarioError(file, "", f"invalid YAML: {err.problem or 'invalid YAML'}{hint}",
                             mark.line + 1 if mark else None) from None
     except yaml.YAMLError as err:
         raise ScenarioError(file, "", f"invalid YAML: {' '.join(str(err).split())}") from None
