@@ -620,6 +620,8 @@ def report(
     if len(results) == 1 and results[0].is_dir():
         from .report.sweep import make_sweep_report
 
+        if labels:
+            raise click.UsageError("--label names results files; a sweep folder's variants are named already")
         made_sweep = make_sweep_report(results[0], out_dir)
         if cfg.verbosity >= 1:
             for fig in made_sweep.figures:
