@@ -201,13 +201,13 @@ def run_sweep(
                                                                "(move it away, or use another -o)"}
         else:
             todo.append((v, path))
-    cols = columns(spec.keys)
 
     def ordered() -> list[dict[str, Any]]:
         return [rows.get(v.name) or (_base_row(v, out) | {"state": "pending"}) for v in spec.variants]
 
     def save() -> None:
-        write_csv(out / SUMMARY_CSV, ordered(), cols)
+        table = ordered()
+        write_csv(out / SUMMARY_CSV, table, columns(spec.keys, table))
 
     save()
     outcome = SweepOutcome([], out / SUMMARY_CSV, None)
@@ -218,7 +218,7 @@ def run_sweep(
     final = ordered()
     save()
     outcome.rows = final
-    outcome.summary_parquet = write_parquet(out / SUMMARY_PARQUET, final, cols)
+    outcome.summary_parquet = write_parquet(out / SUMMARY_PARQUET, final, columns(spec.keys, final))
     counts: dict[str, int] = {}
     for r in final:
         counts[r["state"]] = counts.get(r["state"], 0) + 1

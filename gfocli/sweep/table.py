@@ -10,7 +10,7 @@ run stopped with an error, ``interrupted``), one column per swept key, ``steps``
 - ``force_margin_min`` [N]: the smallest ``lambda_min(F_i) = c_z - ||u_i||`` over steps and contacts (how far
   inside its friction cone the closest contact is);
 - ``torque_margin_min`` [N m]: the smallest residual torque over steps and limited joints;
-- ``min_residual_right``, ``min_residual_left`` [N m]: the same per hand;
+- ``min_residual_<hand>`` [N m]: the same per hand (``min_residual_right``, ``min_residual_left``...);
 - ``torque_use_peak`` [-]: the largest ``|tau - mid| / half-range`` over steps and limited joints (1: at a
   limit);
 - ``friction_use_peak`` [-]: the largest ``||u_i|| / c_z,i`` (``||c_t|| / (mu c_n)`` for a PCWF contact;
@@ -37,22 +37,30 @@ SUMMARY_PARQUET = "summary.parquet"
 STATUS_COLUMNS = tuple(f"status_{s.label.replace('-', '_')}" for s in Status)
 METRIC_COLUMNS = (
     "steps", "steps_total", *STATUS_COLUMNS, "feasible_fraction", "force_margin_min", "torque_margin_min",
-    "min_residual_right", "min_residual_left", "torque_use_peak", "friction_use_peak",
-    "solve_time_median_ms", "solve_time_p99_ms", "wall_time_s",
+    "torque_use_peak", "friction_use_peak", "solve_time_median_ms", "solve_time_p99_ms", "wall_time_s",
 )
+#: the per-hand columns ``min_residual_<hand>`` follow ``torque_margin_min``
+HAND_PREFIX = "min_residual_"
 TAIL_COLUMNS = ("results", "error")
 
 #: units of the metric columns (the figure axes)
 UNITS = {
-    "feasible_fraction": "-", "force_margin_min": "N", "torque_margin_min": "N m", "min_residual_right": "N m",
-    "min_residual_left": "N m", "torque_use_peak": "-", "friction_use_peak": "-", "solve_time_median_ms": "ms",
+    "feasible_fraction": "-", "force_margin_min": "N", "torque_margin_min": "N m", "torque_use_peak": "-",
+    "friction_use_peak": "-", "solve_time_median_ms": "ms",
     "solve_time_p99_ms": "ms", "wall_time_s": "s",
 }
 
 
-def columns(keys: Sequence[str]) -> list[str]:
-    """The summary's columns for a sweep over ``keys``."""
-    return ["variant", "state", *keys, *METRIC_COLUMNS, *TAIL_COLUMNS]
+def columns(keys: Sequence[str], rows: Sequence[dict[str, Any]] = ()) -> list[str]:
+    """The summary's columns for a sweep over ``keys``, with a ``min_residual_<hand>`` column for every
+    hand of ``rows`` (in order of first appearance)."""
+    hands: list[str] = []
+    for row in rows:
+        hands += [k for k in row if k.startswith(HAND_PREFIX) and k not in hands]
+    metrics = list(METRIC_COLUMNS)
+    at = metrics.index("torque_margin_min") + 1
+    metrics[at:at] = hands
+    return ["variant", "state", *keys, *metrics, *TAIL_COLUMNS]
 
 
 def _min(v: Any) -> float:
@@ -100,8 +108,8 @@ def metrics(path: str | Path) -> dict[str, Any]:
             "feasible_fraction": float(np.count_nonzero(ok)) / r.steps_total if r.steps_total else math.nan,
             "force_margin_min": _min((z - u)[ok]),
             "torque_margin_min": _min(res_lim),
-            "min_residual_right": _min(res_lim[:, np.concatenate([masks["right"], masks["right"]])]) if N else math.nan,
-            "min_residual_left": _min(res_lim[:, np.concatenate([masks["left"], masks["left"]])]) if N else math.nan,
+            **{f"{HAND_PREFIX}{hand}": _min(res_lim[:, np.concatenate([m, m])]) if N else math.nan
+               for hand, m in masks.items()},
             "torque_use_peak": _max(use[ok]),
             "friction_use_peak": _max(friction_use[ok]),
         })
@@ -174,5 +182,5 @@ def write_parquet(path: Path, rows: Sequence[dict[str, Any]], cols: Sequence[str
     return path
 
 
-__all__ = ["METRIC_COLUMNS", "STATUS_COLUMNS", "SUMMARY_CSV", "SUMMARY_PARQUET", "UNITS", "columns", "metrics",
-           "read_csv", "write_csv", "write_parquet"]
+__all__ = ["HAND_PREFIX", "METRIC_COLUMNS", "STATUS_COLUMNS", "SUMMARY_CSV", "SUMMARY_PARQUET", "UNITS", "columns",
+           "metrics", "read_csv", "write_csv", "write_parquet"]
