@@ -82,20 +82,23 @@ def test_rule_key_is_set_last_and_wins():
 
 
 @pytest.mark.parametrize(
-    "override, line, key, part",
+    "override, at, key, part",
     [
-        ("contacts[*].mu=-1", 32, "contacts[0].mu", "must be > 0, got -1 (--set contacts[*].mu=-1)"),
-        ("contacts[9].mu=1", 29, "contacts", "index 9 out of range: the list has 6 items"),
-        ("contacts[right_thum].mu=1", 29, "contacts", "no item named 'right_thum'"),
-        ("object.mas=1", 15, "object.mas", "unknown key 'mas'; did you mean 'mass'? (--set object.mas=1)"),
+        ("contacts[*].mu=-1", "contacts[0].mu", "contacts[0].mu", "must be > 0, got -1 (--set contacts[*].mu=-1)"),
+        ("contacts[9].mu=1", "contacts", "contacts", "index 9 out of range: the list has 6 items"),
+        ("contacts[right_thum].mu=1", "contacts", "contacts", "no item named 'right_thum'"),
+        ("object.mas=1", "object", "object.mas", "unknown key 'mas'; did you mean 'mass'? (--set object.mas=1)"),
         ("steps=1.5", None, "steps", "expected an integer, got a number (--set steps=1.5)"),
         ("contact[*].mu=1", None, "contact", "did you mean 'contacts'?"),
     ],
 )
-def test_bad_override_is_a_one_line_error_naming_it(override, line, key, part):
+def test_bad_override_is_a_one_line_error_naming_it(override, at, key, part):
+    """The line is the file's line of the key (or of its parent) that the override set; none for a new key."""
+    line = Scenario.load(N6).line(at) if at else None
     with pytest.raises(ScenarioError) as info:
         load(override)
     err = info.value
+    assert line is None or line > 1
     assert err.file == str(N6) and err.key == key and err.line == line
     assert part in str(err)
 
@@ -113,6 +116,7 @@ def test_run_stores_the_effective_scenario_and_errors_exit_2(tmp_path):
     res = CliRunner().invoke(cli, ["run", str(N6), "--set", "contacts[*].mu=-1", "-o", str(tmp_path / "y.h5")])
     assert res.exit_code == 2
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"gfo: error: {N6}:32: contacts[0].mu: must be > 0")
+    line = Scenario.load(N6).line("contacts[0].mu")
+    assert len(lines) == 1 and lines[0].startswith(f"gfo: error: {N6}:{line}: contacts[0].mu: must be > 0")
     assert "--set contacts[*].mu=-1" in lines[0]
     assert not (tmp_path / "y.h5").exists()

@@ -60,16 +60,18 @@ def check_variant_file(path: Path, mu: float, mass: float, steps: int) -> None:
         assert [c["mu"] for c in data["contacts"]] == [mu] * 6 and data["object"]["mass"] == mass
         np.testing.assert_array_equal(r.mu, mu)
         assert np.all(r.status == Status.OPTIMAL)
-        for k in (0, steps // 2, steps - 1):
-            p = r.problem(k)
-            c = r.c[k]
-            scale = max(1.0, float(np.abs(p.h_e).max()))
-            assert np.max(np.abs(p.G @ c - p.h_e)) < 1e-6 * scale  # balance, eq. (1)
-            f = c.reshape(6, 3)
-            assert np.all(np.hypot(f[:, 0], f[:, 1]) < mu * f[:, 2])  # strictly inside the friction cones
-            assert np.all(p.residuals(c)[p.active] > 0)  # strictly inside the torque limits
-            # the load is the variant's: the weight of `mass` at rest dominates h_e's force
-            assert abs(np.linalg.norm(p.h_e[:3]) - mass * 9.81) < 0.2 * mass * 9.81
+        # every step, from the stored problem data (G, h_e, J, tau_e, limits), not from the solver's output
+        G, h_e = r.read("problem/grasp_matrix"), r.read("problem/wrench")
+        J, tau_e = r.read("problem/jacobian"), r.read("problem/tau_external")
+        c = r.c
+        scale = np.maximum(1.0, np.abs(h_e).max(axis=1))
+        assert np.all(np.abs(np.einsum("tij,tj->ti", G, c) - h_e).max(axis=1) < 1e-6 * scale)  # eq. (1)
+        f = c.reshape(steps, 6, 3)
+        assert np.all(np.hypot(f[..., 0], f[..., 1]) < mu * f[..., 2])  # strictly inside the friction cones
+        tau = np.einsum("tij,ti->tj", J, c) + tau_e
+        assert np.all(tau > r.tau_lower) and np.all(tau < r.tau_upper)  # strictly inside the torque limits
+        # the load is the variant's: the weight of `mass` dominates h_e's force (accelerations are small)
+        assert np.all(np.abs(np.linalg.norm(h_e[:, :3], axis=1) - mass * 9.81) < 0.2 * mass * 9.81)
 
 
 def test_variant_names_are_readable_and_stable(tmp_path):
@@ -148,7 +150,10 @@ def test_local_cluster_sweep_resume_and_invalid_variant(tmp_path):
     rows = read_summary(out / "summary.csv")
     assert len(rows) == 7 and [r["state"] for r in rows] == ["skipped"] * 6 + ["invalid"]
     assert rows[6]["variant"] == "mu=-1" and rows[6]["results"] == ""
-    assert f"{N6}:32: contacts[0].mu: must be > 0, got -1" in rows[6]["error"]
+    from gfocli.scenario import Scenario
+
+    line = Scenario.load(N6).line("contacts[0].mu")
+    assert f"{N6}:{line}: contacts[0].mu: must be > 0, got -1" in rows[6]["error"]
     assert "mu-mass.yaml: variant mu=-1: contacts[*].mu=-1" in rows[6]["error"]
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == mtimes
 
