@@ -255,7 +255,8 @@ def find_scale(
         if kind == "mu":
             values = {n: float(mu * scale) for n, mu in zip(p0.contacts.names, p0.contacts.mu, strict=True)}
         elif kind == "torque":
-            values = {n: float(h * scale) for n, h in zip(p0.joint_names, p0.tau_H, strict=True) if np.isfinite(h)}
+            names = p0.joint_names or tuple(builder.joint_names) or tuple(f"joint {j}" for j in range(p0.N))
+            values = {n: float(h * scale) for n, h in zip(names, p0.tau_H, strict=True) if np.isfinite(h)}
         else:
             values = {"mass at t0": float(np.asarray(scenario.object.mass(times[:1])).ravel()[0] * scale)}
     return ScaleResult(

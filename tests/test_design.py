@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -94,3 +95,48 @@ def test_find_errors_exit_2():
     assert res.exit_code == 2 and "--no-torque-limits" in res.stderr
     res = CliRunner().invoke(cli, ["check", "feasibility", str(N6), "--find", "mu", "--tol", "2"])
     assert res.exit_code == 2
+
+
+class _Pinch:
+    """A box of mass m_k pinched by two fingertips (tests/problems.py): each joint's torque is 0.05 m times
+    its finger's normal force, so the limit +-L caps the normal force at N_max = L / 0.05, and the box
+    holds iff m_k g < 2 mu N_max (each finger's friction carries its share of the weight)."""
+
+    joint_names = ("finger_l", "finger_r")
+
+    def __init__(self, masses, limit: float = 1.0, mu: float = 0.5):
+        import sys
+
+        sys.path.insert(0, str(Path(__file__).parent))
+        from problems import pinch_problem
+
+        self.masses, self.limit, self.mu = list(masses), limit, mu
+        self.steps = len(self.masses)
+        self.times = 0.01 * np.arange(self.steps)
+        self._problems = [pinch_problem(mass=m, mu=mu, limit=limit) for m in self.masses]
+        self.contact_set = self._problems[0].contacts
+
+    def problem(self, k: int):
+        return self._problems[k]
+
+
+@pytest.mark.parametrize("kind", ["mu", "torque"])
+def test_find_on_a_pinch_matches_the_analytic_threshold(kind):
+    """The threshold of the pinch in closed form: mu* = m g / (2 N_max), L* = m g / (2 mu) * 0.05."""
+    from gfocli.design import find_scale
+    from gfocli.scenario import Scenario
+
+    g = 9.81
+    masses = [0.5, 0.62, 0.55, 0.41, 0.6]
+    pinch = _Pinch(masses)
+    n_max = pinch.limit / 0.05
+    m = max(masses)
+    if kind == "mu":
+        expected = m * g / (2 * n_max) / pinch.mu
+    else:
+        expected = m * g / (2 * pinch.mu) * 0.05 / pinch.limit
+    sc = Scenario.load(N6)  # only named in errors: the problems come from the pinch
+    r = find_scale(sc, kind, tol=1e-4, builder=pinch)
+    assert r.status == "found" and r.step == masses.index(m)
+    assert r.bound < expected <= r.scale * (1 + 1e-6)  # the bracket holds the exact threshold
+    assert r.scale - r.bound <= 1e-4 * r.scale
