@@ -83,6 +83,8 @@ def test_variant_names_are_readable_and_stable(tmp_path):
     assert spec.default_output == tmp_path / "mu-mass"
     assert key_labels(["contacts[*].mu", "weights.mu", "object.mass"]) == {
         "contacts[*].mu": "contacts.mu", "weights.mu": "weights.mu", "object.mass": "mass"}
+    assert key_labels(['torque_limits.joints[".*_thumb_j[1-3]"]', "contacts[*].mu"]) == {
+        'torque_limits.joints[".*_thumb_j[1-3]"]': "thumb_j_1_3", "contacts[*].mu": "mu"}  # a regex by its words
     # names that would collide fall back to an index
     assert variant_names([{"a": "x/y"}, {"a": "x?y"}], ["a"]) == ["v000", "v001"]
 

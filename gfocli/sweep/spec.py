@@ -197,7 +197,7 @@ def _token_text(kind: str, arg: Any) -> str:
         return str(arg)
     if kind == "all":
         return ""
-    return re.sub(r"[^A-Za-z0-9_]+", "", str(arg)).strip("_")
+    return re.sub(r"[^A-Za-z0-9]+", "_", str(arg)).strip("_")  # a regex key: its words
 
 
 def key_labels(keys: list[str] | tuple[str, ...]) -> dict[str, str]:
