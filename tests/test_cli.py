@@ -627,7 +627,7 @@ def test_warnings_never_follow_a_bad_input(mini, use_builder, monkeypatch):
 
     from gfocli.exceptions import ScenarioError
 
-    def warn_then_fail(path):
+    def warn_then_fail(path, *args, **kwargs):
         warnings.warn("overflow encountered in multiply", RuntimeWarning, stacklevel=1)
         raise ScenarioError(str(path), "object.mass", "out of range", 3)
 
