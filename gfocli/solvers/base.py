@@ -25,10 +25,14 @@ class Iterate:
     iterations: int
     converged: bool
     message: str = ""
+    numerical_error: bool = False
 
 
 def kkt_residual(cost: Cost, c: Array, gradient: Array | None = None) -> float:
-    """Norm of the projected gradient in the P-metric, relative to Phi (dimensionless).
+    """Norm of the projected gradient in the P-metric, relative to Phi (dimensionless); dense.
+
+    The readable form of :func:`gfocli.solvers.kernels.pmetric_kkt` (the flows' stopping measure), kept
+    for the affine-decomposition flow, the Clarabel reference and the tests.
 
     With ``Hp`` the P-metric ``tr(P^-1 D P^-1 D)`` pulled back to c (:meth:`Cost.p_metric`), the
     projected gradient is ``w = grad Phi - G^T nu`` with ``nu`` the Hp^-1-weighted least-squares

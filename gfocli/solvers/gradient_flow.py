@@ -11,7 +11,11 @@
   the Dikin ellipsoid ``||D||_P < 1`` and is positive definite by construction.
 
 In both, ``Q xi(X)`` is computed in c as ``Pi (-grad_c Phi)`` (identical, see :mod:`.projection`), and the
-trial points are kept inside the feasible set by the closed-form distance to its boundary.
+trial points are kept inside the feasible set by the closed-form distance to its boundary. ``Pi`` is
+applied on the structure: ``H0 = M_G^-1 + K K^T`` is block diagonal by cluster, so it is factored per
+cluster once per step and the balance is eliminated by a 6 x 6 Schur complement
+(:func:`gfocli.solvers.kernels.flow`). The affine decomposition (eq. 28) runs on the dense projector
+(:func:`decomposed_gradient_flow`).
 """
 
 from __future__ import annotations
@@ -21,10 +25,14 @@ import math
 import numpy as np
 
 from ..cost import Cost
+from ..problem import GraspProblem
+from . import kernels
 from .base import Array, Iterate, kkt_residual
 from .linesearch import exact_step
+from .newton import _MESSAGES
 from .projection import DecomposedProjector, FlowProjector
 from .settings import ROUNDING_TOL
+from .structure import Workspace
 
 #: iterations between evaluations of the KKT residual
 CHECK_EVERY = 5
@@ -45,6 +53,29 @@ def x_norm(cost: Cost, c: Array) -> float:
 
 
 def gradient_flow(
+    problem: GraspProblem,
+    c0: Array,
+    step_rule: str = "dikin",
+    tol: float = 1e-6,
+    max_iter: int = 2000,
+    dikin_normaliser: str = "step",
+    workspace: Workspace | None = None,
+) -> Iterate:
+    """Run the flow (24) or (25) from a strictly feasible ``c0`` until the KKT residual is below tol."""
+    ws = workspace if workspace is not None else Workspace()
+    st = ws.structure_for(problem)
+    c = np.array(c0, dtype=float)
+    ints, floats = st.packed
+    status, iters, phi, kkt = kernels.flow_packed(
+        c, problem.G, problem.h_e, ws.G_pinv(problem.G), problem.J, problem.tau_e, problem.tau_L,
+        problem.tau_H, ints, floats, step_rule == "dikin", dikin_normaliser == "paper", float(tol),
+        ROUNDING_TOL, int(max_iter), CHECK_EVERY,
+    )
+    return Iterate(c, float(phi), float(kkt), int(iters), status == kernels.CONVERGED, _MESSAGES[status],
+                   numerical_error=status == kernels.NUMERICAL)
+
+
+def decomposed_gradient_flow(
     cost: Cost,
     projector: FlowProjector | DecomposedProjector,
     c0: Array,
@@ -53,7 +84,7 @@ def gradient_flow(
     max_iter: int = 2000,
     dikin_normaliser: str = "step",
 ) -> Iterate:
-    """Run the flow (24) or (25) from a strictly feasible ``c0`` until the KKT residual is below tol."""
+    """The flow (24) or (25) on a dense projector (the affine decomposition of eq. 28, and the tests)."""
     c = np.array(c0, dtype=float)
     phi = cost.value(c)
     kkt = math.inf

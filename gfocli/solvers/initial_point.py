@@ -24,7 +24,9 @@ from ..cost import Cost
 from ..feasibility import binding, feasibility_margin
 from ..problem import GraspProblem
 from ..result import Limiting
+from . import kernels
 from .projection import DecomposedProjector, FlowProjector
+from .structure import Workspace
 
 Array = NDArray[np.float64]
 
@@ -240,3 +242,40 @@ def find_initial_point(
             return InitialPoint(m.c, lam_m, k, "margin", Limiting())
     best = m.margin if (m.c is not None and math.isfinite(m.margin)) else lam
     return InitialPoint(None, best, k, "margin", m.limiting if m.c is not None else limiting_flow)
+
+
+def phase_one(
+    problem: GraspProblem,
+    c_start: Array,
+    workspace: Workspace,
+    s_cap: float,
+    rtol: float = 1e-6,
+    max_newton: int = 400,
+) -> InitialPoint:
+    """A strictly feasible, well-centred ``c`` or an infeasibility verdict, from the phase-I barrier
+    Newton on the margin problem ``max s: P(c) - s I > 0, G c = h_e`` (:func:`kernels.phase_one`).
+
+    ``c_start`` must satisfy the balance (``G^+ h_e`` does). An infeasible verdict carries the margin
+    (``max lambda_min(P) <= 0``, to ``rtol``) and the binding contacts and constraints; when the barrier
+    method cannot decide (a margin within rounding of 0, a force cap that binds) the exact conic margin
+    (:func:`gfocli.feasibility.feasibility_margin`) decides, as for the flow (27).
+    """
+    st = workspace.structure_for(problem)
+    c = np.array(c_start, dtype=float)
+    ints, floats = st.packed
+    verdict, s, iters = kernels.phase_one_packed(
+        c, problem.G, problem.h_e, problem.J, problem.tau_e, problem.tau_L, problem.tau_H, ints, floats,
+        float(s_cap), float(rtol), int(max_newton),
+    )
+    if verdict == kernels.FEASIBLE and s > 0:
+        return InitialPoint(c, float(s), int(iters), "phase-one", Limiting())
+    cost = Cost(problem)
+    if verdict == kernels.INFEASIBLE:
+        return InitialPoint(None, float(s), int(iters), "phase-one", binding(cost, c, float(s), 1e-4))
+    m = feasibility_margin(problem, cap=s_cap)
+    if m.c is not None and m.margin > 0:
+        lam = cost.lambda_min(m.c)
+        if lam > 0:
+            return InitialPoint(m.c, lam, int(iters), "margin", Limiting())
+    best = m.margin if (m.c is not None and math.isfinite(m.margin)) else float(s)
+    return InitialPoint(None, best, int(iters), "margin", m.limiting)

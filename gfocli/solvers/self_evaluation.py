@@ -28,7 +28,6 @@ from ..problem import GraspProblem
 from .base import Array
 from .gradient_flow import gradient_flow
 from .newton import newton
-from .projection import FlowProjector
 
 #: fraction of the admissible gamma increase taken at each update of eq. (32)
 BACKOFF = 0.5
@@ -101,12 +100,8 @@ def self_evaluate(
         virt = virtual_problem(previous, current, gamma)
         c_virt = virt.rebalance(c)
         # eq. (33): steps of the optimiser at the virtual point move it away from the boundary
-        cost = Cost(virt)
         if method == "newton":
-            c = newton(virt, cost, c_virt, tol=VIRTUAL_TOL, max_iter=STEPS_PER_GAMMA).c
+            c = newton(virt, c_virt, tol=VIRTUAL_TOL, max_iter=STEPS_PER_GAMMA).c
         else:
-            c = gradient_flow(
-                cost, FlowProjector(virt, cost), c_virt, step_rule=step_rule, tol=VIRTUAL_TOL,
-                max_iter=STEPS_PER_GAMMA,
-            ).c
+            c = gradient_flow(virt, c_virt, step_rule=step_rule, tol=VIRTUAL_TOL, max_iter=STEPS_PER_GAMMA).c
     return SelfEvaluation(None, max_iter, tuple(gammas))

@@ -13,6 +13,7 @@ from ..result import SolveResult
 from .base import Array
 from .settings import SolverSettings
 from .solve import solve
+from .structure import Workspace
 
 
 def select_constraints(
@@ -61,12 +62,15 @@ class SequenceSolver:
         self._history: list[Array] = []
         self._active: NDArray[np.bool_] | None = None
         self._previous: GraspProblem | None = None
+        #: structure, G^+ and balance multiplier reused from step to step
+        self.workspace = Workspace()
 
     def reset(self) -> None:
         """Forget the previous steps (the next step starts from the initial point, all limits active)."""
         self._history.clear()
         self._active = None
         self._previous = None
+        self.workspace.nu[:] = 0.0
 
     def candidates(self) -> list[Array]:
         """Warm-start candidates for the next step, best first."""
@@ -87,14 +91,14 @@ class SequenceSolver:
         previous = None
         if s.warm_start and self._history and self._previous is not None:
             previous = (self._previous, self._history[-1])
-        result = solve(problem, s, self.candidates(), previous)
+        result = solve(problem, s, self.candidates(), previous, self.workspace)
         resolves = 0
         while selecting and s.resolve_violations and result.feasible:
             violated = limited & ~problem.active & ~(result.tau_R > 0)
             if not np.any(violated):
                 break
             problem = problem.with_active(problem.active | violated)
-            result = solve(problem, s, [result.c, *self.candidates()], previous)
+            result = solve(problem, s, [result.c, *self.candidates()], previous, self.workspace)
             resolves += 1
         if selecting:
             result = replace(result, info={**result.info, "resolves": resolves})

@@ -12,6 +12,9 @@ from ..exceptions import SolverError
 METHODS = ("gradient-flow", "newton")
 #: step rules of the gradient flow: Euler (24) and Dikin-type (25)
 STEP_RULES = ("euler", "dikin")
+#: how a step with no strictly feasible warm start finds one: the phase-I barrier Newton on the margin
+#: problem (exact, with an infeasibility verdict), or the paper's minimum-eigenvalue flow (27)
+INITIAL_POINTS = ("phase-one", "flow")
 #: default KKT tolerance per method: Newton converges quadratically, the flows linearly and reach the
 #: rounding floor of Phi (about 1e-8 in the relative projected gradient) first
 DEFAULT_TOL = {"gradient-flow": 1e-6, "newton": 1e-10}
@@ -24,20 +27,23 @@ class SolverSettings:
     """Settings of the per-step solve.
 
     Args:
-        method: ``"gradient-flow"`` (the paper, Sections IV-V) or ``"newton"`` (exact, beyond the paper).
+        method: ``"newton"`` (exact, on the problem's structure; the default) or ``"gradient-flow"`` (the
+            paper, Sections IV-V).
         step_rule: ``"euler"`` (eq. 24) or ``"dikin"`` (eq. 25), gradient flow only.
         tol: stopping tolerance on the KKT residual (see docs/maths.md) [-]; default per method
             (:data:`DEFAULT_TOL`).
         max_iter: iteration cap of the optimisation.
         max_iter_initial: iteration cap of the initial-point flow (27).
+        initial_point: ``"phase-one"`` (phase-I Newton on the margin problem, the default) or ``"flow"``
+            (the paper's flow (27), with the exact conic margin as its fallback).
         sigma_tau: threshold of the dynamic torque-constraint selection in [0, 1] (Section VI-B);
             ``None`` keeps every torque constraint active.
         hysteresis: width of the hysteresis band of the selection [-].
         warm_start: start each step from the previous one's solution (Section VI-C).
         predictor: with warm_start, try the linear prediction ``2 c_{j-1} - c_{j-2}`` first.
-        self_evaluation: with warm_start, when the previous solution is not strictly feasible, walk to
-            the new step by the initial-point self-evaluation of eqs. (29)-(33) before falling back to
-            the initial-point flow (27).
+        self_evaluation: gradient flow with warm_start: when the previous solution is not strictly
+            feasible, walk to the new step by the self-evaluation of eqs. (29)-(33) before falling back to
+            the initial point. (Newton goes straight to phase I, which is exact and faster.)
         resolve_violations: after a solve with deactivated limits, activate any violated one and solve
             again.
         split: solve the two hands separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
@@ -48,11 +54,12 @@ class SolverSettings:
             ``"paper"`` (``||X||_P`` as printed in eq. 25; slow near the optimum).
     """
 
-    method: str = "gradient-flow"
+    method: str = "newton"
     step_rule: str = "dikin"
     tol: float | None = None
     max_iter: int = 5000
     max_iter_initial: int = 200
+    initial_point: str = "phase-one"
     sigma_tau: float | None = None
     hysteresis: float = 0.05
     warm_start: bool = True
@@ -67,6 +74,10 @@ class SolverSettings:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise SolverError(f"unknown solver method {self.method!r}; expected one of {', '.join(METHODS)}")
+        if self.initial_point not in INITIAL_POINTS:
+            raise SolverError(
+                f"unknown initial point {self.initial_point!r}; expected one of {', '.join(INITIAL_POINTS)}"
+            )
         if self.step_rule not in STEP_RULES:
             raise SolverError(f"unknown step rule {self.step_rule!r}; expected one of {', '.join(STEP_RULES)}")
         if self.tol is not None and not (self.tol > 0):

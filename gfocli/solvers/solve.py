@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -12,13 +13,15 @@ from ..cost import Cost
 from ..exceptions import ProblemError
 from ..problem import GraspProblem
 from ..result import Limiting, SolveResult, Status
+from . import kernels
 from .base import Array, Iterate
-from .gradient_flow import gradient_flow
-from .initial_point import find_initial_point
+from .gradient_flow import decomposed_gradient_flow, gradient_flow
+from .initial_point import find_initial_point, phase_one
 from .newton import newton
 from .projection import DecomposedProjector, FlowProjector
 from .self_evaluation import self_evaluate
 from .settings import SolverSettings
+from .structure import Workspace
 
 
 def solver_label(settings: SolverSettings) -> str:
@@ -31,6 +34,7 @@ def solve(
     settings: SolverSettings | None = None,
     c_start: Array | Sequence[Array] | None = None,
     previous: tuple[GraspProblem, Array] | None = None,
+    workspace: Workspace | None = None,
 ) -> SolveResult:
     """Optimal contact wrenches of one step (eqs. 18-27), or an infeasible verdict.
 
@@ -39,22 +43,28 @@ def solve(
         settings: solver settings (method, step rule, tolerances).
         c_start: a previous solution to warm-start from, or several candidates in order of preference;
             the first that, moved onto ``G c = h_e``, is strictly feasible is used.
-        previous: the previous step's problem and optimum; when no candidate is strictly feasible the
-            self-evaluation of eqs. (29)-(33) walks from it (``settings.self_evaluation``). When that
-            fails too, the initial-point flow (27) runs.
+        previous: the previous step's problem and optimum; for the gradient flow, when no candidate is
+            strictly feasible the self-evaluation of eqs. (29)-(33) walks from it
+            (``settings.self_evaluation``).
+        workspace: what consecutive steps reuse (structure, ``G^+``, the balance multiplier); a
+            :class:`~gfocli.solvers.sequence.SequenceSolver` passes its own. Default: a fresh one.
+
+    Without a usable start, the initial point is the phase-I Newton (``settings.initial_point =
+    "phase-one"``), which also decides infeasibility, or the paper's flow (27) (``"flow"``).
     """
     settings = settings or SolverSettings()
     t0 = time.perf_counter()
     label = solver_label(settings)
-    cost = Cost(problem)
-    projector: FlowProjector | DecomposedProjector | None = None
+    ws = workspace if workspace is not None else Workspace()
+    st = ws.structure_for(problem)
+    G_pinv = ws.G_pinv(problem.G)
+    cost: Cost | None = None  # the dense formulation, only for the paper's options that need it
 
-    def flow_projector() -> FlowProjector | DecomposedProjector:  # for the flows and the initial point
-        nonlocal projector
-        if projector is None:
-            kind = DecomposedProjector if settings.affine_decomposition else FlowProjector
-            projector = kind(problem, cost)
-        return projector
+    def dense_cost() -> Cost:
+        nonlocal cost
+        if cost is None:
+            cost = Cost(problem)
+        return cost
 
     init_iters, init_method = 0, "warm"
     c0 = None
@@ -62,11 +72,14 @@ def solve(
     for cand in candidates:
         if cand is None or not np.all(np.isfinite(cand)):
             continue
-        c_try = problem.rebalance(np.asarray(cand, dtype=float))
-        if cost.is_interior(c_try):
+        c_try = np.array(cand, dtype=float)
+        lam = kernels.start_point_packed(c_try, problem.G, problem.h_e, G_pinv, problem.J, problem.tau_e,
+                                         problem.tau_L, problem.tau_H, *st.packed)
+        if lam > 0:
             c0 = c_try
             break
-    if c0 is None and previous is not None and settings.self_evaluation:
+    flow_method = settings.method == "gradient-flow"
+    if c0 is None and previous is not None and settings.self_evaluation and flow_method:
         se = self_evaluate(
             problem, previous[0], previous[1], settings.method, settings.step_rule, settings.max_iter_initial
         )
@@ -74,10 +87,16 @@ def solve(
         if se.c is not None:
             c0, init_method = se.c, "self-evaluation"
     if c0 is None:
-        try:
-            ip = find_initial_point(problem, cost, flow_projector(), max_iter=settings.max_iter_initial)
-        except ProblemError as err:
-            return _failed(problem, Status.NUMERICAL_ERROR, str(err), t0, label)
+        if settings.initial_point == "flow":
+            try:
+                ip = find_initial_point(problem, dense_cost(), FlowProjector(problem, dense_cost()),
+                                        max_iter=settings.max_iter_initial)
+            except ProblemError as err:
+                return _failed(problem, Status.NUMERICAL_ERROR, str(err), t0, label)
+        else:
+            unloaded = float(np.median(np.sqrt(st.w_b / st.w_pf)))  # force_scale, without the dense cost
+            s_cap = 0.1 * max(unloaded, float(np.linalg.norm(problem.h_e[:3])) / problem.n)
+            ip = phase_one(problem, G_pinv @ problem.h_e, ws, s_cap)
         init_iters, init_method = init_iters + ip.iterations, ip.method
         if ip.c is None:
             return _failed(
@@ -89,32 +108,39 @@ def solve(
         c0 = ip.c
 
     if settings.method == "newton":
-        it: Iterate = newton(problem, cost, c0, tol=settings.tolerance, max_iter=settings.max_iter)
+        it: Iterate = newton(problem, c0, tol=settings.tolerance, max_iter=settings.max_iter, workspace=ws)
+    elif settings.affine_decomposition:
+        it = decomposed_gradient_flow(
+            dense_cost(), DecomposedProjector(problem, dense_cost()), c0, step_rule=settings.step_rule,
+            tol=settings.tolerance, max_iter=settings.max_iter, dikin_normaliser=settings.dikin_normaliser,
+        )
+        c_bal = problem.rebalance(it.c)
+        if dense_cost().is_interior(c_bal):
+            it = replace(it, c=c_bal, objective=dense_cost().value(c_bal))
     else:
         it = gradient_flow(
-            cost, flow_projector(), c0, step_rule=settings.step_rule, tol=settings.tolerance,
-            max_iter=settings.max_iter, dikin_normaliser=settings.dikin_normaliser,
+            problem, c0, step_rule=settings.step_rule, tol=settings.tolerance, max_iter=settings.max_iter,
+            dikin_normaliser=settings.dikin_normaliser, workspace=ws,
         )
     c = it.c
-    c_bal = problem.rebalance(c)
-    if cost.is_interior(c_bal):
-        c = c_bal
-    objective = cost.value(c)
-    if not (np.all(np.isfinite(c)) and math.isfinite(objective)):
-        return _failed(problem, Status.NUMERICAL_ERROR, "non-finite iterate", t0, label)
+    if it.numerical_error or not (np.all(np.isfinite(c)) and math.isfinite(it.objective)):
+        return _failed(problem, Status.NUMERICAL_ERROR, it.message or "non-finite iterate", t0, label)
     status = Status.OPTIMAL if it.converged else Status.MAX_ITERATIONS
+    tau = problem.J.T @ c + problem.tau_e
+    tau_R = np.concatenate([tau - problem.tau_L, problem.tau_H - tau])
+    lam = kernels.lambda_min_packed(c, problem.J, problem.tau_e, problem.tau_L, problem.tau_H, *st.packed)
     return SolveResult(
         status=status,
         c=c,
-        tau=problem.torque(c),
-        tau_R=problem.residuals(c),
-        objective=objective,
+        tau=tau,
+        tau_R=tau_R,
+        objective=it.objective,
         kkt_residual=it.kkt_residual,
-        lambda_min=cost.lambda_min(c),
+        lambda_min=float(lam),
         iterations_initial=init_iters,
         iterations=it.iterations,
         solve_time=time.perf_counter() - t0,
-        n_active=problem.n_active,
+        n_active=st.act_joint.size,
         solver=label,
         message=it.message,
         info={"initial_point": init_method},

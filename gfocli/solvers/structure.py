@@ -1,0 +1,240 @@
+"""The packed structure of a grasp problem for the compiled kernels (:mod:`.kernels`), and what is reused
+from step to step.
+
+A :class:`Structure` holds what depends only on the contacts, the active torque constraints and the
+sparsity pattern of J: Pauli index maps, the clusters of contacts that share an active torque-limited
+joint, the offsets of their blocks. A :class:`Workspace` keeps the last structure, the pseudo-inverse of
+the last G and the last balance multiplier, and builds a new structure only when the problem's structure
+changes (the case studies keep it for the whole run). Per step only J, tau_e, G and h_e are passed on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..problem import GraspProblem
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class Structure:
+    """Index maps and cluster layout of one problem structure (documented in :mod:`.kernels`)."""
+
+    pidx: IntArray  # (n, 4), -1 where a Pauli slot is unused
+    pscale: Array  # (n, 4)
+    w_pf: Array  # (n,)
+    w_b: Array  # (n,) w_bF mu
+    act_joint: IntArray  # (n_act,)
+    act_sign: Array  # (n_act,) +1 lower, -1 upper
+    w_pt: Array  # (n_act,)
+    wr: Array  # (n_act,) w_bT tau_r
+    inv_metric: Array  # (nm,) M_G^-1 (the flow's metric)
+    cl_ptr: IntArray
+    cl_rows: IntArray
+    con_ptr: IntArray
+    cl_cons: IntArray
+    kb_ptr: IntArray
+    hb_ptr: IntArray
+    ct_cluster: IntArray
+    ct_local: IntArray  # (n, 4)
+    outside: IntArray  # flat indices into J of entries that must be zero for this cluster layout
+    # what the structure was built from, to tell when it no longer applies
+    active: NDArray[np.bool_]
+    tau_L: Array
+    tau_H: Array
+    key_weights: tuple[bytes, ...]
+
+    @property
+    def n_clusters(self) -> int:
+        return int(self.cl_ptr.size - 1)
+
+    @property
+    def largest_cluster(self) -> int:
+        return int(np.max(np.diff(self.cl_ptr), initial=0))
+
+    @cached_property
+    def packed(self) -> tuple[IntArray, Array]:
+        """The structure as one int64 and one float64 array, in the layout of :func:`kernels.unpack`."""
+        n, n_act, nc, nm = self.pidx.shape[0], self.act_joint.size, self.n_clusters, self.inv_metric.size
+        ints = np.concatenate([
+            np.array([n, n_act, nc, nm], dtype=np.int64), self.pidx.ravel(), self.act_joint, self.cl_ptr,
+            self.cl_rows, self.con_ptr, self.cl_cons, self.kb_ptr, self.hb_ptr, self.ct_cluster,
+            self.ct_local.ravel(),
+        ]).astype(np.int64)
+        floats = np.concatenate([
+            self.pscale.ravel(), self.w_pf, self.w_b, self.act_sign, self.w_pt, self.wr, self.inv_metric,
+        ]).astype(np.float64)
+        return ints, floats
+
+    def kernel_args(self) -> tuple:
+        """The structure arguments of the kernels, in their order."""
+        return (
+            self.pidx, self.pscale, self.w_pf, self.w_b, self.act_joint, self.act_sign, self.w_pt, self.wr,
+            self.cl_ptr, self.cl_rows, self.con_ptr, self.cl_cons, self.kb_ptr, self.hb_ptr,
+            self.ct_cluster, self.ct_local,
+        )
+
+    def applies_to(self, problem: GraspProblem) -> bool:
+        """Whether ``problem`` has this structure: same active set, limits, weights, and J zero where the
+        cluster layout needs it (checked every step: one gather over J)."""
+        if not (np.array_equal(problem.active, self.active) and np.array_equal(problem.tau_L, self.tau_L)
+                and np.array_equal(problem.tau_H, self.tau_H)):
+            return False
+        if _weights_key(problem) != self.key_weights:
+            return False
+        return not (self.outside.size and np.any(problem.J.ravel()[self.outside]))
+
+    @classmethod
+    def build(cls, problem: GraspProblem) -> Structure:
+        cs = problem.contacts
+        n, nm, N = cs.n, cs.nm, problem.N
+        pidx = np.where(cs.pauli_scale != 0, cs.pauli_index, -1).astype(np.int64)
+        pscale = np.ascontiguousarray(cs.pauli_scale, dtype=float)
+        w = problem.weights
+        w_pf = np.ascontiguousarray(np.broadcast_to(np.asarray(w.w_pf, dtype=float), (n,)))
+        w_b = np.ascontiguousarray(np.broadcast_to(np.asarray(w.w_bF, dtype=float), (n,)) * cs.mu)
+        active = np.flatnonzero(problem.active)
+        act_joint = np.where(active < N, active, active - N).astype(np.int64)
+        act_sign = np.where(active < N, 1.0, -1.0)
+        w_pt = np.ascontiguousarray(np.broadcast_to(np.asarray(w.w_pt, dtype=float), (2 * N,))[active])
+        w_bT = np.broadcast_to(np.asarray(w.w_bT, dtype=float), (N,))
+        wr = np.ascontiguousarray(w_bT[act_joint] * problem.tau_range[act_joint])
+
+        # clusters: contacts joined by an active constraint whose joint moves both (union-find)
+        row_contact = np.repeat(np.arange(n), cs.m)
+        parent = np.arange(n)
+
+        def find(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = int(parent[i])
+            return i
+
+        moved = problem.J[:, act_joint] != 0  # (nm, n_act)
+        con_contacts = [np.unique(row_contact[moved[:, k]]) for k in range(active.size)]
+        for members in con_contacts:
+            for other in members[1:]:
+                a, b = find(int(members[0])), find(int(other))
+                if a != b:
+                    parent[b] = a
+        roots = np.array([find(i) for i in range(n)], dtype=np.int64)
+        order = {r: k for k, r in enumerate(dict.fromkeys(roots.tolist()))}
+        ct_cluster = np.array([order[r] for r in roots.tolist()], dtype=np.int64)
+        nc = len(order)
+        members = [np.flatnonzero(ct_cluster == C) for C in range(nc)]
+        rows, cons = [], []
+        ct_local = np.full((n, 4), -1, dtype=np.int64)
+        con_cluster = np.full(active.size, -1, dtype=np.int64)
+        for k, cts in enumerate(con_contacts):
+            if cts.size:
+                con_cluster[k] = ct_cluster[cts[0]]
+        for C in range(nc):
+            local = 0
+            r_C = []
+            for i in members[C]:
+                o = int(cs.offsets[i])
+                for s in range(4):
+                    if pidx[i, s] >= 0:
+                        ct_local[i, s] = local + int(pidx[i, s]) - o
+                r_C.extend(range(o, o + int(cs.m[i])))
+                local += int(cs.m[i])
+            rows.append(np.array(r_C, dtype=np.int64))
+            cons.append(np.flatnonzero(con_cluster == C).astype(np.int64))
+        m_C = np.array([r.size for r in rows], dtype=np.int64)
+        a_C = np.array([k.size for k in cons], dtype=np.int64)
+        cl_ptr = np.concatenate([[0], np.cumsum(m_C)]).astype(np.int64)
+        con_ptr = np.concatenate([[0], np.cumsum(a_C)]).astype(np.int64)
+        kb_ptr = np.concatenate([[0], np.cumsum(m_C * a_C)]).astype(np.int64)
+        hb_ptr = np.concatenate([[0], np.cumsum(m_C * m_C)]).astype(np.int64)
+        cl_rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
+        cl_cons = np.concatenate(cons) if cons else np.zeros(0, dtype=np.int64)
+        # J entries of active columns outside their constraint's cluster rows must stay zero
+        inside = np.zeros((nm, active.size), dtype=bool)
+        for C in range(nc):
+            inside[np.ix_(rows[C], cons[C])] = True
+        r_out, k_out = np.nonzero(~inside)
+        outside = (r_out * N + act_joint[k_out]).astype(np.int64)
+        return cls(
+            pidx=pidx, pscale=pscale, w_pf=w_pf, w_b=w_b, act_joint=act_joint, act_sign=act_sign,
+            w_pt=w_pt, wr=wr, inv_metric=1.0 / cs.metric(), cl_ptr=cl_ptr, cl_rows=cl_rows,
+            con_ptr=con_ptr, cl_cons=cl_cons, kb_ptr=kb_ptr, hb_ptr=hb_ptr, ct_cluster=ct_cluster,
+            ct_local=ct_local, outside=outside, active=problem.active.copy(), tau_L=problem.tau_L.copy(),
+            tau_H=problem.tau_H.copy(), key_weights=_weights_key(problem),
+        )
+
+
+def _weights_key(problem: GraspProblem) -> tuple[bytes, ...]:
+    w = problem.weights
+    return (
+        *(np.asarray(getattr(w, k), dtype=float).tobytes() for k in ("w_pf", "w_pt", "w_bF", "w_bT")),
+        problem.contacts.mu.tobytes(), problem.contacts.mu_t.tobytes(), problem.contacts.pauli_index.tobytes(),
+    )
+
+
+class Workspace:
+    """What one sequence of solves reuses: the structure, ``G^+`` of the last G, the last multiplier.
+
+    Attributes:
+        nu: the balance multiplier of the last optimum (``grad Phi = G^T nu`` there), the Newton
+            solver's warm start; reset when the structure changes.
+        rebuilds: how many structures were built (1 for a run whose structure never changes).
+    """
+
+    def __init__(self) -> None:
+        self.structure: Structure | None = None
+        self.nu = np.zeros(6)
+        self.rebuilds = 0
+        self._G: Array | None = None
+        self._G_pinv: Array | None = None
+        self._checked: GraspProblem | None = None
+        self._contacts: object = None
+        self._weights: object = None
+
+
+    def structure_for(self, problem: GraspProblem) -> Structure:
+        """The structure of ``problem``: the last one when it still applies, else a new one."""
+        if problem is self._checked:
+            assert self.structure is not None
+            return self.structure
+        st = self.structure
+        if st is None or st.pidx.shape[0] != problem.n or not self._same(st, problem):
+            st = self.structure = Structure.build(problem)
+            self.nu = np.zeros(6)
+            self.rebuilds += 1
+            self._contacts, self._weights = problem.contacts, problem.weights
+        self._checked = problem
+        return st
+
+    def _same(self, st: Structure, problem: GraspProblem) -> bool:
+        """``st.applies_to(problem)``, with the weights and contacts compared by identity first (the
+        builder passes the same objects at every step)."""
+        if problem.contacts is self._contacts and problem.weights is self._weights:
+            if not (np.array_equal(problem.active, st.active) and np.array_equal(problem.tau_L, st.tau_L)
+                    and np.array_equal(problem.tau_H, st.tau_H)):
+                return False
+            return not (st.outside.size and np.any(problem.J.ravel()[st.outside]))
+        return st.applies_to(problem)
+
+    def G_pinv(self, G: Array) -> Array:
+        """``G^+`` (nm, 6), recomputed only when G changes (constant on the case studies).
+
+        G is rebuilt from the kinematics at every step and differs from the last one by rounding; a
+        pseudo-inverse of a G within ``1e-13`` (relative) is as good: it only moves points onto the
+        balance, whose residual is always computed with the step's own G.
+        """
+        G0 = self._G
+        if G0 is None or G0.shape != G.shape or not _close(G0, G):
+            self._G = np.array(G, dtype=float)
+            self._G_pinv = np.ascontiguousarray(np.linalg.pinv(self._G))
+        assert self._G_pinv is not None
+        return self._G_pinv
+
+
+def _close(A: Array, B: Array, rtol: float = 1e-13) -> bool:
+    return bool(np.max(np.abs(A - B)) <= rtol * max(float(np.max(np.abs(A))), 1e-300))
