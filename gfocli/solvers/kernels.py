@@ -1253,3 +1253,113 @@ def lambda_min_packed(c, J, tau_e, tau_L, tau_H, ints, floats):
     (pidx, pscale, _w_pf, _w_b, act_joint, act_sign, _w_pt, _wr, _inv_metric, _cl_ptr, _cl_rows, _con_ptr,
      _cl_cons, _kb_ptr, _hb_ptr, _ct_cluster, _ct_local) = unpack(ints, floats)
     return point_lambda_min(c, J, tau_e, tau_L, tau_H, pidx, pscale, act_joint, act_sign)
+
+
+@njit(cache=True)
+def solve_packed(method, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats,
+                 outside, tol, rounding_tol, max_iter, dikin, paper_normaliser, check_every, c_out, tau_out,
+                 tauR_out):
+    """One step from its warm-start candidates, in one call: the first candidate that, moved onto the
+    balance, is strictly feasible starts Newton (``method`` 0) or the flow (1); then the torques
+    ``tau = J^T c + tau_e`` (eq. 4, over J's column pattern) and all 2N residuals (eq. 10).
+
+    First it checks that the structure still applies (the same active set and limits, J zero at the
+    ``outside`` entries; else returns -2) and that ``G_pinv``, the pseudo-inverse of ``G0``, serves this
+    G (within 1e-9 relative; else -3).
+
+    Returns (candidate index, or -1 when none is strictly feasible, status, iterations, Phi, kkt,
+    lambda_min); ``c_out``, ``tau_out``, ``tauR_out`` are filled when a candidate was used.
+    """
+    (pidx, pscale, w_pf, w_b, act_joint, act_sign, w_pt, wr, inv_metric, cl_ptr, cl_rows, con_ptr, cl_cons,
+     kb_ptr, hb_ptr, ct_cluster, ct_local) = unpack(ints, floats)
+    jcol_ptr, jcol_rows, st_active, st_tau_L, st_tau_H = unpack_columns(ints, floats)
+    N = tau_e.size
+    for j in range(N):
+        if tau_L[j] != st_tau_L[j] or tau_H[j] != st_tau_H[j]:
+            return -2, NUMERICAL, 0, np.nan, np.inf, np.nan
+    for k in range(2 * N):
+        if active[k] != (st_active[k] != 0):
+            return -2, NUMERICAL, 0, np.nan, np.inf, np.nan
+    J_flat = J.ravel()
+    for q in range(outside.size):
+        if J_flat[outside[q]] != 0.0:
+            return -2, NUMERICAL, 0, np.nan, np.inf, np.nan
+    g_max = 0.0
+    g_diff = 0.0
+    for r in range(6):
+        for j in range(G.shape[1]):
+            g_max = max(g_max, abs(G0[r, j]))
+            g_diff = max(g_diff, abs(G0[r, j] - G[r, j]))
+    if not g_diff <= 1e-9 * g_max:
+        return -3, NUMERICAL, 0, np.nan, np.inf, np.nan
+    n, n_act = pidx.shape[0], act_joint.size
+    kblk = np.empty(max(kb_ptr[-1], 1))
+    r0 = np.empty(n_act)
+    p = np.empty((n, 4))
+    t = np.empty(n_act)
+    fill_blocks(J, tau_e, tau_L, tau_H, act_joint, act_sign, cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr, kblk,
+                r0)
+    used = -1
+    for k in range(cands.shape[0]):
+        ok = True
+        for j in range(cands.shape[1]):
+            c_out[j] = cands[k, j]
+            if not math.isfinite(c_out[j]):
+                ok = False
+        if not ok:
+            continue
+        _rebalance(c_out, G, G_pinv, h_e)
+        coords(c_out, pidx, pscale, p)
+        residuals(c_out, r0, kblk, cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr, t)
+        if interior(p, t):
+            used = k
+            break
+    if used < 0:
+        return -1, NUMERICAL, 0, np.nan, np.inf, np.nan
+    if method == 0:
+        status, iters, phi, kkt = newton(c_out, nu, G, h_e, J, tau_e, tau_L, tau_H, pidx, pscale, w_pf, w_b,
+                                         act_joint, act_sign, w_pt, wr, cl_ptr, cl_rows, con_ptr, cl_cons,
+                                         kb_ptr, hb_ptr, ct_cluster, ct_local, tol, rounding_tol, max_iter)
+    else:
+        status, iters, phi, kkt = flow(c_out, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, inv_metric, pidx, pscale,
+                                       w_pf, w_b, act_joint, act_sign, w_pt, wr, cl_ptr, cl_rows, con_ptr,
+                                       cl_cons, kb_ptr, hb_ptr, ct_cluster, ct_local, dikin, paper_normaliser,
+                                       tol, rounding_tol, max_iter, check_every)
+    torques(c_out, J, tau_e, tau_L, tau_H, jcol_ptr, jcol_rows, tau_out, tauR_out)
+    coords(c_out, pidx, pscale, p)
+    residuals(c_out, r0, kblk, cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr, t)
+    return used, status, iters, phi, kkt, lambda_min(p, t)
+
+
+@njit(cache=True)
+def torques(c, J, tau_e, tau_L, tau_H, jcol_ptr, jcol_rows, tau_out, tauR_out):
+    """``tau = J^T c + tau_e`` over J's column pattern, and ``tau_R = [tau - tau_L; tau_H - tau]``."""
+    N = tau_e.size
+    for j in range(N):
+        acc = tau_e[j]
+        for q in range(jcol_ptr[j], jcol_ptr[j + 1]):
+            r = jcol_rows[q]
+            acc += J[r, j] * c[r]
+        tau_out[j] = acc
+        tauR_out[j] = acc - tau_L[j]
+        tauR_out[N + j] = tau_H[j] - acc
+
+
+@njit(cache=True)
+def unpack_columns(ints, floats):
+    """J's column pattern (``jcol_ptr`` (N+1), ``jcol_rows``), the active mask (2N) and the limits the
+    structure was built for, stored after the structure in ``ints`` and ``floats``."""
+    n, n_act, nc, nm = ints[0], ints[1], ints[2], ints[3]
+    n_cons = 0
+    o = 4 + 4 * n + n_act
+    o_con = o + (nc + 1) + nm
+    n_cons = ints[o_con + nc]
+    o = o_con + (nc + 1) + n_cons + 2 * (nc + 1) + n + 4 * n
+    N = ints[o]
+    jcol_ptr = ints[o + 1:o + 2 + N]
+    o_rows = o + 2 + N
+    jcol_rows = ints[o_rows:o_rows + jcol_ptr[N]]
+    o_act = o_rows + jcol_ptr[N]
+    st_active = ints[o_act:o_act + 2 * N]
+    f = 6 * n + 3 * n_act + nm
+    return jcol_ptr, jcol_rows, st_active, floats[f:f + N], floats[f + N:f + 2 * N]

@@ -72,14 +72,17 @@ class SequenceSolver:
         self._previous = None
         self.workspace.nu[:] = 0.0
 
-    def candidates(self) -> list[Array]:
-        """Warm-start candidates for the next step, best first."""
+    def candidates(self) -> Array:
+        """Warm-start candidates for the next step, best first, as rows of a (k, nm) array."""
         if not self.settings.warm_start or not self._history:
-            return []
+            return np.zeros((0, 0))
         last = self._history[-1]
         if len(self._history) >= 2 and self.settings.predictor:
-            return [2.0 * last - self._history[-2], last]
-        return [last]
+            out = np.empty((2, last.size))
+            np.subtract(2.0 * last, self._history[-2], out=out[0])
+            out[1] = last
+            return out
+        return last[None, :]
 
     def solve(self, problem: GraspProblem) -> SolveResult:
         s = self.settings
@@ -87,12 +90,12 @@ class SequenceSolver:
         selecting = sigma is not None and problem.n_active > 0
         if selecting and self._active is not None and self._active.shape == problem.active.shape:
             problem = problem.with_active(self._active & problem.active)
-        limited = np.concatenate([np.isfinite(problem.tau_L), np.isfinite(problem.tau_H)])
         previous = None
         if s.warm_start and self._history and self._previous is not None:
             previous = (self._previous, self._history[-1])
         result = solve(problem, s, self.candidates(), previous, self.workspace)
         resolves = 0
+        limited = np.concatenate([np.isfinite(problem.tau_L), np.isfinite(problem.tau_H)]) if selecting else None
         while selecting and s.resolve_violations and result.feasible:
             violated = limited & ~problem.active & ~(result.tau_R > 0)
             if not np.any(violated):

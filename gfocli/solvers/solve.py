@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import replace
 
 import numpy as np
 
@@ -14,14 +13,14 @@ from ..exceptions import ProblemError
 from ..problem import GraspProblem
 from ..result import Limiting, SolveResult, Status
 from . import kernels
-from .base import Array, Iterate
-from .gradient_flow import decomposed_gradient_flow, gradient_flow
+from .base import Array
+from .gradient_flow import CHECK_EVERY, decomposed_gradient_flow
 from .initial_point import find_initial_point, phase_one
-from .newton import newton
+from .newton import _MESSAGES
 from .projection import DecomposedProjector, FlowProjector
 from .self_evaluation import self_evaluate
-from .settings import SolverSettings
-from .structure import Workspace
+from .settings import ROUNDING_TOL, SolverSettings
+from .structure import Structure, Workspace
 
 
 def solver_label(settings: SolverSettings) -> str:
@@ -56,8 +55,7 @@ def solve(
     t0 = time.perf_counter()
     label = solver_label(settings)
     ws = workspace if workspace is not None else Workspace()
-    st = ws.structure_for(problem)
-    G_pinv = ws.G_pinv(problem.G)
+    st = ws.structure
     cost: Cost | None = None  # the dense formulation, only for the paper's options that need it
 
     def dense_cost() -> Cost:
@@ -67,17 +65,26 @@ def solve(
         return cost
 
     init_iters, init_method = 0, "warm"
+    fast = settings.method == "newton" or not settings.affine_decomposition
+    cands = _candidates(c_start, problem.nm)
+    if fast and cands.shape[0] and st is not None and st.pidx.shape[0] == problem.n:
+        # the common case: the structure and G^+ of the last step, checked inside the kernel
+        result = _run(problem, settings, cands, ws, st, t0, label, 0, "warm")
+        if result is not None:
+            return result
+    st = ws.structure_for(problem)
+    G_pinv = ws.G_pinv(problem.G)
+    if fast and cands.shape[0]:
+        result = _run(problem, settings, cands, ws, st, t0, label, 0, "warm")
+        if result is not None:
+            return result
     c0 = None
-    candidates = [] if c_start is None else [c_start] if isinstance(c_start, np.ndarray) else list(c_start)
-    for cand in candidates:
-        if cand is None or not np.all(np.isfinite(cand)):
-            continue
-        c_try = np.array(cand, dtype=float)
-        lam = kernels.start_point_packed(c_try, problem.G, problem.h_e, G_pinv, problem.J, problem.tau_e,
-                                         problem.tau_L, problem.tau_H, *st.packed)
-        if lam > 0:
-            c0 = c_try
-            break
+    if not fast:
+        for cand in cands:
+            c_try = problem.rebalance(cand)
+            if dense_cost().is_interior(c_try):
+                c0 = c_try
+                break
     flow_method = settings.method == "gradient-flow"
     if c0 is None and previous is not None and settings.self_evaluation and flow_method:
         se = self_evaluate(
@@ -106,43 +113,104 @@ def solve(
                 info={"initial_point": init_method},
             )
         c0 = ip.c
-
-    if settings.method == "newton":
-        it: Iterate = newton(problem, c0, tol=settings.tolerance, max_iter=settings.max_iter, workspace=ws)
-    elif settings.affine_decomposition:
-        it = decomposed_gradient_flow(
-            dense_cost(), DecomposedProjector(problem, dense_cost()), c0, step_rule=settings.step_rule,
-            tol=settings.tolerance, max_iter=settings.max_iter, dikin_normaliser=settings.dikin_normaliser,
-        )
-        c_bal = problem.rebalance(it.c)
-        if dense_cost().is_interior(c_bal):
-            it = replace(it, c=c_bal, objective=dense_cost().value(c_bal))
-    else:
-        it = gradient_flow(
-            problem, c0, step_rule=settings.step_rule, tol=settings.tolerance, max_iter=settings.max_iter,
-            dikin_normaliser=settings.dikin_normaliser, workspace=ws,
-        )
+    if fast:
+        result = _run(problem, settings, c0[None, :], ws, st, t0, label, init_iters, init_method)
+        if result is None:  # rounding put the start on the boundary
+            return _failed(problem, Status.NUMERICAL_ERROR, "the initial point is not strictly feasible", t0,
+                           label, iterations_initial=init_iters)
+        return result
+    it = decomposed_gradient_flow(
+        dense_cost(), DecomposedProjector(problem, dense_cost()), c0, step_rule=settings.step_rule,
+        tol=settings.tolerance, max_iter=settings.max_iter, dikin_normaliser=settings.dikin_normaliser,
+    )
     c = it.c
-    if it.numerical_error or not (np.all(np.isfinite(c)) and math.isfinite(it.objective)):
-        return _failed(problem, Status.NUMERICAL_ERROR, it.message or "non-finite iterate", t0, label)
-    status = Status.OPTIMAL if it.converged else Status.MAX_ITERATIONS
-    tau = problem.J.T @ c + problem.tau_e
-    tau_R = np.concatenate([tau - problem.tau_L, problem.tau_H - tau])
-    lam = kernels.lambda_min_packed(c, problem.J, problem.tau_e, problem.tau_L, problem.tau_H, *st.packed)
+    c_bal = problem.rebalance(c)
+    if dense_cost().is_interior(c_bal):
+        c = c_bal
+    objective = dense_cost().value(c)
+    if not (np.all(np.isfinite(c)) and math.isfinite(objective)):
+        return _failed(problem, Status.NUMERICAL_ERROR, "non-finite iterate", t0, label)
     return SolveResult(
-        status=status,
+        status=Status.OPTIMAL if it.converged else Status.MAX_ITERATIONS,
         c=c,
-        tau=tau,
-        tau_R=tau_R,
-        objective=it.objective,
+        tau=problem.torque(c),
+        tau_R=problem.residuals(c),
+        objective=objective,
         kkt_residual=it.kkt_residual,
-        lambda_min=float(lam),
+        lambda_min=dense_cost().lambda_min(c),
         iterations_initial=init_iters,
         iterations=it.iterations,
         solve_time=time.perf_counter() - t0,
-        n_active=st.act_joint.size,
+        n_active=problem.n_active,
         solver=label,
         message=it.message,
+        info={"initial_point": init_method},
+    )
+
+
+def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
+    """Warm-start candidates as a (k, nm) array (rows in order of preference)."""
+    if c_start is None:
+        return np.zeros((0, nm))
+    if isinstance(c_start, np.ndarray):
+        return c_start.reshape(-1, nm) if c_start.size else np.zeros((0, nm))
+    rows = [np.asarray(c, dtype=float) for c in c_start if c is not None]
+    rows = [r for r in rows if r.shape == (nm,)]
+    return np.stack(rows) if rows else np.zeros((0, nm))
+
+
+_STATUS = {
+    kernels.CONVERGED: Status.OPTIMAL,
+    kernels.MAX_ITER: Status.MAX_ITERATIONS,
+    kernels.NO_DESCENT: Status.MAX_ITERATIONS,
+}
+
+
+def _run(
+    problem: GraspProblem, settings: SolverSettings, cands: Array, ws: Workspace, st: Structure,
+    t0: float, label: str, init_iters: int, init_method: str,
+) -> SolveResult | None:
+    """Newton or the flow from the first strictly feasible candidate, on the kernels; None when no
+    candidate is strictly feasible, or when ``st`` does not apply to the problem."""
+    nm, N = problem.nm, problem.N
+    c = np.empty(nm)
+    tau = np.empty(N)
+    tau_R = np.empty(2 * N)
+    nu = ws.nu.copy()
+    ints, floats = st.packed
+    G0, G_pinv = ws.pinv_of(problem.G) if ws.pinv_G is None else (ws.pinv_G, ws.pinv)
+    for _ in range(2):
+        used, code, iters, phi, kkt, lam = kernels.solve_packed(
+            0 if settings.method == "newton" else 1, np.ascontiguousarray(cands, dtype=float), nu, problem.G,
+            problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L, problem.tau_H, problem.active,
+            ints, floats, st.outside, settings.tolerance, ROUNDING_TOL, settings.max_iter,
+            settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY, c, tau, tau_R,
+        )
+        if used != -3:
+            break
+        ws.refresh_pinv(problem.G)
+        G0, G_pinv = ws.pinv_G, ws.pinv
+    if used < 0:
+        return None
+    if code == kernels.NUMERICAL or not math.isfinite(phi):
+        return _failed(problem, Status.NUMERICAL_ERROR, _MESSAGES[kernels.NUMERICAL], t0, label,
+                       iterations_initial=init_iters)
+    if code == kernels.CONVERGED and settings.method == "newton":
+        ws.nu = nu
+    return SolveResult(
+        status=_STATUS[code],
+        c=c,
+        tau=tau,
+        tau_R=tau_R,
+        objective=float(phi),
+        kkt_residual=float(kkt),
+        lambda_min=float(lam),
+        iterations_initial=init_iters,
+        iterations=int(iters),
+        solve_time=time.perf_counter() - t0,
+        n_active=st.act_joint.size,
+        solver=label,
+        message=_MESSAGES[code],
         info={"initial_point": init_method},
     )
 

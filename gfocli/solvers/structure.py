@@ -44,6 +44,8 @@ class Structure:
     ct_cluster: IntArray
     ct_local: IntArray  # (n, 4)
     outside: IntArray  # flat indices into J of entries that must be zero for this cluster layout
+    jcol_ptr: IntArray  # (N + 1,) J's column pattern: rows jcol_rows[jcol_ptr[j]:jcol_ptr[j+1]] of column j
+    jcol_rows: IntArray
     # what the structure was built from, to tell when it no longer applies
     active: NDArray[np.bool_]
     tau_L: Array
@@ -65,10 +67,12 @@ class Structure:
         ints = np.concatenate([
             np.array([n, n_act, nc, nm], dtype=np.int64), self.pidx.ravel(), self.act_joint, self.cl_ptr,
             self.cl_rows, self.con_ptr, self.cl_cons, self.kb_ptr, self.hb_ptr, self.ct_cluster,
-            self.ct_local.ravel(),
+            self.ct_local.ravel(), [self.jcol_ptr.size - 1], self.jcol_ptr, self.jcol_rows,
+            self.active.astype(np.int64),
         ]).astype(np.int64)
         floats = np.concatenate([
             self.pscale.ravel(), self.w_pf, self.w_b, self.act_sign, self.w_pt, self.wr, self.inv_metric,
+            self.tau_L, self.tau_H,
         ]).astype(np.float64)
         return ints, floats
 
@@ -154,17 +158,24 @@ class Structure:
         hb_ptr = np.concatenate([[0], np.cumsum(m_C * m_C)]).astype(np.int64)
         cl_rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
         cl_cons = np.concatenate(cons) if cons else np.zeros(0, dtype=np.int64)
-        # J entries of active columns outside their constraint's cluster rows must stay zero
-        inside = np.zeros((nm, active.size), dtype=bool)
+        # J entries outside the pattern must stay zero: for an active column, outside its constraint's
+        # cluster rows; for every column, outside the contacts it moves now
+        inside = np.zeros((nm, N), dtype=bool)
         for C in range(nc):
-            inside[np.ix_(rows[C], cons[C])] = True
-        r_out, k_out = np.nonzero(~inside)
-        outside = (r_out * N + act_joint[k_out]).astype(np.int64)
+            inside[np.ix_(rows[C], act_joint[cons[C]])] = True
+        contact_moved = np.zeros((n, N), dtype=bool)
+        np.logical_or.at(contact_moved, row_contact, problem.J != 0)
+        inside |= contact_moved[row_contact]
+        r_out, j_out = np.nonzero(~inside)
+        outside = (r_out * N + j_out).astype(np.int64)
+        jcol = inside.T  # (N, nm)
+        jcol_ptr = np.concatenate([[0], np.cumsum(jcol.sum(axis=1))]).astype(np.int64)
+        jcol_rows = np.nonzero(jcol)[1].astype(np.int64)
         return cls(
             pidx=pidx, pscale=pscale, w_pf=w_pf, w_b=w_b, act_joint=act_joint, act_sign=act_sign,
             w_pt=w_pt, wr=wr, inv_metric=1.0 / cs.metric(), cl_ptr=cl_ptr, cl_rows=cl_rows,
             con_ptr=con_ptr, cl_cons=cl_cons, kb_ptr=kb_ptr, hb_ptr=hb_ptr, ct_cluster=ct_cluster,
-            ct_local=ct_local, outside=outside, active=problem.active.copy(), tau_L=problem.tau_L.copy(),
+            ct_local=ct_local, outside=outside, jcol_ptr=jcol_ptr, jcol_rows=jcol_rows, active=problem.active.copy(), tau_L=problem.tau_L.copy(),
             tau_H=problem.tau_H.copy(), key_weights=_weights_key(problem),
         )
 
@@ -221,12 +232,34 @@ class Workspace:
             return not (st.outside.size and np.any(problem.J.ravel()[st.outside]))
         return st.applies_to(problem)
 
+    def pinv_of(self, G: Array) -> tuple[Array, Array]:
+        """``(G0, G0^+)``: the G whose pseudo-inverse is cached, and that pseudo-inverse (for G)."""
+        pinv = self.G_pinv(G)
+        assert self._G is not None
+        return self._G, pinv
+
+    @property
+    def pinv_G(self) -> Array | None:
+        """The G of the cached pseudo-inverse (None before the first)."""
+        return self._G
+
+    @property
+    def pinv(self) -> Array:
+        assert self._G_pinv is not None
+        return self._G_pinv
+
+    def refresh_pinv(self, G: Array) -> None:
+        """Recompute the cached pseudo-inverse for G."""
+        self._G = None
+        self.G_pinv(G)
+
     def G_pinv(self, G: Array) -> Array:
         """``G^+`` (nm, 6), recomputed only when G changes (constant on the case studies).
 
         G is rebuilt from the kinematics at every step and differs from the last one by rounding; a
-        pseudo-inverse of a G within ``1e-13`` (relative) is as good: it only moves points onto the
-        balance, whose residual is always computed with the step's own G.
+        pseudo-inverse of a G within ``1e-9`` (relative) is as good: it only moves points onto the
+        balance, whose residual is always computed with the step's own G (the error left is of the
+        order of that relative difference times the residual, and Newton removes it).
         """
         G0 = self._G
         if G0 is None or G0.shape != G.shape or not _close(G0, G):
@@ -236,5 +269,5 @@ class Workspace:
         return self._G_pinv
 
 
-def _close(A: Array, B: Array, rtol: float = 1e-13) -> bool:
+def _close(A: Array, B: Array, rtol: float = 1e-9) -> bool:
     return bool(np.max(np.abs(A - B)) <= rtol * max(float(np.max(np.abs(A))), 1e-300))
