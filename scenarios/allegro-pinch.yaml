@@ -34,8 +34,7 @@ trajectory:
   derivatives: spline
 
 solver:
-  method: gradient-flow
-  step_rule: dikin
+  method: newton
   warm_start: true
 
 weights: {w_pf: 1.0, w_pt: 1.0, w_bF: 1.0, w_bT: 0.01}

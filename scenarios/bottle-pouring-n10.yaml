@@ -57,13 +57,11 @@ trajectory:
   derivatives: spline
 
 solver:
-  # The paper's optimal dual-hand solver (Sections IV-V) with every torque constraint active (sigma_tau
-  # unset): the projected gradient flow with Dikin-type steps (25), warm-started from step to step. Its
-  # default KKT tolerance 1e-6 puts the forces within about 1e-5 (relative) of the exact optimum; the
-  # exact Newton solver (`gfo run --solver newton`) reaches it in 1-2 iterations per step
-  # (docs/maths.md, "Convergence", compares the two on this case study).
-  method: gradient-flow
-  step_rule: dikin
+  # The exact optimum of the paper's cost (18) with every torque constraint active (sigma_tau unset): the
+  # structured Newton solver, warm-started from step to step (1 iteration a step here). The paper's own
+  # optimiser, the projected gradient flow with Dikin-type steps (25), is `gfo run --solver
+  # gradient-flow` (docs/maths.md, "Convergence", compares the two on this case study).
+  method: newton
   warm_start: true
 
 weights: {w_pf: 1.0, w_pt: 1.0, w_bF: 1.0, w_bT: 0.01}

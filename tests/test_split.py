@@ -218,7 +218,7 @@ def test_one_handed_grasp_raises() -> None:
 
 def test_label() -> None:
     assert step_solver_label(SolverSettings(method="newton")) == "newton"
-    assert step_solver_label(SolverSettings(split="plain")) == "split-plain/gradient-flow/dikin"
+    assert step_solver_label(SolverSettings(method="gradient-flow", split="plain")) == "split-plain/gradient-flow/dikin"
 
 
 def test_gfo_run_with_split(tmp_path: Path) -> None:

@@ -534,7 +534,9 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
     g = np.empty(nm)
     dc = np.empty(nm)
     X = np.empty((nm, 7))
-    r_p = np.empty(6)
+    # steps stay on G dc = 0: the start is on the balance (moved there by G^+, which also leaves alone
+    # any part of h_e outside the range of a rank-deficient G)
+    r_p = np.zeros(6)
     fill_blocks(J, tau_e, tau_L, tau_H, act_joint, act_sign, cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr,
                 kblk, r0)
     coords(c, pidx, pscale, p)
@@ -543,6 +545,7 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
     if not math.isfinite(phi):
         return NUMERICAL, 0, phi, np.inf
     kkt = np.inf
+    blind = 0
     for it in range(max_iter + 1):
         gradient(p, t, pidx, pscale, w_pf, w_b, w_pt, wr, kblk, cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr,
                  coef, g)
@@ -551,11 +554,6 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
             for r in range(6):
                 acc += G[r, j] * nu[r]
             g[j] -= acc
-        for r in range(6):
-            acc = h_e[r]
-            for j in range(nm):
-                acc -= G[r, j] * c[j]
-            r_p[r] = acc
         assemble(0, p, t, 0.0, w_b, wr, pscale, ct_cluster, ct_local, kblk, cl_ptr, con_ptr, cl_cons,
                  kb_ptr, hb_ptr, hbuf)
         if not factor_all(cl_ptr, hb_ptr, hbuf):
@@ -589,26 +587,24 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
             break
         a = min(1.0, BOUNDARY_FRACTION * alpha_max(p, dp, t, dt, 0.0, 0.0))
         accepted = False
-        rp_norm = 0.0
-        he_norm = 0.0
-        for r in range(6):
-            rp_norm = max(rp_norm, abs(r_p[r]))
-            he_norm = max(he_norm, abs(h_e[r]))
-        if not s0 < 0.0 and rp_norm > 1e-10 * max(he_norm, 1e-300):
-            # off the balance the step also restores it, and Phi may have to rise for that: take the
-            # longest step inside the cones (a full one restores the balance exactly)
-            accepted = math.isfinite(line_value(a, p, dp, t, dt, w_pf, w_b, w_pt, wr))
+        if kkt <= 1e-6 and a == 1.0 and blind < 3:
+            # inside the quadratic region Phi - Phi* ~ lambda^2 / 2 is below the rounding of Phi once
+            # kkt < 1e-8, so no value test can tell a good step: a full Newton step is one (the next
+            # decrement, computed from gradients, shows it)
+            accepted = True
+            blind += 1
         elif s0 < 0.0:
             for _ in range(30):
-                if line_value(a, p, dp, t, dt, w_pf, w_b, w_pt, wr) <= phi + ARMIJO * a * s0:
-                    accepted = True
+                f_a = line_value(a, p, dp, t, dt, w_pf, w_b, w_pt, wr)
+                if f_a <= phi + ARMIJO * a * s0:
+                    accepted = f_a < phi  # equal: the decrease is below the rounding of Phi
                     break
                 a *= 0.5
             if not accepted:
                 # Armijo on values fails where the decrease is at the rounding of Phi: the slope-based
                 # exact search still finds the minimiser
                 a = exact_step(1.0, p, dp, t, dt, w_pf, w_b, w_pt, wr)
-                accepted = a > 0.0
+                accepted = a > 0.0 and line_value(a, p, dp, t, dt, w_pf, w_b, w_pt, wr) < phi
         if not accepted:
             status = CONVERGED if kkt <= rounding_tol else NO_DESCENT
             return status, it, phi, kkt
@@ -642,7 +638,7 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H,
       |s|)``, s is the margin: INFEASIBLE;
     - otherwise after ``max_newton`` Newton steps: UNDECIDED (the caller asks the conic solver).
 
-    ``c`` (in) is any point with ``G c = h_e``; (out) the last centre. Returns (verdict, s, iterations).
+    ``c`` (in) is any point on the balance (``G^+ h_e``); (out) the last centre; steps keep ``G dc = 0``. Returns (verdict, s, iterations).
     """
     n = pidx.shape[0]
     nm = c.size
@@ -761,10 +757,7 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H,
                     A[r, q] = -S[r, q]
             A[6, 6] += hss
             for r in range(6):
-                acc = h_e[r]
-                for j in range(nm):
-                    acc -= G[r, j] * c[j]
-                rhs[r] = acc + Sg[r]
+                rhs[r] = Sg[r]  # steps on G dc = 0 (the start is on the balance)
             rhs[6] = -gs + Shg
             # symmetric indefinite 7 x 7: eliminate ds first when its pivot is safe, else least squares
             sol = np.linalg.lstsq(A, rhs)[0]
