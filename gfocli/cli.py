@@ -18,7 +18,7 @@ import click
 from . import __version__, pipeline
 from .exceptions import GfoError
 from .result import SolveResult, Status
-from .solvers import METHODS, STEP_RULES
+from .solvers import INITIAL_POINTS, METHODS, STEP_RULES
 
 #: load sharing of the single-hand split (``--split``)
 SPLITS = ("weighted", "plain")
@@ -166,7 +166,11 @@ Examples:
     "--no-resolve", is_flag=True,
     help="With --sigma-tau: do not re-solve a step whose deactivated limit is violated (the paper's raw behaviour).",
 )
-@click.option("--no-warm-start", is_flag=True, help="Start every step from the initial-point flow (27).")
+@click.option("--no-warm-start", is_flag=True, help="Start every step from the initial point (phase I or eq. 27).")
+@click.option(
+    "--initial-point", type=click.Choice(INITIAL_POINTS),
+    help="Start without a warm start: phase-I Newton on the margin problem, or the paper's flow (27).",
+)
 @click.option(
     "--no-self-evaluation", is_flag=True,
     help="Without the self-evaluation walk (29)-(33) when the previous solution is not feasible.",
@@ -205,6 +209,7 @@ def run(
     hysteresis: float | None,
     no_resolve: bool,
     no_warm_start: bool,
+    initial_point: str | None,
     no_self_evaluation: bool,
     no_predictor: bool,
     affine_decomposition: bool,
@@ -228,7 +233,7 @@ def run(
     sc = pipeline.load_scenario(scenario)
     settings = pipeline.solver_settings(
         sc, method=method, step_rule=step_rule, tol=tol, max_iter=max_iter, sigma_tau=sigma_tau,
-        warm_start=False if no_warm_start else None, split=split, workers=workers, hysteresis=hysteresis,
+        warm_start=False if no_warm_start else None, initial_point=initial_point, split=split, workers=workers, hysteresis=hysteresis,
         resolve_violations=False if no_resolve else None,
         self_evaluation=False if no_self_evaluation else None, predictor=False if no_predictor else None,
         affine_decomposition=True if affine_decomposition else None,

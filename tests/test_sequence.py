@@ -100,7 +100,8 @@ def test_self_evaluation_walks_to_a_heavier_load(method):
     assert se.c is not None and se.gammas[-1] == 1.0
     assert all(b > a for a, b in zip(se.gammas, se.gammas[1:], strict=False))
     r = solve(heavy, SolverSettings(method=method), c_start=c_light, previous=(light, c_light))
-    assert r.info["initial_point"] == "self-evaluation" and r.ok
+    # the walk is the paper's, for its flow; Newton goes straight to the exact phase I
+    assert r.info["initial_point"] == ("self-evaluation" if method == "gradient-flow" else "phase-one") and r.ok
     np.testing.assert_allclose(r.c, solve(heavy, SolverSettings(method="newton")).c, rtol=1e-6, atol=1e-9)
     mid = virtual_problem(light, heavy, 0.5)
     np.testing.assert_allclose(mid.h_e, 0.5 * (light.h_e + heavy.h_e))

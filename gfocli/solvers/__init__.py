@@ -1,7 +1,7 @@
 """Solvers of one step: the paper's gradient flows (Euler, Dikin), its initial point, an exact Newton."""
 
 from .sequence import SequenceSolver
-from .settings import METHODS, STEP_RULES, SolverSettings
+from .settings import INITIAL_POINTS, METHODS, STEP_RULES, SolverSettings
 from .solve import solve, solver_label
 
-__all__ = ["METHODS", "STEP_RULES", "SequenceSolver", "SolverSettings", "solve", "solver_label"]
+__all__ = ["INITIAL_POINTS", "METHODS", "STEP_RULES", "SequenceSolver", "SolverSettings", "solve", "solver_label"]
