@@ -374,6 +374,42 @@ def schur_step(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc):
     return delta
 
 
+@njit(cache=True)
+def small_solve(A, b):
+    """``A x = b`` for a small dense A by Gaussian elimination with partial pivoting; the least-squares
+    solution when a pivot vanishes (a rank-deficient A)."""
+    n = b.size
+    M = A.copy()
+    x = b.copy()
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(M[i, j]))
+    for k in range(n):
+        piv = k
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > abs(M[piv, k]):
+                piv = i
+        if not abs(M[piv, k]) > 1e-13 * scale:
+            return np.linalg.lstsq(A, b)[0]
+        if piv != k:
+            for j in range(n):
+                M[k, j], M[piv, j] = M[piv, j], M[k, j]
+            x[k], x[piv] = x[piv], x[k]
+        for i in range(k + 1, n):
+            f = M[i, k] / M[k, k]
+            if f != 0.0:
+                for j in range(k, n):
+                    M[i, j] -= f * M[k, j]
+                x[i] -= f * x[k]
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for j in range(i + 1, n):
+            acc -= M[i, j] * x[j]
+        x[i] = acc / M[i, i]
+    return x
+
+
 # ---------------------------------------------------------------------------------------- line search
 @njit(cache=True)
 def step_to_boundary(z, dz, u1, u2, u3, du1, du2, du3):
@@ -675,7 +711,7 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H,
         z_cap = max(z_cap, abs(h_e[r]))
     z_cap = 100.0 * max(z_cap, scale)
     nu_b = 3.0 * n + n_act + 1.0
-    tb = nu_b / max(abs(s), scale)
+    tb = 10.0 * nu_b / max(abs(s), scale)
     total = 0
     while total < max_newton:
         # -- centring for this tb
@@ -759,8 +795,8 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H,
             for r in range(6):
                 rhs[r] = Sg[r]  # steps on G dc = 0 (the start is on the balance)
             rhs[6] = -gs + Shg
-            # symmetric indefinite 7 x 7: eliminate ds first when its pivot is safe, else least squares
-            sol = np.linalg.lstsq(A, rhs)[0]
+            # symmetric indefinite 7 x 7 (singular when G has rank < 6): LU, else least squares
+            sol = small_solve(A, rhs)
             ds = sol[6]
             lam2 = 0.0
             for C in range(cl_ptr.size - 1):
@@ -834,12 +870,15 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H,
         gap = nu_b / tb
         if s_true > 0.0 and (s_true >= gap or s_true >= 0.5 * s_cap):
             return FEASIBLE, s_true, total
-        if s_true + gap <= 0.0 and gap <= rtol * max(1.0, abs(s_true)):
-            for i in range(n):
-                if z_cap - p[i, 0] < 0.01 * z_cap:
-                    return UNDECIDED, s_true, total  # the force cap binds: not a proof
-            return INFEASIBLE, s_true, total
-        tb *= 8.0
+        if s_true + gap <= 0.0:
+            if gap <= rtol * max(1.0, abs(s_true)):
+                for i in range(n):
+                    if z_cap - p[i, 0] < 0.01 * z_cap:
+                        return UNDECIDED, s_true, total  # the force cap binds: not a proof
+                return INFEASIBLE, s_true, total
+            tb *= 100.0  # proved infeasible: only the margin's digits are left to refine
+        else:
+            tb *= 20.0
     return UNDECIDED, min(lambda_min(p, t), s_cap), total
 
 
