@@ -266,10 +266,17 @@ BAD_CASES = [
     ),
     (
         "  - name: a\n    frame: a_tip",
-        "  - name: a\n    hand: middle\n    frame: a_tip",
+        "  - name: a\n    hand: mid dle\n    frame: a_tip",
         "contacts[0].hand",
-        "hand: middle",
-        "right, left",
+        "hand: mid dle",
+        "expected letters, digits",
+    ),
+    (
+        "  - name: a\n    frame: a_tip",
+        "  - name: a\n    hand: both\n    frame: a_tip",
+        "contacts[0].hand",
+        "hand: both",
+        "reserved",
     ),
     ("  tol: 1.0e-8", "  toll: 1.0e-8", "solver.toll", "toll:", "'tol'"),
     ("  tol: 1.0e-8", "  tol: -1.0", "solver", "solver:", "tol must be > 0"),
@@ -285,11 +292,18 @@ BAD_CASES = [
         "duplicate contact name",
     ),
     (
-        "  - name: a\n    frame: a_tip",
-        "  - name: a\n    hand: left\n    frame: a_tip",
-        "contacts[1]",
-        "- name: b",
-        "right-hand contacts must come before",
+        "  - name: b\n    frame: b_tip",
+        "  - name: b\n    hand: left\n    frame: b_tip",
+        "contacts[2]",
+        "- name: c",
+        "the contacts of hand 'right' must be listed together",
+    ),
+    (
+        "name: tiny\n",
+        'name: tiny\nhand_joints: {left: ["a_.*"]}\n',
+        "hand_joints.left",
+        "left:",
+        "no contact is on hand 'left'; the hands are right",
     ),
     (
         "    normal: {point: [0, 0, 0]}\n  - name: c",
@@ -299,6 +313,21 @@ BAD_CASES = [
         "is not one of",
     ),
     ("weights:\n", "robot2: {}\nweights:\n", "robot2", "robot2", "did you mean 'robot'"),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: cone, radius: 0.01}\n",
+        "object.shape.type", "shape:", "is not one of cylinder, sphere, box",
+    ),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: sphere, size: [1, 1, 1]}\n",
+        "object.shape.size", "shape:", "unknown key 'size'",
+    ),
+    (
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n",
+        "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n  shape: {type: cylinder, radius: -0.01, length: 0.1}\n",
+        "object.shape.radius", "shape:", "must be > 0",
+    ),
     ("name: tiny\n", "name: tiny\nname: again\n", "", "name: again", "duplicate key"),
 ]
 
@@ -331,6 +360,17 @@ def test_bad_scenario_gives_one_line_error(tmp_path, old, new, key, marker, part
     with pytest.raises(ScenarioError) as info:
         Scenario.load(path)
     _check_error(info.value, path, key, _line_of(text, marker), part)
+
+
+def test_object_shape(tmp_path):
+    pose = "  pose: {position: [0.0, 0.0, 0.67], rpy: [0, 0, 0]}\n"
+    for shape, params in [("{type: cylinder, radius: 0.03, length: 0.2}", {"radius": 0.03, "length": 0.2}),
+                          ("{type: sphere, radius: 0.03}", {"radius": 0.03}),
+                          ("{type: box, size: [0.1, 0.2, 0.3]}", {"size": (0.1, 0.2, 0.3)})]:
+        path = write_tiny_hand(tmp_path, BASE_YAML.replace(pose, pose + f"  shape: {shape}\n"))
+        sc = Scenario.load(path)
+        assert sc.object.shape is not None and dict(sc.object.shape.parameters) == params
+    assert Scenario.load(write_tiny_hand(tmp_path)).object.shape is None
 
 
 def test_missing_scenario_file(tmp_path):
@@ -414,3 +454,16 @@ def test_bad_trajectory_gives_one_line_error(tmp_path, csv_text, inner_key, inne
         ProblemBuilder(Scenario.load(path))
     _check_error(info.value, path, "trajectory.file", _line_of(BASE_YAML, "file: traj.csv"), part)
     assert re.search(rf"traj\.csv:{inner_line}: {re.escape(inner_key)}: ", str(info.value)), str(info.value)
+
+
+def test_hands_are_any_names_in_order_of_first_appearance(tmp_path):
+    text = BASE_YAML.replace("  - name: a\n    frame: a_tip", "  - name: a\n    hand: h2\n    frame: a_tip", 1)
+    text = text.replace("  - name: b\n    frame: b_tip", "  - name: b\n    hand: h2\n    frame: b_tip", 1)
+    text = text.replace("  - name: c\n    frame: c_tip", "  - name: c\n    hand: gripper.1\n    frame: c_tip", 1)
+    text = text.replace("name: tiny\n", 'name: tiny\nhand_joints: {gripper.1: ["c_.*"]}\n', 1)
+    sc = Scenario.load(write_tiny_hand(tmp_path, text))
+    assert sc.hands == ("h2", "gripper.1")  # h2 first: it comes first, whatever its name
+    assert [c.hand for c in sc.contacts] == ["h2", "h2", "gripper.1"]
+    assert sc.hand_joints == {"gripper.1": ("c_.*",)}
+    one = Scenario.load(write_tiny_hand(tmp_path))
+    assert one.hands == ("right",)  # no hand named: one hand, "right"
