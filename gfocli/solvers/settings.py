@@ -8,13 +8,15 @@ from typing import Any
 
 from ..exceptions import SolverError
 
-#: solver methods by name: the paper's projected gradient flow, and the exact Newton barrier solver
-METHODS = ("gradient-flow", "newton")
+#: solver methods by name: the paper's projected gradient flow, the exact Newton barrier solver, and
+#: Clarabel on the exact SOCP form of eq. (18) (a reference; :mod:`gfocli.solvers.clarabel_socp`)
+METHODS = ("gradient-flow", "newton", "clarabel")
 #: step rules of the gradient flow: Euler (24) and Dikin-type (25)
 STEP_RULES = ("euler", "dikin")
 #: default KKT tolerance per method: Newton converges quadratically, the flows linearly and reach the
-#: rounding floor of Phi (about 1e-8 in the relative projected gradient) first
-DEFAULT_TOL = {"gradient-flow": 1e-6, "newton": 1e-10}
+#: rounding floor of Phi (about 1e-8 in the relative projected gradient) first; for clarabel it is
+#: Clarabel's gap and feasibility tolerance
+DEFAULT_TOL = {"gradient-flow": 1e-6, "newton": 1e-10, "clarabel": 1e-10}
 #: a solve whose line search can no longer decrease Phi (rounding) counts as optimal below this
 ROUNDING_TOL = 1e-7
 
@@ -24,7 +26,8 @@ class SolverSettings:
     """Settings of the per-step solve.
 
     Args:
-        method: ``"gradient-flow"`` (the paper, Sections IV-V) or ``"newton"`` (exact, beyond the paper).
+        method: ``"gradient-flow"`` (the paper, Sections IV-V), ``"newton"`` (exact, beyond the paper) or
+            ``"clarabel"`` (Clarabel on the SOCP form of eq. 18; a reference, no warm start).
         step_rule: ``"euler"`` (eq. 24) or ``"dikin"`` (eq. 25), gradient flow only.
         tol: stopping tolerance on the KKT residual (see docs/maths.md) [-]; default per method
             (:data:`DEFAULT_TOL`).

@@ -44,6 +44,10 @@ def solve(
             fails too, the initial-point flow (27) runs.
     """
     settings = settings or SolverSettings()
+    if settings.method == "clarabel":  # a conic solver from its own start: no warm start applies
+        from .clarabel_socp import solve_clarabel
+
+        return solve_clarabel(problem, tol=settings.tolerance, max_iter=settings.max_iter)
     t0 = time.perf_counter()
     label = solver_label(settings)
     cost = Cost(problem)
