@@ -10,6 +10,8 @@ block-sparse J (each contact moved by its own finger's joints), every torque con
 The baseline is cvxpy + Clarabel on the same problems (the tr_inv / inv_pos formulation of eq. 18),
 timed in the same run: its wall time (cvxpy's compilation included) and Clarabel's own solve time
 (``clarabel-only``, the baseline of the ratio column: median time over Clarabel's median).
+``gfo bench solvers`` measures gfocli's own ``--solver clarabel`` (the SOCP form through Clarabel's API)
+beside newton and gradient-flow, interleaved on the same steps, with N = 3n up to n = 80.
 The machine is shared: read the ratios, not the absolute numbers.
 """
 
@@ -25,13 +27,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from problems import GRAVITY, frame_from_normal  # noqa: E402
 from reference import reference_optimum  # noqa: E402
 
-from gfocli.contacts import ContactSet  # noqa: E402
-from gfocli.feasibility import feasibility_margin  # noqa: E402
-from gfocli.grasp import grasp_matrix  # noqa: E402
-from gfocli.problem import GraspProblem, Weights  # noqa: E402
+from gfocli.bench_problems import bottle_grasp as _bottle_grasp  # noqa: E402
+from gfocli.problem import GraspProblem  # noqa: E402
 from gfocli.solvers import SolverSettings, solve  # noqa: E402
 
 SOLVERS = {
@@ -42,35 +41,8 @@ SOLVERS = {
 
 
 def bottle_grasp(rng: np.random.Generator, n: int, N: int = 30, load_angle: float = 0.0) -> GraspProblem:
-    """n contacts on a cylinder (radius 35 mm): per hand a thumb and fingers opposite it."""
-    per_hand = n // 2
-    radius = 0.035
-    pos, normals = [], []
-    for side in (1.0, -1.0):  # right hand, then left
-        heights = np.linspace(-0.05, 0.05, per_hand - 1) + rng.normal(scale=0.004, size=per_hand - 1)
-        ang_f = np.deg2rad(90 * side + rng.normal(scale=8, size=per_hand - 1))
-        ang_t = np.deg2rad(-90 * side + rng.normal(scale=8))
-        for a, h in [(ang_t, side * 0.03)] + list(zip(ang_f, heights, strict=True)):
-            p = np.array([radius * np.cos(a), radius * np.sin(a), h])
-            pos.append(p)
-            normals.append(-np.array([np.cos(a), np.sin(a), 0.0]))
-    pos, normals = np.array(pos), np.array(normals)
-    R = np.stack([frame_from_normal(nv, [0, 0, 1]) for nv in normals])
-    hands = ("right",) * per_hand + ("left",) * per_hand
-    cs = ContactSet(("pcwf",) * n, np.full(n, 0.6), np.zeros(n), hands=hands)
-    G = grasp_matrix(cs, pos, R)
-    J = np.zeros((cs.nm, N))
-    for i, joints in enumerate(np.array_split(np.arange(N), n)):
-        J[3 * i : 3 * i + 3, joints] = rng.normal(scale=0.03, size=(3, joints.size))
-    mass = 0.6
-    g = np.array([0.0, np.sin(load_angle), -np.cos(load_angle)]) * GRAVITY
-    h_e = np.concatenate([-mass * g, np.zeros(3)])
-    tau_e = rng.normal(scale=0.005, size=N)
-    w = Weights(w_pf=1.0, w_pt=1.0, w_bF=1.0, w_bT=0.01)
-    free = GraspProblem(cs, G, J, h_e, tau_e, np.full(N, -np.inf), np.full(N, np.inf), weights=w)
-    tau = free.torque(feasibility_margin(free, cap=2.0).c)
-    lim = np.maximum(np.abs(tau) * 2.0, 0.075)
-    return GraspProblem(cs, G, J, h_e, tau_e, -lim, lim, weights=w)
+    """n contacts on a cylinder, N = 30 joints (:func:`gfocli.bench_problems.bottle_grasp`)."""
+    return _bottle_grasp(rng, n, N, angles=(load_angle,))
 
 
 def timed_reference(problem: GraspProblem) -> tuple[float, float]:

@@ -380,7 +380,8 @@ def format_feasibility(name: str, report: pipeline.FeasibilityReport, per_step: 
     epilog="""\b
 Examples:
   gfo bench table1 --steps 500
-  gfo bench table1 --solver newton --scenario n6 --steps 2000 --json table1.json""",
+  gfo bench table1 --solver newton --scenario n6 --steps 2000 --json table1.json
+  gfo bench solvers --scenario n10 --random 10,20,40""",
 )
 def bench() -> None:
     """Re-measure the paper's timings on this machine."""
@@ -444,6 +445,109 @@ def table1(
         click.echo(_bench.format_table(rows))
         click.echo()
         click.echo(_bench.format_flops())
+        if json_path is not None:
+            click.echo(f"rows: {json_path}")
+
+
+def _sizes(ctx: click.Context, param: click.Parameter, value: str) -> tuple[int, ...]:
+    """``--random 6,10,20``: even contact counts >= 4; ``none`` (or empty) for no random grasps."""
+    if value.strip().lower() in ("", "none"):
+        return ()
+    try:
+        sizes = tuple(int(v) for v in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated integers, got {value!r}") from None
+    bad = [n for n in sizes if n < 4 or n % 2]
+    if bad:
+        raise click.BadParameter(f"contact counts must be even and >= 4 (two hands), got {bad[0]}")
+    return sizes
+
+
+@bench.command(
+    "solvers",
+    short_help="Per-step time of newton, gradient-flow and clarabel on the same steps, cold and warm.",
+    epilog="""\b
+Examples:
+  gfo bench solvers --scenario n10 --random none
+  gfo bench solvers --scenario none --random 10,20,40,80 --random-steps 30 --json solvers.json""",
+)
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both", "none")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts, both, or none.",
+)
+@click.option(
+    "--random", "sizes", default="6,10,20,40,80", show_default=True, callback=_sizes, metavar="N,N,...",
+    help="Contact counts of the random bottle grasps (N = 3n joints), or none.",
+)
+@click.option(
+    "--steps", type=click.IntRange(min=1), default=200, show_default=True, metavar="K",
+    help="Steps of each case study.",
+)
+@click.option(
+    "--random-steps", type=click.IntRange(min=1), default=50, show_default=True, metavar="K",
+    help="Steps of each random grasp (its load turns 1 mrad per step).",
+)
+@click.option(
+    "--cold-steps", type=click.IntRange(min=1), default=10, show_default=True, metavar="K",
+    help="Cold solves on K of each scenario's steps, evenly spaced (warm solves on every step).",
+)
+@click.option(
+    "--infeasible-repeats", type=click.IntRange(min=0), default=3, show_default=True, metavar="R",
+    help="Solves of the infeasible step per method (0: none).",
+)
+@click.option(
+    "--blas-threads", type=click.IntRange(min=0), default=1, show_default=True, metavar="T",
+    help="Limit BLAS threads while timing (needs threadpoolctl: pip install 'gfocli[bench]'); 0: leave them.",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random grasps.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
+@click.option(
+    "--scenario-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
+    help="Folder with bottle-pouring-n10.yaml and -n6.yaml [default: the repository's scenarios/].",
+)
+@click.pass_context
+def solvers(
+    ctx: click.Context, which: str, sizes: tuple[int, ...], steps: int, random_steps: int, cold_steps: int,
+    infeasible_repeats: int, blas_threads: int, seed: int, json_path: Path | None, scenario_dir: Path | None,
+) -> None:
+    """Newton, the paper's gradient flow (Dikin) and Clarabel (the SOCP form of eq. 18) on the same steps.
+
+    At each step every method solves in turn (one process), cold (a fresh solve) and warm (its own
+    sequence solver with its own warm start); process CPU time and wall time around each solve. Prints
+    the rows, each method's median over Clarabel's (same start), and the log-log slope of warm Newton
+    time against n over the random grasps. Also times an infeasible step (a load scaled up) cold.
+    """
+    from . import bench as _bench
+
+    cfg = _config(ctx)
+    scenarios = {"both": ("n10", "n6"), "none": ()}.get(which, (which,))
+    if not scenarios and not sizes:
+        raise click.UsageError("nothing to measure: --scenario none and --random none")
+    threads = blas_threads or None
+    if threads is not None and cfg.verbosity >= 1:
+        try:
+            import threadpoolctl  # noqa: F401
+        except ImportError:
+            click.echo(
+                "gfo: note: threadpoolctl is not installed, BLAS threads are not limited "
+                "(pip install 'gfocli[bench]', or set OPENBLAS_NUM_THREADS)",
+                err=True,
+            )
+
+    def on_rows(rows: list[_bench.SolverRow]) -> None:
+        if cfg.verbosity >= 1:
+            r = rows[0]
+            click.echo(f"  {r.scenario} n = {r.n}: done", err=True)
+
+    rows = _bench.solver_benchmark(
+        scenarios=scenarios, random_sizes=sizes, steps=steps, random_steps=random_steps, cold_steps=cold_steps,
+        infeasible_repeats=infeasible_repeats, seed=seed, blas_threads=threads, scenario_dir=scenario_dir,
+        on_rows=on_rows,
+    )
+    if json_path is not None:
+        json_path.write_text(json.dumps([r.to_json() for r in rows], indent=2, allow_nan=False) + "\n")
+    if cfg.verbosity >= 1:
+        click.echo(_bench.format_solver_table(rows))
         if json_path is not None:
             click.echo(f"rows: {json_path}")
 

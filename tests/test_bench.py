@@ -1,8 +1,10 @@
-"""``gfo bench table1``: the rows, the JSON file, the paper's numbers, and the flop counts."""
+"""``gfo bench table1``: the rows, the JSON file, the paper's numbers, and the flop counts; ``gfo bench
+solvers``: its rows, the cost gaps, the ratios and the slope."""
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -80,3 +82,81 @@ def test_ratios_follow_the_all_row() -> None:
     assert out["split"].ratio == pytest.approx(1.5)
     assert out["split"].paper_ratio == 0.5
     assert "0.500~" in bench.format_table(list(out.values()))
+
+
+# -- gfo bench solvers -------------------------------------------------------------------------------------
+SOLVER_ROW_KEYS = {
+    "scenario", "n", "N", "solver", "start", "median_us", "p90_us", "max_us", "steps", "optimal",
+    "max_rel_cost_gap", "wall_median_us", "infeasible",
+}
+
+
+def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
+    out = tmp_path / "solvers.json"
+    res = CliRunner().invoke(cli, [
+        "bench", "solvers", "--scenario", "none", "--random", "6", "--random-steps", "3", "--cold-steps", "1",
+        "--infeasible-repeats", "1", "--json", str(out),
+    ])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(out.read_text())
+    assert {(r["scenario"], r["solver"], r["start"]) for r in rows} == {
+        *(("random", m, s) for m in bench.SOLVER_SETTINGS for s in ("cold", "warm")),
+        *(("random-infeasible", m, "cold") for m in bench.SOLVER_SETTINGS),
+    }
+    for r in rows:
+        assert SOLVER_ROW_KEYS <= set(r), r
+        assert (r["n"], r["N"]) == (6, 18)
+        assert 0 < r["median_us"] <= r["p90_us"] <= r["max_us"]
+        if r["scenario"] == "random":
+            assert r["steps"] == (1 if r["start"] == "cold" else 2)  # warm: 3 steps less the first (cold) one
+            assert r["optimal"] == r["steps"]
+            assert r["max_rel_cost_gap"] is not None and 0.0 <= r["max_rel_cost_gap"] < 1e-8, r
+        else:
+            assert r["steps"] == 1 and r["infeasible"] == 1 and r["optimal"] == 0
+            assert r["max_rel_cost_gap"] is None
+    clarabel = [r for r in rows if r["solver"] == "clarabel"]
+    assert all(r["core_median_us"] is not None and r["core_median_us"] <= r["median_us"] for r in clarabel)
+    assert "median CPU time / clarabel's median" in res.output
+    assert "random-infeasible" in res.output
+
+
+def test_bench_solvers_rejects_bad_sizes() -> None:
+    res = CliRunner().invoke(cli, ["bench", "solvers", "--scenario", "none", "--random", "5"])
+    assert res.exit_code == 2 and "even and >= 4" in res.output
+    res = CliRunner().invoke(cli, ["bench", "solvers", "--scenario", "none", "--random", "none"])
+    assert res.exit_code == 2 and "nothing to measure" in res.output
+
+
+def test_time_solvers_interleaves_and_gaps_are_to_the_best() -> None:
+    from gfocli.bench_problems import bottle_sequence
+
+    problems = bottle_sequence(6, 4, seed=1)
+    methods = {"newton": bench.SOLVER_SETTINGS["newton"], "clarabel": bench.SOLVER_SETTINGS["clarabel"]}
+    timed = bench.time_solvers(problems, methods, cold=[0, 3])
+    assert sorted(timed[("newton", "cold")].results) == [0, 3]
+    assert sorted(timed[("clarabel", "warm")].results) == [1, 2, 3]  # the first warm step is cold: left out
+    rows = bench._rows("random", problems[0], timed, {})
+    for r in rows:
+        assert r.optimal == r.steps and r.max_rel_cost_gap is not None and r.max_rel_cost_gap < 1e-8
+    # some row reaches the best cost at every step, so the smallest gap is 0
+    assert min(r.max_rel_cost_gap for r in rows if r.max_rel_cost_gap is not None) >= 0.0
+
+
+def test_time_slope_and_ratios() -> None:
+    def row(n: int, solver: str, median: float, start: str = "warm") -> bench.SolverRow:
+        return bench.SolverRow("random", n, 3 * n, 6 * n, solver, start, median, median, median, median, median,
+                               median, 5, 5, 0, 0.0, 1.0, core_median_us=median / 2 if solver == "clarabel" else None)
+
+    rows = [row(n, "newton", 3.0 * n**1.5) for n in (10, 20, 40)] + [row(n, "clarabel", 30.0 * n) for n in (10, 20, 40)]
+    assert bench.time_slope(rows) == pytest.approx(1.5)
+    assert bench.time_slope(rows, solver="clarabel") == pytest.approx(1.0)
+    assert math.isnan(bench.time_slope(rows[:1]))
+    ratios = {(n, s): (a, b) for _, n, s, _, a, b in bench.solver_ratios(rows)}
+    assert ratios[(10, "newton")] == pytest.approx((3.0 * 10**1.5 / 300, 3.0 * 10**1.5 / 150))
+    assert "log-log slope" in bench.format_solver_table(rows)
+
+
+def test_cold_indices() -> None:
+    assert bench.cold_indices(5, 10) == [0, 1, 2, 3, 4]
+    assert bench.cold_indices(200, 10)[0] == 0 and bench.cold_indices(200, 10)[-1] == 199
+    assert len(bench.cold_indices(200, 10)) == 10
