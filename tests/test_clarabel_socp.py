@@ -86,6 +86,20 @@ def test_same_optimum_as_cvxpy(model: str, limits: str, seed: int) -> None:
     assert np.isfinite(r.info["clarabel_solve_time"]) and r.info["clarabel_status"] in ("Solved", "AlmostSolved")
 
 
+@pytest.mark.parametrize("model", ["pcwf", "sfc", "mixed"])
+def test_tight_limits_are_solved_to_the_tolerance(model: str) -> None:
+    """Torque residuals of 1e-4 N m: the scaled torque cones keep Clarabel at "Solved" (unscaled it
+    stopped "AlmostSolved" with cost gaps up to 5e-7)."""
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        problem = random_grasp(rng, 6, model=model, N=12, limits="tight")
+        r = solve_clarabel(problem)
+        assert r.status == Status.OPTIMAL and r.info["clarabel_status"] == "Solved"
+        assert_physical(problem, r)
+        newton = solve(problem, SolverSettings(method="newton"))
+        assert abs(r.objective - newton.objective) <= 1e-9 * abs(newton.objective)
+
+
 def test_pinch_optimum_in_closed_form() -> None:
     from problems import pinch_optimum
 

@@ -8,7 +8,7 @@ In the Pauli coordinates ``p_i = (z_i, u_i)`` of each cone block (``z = c_z``, `
     subject to G c = h_e,
                (2 z_i - h_i, h_i, 2 u_i) in SOC     (|u_i|^2 <= z_i (z_i - h_i): h_i <= z_i - |u_i|^2 / z_i)
                (r_i + h_i, r_i - h_i, 2) in SOC     (r_i h_i >= 1, r_i, h_i > 0)
-               (q_k + t_k, q_k - t_k, 2) in SOC     (q_k t_k >= 1, t_k > 0)
+               (s q_k + t_k / s, s q_k - t_k / s, 2) in SOC   (q_k t_k >= 1, t_k > 0; s = tau_r,k / 4)
 
 with ``t = K^T c + r0`` the active torque residuals (:class:`gfocli.cost.Cost`). At the optimum every
 inequality is tight, so ``r_i = 1 / h_i = tr F_i^-1 / 2`` and ``q_k = 1 / t_k``: the optimum of the SOCP is
@@ -44,7 +44,8 @@ def socp_data(
 
     The variable is ``x = [c (nm); h (n); r (n); q (n_act)]``; the rows are the balance (zero cone, 6),
     one SOC ``(2z - h, h, 2u)`` per contact, one SOC ``(r + h, r - h, 2)`` per contact, one SOC
-    ``(q + t, q - t, 2)`` per active torque constraint. Returns ``A`` (csc), ``b``, the linear cost ``q``
+    ``(s q + t / s, s q - t / s, 2)`` per active torque constraint, ``s = tau_r / 4`` (a scaling that keeps
+    both factors of ``q t >= 1`` of one size). Returns ``A`` (csc), ``b``, the linear cost ``q``
     (without the constant ``w_pt . r0``) and the cones as ``("zero" | "soc", dimension)`` in row order.
     """
     cost = cost or Cost(problem)
@@ -74,15 +75,19 @@ def socp_data(
     vals += [-np.ones(n), -np.ones(n), -np.ones(n), np.ones(n)]
     b_cones = np.zeros(int(dims.sum()) + 3 * n)
     b_cones[int(dims.sum()) + 2 :: 3] = 2.0
-    # torque cones: (q + t, q - t, 2) with t = K^T c + r0
+    # torque cones: (a + b, a - b, 2) with a = sigma q, b = t / sigma, t = K^T c + r0, so a b = q t >= 1.
+    # sigma = tau_r / 4 balances a and b where t is a fraction of the range: unscaled, a step whose residual
+    # is far below 1 N m has q = 1/t >> t and Clarabel stalls at "AlmostSolved" (cost gaps up to 1e-6)
+    sigma = problem.tau_range[cost.active_joint] / 4.0
     s3 = row0 + int(dims.sum()) + 3 * n + 3 * np.arange(n_act)
     KT = sp.coo_matrix(cost.K.T)
+    kt = KT.data / sigma[KT.row]
     rows += [s3, s3 + 1, s3[KT.row], s3[KT.row] + 1]
     cols += [iq + np.arange(n_act), iq + np.arange(n_act), KT.col, KT.col]
-    vals += [-np.ones(n_act), -np.ones(n_act), -KT.data, KT.data]
+    vals += [-sigma, -sigma, -kt, kt]
     b_torque = np.zeros(3 * n_act)
-    b_torque[0::3] = cost.r0
-    b_torque[1::3] = -cost.r0
+    b_torque[0::3] = cost.r0 / sigma
+    b_torque[1::3] = -cost.r0 / sigma
     b_torque[2::3] = 2.0
     # balance: G c = h_e
     Gc = sp.coo_matrix(problem.G)
