@@ -94,20 +94,21 @@ SOLVER_ROW_KEYS = {
 def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
     out = tmp_path / "solvers.json"
     res = CliRunner().invoke(cli, [
-        "bench", "solvers", "--scenario", "none", "--random", "6", "--random-steps", "3", "--cold-steps", "1",
-        "--infeasible-repeats", "1", "--json", str(out),
+        "bench", "solvers", "--scenario", "n6", "--steps", "3", "--random", "6", "--random-steps", "3",
+        "--cold-steps", "1", "--infeasible-repeats", "1", "--json", str(out),
     ])
     assert res.exit_code == 0, res.output
     rows = json.loads(out.read_text())
     assert {(r["scenario"], r["solver"], r["start"]) for r in rows} == {
-        *(("random", m, s) for m in bench.SOLVER_SETTINGS for s in ("cold", "warm")),
-        *(("random-infeasible", m, "cold") for m in bench.SOLVER_SETTINGS),
+        *((sc, m, s) for sc in ("n6", "random") for m in bench.SOLVER_SETTINGS for s in ("cold", "warm")),
+        *((f"{sc}-infeasible", m, "cold") for sc in ("n6", "random") for m in bench.SOLVER_SETTINGS),
     }
     for r in rows:
         assert SOLVER_ROW_KEYS <= set(r), r
-        assert (r["n"], r["N"]) == (6, 18)
+        assert (r["n"], r["N"]) == ((6, 30) if r["scenario"].startswith("n6") else (6, 18))
+        assert r["n_active"] == 2 * r["N"]
         assert 0 < r["median_us"] <= r["p90_us"] <= r["max_us"]
-        if r["scenario"] == "random":
+        if r["scenario"] in ("n6", "random"):
             assert r["steps"] == (1 if r["start"] == "cold" else 2)  # warm: 3 steps less the first (cold) one
             assert r["optimal"] == r["steps"]
             assert r["max_rel_cost_gap"] is not None and 0.0 <= r["max_rel_cost_gap"] < 1e-8, r
@@ -117,7 +118,7 @@ def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
     clarabel = [r for r in rows if r["solver"] == "clarabel"]
     assert all(r["core_median_us"] is not None and r["core_median_us"] <= r["median_us"] for r in clarabel)
     assert "median CPU time / clarabel's median" in res.output
-    assert "random-infeasible" in res.output
+    assert "random-infeasible" in res.output and "n6-infeasible" in res.output
 
 
 def test_bench_solvers_rejects_bad_sizes() -> None:

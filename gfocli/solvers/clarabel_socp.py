@@ -77,8 +77,9 @@ def socp_data(
     b_cones[int(dims.sum()) + 2 :: 3] = 2.0
     # torque cones: (a + b, a - b, 2) with a = sigma q, b = t / sigma, t = K^T c + r0, so a b = q t >= 1.
     # sigma = tau_r / 4 balances a and b where t is a fraction of the range: unscaled, a step whose residual
-    # is far below 1 N m has q = 1/t >> t and Clarabel stalls at "AlmostSolved" (cost gaps up to 1e-6)
+    # is far below 1 N m has q = 1/t >> t and Clarabel stalls at "AlmostSolved" (cost gaps up to 5e-7)
     sigma = problem.tau_range[cost.active_joint] / 4.0
+    sigma = np.where(np.isfinite(sigma) & (sigma > 0), sigma, 1.0)
     s3 = row0 + int(dims.sum()) + 3 * n + 3 * np.arange(n_act)
     KT = sp.coo_matrix(cost.K.T)
     kt = KT.data / sigma[KT.row]
