@@ -528,10 +528,12 @@ def time_solvers(
     out = {(m, start): _Timed([], [], {}) for m in methods for start in ("cold", "warm")}
     for k, p in enumerate(problems):
         for m, s in methods.items():
+            # each solve gets its own copy of the step, built before the clock starts: what one solve
+            # caches on the problem (G^+) must not make the next one cheaper
             if k in cold_set:
-                _timed_solve(partial(solve, p, s), out[(m, "cold")], k)
+                _timed_solve(partial(solve, replace(p), s), out[(m, "cold")], k)
             if warm:
-                _timed_solve(partial(seqs[m].solve, p), out[(m, "warm")], k)
+                _timed_solve(partial(seqs[m].solve, replace(p)), out[(m, "warm")], k)
     for m in methods:
         warm_t = out[(m, "warm")]
         if warm_t.cpu:  # the sequence's first step is a cold start: not a warm time
@@ -592,8 +594,9 @@ def _first_calls(problem: GraspProblem, methods: dict[str, SolverSettings]) -> d
 
     out = {}
     for m, s in methods.items():
+        fresh = replace(problem)
         c0 = time.process_time_ns()
-        solve(problem, s)
+        solve(fresh, s)
         out[m] = (time.process_time_ns() - c0) / 1e3
     return out
 
