@@ -52,6 +52,10 @@ def solve(
     "phase-one"``), which also decides infeasibility, or the paper's flow (27) (``"flow"``).
     """
     settings = settings or SolverSettings()
+    if settings.method == "clarabel":  # a conic solver from its own start: no warm start applies
+        from .clarabel_socp import solve_clarabel
+
+        return solve_clarabel(problem, tol=settings.tolerance, max_iter=settings.max_iter)
     t0 = time.perf_counter()
     label = solver_label(settings)
     ws = workspace if workspace is not None else Workspace()
