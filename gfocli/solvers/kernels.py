@@ -590,19 +590,31 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
             for r in range(6):
                 acc += G[r, j] * nu[r]
             g[j] -= acc
-        assemble(0, p, t, 0.0, w_b, wr, pscale, ct_cluster, ct_local, kblk, cl_ptr, con_ptr, cl_cons,
-                 kb_ptr, hb_ptr, hbuf)
-        if not factor_all(cl_ptr, hb_ptr, hbuf):
-            return NUMERICAL, it, phi, np.inf
-        delta = schur_step(G, g, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc)
-        lam2 = 0.0
-        for j in range(nm):
-            lam2 -= g[j] * dc[j]
-        for r in range(6):
-            lam2 -= delta[r] * r_p[r]
-        for r in range(6):
-            nu[r] -= delta[r]
-        kkt = math.sqrt(max(lam2, 0.0) / max(abs(phi), 1e-300))
+        kkt = np.inf
+        if it > 0:
+            # first the decrement in the metric of the last factorisation, a KKT residual that reuses it:
+            # it equals the Newton decrement up to the relative change of H over the step just taken,
+            # and a step that has converged then costs no factorisation
+            delta = schur_step(G, g, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc)
+            lam2 = 0.0
+            for j in range(nm):
+                lam2 -= g[j] * dc[j]
+            kkt = math.sqrt(max(lam2, 0.0) / max(abs(phi), 1e-300))
+            if kkt <= tol:
+                for r in range(6):
+                    nu[r] -= delta[r]
+        if not kkt <= tol:
+            assemble(0, p, t, 0.0, w_b, wr, pscale, ct_cluster, ct_local, kblk, cl_ptr, con_ptr, cl_cons,
+                     kb_ptr, hb_ptr, hbuf)
+            if not factor_all(cl_ptr, hb_ptr, hbuf):
+                return NUMERICAL, it, phi, np.inf
+            delta = schur_step(G, g, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc)
+            lam2 = 0.0
+            for j in range(nm):
+                lam2 -= g[j] * dc[j]
+            for r in range(6):
+                nu[r] -= delta[r]
+            kkt = math.sqrt(max(lam2, 0.0) / max(abs(phi), 1e-300))
         if not math.isfinite(kkt):
             return NUMERICAL, it, phi, kkt
         # the line search needs the slope of Phi itself: g + G^T nu_old = g_shifted + G^T (nu + delta)
@@ -1288,9 +1300,8 @@ def lambda_min_packed(c, J, tau_e, tau_L, tau_H, ints, floats):
 
 
 @njit(cache=True)
-def solve_packed(method, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats,
-                 outside, tol, rounding_tol, max_iter, dikin, paper_normaliser, check_every, c_out, tau_out,
-                 tauR_out):
+def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, outside,
+                 out):
     """One step from its warm-start candidates, in one call: the first candidate that, moved onto the
     balance, is strictly feasible starts Newton (``method`` 0) or the flow (1); then the torques
     ``tau = J^T c + tau_e`` (eq. 4, over J's column pattern) and all 2N residuals (eq. 10).
@@ -1299,13 +1310,22 @@ def solve_packed(method, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, 
     ``outside`` entries; else returns -2) and that ``G_pinv``, the pseudo-inverse of ``G0``, serves this
     G (within 1e-9 relative; else -3).
 
+    ``opts = [method (0 Newton, 1 flow), tol, rounding_tol, max_iter, dikin, paper_normaliser,
+    check_every]``; ``out = [c (nm), tau (N), tau_R (2N)]``, filled when a candidate was used.
+
     Returns (candidate index, or -1 when none is strictly feasible, status, iterations, Phi, kkt,
-    lambda_min); ``c_out``, ``tau_out``, ``tauR_out`` are filled when a candidate was used.
+    lambda_min).
     """
     (pidx, pscale, w_pf, w_b, act_joint, act_sign, w_pt, wr, inv_metric, cl_ptr, cl_rows, con_ptr, cl_cons,
      kb_ptr, hb_ptr, ct_cluster, ct_local) = unpack(ints, floats)
     jcol_ptr, jcol_rows, st_active, st_tau_L, st_tau_H = unpack_columns(ints, floats)
+    method, tol, rounding_tol = int(opts[0]), opts[1], opts[2]
+    max_iter, dikin, paper_normaliser, check_every = int(opts[3]), opts[4] != 0.0, opts[5] != 0.0, int(opts[6])
     N = tau_e.size
+    nm_ = cands.shape[1]
+    c_out = out[:nm_]
+    tau_out = out[nm_:nm_ + N]
+    tauR_out = out[nm_ + N:]
     for j in range(N):
         if tau_L[j] != st_tau_L[j] or tau_H[j] != st_tau_H[j]:
             return -2, NUMERICAL, 0, np.nan, np.inf, np.nan

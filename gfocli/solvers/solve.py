@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from .settings import ROUNDING_TOL, SolverSettings
 from .structure import Structure, Workspace
 
 
+@lru_cache(maxsize=64)
 def solver_label(settings: SolverSettings) -> str:
     """Short name of the configured optimiser, e.g. ``gradient-flow/dikin`` or ``newton``."""
     return f"gradient-flow/{settings.step_rule}" if settings.method == "gradient-flow" else settings.method
@@ -153,14 +155,27 @@ def solve(
 
 
 def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
-    """Warm-start candidates as a (k, nm) array (rows in order of preference)."""
+    """Warm-start candidates as a C-contiguous (k, nm) float array (rows in order of preference)."""
     if c_start is None:
         return np.zeros((0, nm))
     if isinstance(c_start, np.ndarray):
-        return c_start.reshape(-1, nm) if c_start.size else np.zeros((0, nm))
+        if not c_start.size:
+            return np.zeros((0, nm))
+        return np.ascontiguousarray(c_start.reshape(-1, nm), dtype=float)
     rows = [np.asarray(c, dtype=float) for c in c_start if c is not None]
     rows = [r for r in rows if r.shape == (nm,)]
     return np.stack(rows) if rows else np.zeros((0, nm))
+
+
+@lru_cache(maxsize=64)
+def _kernel_options(settings: SolverSettings) -> Array:
+    """The settings :func:`kernels.solve_packed` reads, as one (read-only) float array."""
+    opts = np.array([
+        0.0 if settings.method == "newton" else 1.0, settings.tolerance, ROUNDING_TOL, settings.max_iter,
+        settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY,
+    ], dtype=float)
+    opts.setflags(write=False)
+    return opts
 
 
 _STATUS = {
@@ -176,19 +191,17 @@ def _run(
 ) -> SolveResult | None:
     """Newton or the flow from the first strictly feasible candidate, on the kernels; None when no
     candidate is strictly feasible, or when ``st`` does not apply to the problem."""
-    nm, N = problem.nm, problem.N
-    c = np.empty(nm)
-    tau = np.empty(N)
-    tau_R = np.empty(2 * N)
+    nm = cands.shape[1]
+    N = problem.tau_e.size
+    out = np.empty(nm + 3 * N)
     nu = ws.nu.copy()
     ints, floats = st.packed
     G0, G_pinv = ws.pinv_of(problem.G) if ws.pinv_G is None else (ws.pinv_G, ws.pinv)
+    opts = _kernel_options(settings)
     for _ in range(2):
         used, code, iters, phi, kkt, lam = kernels.solve_packed(
-            0 if settings.method == "newton" else 1, np.ascontiguousarray(cands, dtype=float), nu, problem.G,
-            problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L, problem.tau_H, problem.active,
-            ints, floats, st.outside, settings.tolerance, ROUNDING_TOL, settings.max_iter,
-            settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY, c, tau, tau_R,
+            opts, cands, nu, problem.G, problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L,
+            problem.tau_H, problem.active, ints, floats, st.outside, out,
         )
         if used != -3:
             break
@@ -203,9 +216,9 @@ def _run(
         ws.nu = nu
     return SolveResult(
         status=_STATUS[code],
-        c=c,
-        tau=tau,
-        tau_R=tau_R,
+        c=out[:nm],
+        tau=out[nm:nm + N],
+        tau_R=out[nm + N:],
         objective=float(phi),
         kkt_residual=float(kkt),
         lambda_min=float(lam),
