@@ -233,7 +233,8 @@ def run(
     sc = pipeline.load_scenario(scenario)
     settings = pipeline.solver_settings(
         sc, method=method, step_rule=step_rule, tol=tol, max_iter=max_iter, sigma_tau=sigma_tau,
-        warm_start=False if no_warm_start else None, initial_point=initial_point, split=split, workers=workers, hysteresis=hysteresis,
+        warm_start=False if no_warm_start else None, initial_point=initial_point, split=split, workers=workers,
+        hysteresis=hysteresis,
         resolve_violations=False if no_resolve else None,
         self_evaluation=False if no_self_evaluation else None, predictor=False if no_predictor else None,
         affine_decomposition=True if affine_decomposition else None,

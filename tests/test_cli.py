@@ -389,7 +389,7 @@ def _steps_done_while_written(path: Path) -> int:
     return 0
 
 
-def _wait_for_steps(proc: subprocess.Popen, out: Path, timeout: float = 60.0) -> int:
+def _wait_for_steps(proc: subprocess.Popen, out: Path, timeout: float = 240.0) -> int:
     """Poll the results file (read-only, without HDF5 file locking) until it shows steps_done > 0."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

@@ -686,7 +686,8 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H,
       |s|)``, s is the margin: INFEASIBLE;
     - otherwise after ``max_newton`` Newton steps: UNDECIDED (the caller asks the conic solver).
 
-    ``c`` (in) is any point on the balance (``G^+ h_e``); (out) the last centre; steps keep ``G dc = 0``. Returns (verdict, s, iterations).
+    ``c`` (in) is any point on the balance (``G^+ h_e``); (out) the last centre; steps keep ``G dc = 0``.
+    Returns (verdict, s, iterations).
     """
     n = pidx.shape[0]
     nm = c.size

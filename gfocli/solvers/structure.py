@@ -175,7 +175,8 @@ class Structure:
             pidx=pidx, pscale=pscale, w_pf=w_pf, w_b=w_b, act_joint=act_joint, act_sign=act_sign,
             w_pt=w_pt, wr=wr, inv_metric=1.0 / cs.metric(), cl_ptr=cl_ptr, cl_rows=cl_rows,
             con_ptr=con_ptr, cl_cons=cl_cons, kb_ptr=kb_ptr, hb_ptr=hb_ptr, ct_cluster=ct_cluster,
-            ct_local=ct_local, outside=outside, jcol_ptr=jcol_ptr, jcol_rows=jcol_rows, active=problem.active.copy(), tau_L=problem.tau_L.copy(),
+            ct_local=ct_local, outside=outside, jcol_ptr=jcol_ptr, jcol_rows=jcol_rows,
+            active=problem.active.copy(), tau_L=problem.tau_L.copy(),
             tau_H=problem.tau_H.copy(), key_weights=_weights_key(problem),
         )
 
