@@ -11,13 +11,18 @@ import numpy as np
 
 from ..exceptions import SolverError
 
-#: solver methods by name: the paper's projected gradient flow, and the exact Newton barrier solver
-METHODS = ("gradient-flow", "newton")
+#: solver methods by name: the paper's projected gradient flow, the exact Newton barrier solver, and
+#: Clarabel on the exact SOCP form of eq. (18) (a reference; :mod:`gfocli.solvers.clarabel_socp`)
+METHODS = ("gradient-flow", "newton", "clarabel")
 #: step rules of the gradient flow: Euler (24) and Dikin-type (25)
 STEP_RULES = ("euler", "dikin")
+#: how a step with no strictly feasible warm start finds one: the phase-I barrier Newton on the margin
+#: problem (exact, with an infeasibility verdict), or the paper's minimum-eigenvalue flow (27)
+INITIAL_POINTS = ("phase-one", "flow")
 #: default KKT tolerance per method: Newton converges quadratically, the flows linearly and reach the
-#: rounding floor of Phi (about 1e-8 in the relative projected gradient) first
-DEFAULT_TOL = {"gradient-flow": 1e-6, "newton": 1e-10}
+#: rounding floor of Phi (about 1e-8 in the relative projected gradient) first; for clarabel it is
+#: Clarabel's gap and feasibility tolerance
+DEFAULT_TOL = {"gradient-flow": 1e-6, "newton": 1e-10, "clarabel": 1e-10}
 #: a solve whose line search can no longer decrease Phi (rounding) counts as optimal below this
 ROUNDING_TOL = 1e-7
 
@@ -108,6 +113,7 @@ FIELDS: dict[str, Field] = {
     "tol": Field("float", low=0.0, low_open=True, high=1e-2, optional=True),
     "max_iter": Field("int", low=1, high=10_000_000),
     "max_iter_initial": Field("int", low=1, high=10_000_000),
+    "initial_point": Field("choice", INITIAL_POINTS),
     "sigma_tau": Field("float", low=0.0, high=1.0, optional=True),
     "hysteresis": Field("float", low=0.0, high=1.0, high_open=True),
     "warm_start": Field("bool"),
@@ -126,20 +132,24 @@ class SolverSettings:
     """Settings of the per-step solve.
 
     Args:
-        method: ``"gradient-flow"`` (the paper, Sections IV-V) or ``"newton"`` (exact, beyond the paper).
+        method: ``"newton"`` (exact, on the problem's structure; the default), ``"gradient-flow"`` (the
+            paper, Sections IV-V) or ``"clarabel"`` (Clarabel on the SOCP form of eq. 18; a reference, no
+            warm start).
         step_rule: ``"euler"`` (eq. 24) or ``"dikin"`` (eq. 25), gradient flow only.
         tol: stopping tolerance on the KKT residual (see docs/maths.md) [-]; default per method
             (:data:`DEFAULT_TOL`).
         max_iter: iteration cap of the optimisation.
         max_iter_initial: iteration cap of the initial-point flow (27).
+        initial_point: ``"phase-one"`` (phase-I Newton on the margin problem, the default) or ``"flow"``
+            (the paper's flow (27), with the exact conic margin as its fallback).
         sigma_tau: threshold of the dynamic torque-constraint selection in [0, 1] (Section VI-B);
             ``None`` keeps every torque constraint active.
         hysteresis: width of the hysteresis band of the selection [-].
         warm_start: start each step from the previous one's solution (Section VI-C).
         predictor: with warm_start, try the linear prediction ``2 c_{j-1} - c_{j-2}`` first.
-        self_evaluation: with warm_start, when the previous solution is not strictly feasible, walk to
-            the new step by the initial-point self-evaluation of eqs. (29)-(33) before falling back to
-            the initial-point flow (27).
+        self_evaluation: gradient flow with warm_start: when the previous solution is not strictly
+            feasible, walk to the new step by the self-evaluation of eqs. (29)-(33) before falling back to
+            the initial point. (Newton goes straight to phase I, which is exact and faster.)
         resolve_violations: after a solve with deactivated limits, activate any violated one and solve
             again.
         split: solve each hand separately (Section VI-D); ``"weighted"`` (eqs. 34-35) or ``"plain"``
@@ -151,11 +161,12 @@ class SolverSettings:
             ``"paper"`` (``||X||_P`` as printed in eq. 25; slow near the optimum).
     """
 
-    method: str = "gradient-flow"
+    method: str = "newton"
     step_rule: str = "dikin"
     tol: float | None = None
     max_iter: int = 5000
     max_iter_initial: int = 200
+    initial_point: str = "phase-one"
     sigma_tau: float | None = None
     hysteresis: float = 0.05
     warm_start: bool = True

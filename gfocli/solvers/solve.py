@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -12,15 +13,18 @@ from ..cost import Cost
 from ..exceptions import ProblemError
 from ..problem import GraspProblem
 from ..result import Limiting, SolveResult, Status
-from .base import Array, Iterate
-from .gradient_flow import gradient_flow
-from .initial_point import find_initial_point
-from .newton import newton
+from . import kernels
+from .base import Array
+from .gradient_flow import CHECK_EVERY, decomposed_gradient_flow
+from .initial_point import find_initial_point, phase_one
+from .newton import _MESSAGES
 from .projection import DecomposedProjector, FlowProjector
 from .self_evaluation import self_evaluate
-from .settings import SolverSettings
+from .settings import ROUNDING_TOL, SolverSettings
+from .structure import Structure, Workspace
 
 
+@lru_cache(maxsize=64)
 def solver_label(settings: SolverSettings) -> str:
     """Short name of the configured optimiser, e.g. ``gradient-flow/dikin`` or ``newton``."""
     return f"gradient-flow/{settings.step_rule}" if settings.method == "gradient-flow" else settings.method
@@ -31,6 +35,7 @@ def solve(
     settings: SolverSettings | None = None,
     c_start: Array | Sequence[Array] | None = None,
     previous: tuple[GraspProblem, Array] | None = None,
+    workspace: Workspace | None = None,
 ) -> SolveResult:
     """Optimal contact wrenches of one step (eqs. 18-27), or an infeasible verdict.
 
@@ -39,34 +44,55 @@ def solve(
         settings: solver settings (method, step rule, tolerances).
         c_start: a previous solution to warm-start from, or several candidates in order of preference;
             the first that, moved onto ``G c = h_e``, is strictly feasible is used.
-        previous: the previous step's problem and optimum; when no candidate is strictly feasible the
-            self-evaluation of eqs. (29)-(33) walks from it (``settings.self_evaluation``). When that
-            fails too, the initial-point flow (27) runs.
+        previous: the previous step's problem and optimum; for the gradient flow, when no candidate is
+            strictly feasible the self-evaluation of eqs. (29)-(33) walks from it
+            (``settings.self_evaluation``).
+        workspace: what consecutive steps reuse (structure, ``G^+``, the balance multiplier); a
+            :class:`~gfocli.solvers.sequence.SequenceSolver` passes its own. Default: a fresh one.
+
+    Without a usable start, the initial point is the phase-I Newton (``settings.initial_point =
+    "phase-one"``), which also decides infeasibility, or the paper's flow (27) (``"flow"``).
     """
     settings = settings or SolverSettings()
+    if settings.method == "clarabel":  # a conic solver from its own start: no warm start applies
+        from .clarabel_socp import solve_clarabel
+
+        return solve_clarabel(problem, tol=settings.tolerance, max_iter=settings.max_iter)
     t0 = time.perf_counter()
     label = solver_label(settings)
-    cost = Cost(problem)
-    projector: FlowProjector | DecomposedProjector | None = None
+    ws = workspace if workspace is not None else Workspace()
+    st = ws.structure
+    cost: Cost | None = None  # the dense formulation, only for the paper's options that need it
 
-    def flow_projector() -> FlowProjector | DecomposedProjector:  # for the flows and the initial point
-        nonlocal projector
-        if projector is None:
-            kind = DecomposedProjector if settings.affine_decomposition else FlowProjector
-            projector = kind(problem, cost)
-        return projector
+    def dense_cost() -> Cost:
+        nonlocal cost
+        if cost is None:
+            cost = Cost(problem)
+        return cost
 
     init_iters, init_method = 0, "warm"
+    fast = settings.method == "newton" or not settings.affine_decomposition
+    cands = _candidates(c_start, problem.nm)
+    if fast and cands.shape[0] and st is not None and st.pidx.shape[0] == problem.n:
+        # the common case: the structure and G^+ of the last step, checked inside the kernel
+        result = _run(problem, settings, cands, ws, st, t0, label, 0, "warm")
+        if result is not None:
+            return result
+    st = ws.structure_for(problem)
+    G_pinv = ws.G_pinv(problem.G)
+    if fast and cands.shape[0]:
+        result = _run(problem, settings, cands, ws, st, t0, label, 0, "warm")
+        if result is not None:
+            return result
     c0 = None
-    candidates = [] if c_start is None else [c_start] if isinstance(c_start, np.ndarray) else list(c_start)
-    for cand in candidates:
-        if cand is None or not np.all(np.isfinite(cand)):
-            continue
-        c_try = problem.rebalance(np.asarray(cand, dtype=float))
-        if cost.is_interior(c_try):
-            c0 = c_try
-            break
-    if c0 is None and previous is not None and settings.self_evaluation:
+    if not fast:
+        for cand in cands:
+            c_try = problem.rebalance(cand)
+            if dense_cost().is_interior(c_try):
+                c0 = c_try
+                break
+    flow_method = settings.method == "gradient-flow"
+    if c0 is None and previous is not None and settings.self_evaluation and flow_method:
         se = self_evaluate(
             problem, previous[0], previous[1], settings.method, settings.step_rule, settings.max_iter_initial
         )
@@ -74,10 +100,16 @@ def solve(
         if se.c is not None:
             c0, init_method = se.c, "self-evaluation"
     if c0 is None:
-        try:
-            ip = find_initial_point(problem, cost, flow_projector(), max_iter=settings.max_iter_initial)
-        except ProblemError as err:
-            return _failed(problem, Status.NUMERICAL_ERROR, str(err), t0, label)
+        if settings.initial_point == "flow":
+            try:
+                ip = find_initial_point(problem, dense_cost(), FlowProjector(problem, dense_cost()),
+                                        max_iter=settings.max_iter_initial)
+            except ProblemError as err:
+                return _failed(problem, Status.NUMERICAL_ERROR, str(err), t0, label)
+        else:
+            unloaded = float(np.median(np.sqrt(st.w_b / st.w_pf)))  # force_scale, without the dense cost
+            s_cap = 0.1 * max(unloaded, float(np.linalg.norm(problem.h_e[:3])) / problem.n)
+            ip = phase_one(problem, G_pinv @ problem.h_e, ws, s_cap)
         init_iters, init_method = init_iters + ip.iterations, ip.method
         if ip.c is None:
             return _failed(
@@ -87,36 +119,115 @@ def solve(
                 info={"initial_point": init_method},
             )
         c0 = ip.c
-
-    if settings.method == "newton":
-        it: Iterate = newton(problem, cost, c0, tol=settings.tolerance, max_iter=settings.max_iter)
-    else:
-        it = gradient_flow(
-            cost, flow_projector(), c0, step_rule=settings.step_rule, tol=settings.tolerance,
-            max_iter=settings.max_iter, dikin_normaliser=settings.dikin_normaliser,
-        )
+    if fast:
+        result = _run(problem, settings, c0[None, :], ws, st, t0, label, init_iters, init_method)
+        if result is None:  # rounding put the start on the boundary
+            return _failed(problem, Status.NUMERICAL_ERROR, "the initial point is not strictly feasible", t0,
+                           label, iterations_initial=init_iters)
+        return result
+    it = decomposed_gradient_flow(
+        dense_cost(), DecomposedProjector(problem, dense_cost()), c0, step_rule=settings.step_rule,
+        tol=settings.tolerance, max_iter=settings.max_iter, dikin_normaliser=settings.dikin_normaliser,
+    )
     c = it.c
     c_bal = problem.rebalance(c)
-    if cost.is_interior(c_bal):
+    if dense_cost().is_interior(c_bal):
         c = c_bal
-    objective = cost.value(c)
+    objective = dense_cost().value(c)
     if not (np.all(np.isfinite(c)) and math.isfinite(objective)):
         return _failed(problem, Status.NUMERICAL_ERROR, "non-finite iterate", t0, label)
-    status = Status.OPTIMAL if it.converged else Status.MAX_ITERATIONS
     return SolveResult(
-        status=status,
+        status=Status.OPTIMAL if it.converged else Status.MAX_ITERATIONS,
         c=c,
         tau=problem.torque(c),
         tau_R=problem.residuals(c),
         objective=objective,
         kkt_residual=it.kkt_residual,
-        lambda_min=cost.lambda_min(c),
+        lambda_min=dense_cost().lambda_min(c),
         iterations_initial=init_iters,
         iterations=it.iterations,
         solve_time=time.perf_counter() - t0,
         n_active=problem.n_active,
         solver=label,
         message=it.message,
+        info={"initial_point": init_method},
+    )
+
+
+def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
+    """Warm-start candidates as a C-contiguous (k, nm) float array (rows in order of preference)."""
+    if c_start is None:
+        return np.zeros((0, nm))
+    if isinstance(c_start, np.ndarray):
+        if not c_start.size:
+            return np.zeros((0, nm))
+        return np.ascontiguousarray(c_start.reshape(-1, nm), dtype=float)
+    rows = [np.asarray(c, dtype=float) for c in c_start if c is not None]
+    rows = [r for r in rows if r.shape == (nm,)]
+    return np.stack(rows) if rows else np.zeros((0, nm))
+
+
+@lru_cache(maxsize=64)
+def _kernel_options(settings: SolverSettings) -> Array:
+    """The settings :func:`kernels.solve_packed` reads, as one (read-only) float array."""
+    opts = np.array([
+        0.0 if settings.method == "newton" else 1.0, settings.tolerance, ROUNDING_TOL, settings.max_iter,
+        settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY,
+    ], dtype=float)
+    opts.setflags(write=False)
+    return opts
+
+
+_STATUS = {
+    kernels.CONVERGED: Status.OPTIMAL,
+    kernels.MAX_ITER: Status.MAX_ITERATIONS,
+    kernels.NO_DESCENT: Status.MAX_ITERATIONS,
+}
+
+
+def _run(
+    problem: GraspProblem, settings: SolverSettings, cands: Array, ws: Workspace, st: Structure,
+    t0: float, label: str, init_iters: int, init_method: str,
+) -> SolveResult | None:
+    """Newton or the flow from the first strictly feasible candidate, on the kernels; None when no
+    candidate is strictly feasible, or when ``st`` does not apply to the problem."""
+    nm = cands.shape[1]
+    N = problem.tau_e.size
+    out = np.empty(nm + 3 * N)
+    nu = ws.nu.copy()
+    ints, floats = st.packed
+    G0, G_pinv = ws.pinv_of(problem.G) if ws.pinv_G is None else (ws.pinv_G, ws.pinv)
+    opts = _kernel_options(settings)
+    for _ in range(2):
+        used, code, iters, phi, kkt, lam = kernels.solve_packed(
+            opts, cands, nu, problem.G, problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L,
+            problem.tau_H, problem.active, ints, floats, st.outside, out,
+        )
+        if used != -3:
+            break
+        ws.refresh_pinv(problem.G)
+        G0, G_pinv = ws.pinv_G, ws.pinv
+    if used < 0:
+        return None
+    if code == kernels.NUMERICAL or not math.isfinite(phi):
+        return _failed(problem, Status.NUMERICAL_ERROR, _MESSAGES[kernels.NUMERICAL], t0, label,
+                       iterations_initial=init_iters)
+    if code == kernels.CONVERGED and settings.method == "newton":
+        ws.nu = nu
+    return SolveResult(
+        status=_STATUS[code],
+        c=out[:nm],
+        tau=out[nm:nm + N],
+        tau_R=out[nm + N:],
+        objective=float(phi),
+        kkt_residual=float(kkt),
+        lambda_min=float(lam),
+        iterations_initial=init_iters,
+        iterations=int(iters),
+        solve_time=time.perf_counter() - t0,
+        n_active=st.act_joint.size,
+        solver=label,
+        message=_MESSAGES[code],
         info={"initial_point": init_method},
     )
 
