@@ -839,6 +839,28 @@ def bench() -> None:
     """Re-measure the paper's timings on this machine."""
 
 
+def _bench_json_options(f: Any) -> Any:
+    """``--json [FILE]`` (the rows as JSON on stdout; with FILE, to FILE) and ``-o/--output FILE``: the
+    convention of every ``gfo bench`` command (docs/cli.md)."""
+    f = click.option(
+        "-o", "--output", "json_path", type=click.Path(dir_okay=False, path_type=Path),
+        help="Write the rows as JSON to this file.",
+    )(f)
+    return click.option(
+        "--json", "json_arg", is_flag=False, flag_value="-", default=None, metavar="[FILE]",
+        help="Print the rows as JSON on stdout (with FILE: write them there, the same as -o FILE).",
+    )(f)
+
+
+def _bench_json_target(json_arg: str | None, json_path: Path | None) -> tuple[bool, Path | None]:
+    """(print JSON on stdout, file to write the rows to) from ``--json [FILE]`` and ``-o FILE``."""
+    if json_arg not in (None, "-"):  # the older form --json FILE
+        if json_path is not None:
+            raise click.UsageError("give the JSON file once: -o FILE (or --json FILE)")
+        return False, Path(str(json_arg))
+    return json_arg == "-", json_path
+
+
 @bench.command(
     "table1",
     short_help="Time per step of every Table I case on the case studies; flops of Q and Qbar.",
@@ -851,14 +873,7 @@ Examples:
     "--steps", type=click.IntRange(min=1), default=1000, show_default=True, metavar="K",
     help="Solve the first K steps of each trajectory.",
 )
-@click.option(
-    "--json", "json_arg", is_flag=False, flag_value="-", default=None, metavar="[FILE]",
-    help="Print the rows as JSON on stdout (with FILE: write them there, the same as -o FILE).",
-)
-@click.option(
-    "-o", "--output", "json_path", type=click.Path(dir_okay=False, path_type=Path),
-    help="Write the rows as JSON to this file.",
-)
+@_bench_json_options
 @click.option(
     "--solver", "method", type=_LazyChoice(METHODS), default="gradient-flow", show_default=True,
     help="gradient-flow: the paper's flow with Dikin steps (eq. 25); newton: the exact solver.",
@@ -886,11 +901,7 @@ def table1(
     from . import bench as _bench
 
     cfg = _config(ctx)
-    as_json = json_arg == "-"
-    if json_arg not in (None, "-"):  # the older form --json FILE
-        if json_path is not None:
-            raise click.UsageError("give the JSON file once: -o FILE (or --json FILE)")
-        json_path = Path(json_arg)
+    as_json, json_path = _bench_json_target(json_arg, json_path)
     scenarios = ("n10", "n6") if which == "both" else (which,)
 
     def on_case(row: _bench.CaseRow) -> None:
@@ -927,7 +938,7 @@ Examples:
 @click.option(
     "--steps", type=click.IntRange(min=2), metavar="K", help="The first K steps [default: all, 10001]."
 )
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
+@_bench_json_options
 @click.option(
     "--solver", "method", type=_LazyChoice(METHODS),
     help="Solver method of the runs [default: the scenario's, as gfo run].",
@@ -946,8 +957,8 @@ Examples:
 )
 @click.pass_context
 def bench_run(
-    ctx: click.Context, steps: int | None, json_path: Path | None, method: str | None, which: str, repeat: int,
-    scenario_dir: Path | None,
+    ctx: click.Context, steps: int | None, json_arg: str | None, json_path: Path | None, method: str | None,
+    which: str, repeat: int, scenario_dir: Path | None,
 ) -> None:
     """Time the whole run of each case study and the floor of its kinematics, in one benchmark run.
 
@@ -960,10 +971,11 @@ def bench_run(
     from . import bench as _bench
 
     cfg = _config(ctx)
+    as_json, json_path = _bench_json_target(json_arg, json_path)
     scenarios = ("n10", "n6") if which == "both" else (which,)
 
     def on_row(row: _bench.RunRow) -> None:
-        if cfg.verbosity >= 1:
+        if cfg.verbosity >= 1 and not as_json:
             click.echo(
                 f"  {row.scenario}: run {row.run_s:.2f} s, kinematics {row.kinematics_s:.3f} s, ratio "
                 f"{row.ratio:.2f} ({row.steps} steps)",
@@ -975,7 +987,9 @@ def bench_run(
     )
     if json_path is not None:
         json_path.write_text(json.dumps([r.to_json() for r in rows], indent=2, allow_nan=False) + "\n")
-    if cfg.verbosity >= 1:
+    if as_json:
+        echo_json([r.to_json() for r in rows])
+    elif cfg.verbosity >= 1:
         click.echo(_bench.format_run_table(rows))
         if json_path is not None:
             click.echo(f"rows: {json_path}")
@@ -1032,7 +1046,7 @@ Examples:
     help="Limit BLAS threads while timing (needs threadpoolctl: pip install 'gfocli[bench]'); 0: leave them.",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random grasps.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
+@_bench_json_options
 @click.option(
     "--scenario-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
     help="Folder with bottle-pouring-n10.yaml and -n6.yaml [default: the repository's scenarios/].",
@@ -1040,7 +1054,8 @@ Examples:
 @click.pass_context
 def solvers(
     ctx: click.Context, which: str, sizes: tuple[int, ...], steps: int, random_steps: int, cold_steps: int,
-    infeasible_repeats: int, blas_threads: int, seed: int, json_path: Path | None, scenario_dir: Path | None,
+    infeasible_repeats: int, blas_threads: int, seed: int, json_arg: str | None, json_path: Path | None,
+    scenario_dir: Path | None,
 ) -> None:
     """Newton, the paper's gradient flow (Dikin) and Clarabel (the SOCP form of eq. 18) on the same steps.
 
@@ -1052,6 +1067,7 @@ def solvers(
     from . import bench as _bench
 
     cfg = _config(ctx)
+    as_json, json_path = _bench_json_target(json_arg, json_path)
     scenarios = {"both": ("n10", "n6"), "none": ()}.get(which, (which,))
     if not scenarios and not sizes:
         raise click.UsageError("nothing to measure: --scenario none and --random none")
@@ -1067,7 +1083,7 @@ def solvers(
             )
 
     def on_rows(rows: list[_bench.SolverRow]) -> None:
-        if cfg.verbosity >= 1:
+        if cfg.verbosity >= 1 and not as_json:
             r = rows[0]
             click.echo(f"  {r.scenario} n = {r.n}: done", err=True)
 
@@ -1078,7 +1094,9 @@ def solvers(
     )
     if json_path is not None:
         json_path.write_text(json.dumps([r.to_json() for r in rows], indent=2, allow_nan=False) + "\n")
-    if cfg.verbosity >= 1:
+    if as_json:
+        echo_json([r.to_json() for r in rows])
+    elif cfg.verbosity >= 1:
         click.echo(_bench.format_solver_table(rows))
         if json_path is not None:
             click.echo(f"rows: {json_path}")
