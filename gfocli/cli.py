@@ -538,6 +538,9 @@ def run(
             msg = f": {result.message}" if result.message else ""
             click.echo(f"step {k} (t = {t:.4g} s): {Status(result.status).label}{msg}", err=True)
 
+    from .solvers.structure import warm_up
+
+    warm_up(settings.method)  # the kernels' compilation (first run) or cache load is start-up, not step 0
     try:
         stats = pipeline.run(sc, settings, options, on_start=progress.start, on_step=on_step)
     finally:
