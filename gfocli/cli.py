@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import sys
 import threading
+import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,10 +23,55 @@ from typing import Any
 
 import click
 
-from . import __version__, pipeline
+from . import pipeline
 from .exceptions import GfoError
 from .result import SolveResult, Status
-from .solvers import METHODS, STEP_RULES
+
+
+class _SolverNames(Sequence[str]):
+    """A tuple of :mod:`gfocli.solvers` names, read on first use: ``gfo --help`` and the commands that
+    solve nothing do not import the solvers (and scipy.linalg with them)."""
+
+    def __init__(self, name: str):
+        self._name = name
+        self._items: tuple[str, ...] | None = None
+
+    def _load(self) -> tuple[str, ...]:
+        if self._items is None:
+            from . import solvers
+
+            self._items = tuple(getattr(solvers, self._name))
+        return self._items
+
+    def __getitem__(self, i: Any) -> Any:
+        return self._load()[i]
+
+    def __len__(self) -> int:
+        return len(self._load())
+
+    def __repr__(self) -> str:
+        return repr(self._load())
+
+
+class _LazyChoice(click.Choice):
+    """A :class:`click.Choice` over :class:`_SolverNames`, resolved when an option is parsed or shown."""
+
+    def __init__(self, names: _SolverNames):
+        super().__init__(())
+        self._names = names
+
+    @property  # type: ignore[override]
+    def choices(self) -> tuple[str, ...]:
+        return tuple(self._names)
+
+    @choices.setter
+    def choices(self, value: Any) -> None:  # click's __init__ sets it; the names are read lazily instead
+        pass
+
+
+#: solver methods and gradient-flow step rules (``gfocli.solvers.METHODS``, ``STEP_RULES``), read lazily
+METHODS = _SolverNames("METHODS")
+STEP_RULES = _SolverNames("STEP_RULES")
 
 #: load sharing of the single-hand split (``--split``)
 SPLITS = ("weighted", "plain")
@@ -34,6 +81,22 @@ EXIT_STEPS_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = pipeline.EXIT_INTERRUPTED
+
+_IMPORTED = time.perf_counter()
+
+
+def _process_start() -> float:
+    """The ``time.perf_counter()`` reading at this process's start (Linux ``/proc``, 10 ms resolution;
+    elsewhere the import of this module): ``gfo run``'s wall time and start-up count from there."""
+    try:
+        with open("/proc/self/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime") as fh:
+            uptime = float(fh.read().split()[0])
+        age = uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22, starttime [clock ticks]
+    except (OSError, ValueError, IndexError):
+        return _IMPORTED
+    return min(_IMPORTED, time.perf_counter() - max(0.0, age))
 
 
 @dataclass(frozen=True)
@@ -140,7 +203,10 @@ Examples:
   gfo run scenarios/bottle-pouring-n10.yaml
   gfo report scenarios/bottle-pouring-n10.h5""",
 )
-@click.version_option(__version__, "--version", prog_name="gfo", message="%(prog)s %(version)s")
+@click.option(
+    "--version", is_flag=True, expose_value=False, is_eager=True, help="Show the version and exit.",
+    callback=lambda ctx, param, value: _version(ctx, value),
+)
 @click.option("-v", "--verbose", count=True, help="More output (repeat for more).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary; errors only.")
 @click.option("--debug", is_flag=True, help="Show the full traceback of an error.")
@@ -152,6 +218,16 @@ def cli(ctx: click.Context, verbose: int, quiet: bool, debug: bool) -> None:
     Villani, IEEE T-RO 2013), writes them to an HDF5 results file and reports on them.
     """
     ctx.obj = _Config(verbosity=0 if quiet else 1 + verbose, debug=debug)
+
+
+def _version(ctx: click.Context, value: bool) -> None:
+    """``gfo --version`` (the version is looked up only then)."""
+    if not value or ctx.resilient_parsing:
+        return
+    from . import __version__
+
+    click.echo(f"gfo {__version__}")
+    ctx.exit()
 
 
 def main() -> None:
@@ -205,8 +281,8 @@ Examples:
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
     help="Results file [default: next to the scenario, SCENARIO with .h5].",
 )
-@click.option("--solver", "method", type=click.Choice(METHODS), help="Solver method.")
-@click.option("--step-rule", type=click.Choice(STEP_RULES), help="Gradient-flow step: eq. (24) or (25).")
+@click.option("--solver", "method", type=_LazyChoice(METHODS), help="Solver method.")
+@click.option("--step-rule", type=_LazyChoice(STEP_RULES), help="Gradient-flow step: eq. (24) or (25).")
 @click.option("--tol", type=click.FloatRange(min=0, min_open=True), help="Stopping tolerance [-].")
 @click.option("--max-iter", type=click.IntRange(min=1), help="Iteration cap per step.")
 @click.option(
@@ -295,7 +371,7 @@ def run(
     out = output if output is not None else pipeline.default_output(scenario)
     options = pipeline.RunOptions(
         output=out, steps=steps, torque_limits=not no_torque_limits, store_problem=not no_store_problem,
-        flush_every_steps=flush_every,
+        flush_every_steps=flush_every, started=_process_start(),
     )
     progress = _Progress(cfg.verbosity >= 1, sc.name)
 
@@ -337,10 +413,17 @@ def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
     for status in sorted(stats.not_optimal, key=order.index):
         ranges = stats.not_optimal[status]
         lines.append(f"  {status} at t = {pipeline.format_ranges(ranges)}")
+    startup = f"start-up {stats.startup_time:.2f} s, " if stats.startup_time > 0 else ""
     lines.append(
-        f"  time: {stats.wall_time:.2f} s (building problems {stats.build_time:.2f} s, "
-        f"solving {stats.solve_time:.2f} s, writing {stats.write_time:.2f} s)"
+        f"  time: {stats.wall_time:.2f} s ({startup}building problems {stats.build_time:.2f} s, "
+        f"solving {stats.solve_time:.2f} s, writing {stats.write_time:.2f} s, other {stats.other_time:.2f} s)"
     )
+    rtf = stats.real_time_factor
+    if rtf == rtf:  # not NaN
+        lines.append(
+            f"  real-time factor: {rtf:.3g} ({stats.trajectory_time:.4g} s of trajectory in "
+            f"{stats.wall_time:.2f} s)"
+        )
     return "\n".join(lines)
 
 
@@ -476,7 +559,7 @@ Examples:
 )
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
 @click.option(
-    "--solver", "method", type=click.Choice(METHODS), default="gradient-flow", show_default=True,
+    "--solver", "method", type=_LazyChoice(METHODS), default="gradient-flow", show_default=True,
     help="gradient-flow: the paper's flow with Dikin steps (eq. 25); newton: the exact solver.",
 )
 @click.option(
@@ -520,6 +603,71 @@ def table1(
         click.echo(_bench.format_table(rows))
         click.echo()
         click.echo(_bench.format_flops())
+        if json_path is not None:
+            click.echo(f"rows: {json_path}")
+
+
+@bench.command(
+    "run",
+    short_help="Whole gfo run of each case study against the bare pinocchio pass over its steps.",
+    epilog="""\b
+Examples:
+  gfo bench run --solver newton
+  gfo bench run --scenario n6 --steps 2000 --json run.json""",
+)
+@click.option(
+    "--steps", type=click.IntRange(min=2), metavar="K", help="The first K steps [default: all, 10001]."
+)
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows here.")
+@click.option(
+    "--solver", "method", type=_LazyChoice(METHODS),
+    help="Solver method of the runs [default: the scenario's, as gfo run].",
+)
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts.",
+)
+@click.option(
+    "--repeat", type=click.IntRange(min=1), default=3, show_default=True,
+    help="Time the kinematics pass this many times and keep the best.",
+)
+@click.option(
+    "--scenario-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
+    help="Folder with bottle-pouring-n10.yaml and -n6.yaml [default: the repository's scenarios/].",
+)
+@click.pass_context
+def bench_run(
+    ctx: click.Context, steps: int | None, json_path: Path | None, method: str | None, which: str, repeat: int,
+    scenario_dir: Path | None,
+) -> None:
+    """Time the whole run of each case study and the floor of its kinematics, in one benchmark run.
+
+    The run is `gfo run SCENARIO` in a child process (problem stored, results to a temporary file),
+    timed from its start to its exit, start-up included; its own split (start-up, build, solve, write,
+    other) comes from the results file. The floor is a bare pinocchio pass over the same steps in this
+    process: forward kinematics, frame placements, joint Jacobians, the frame Jacobian of every contact
+    and RNEA per step, nothing else. Prints both and their ratio.
+    """
+    from . import bench as _bench
+
+    cfg = _config(ctx)
+    scenarios = ("n10", "n6") if which == "both" else (which,)
+
+    def on_row(row: _bench.RunRow) -> None:
+        if cfg.verbosity >= 1:
+            click.echo(
+                f"  {row.scenario}: run {row.run_s:.2f} s, kinematics {row.kinematics_s:.3f} s, ratio "
+                f"{row.ratio:.2f} ({row.steps} steps)",
+                err=True,
+            )
+
+    rows = _bench.run_bench(
+        steps=steps, method=method, scenarios=scenarios, scenario_dir=scenario_dir, repeat=repeat, on_row=on_row
+    )
+    if json_path is not None:
+        json_path.write_text(json.dumps([r.to_json() for r in rows], indent=2, allow_nan=False) + "\n")
+    if cfg.verbosity >= 1:
+        click.echo(_bench.format_run_table(rows))
         if json_path is not None:
             click.echo(f"rows: {json_path}")
 

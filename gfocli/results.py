@@ -15,6 +15,7 @@ import signal
 import struct
 import threading
 import time as _time
+import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
@@ -53,6 +54,13 @@ HAND_DATASET = "hand/name"
 #: root attributes every results file has
 ROOT_ATTRIBUTES = (
     "gfocli_version", "scenario_yaml", "created_utc", "solver", "steps_total", "steps_done", "complete",
+)
+
+#: root attributes of the run's time split [s] and real-time factor [-], written when the run ends (NaN in a
+#: file whose writer was killed, or written by :class:`ResultsWriter` without :meth:`ResultsWriter.record_timing`)
+TIMING_ATTRIBUTES = (
+    "time_wall", "time_startup", "time_build", "time_solve", "time_write", "time_other", "trajectory_time",
+    "real_time_factor",
 )
 
 #: datasets with one row per time step that every results file has
@@ -402,14 +410,26 @@ class ResultsWriter:
         self._weights: Weights | None = None
         self._weights_constant = True
 
-        rows = self.flush_every_steps
+        # Compressed datasets are deflated in a worker thread (zlib runs without the GIL) while the next
+        # steps are computed: every half flush period a block of steps is handed over, and the previous
+        # block is written when the next is handed over, so that a step is still on disk within
+        # flush_every_steps steps (and flush_every_seconds) of its write_step.
+        self._deflate_off_thread = self.flush_every_steps >= 2 and any(s.compress for s in self._specs.values())
+        split = 2 if self._deflate_off_thread else 1
+        self._block_steps = self.flush_every_steps // split
+        self._block_seconds = self.flush_every_seconds / split
+        rows = self._block_steps
         self._buf: dict[str, NDArray[Any]] = {
             name: np.full((rows, *s.row), s.fill, dtype=s.dtype) for name, s in self._specs.items()
         }
         # only the real entries of each contact are ever written: the padding of PCWF contacts stays 0
         self._buf["contact/wrench"][:] = 0.0
         self._count = 0  # steps received
+        self._submitted = 0  # steps handed to a flush block (the buffer holds steps _submitted.._count-1)
         self._flushed = 0  # steps on disk
+        self._pending: _Block | None = None  # a block being deflated, not yet on disk
+        self._open_chunks: dict[str, tuple[int, NDArray[Any]]] = {}  # compressed chunks partly filled
+        self._executor: Any = None
         self._closed = False
         self._last_flush = _time.monotonic()
         self._old_sigterm: Any = None
@@ -457,6 +477,8 @@ class ResultsWriter:
         f.attrs["steps_done"] = np.int64(0)
         f.attrs["complete"] = False
         f.attrs["store_problem"] = self.store_problem
+        for name in TIMING_ATTRIBUTES:  # created now: SWMR lets a run only modify them later
+            f.attrs[name] = np.float64(np.nan)
         if self._scenario_path is not None:
             f.attrs["scenario_path"] = self._scenario_path
         self._static("contact/name", _str_array(contacts.names), "-", "contact names")
@@ -481,8 +503,8 @@ class ResultsWriter:
             "hand of each joint: a hand name, hands joined by '+' (a joint of several hands) or ''",
         )
         for name, s in self._specs.items():
-            # one chunk per flush block, so that a chunk is written once in a run flushed by steps
-            chunk_rows = max(1, min(self.flush_every_steps, _CHUNK_BYTES // max(1, int(np.prod(s.row)) * 8)))
+            # one chunk per block of steps, so that a chunk is written once in a run flushed by steps
+            chunk_rows = max(1, min(self._block_steps, _CHUNK_BYTES // max(1, int(np.prod(s.row)) * 8)))
             ds = f.create_dataset(
                 name, shape=(self.steps_total, *s.row), maxshape=(None, *s.row), dtype=s.dtype,
                 chunks=(chunk_rows, *s.row), fillvalue=s.fill,
@@ -601,7 +623,7 @@ class ResultsWriter:
         if k >= self.steps_total:
             raise ValueError(f"step {k} is beyond steps_total = {self.steps_total}")
         b = self._buf
-        i = k - self._flushed
+        i = k - self._submitted
         infeasible = result.status == Status.INFEASIBLE
         b["time"][i] = time
         b["contact/drift"][i] = np.nan if drift is None else drift
@@ -647,11 +669,12 @@ class ResultsWriter:
         elif self._weights_constant and problem.weights is not self._weights:
             self._weights_constant = _same_weights(problem.weights, self._weights)
         self._count += 1
-        if (
-            self._count - self._flushed >= self.flush_every_steps
-            or _time.monotonic() - self._last_flush >= self.flush_every_seconds
-        ):
-            self.flush()
+        now = _time.monotonic()
+        if self._count - self._submitted >= self._block_steps or now - self._last_flush >= self._block_seconds:
+            self._write_pending()  # the previous block: deflated while these steps were computed
+            self._submit()
+        elif self._pending is not None and now - self._pending.submitted >= self._block_seconds:
+            self._write_pending()
 
     def _store_weights(self, weights: Weights) -> None:
         self._weights = weights
@@ -667,36 +690,96 @@ class ResultsWriter:
         """Write the buffered steps, update ``steps_done`` and flush the file to the OS."""
         if self._closed:
             return
-        self._reserve_space()
-        a, z = self._flushed, self._count
+        self._write_pending()
+        self._submit()
+        self._write_pending()
+
+    def _submit(self) -> None:
+        """Hand the buffered steps over as a block: the rows of the uncompressed datasets are copied, the
+        chunks of the compressed ones assembled (with the rows of a chunk that an earlier block began)
+        and deflated in the worker thread. Written to the file by :meth:`_write_pending`."""
+        assert self._pending is None
+        a, z = self._submitted, self._count
+        self._last_flush = _time.monotonic()
+        block = _Block(a, z, self._last_flush, self._joint_hands.copy(), self._weights_constant)
+        for name, spec in self._specs.items():
+            buf = self._buf[name]
+            if not spec.compress:
+                block.rows[name] = buf[: z - a].copy()
+                continue
+            C = self._datasets[name].chunks[0]
+            for c in range(a // C, (z - 1) // C + 1) if z > a else ():
+                lo, hi = max(a, c * C), min(z, (c + 1) * C)
+                chunk_open = self._open_chunks.pop(name, None)
+                if chunk_open is not None and chunk_open[0] == c:
+                    chunk = chunk_open[1]  # the block that began it is on disk: no one reads it now
+                else:
+                    chunk = np.full((C, *spec.row), spec.fill, dtype=spec.dtype)
+                chunk[lo - c * C : hi - c * C] = buf[lo - a : hi - a]
+                block.chunks.append((name, (c * C,) + (0,) * len(spec.row), chunk))
+                if hi < (c + 1) * C:
+                    self._open_chunks[name] = (c, chunk)
+        self._submitted = z
+        if block.chunks:
+            if self._executor is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gfo-deflate")
+            block.future = self._executor.submit(_deflate, [c for _, _, c in block.chunks], _GZIP_LEVEL)
+        self._pending = block
+        if not self._deflate_off_thread:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        """Put the pending block on disk (waiting for its deflation), then ``steps_done``."""
+        block = self._pending
+        if block is None:
+            return
+        self._pending = None
         f = self._file
-        if z > a:
-            for name, buf in self._buf.items():
-                self._datasets[name][a:z] = buf[: z - a]
+        deflated = block.future.result() if block.future is not None else []
+        self._reserve_space(block, deflated)
+        for name, rows in block.rows.items():
+            if block.stop > block.start:
+                self._datasets[name][block.start : block.stop] = rows
+        for (name, offset, _), data in zip(block.chunks, deflated, strict=True):
+            self._datasets[name].id.write_direct_chunk(offset, data)
         written = self._joint_hands_written
-        if written is None or not np.array_equal(self._joint_hands, written):
-            labels = [lab.encode() for lab in joint_hand_labels(self._joint_hands, self.hands)]
+        if written is None or not np.array_equal(block.joint_hands, written):
+            labels = [lab.encode() for lab in joint_hand_labels(block.joint_hands, self.hands)]
             f["joint/hand"][:] = np.array(labels, dtype=self._hand_dtype)
-            self._joint_hands_written = self._joint_hands.copy()
-        if not self._weights_constant:
+            self._joint_hands_written = block.joint_hands
+        if not block.weights_constant:
             f["problem"].attrs.modify("weights_constant", False)
         # data first, then the count: a kill between the two flushes leaves the previous count
         f.flush()
-        f.attrs.modify("steps_done", np.int64(z))
+        f.attrs.modify("steps_done", np.int64(block.stop))
         f.flush()
-        self._flushed = z
-        self._last_flush = _time.monotonic()
+        self._flushed = block.stop
 
-    def _reserve_space(self) -> None:
-        """Reserve the disk space of the next flush before HDF5 writes any of it (OSError when there is
-        none: full disk, file-size limit). A write that fails inside HDF5 leaves a file it cannot read
-        back; a refused reservation leaves the file as it was at the last flush."""
-        a, z = self._flushed, self._count
-        need = 1 << 16  # metadata: chunk indexes, attributes, superblock
-        for ds in self._datasets.values():
-            rows = int(ds.chunks[0])
-            touched = (z - 1) // rows - a // rows + 1 if z > a else 0
-            need += touched * int(np.prod(ds.chunks)) * ds.dtype.itemsize + 4096
+    def record_timing(self, timing: dict[str, float]) -> None:
+        """Store the run's time split (:data:`TIMING_ATTRIBUTES`, [s]; ``real_time_factor`` [-]) as root
+        attributes; on disk at the next flush or at :meth:`close`."""
+        if self._closed:
+            raise ValueError(f"{self.path}: results file is closed")
+        unknown = sorted(set(timing) - set(TIMING_ATTRIBUTES))
+        if unknown:
+            raise ValueError(f"unknown timing attributes {unknown}; expected some of {TIMING_ATTRIBUTES}")
+        for name, value in timing.items():
+            self._file.attrs.modify(name, np.float64(value))
+
+    def _reserve_space(self, block: _Block, deflated: list[bytes]) -> None:
+        """Reserve the disk space of a block before HDF5 writes any of it (OSError when there is none:
+        full disk, file-size limit). A write that fails inside HDF5 leaves a file it cannot read back; a
+        refused reservation leaves the file as it was at the last flush. The block's size is known: its
+        uncompressed rows (whole chunks, bounded) and its deflated chunks, plus the metadata."""
+        need = (1 << 16) + 4096 * len(self._datasets)  # chunk indexes, attributes, superblock
+        for name in block.rows:
+            ds = self._datasets[name]
+            C = int(ds.chunks[0])
+            touched = (block.stop - 1) // C - block.start // C + 1 if block.stop > block.start else 0
+            need += touched * int(np.prod(ds.chunks)) * ds.dtype.itemsize
+        need += sum(len(d) for d in deflated)
         _reserve(self.path, int(self._file.id.get_filesize()), need)
 
     def abandon(self) -> int:
@@ -704,7 +787,10 @@ class ResultsWriter:
         the last flush (``steps_done``), marked partial; returns their number."""
         if not self._closed:
             self._closed = True
+            self._pending = None
             try:
+                if self._executor is not None:
+                    self._executor.shutdown(wait=True, cancel_futures=True)
                 self._file.close()
                 _trim(self.path)
             finally:
@@ -721,6 +807,8 @@ class ResultsWriter:
         finally:
             self._closed = True
             try:
+                if self._executor is not None:
+                    self._executor.shutdown(wait=True)
                 self._file.close()
                 _trim(self.path)
             finally:
@@ -794,6 +882,32 @@ def _trim(path: Path) -> None:
             os.truncate(path, end)
     except OSError:  # the reserved tail is harmless
         pass
+
+
+class _Block:
+    """Steps start..stop-1 on their way to the file: the rows of the uncompressed datasets, the chunks
+    (dataset, offset, data) of the compressed ones and the future of their deflation, and the joint
+    hands and weights flag as they were when the block was handed over."""
+
+    def __init__(
+        self, start: int, stop: int, submitted: float, joint_hands: NDArray[np.bool_], weights_constant: bool
+    ):
+        self.start, self.stop, self.submitted = start, stop, submitted
+        self.joint_hands, self.weights_constant = joint_hands, weights_constant
+        self.rows: dict[str, NDArray[Any]] = {}
+        self.chunks: list[tuple[str, tuple[int, ...], NDArray[Any]]] = []
+        self.future: Any = None
+
+
+def _deflate(chunks: list[NDArray[Any]], level: int) -> list[bytes]:
+    """The bytes HDF5's filter pipeline of a compressed dataset stores for each chunk: the shuffle filter
+    (the chunk's bytes regrouped by their place in an element) then the deflate filter (a zlib stream).
+    Runs in the writer's worker thread; zlib releases the GIL."""
+    out = []
+    for chunk in chunks:
+        planes = np.ascontiguousarray(chunk.view(np.uint8).reshape(-1, chunk.dtype.itemsize).T)
+        out.append(zlib.compress(planes.data, level))
+    return out
 
 
 def _sigterm_to_exit(signum: int, frame: FrameType | None) -> None:
@@ -1303,6 +1417,6 @@ def open_results(path: str | Path) -> ResultsFile:
 
 __all__ = [
     "GEOMETRY_DATASETS", "HANDS", "HAND_DATASET", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES",
-    "STATIC_DATASETS", "STEP_DATASETS",
+    "STATIC_DATASETS", "STEP_DATASETS", "TIMING_ATTRIBUTES",
     "ResultsFile", "ResultsWriter", "joint_hands", "load_sharing", "open_results",
 ]
