@@ -773,7 +773,9 @@ class ResultsWriter:
         full disk, file-size limit). A write that fails inside HDF5 leaves a file it cannot read back; a
         refused reservation leaves the file as it was at the last flush. The block's size is known: its
         uncompressed rows (whole chunks, bounded) and its deflated chunks, plus the metadata."""
-        need = (1 << 16) + 4096 * len(self._datasets)  # chunk indexes, attributes, superblock
+        # chunk indexes, attributes, superblock: at most 12 KiB a flush was measured (n = 10, every 50
+        # steps, problem stored); reserved with a margin of several times that
+        need = (1 << 15) + 1024 * len(self._datasets)
         for name in block.rows:
             ds = self._datasets[name]
             C = int(ds.chunks[0])

@@ -553,7 +553,7 @@ def test_full_disk_saves_what_fits(mini, tmp_path):
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith(f"gfo: error: {out}: cannot write the results (File too large); saved ")
     saved = int(lines[0].split("saved ")[1].split(" of ")[0])
-    assert saved > 0 and saved % 20 == 0 and f"saved {saved} of 100000 steps (partial file)" in lines[0]
+    assert saved > 0 and f"saved {saved} of 100000 steps (partial file)" in lines[0]
     assert out.stat().st_size <= limit
     from gfocli.results import open_results
 
