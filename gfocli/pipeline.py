@@ -426,8 +426,8 @@ def run(
                 write += time.perf_counter() - t0
                 done = writer.steps_written
                 span = float(times[done - 1] - times[0]) if done else 0.0
-                partial = RunStats(options.output, label, total, done, {}, {}, (), interrupted, build,
-                                   solve_t, write, time.perf_counter() - started, startup, span)
+                partial = RunStats(options.output, label, total, done, {}, {}, (), interrupted, build, solve_t,
+                                   write, time.perf_counter() - started, startup, span)
                 t1 = time.perf_counter()
                 writer.record_timing(partial.timing())
                 writer.close(complete=not interrupted)

@@ -138,7 +138,7 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
         violation_steps=int(np.count_nonzero(violated.any(axis=1))),
         violation_joints=int(bad_joints.size),
         violating_joints=tuple(results.joint_names[j] for j in bad_joints),
-        load_sharing={h: Stats.of(ls[:, i]) for i, h in enumerate(results.hands)},
+        load_sharing={h: Stats.of(ls[:, i]) for i, h in enumerate(results.hands)} if len(results.hands) > 1 else {},
         solve_time_ms=Stats.of(results.solve_time * 1e3),
         iterations=Stats.of(results.iterations),
         iterations_initial=Stats.of(results.iterations_initial),
@@ -196,7 +196,9 @@ def summary_rows(s: Summary) -> list[tuple[str, str]]:
         ),
         (
             "active torque constraints",
-            f"median {_i(s.active_constraints.median)}  max {_i(s.active_constraints.max)}",
+            f"{_i(s.active_constraints.min)} at every step" if s.active_constraints.min == s.active_constraints.max
+            else f"min {_i(s.active_constraints.min)}  median {_i(s.active_constraints.median)}  "
+            f"max {_i(s.active_constraints.max)}",
         ),
     ]
 
