@@ -1123,6 +1123,9 @@ class ResultsFile:
                 raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({_one_line(err)})") from err
         try:
             self._check()
+        except (RuntimeError, OSError) as err:  # HDF5 itself cannot follow what the file points to
+            self._file.close()
+            raise ResultsFileError(f"{where}: corrupt: HDF5 cannot read it ({_one_line(err)})") from err
         except BaseException:
             self._file.close()
             raise
@@ -1141,7 +1144,7 @@ class ResultsFile:
         total = _count_attr(f, "steps_total", where)
         if done > total:
             raise ResultsFileError(f"{where}: corrupt: steps_done = {done} is above steps_total = {total}")
-        present = [d for d in (*REQUIRED_DATASETS, HAND_DATASET) if d in f]
+        present = [d for d in (*REQUIRED_DATASETS, *_LAYOUT) if d in f]
         not_ds = [d for d in present if not isinstance(f[d], _h5_dataset())]
         if not_ds:
             raise ResultsFileError(f"{where}: corrupt: not a dataset: {', '.join(not_ds)}")
@@ -1158,6 +1161,18 @@ class ResultsFile:
         f, where = self._file, str(self.path)
         if f["solver/status"].dtype.kind not in "iu" or f["time"].dtype.kind != "f":
             raise ResultsFileError(f"{where}: corrupt: solver/status must be integers and time numbers")
+        t = np.asarray(f["time"][:done], dtype=np.float64)
+        bad_t = np.flatnonzero(~np.isfinite(t))
+        if bad_t.size:
+            raise ResultsFileError(f"{where}: corrupt: time of step {int(bad_t[0])} is {t[bad_t[0]]}")
+        if HAND_DATASET in f and f[HAND_DATASET].ndim == 1:
+            hands = set(np.asarray(f[HAND_DATASET].asstr()[()]).tolist())
+            stray = sorted(set(np.asarray(f["contact/hand"].asstr()[()]).tolist()) - hands)
+            if stray:
+                raise ResultsFileError(
+                    f"{where}: corrupt: contact/hand names {', '.join(map(repr, stray))}, not in {HAND_DATASET} "
+                    f"({', '.join(sorted(hands))})"
+                )
         status = np.asarray(f["solver/status"][:done])
         known = np.array([int(s) for s in Status], dtype=np.int64)
         bad = np.flatnonzero(~np.isin(status, known))
@@ -1312,8 +1327,9 @@ class ResultsFile:
         out = []
         for axis in range(ds.ndim):
             scales = ds.dims[axis]
-            if len(scales):
-                out.append(scales[len(scales) - 1].name.rpartition("/")[2])
+            scale_name = scales[len(scales) - 1].name if len(scales) else None
+            if scale_name:  # None: a scale that was deleted (a corrupt file): the layout's name below
+                out.append(scale_name.rpartition("/")[2])
             elif ds.attrs.get("CLASS") == b"DIMENSION_SCALE":
                 out.append(base)
             else:

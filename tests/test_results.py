@@ -716,3 +716,28 @@ def test_corrupt_dataset_types_and_shapes(run_file: Path, name: str, data, messa
         f[name] = data
     with pytest.raises(ResultsFileError, match=message):
         open_results(run_file)
+
+
+def test_corrupt_time_and_hands(run_file: Path) -> None:
+    with h5py.File(run_file, "a") as f:
+        f["time"][3] = np.nan
+    with pytest.raises(ResultsFileError, match=r"corrupt: time of step 3 is nan"):
+        open_results(run_file)
+    with h5py.File(run_file, "a") as f:
+        f["time"][3] = 0.03
+        names = f["hand/name"].asstr()[()]
+        del f["hand/name"]
+        f["hand/name"] = np.array(["x"] * len(names), dtype=h5py.string_dtype())
+    with pytest.raises(ResultsFileError, match=r"contact/hand names .* not in hand/name \(x\)"):
+        open_results(run_file)
+
+
+def test_a_deleted_dimension_scale_is_not_an_internal_error(run_file: Path) -> None:
+    with h5py.File(run_file, "a") as f:
+        del f["contact/contact"]
+        f["contact/contact"] = np.zeros(1)
+    try:
+        with open_results(run_file) as r:
+            assert r.dims("contact/mu")[0] == "contact"  # the layout's name
+    except ResultsFileError as err:
+        assert "corrupt" in str(err)
