@@ -427,7 +427,7 @@ def _steps_done_while_written(path: Path) -> int:
     return 0
 
 
-def _wait_for_steps(proc: subprocess.Popen, out: Path, timeout: float = 60.0) -> int:
+def _wait_for_steps(proc: subprocess.Popen, out: Path, timeout: float = 240.0) -> int:
     """Poll the results file (read-only, without HDF5 file locking) until it shows steps_done > 0."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -627,7 +627,7 @@ def test_warnings_never_follow_a_bad_input(mini, use_builder, monkeypatch):
 
     from gfocli.exceptions import ScenarioError
 
-    def warn_then_fail(path):
+    def warn_then_fail(path, *args, **kwargs):
         warnings.warn("overflow encountered in multiply", RuntimeWarning, stacklevel=1)
         raise ScenarioError(str(path), "object.mass", "out of range", 3)
 

@@ -74,6 +74,12 @@ def _no_offsets(fig: Any) -> None:
                 fmt.set_useOffset(False)
 
 
+def _save(fig: Any, path: Path) -> Path:
+    """Write one PNG figure (the sweep report's); the run report writes through :func:`make_figures`."""
+    fig.savefig(path, dpi=DPI, format="png")
+    return path
+
+
 def _every(T: int) -> slice:
     return slice(None, None, max(1, -(-T // MAX_POINTS)))
 
