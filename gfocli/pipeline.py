@@ -434,7 +434,7 @@ def run(
                 t1 = time.perf_counter()
                 writer.record_timing(partial.timing())
                 writer.close(complete=not interrupted)
-            except OSError as err:
+            except OSError as err:  # full disk at the last flush
                 raise _write_failed(writer, total, err) from err
         write += time.perf_counter() - t1
         done = writer.steps_flushed

@@ -894,10 +894,10 @@ class ResultsWriter:
         block = self._pending
         if block is None:
             return
-        self._reserve_space()  # OSError (no room) before HDF5 writes any of the block
         self._pending = None
         f = self._file
         deflated = block.future.result() if block.future is not None else []
+        self._reserve_space(block, deflated)
         for name, rows in block.rows.items():
             if block.stop > block.start:
                 self._datasets[name][block.start : block.stop] = rows
@@ -930,16 +930,20 @@ class ResultsWriter:
         for name, value in timing.items():
             self._file.attrs.modify(name, np.float64(value))
 
-    def _reserve_space(self) -> None:
-        """Reserve the disk space of the next flush before HDF5 writes any of it (OSError when there is
-        none: full disk, file-size limit). A write that fails inside HDF5 leaves a file it cannot read
-        back; a refused reservation leaves the file as it was at the last flush."""
-        a, z = self._flushed, self._count
-        need = 1 << 16  # metadata: chunk indexes, attributes, superblock
-        for ds in self._datasets.values():
-            rows = int(ds.chunks[0])
-            touched = (z - 1) // rows - a // rows + 1 if z > a else 0
-            need += touched * int(np.prod(ds.chunks)) * ds.dtype.itemsize + 4096
+    def _reserve_space(self, block: _Block, deflated: list[bytes]) -> None:
+        """Reserve the disk space of a block before HDF5 writes any of it (OSError when there is none:
+        full disk, file-size limit). A write that fails inside HDF5 leaves a file it cannot read back; a
+        refused reservation leaves the file as it was at the last flush. The block's size is known: its
+        uncompressed rows (whole chunks, bounded) and its deflated chunks, plus the metadata."""
+        # chunk indexes, attributes, superblock: at most 12 KiB a flush was measured (n = 10, every 50
+        # steps, problem stored); reserved with a margin of several times that
+        need = (1 << 15) + 1024 * len(self._datasets)
+        for name in block.rows:
+            ds = self._datasets[name]
+            C = int(ds.chunks[0])
+            touched = (block.stop - 1) // C - block.start // C + 1 if block.stop > block.start else 0
+            need += touched * int(np.prod(ds.chunks)) * ds.dtype.itemsize
+        need += sum(len(d) for d in deflated)
         _reserve(self.path, int(self._file.id.get_filesize()), need)
 
     def abandon(self) -> int:
@@ -947,9 +951,10 @@ class ResultsWriter:
         the last flush (``steps_done``), marked partial; returns their number."""
         if not self._closed:
             self._closed = True
+            self._pending = None
             try:
                 if self._executor is not None:
-                    self._executor.shutdown(wait=True)
+                    self._executor.shutdown(wait=True, cancel_futures=True)
                 self._file.close()
                 _trim(self.path)
             finally:
@@ -1118,6 +1123,9 @@ class ResultsFile:
                 raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({_one_line(err)})") from err
         try:
             self._check()
+        except (RuntimeError, OSError) as err:  # HDF5 itself cannot follow what the file points to
+            self._file.close()
+            raise ResultsFileError(f"{where}: corrupt: HDF5 cannot read it ({_one_line(err)})") from err
         except BaseException:
             self._file.close()
             raise
@@ -1136,7 +1144,7 @@ class ResultsFile:
         total = _count_attr(f, "steps_total", where)
         if done > total:
             raise ResultsFileError(f"{where}: corrupt: steps_done = {done} is above steps_total = {total}")
-        present = [d for d in (*REQUIRED_DATASETS, HAND_DATASET) if d in f]
+        present = [d for d in (*REQUIRED_DATASETS, *_LAYOUT) if d in f]
         not_ds = [d for d in present if not isinstance(f[d], _h5_dataset())]
         if not_ds:
             raise ResultsFileError(f"{where}: corrupt: not a dataset: {', '.join(not_ds)}")
@@ -1153,6 +1161,18 @@ class ResultsFile:
         f, where = self._file, str(self.path)
         if f["solver/status"].dtype.kind not in "iu" or f["time"].dtype.kind != "f":
             raise ResultsFileError(f"{where}: corrupt: solver/status must be integers and time numbers")
+        t = np.asarray(f["time"][:done], dtype=np.float64)
+        bad_t = np.flatnonzero(~np.isfinite(t))
+        if bad_t.size:
+            raise ResultsFileError(f"{where}: corrupt: time of step {int(bad_t[0])} is {t[bad_t[0]]}")
+        if HAND_DATASET in f and f[HAND_DATASET].ndim == 1:
+            hands = set(np.asarray(f[HAND_DATASET].asstr()[()]).tolist())
+            stray = sorted(set(np.asarray(f["contact/hand"].asstr()[()]).tolist()) - hands)
+            if stray:
+                raise ResultsFileError(
+                    f"{where}: corrupt: contact/hand names {', '.join(map(repr, stray))}, not in {HAND_DATASET} "
+                    f"({', '.join(sorted(hands))})"
+                )
         status = np.asarray(f["solver/status"][:done])
         known = np.array([int(s) for s in Status], dtype=np.int64)
         bad = np.flatnonzero(~np.isin(status, known))
@@ -1307,8 +1327,9 @@ class ResultsFile:
         out = []
         for axis in range(ds.ndim):
             scales = ds.dims[axis]
-            if len(scales):
-                out.append(scales[len(scales) - 1].name.rpartition("/")[2])
+            scale_name = scales[len(scales) - 1].name if len(scales) else None
+            if scale_name:  # None: a scale that was deleted (a corrupt file): the layout's name below
+                out.append(scale_name.rpartition("/")[2])
             elif ds.attrs.get("CLASS") == b"DIMENSION_SCALE":
                 out.append(base)
             else:
