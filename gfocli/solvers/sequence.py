@@ -95,8 +95,8 @@ class SequenceSolver:
             previous = (self._previous, self._history[-1])
         result = solve(problem, s, self.candidates(), previous, self.workspace)
         resolves = 0
-        limited = np.concatenate([np.isfinite(problem.tau_L), np.isfinite(problem.tau_H)]) if selecting else None
         while selecting and s.resolve_violations and result.feasible:
+            limited = np.concatenate([np.isfinite(problem.tau_L), np.isfinite(problem.tau_H)])
             violated = limited & ~problem.active & ~(result.tau_R > 0)
             if not np.any(violated):
                 break

@@ -206,7 +206,7 @@ def _run(
         if used != -3:
             break
         ws.refresh_pinv(problem.G)
-        G0, G_pinv = ws.pinv_G, ws.pinv
+        G0, G_pinv = ws.pinv_of(problem.G)
     if used < 0:
         return None
     if code == kernels.NUMERICAL or not math.isfinite(phi):

@@ -173,9 +173,12 @@ class _HandSequence(SequenceSolver):
 
     seed: Array | None = None
 
-    def candidates(self) -> list[Array]:
+    def candidates(self) -> Array:
         own = super().candidates()
-        return [*own, self.seed] if self.seed is not None else own
+        if self.seed is None:
+            return own
+        seed = np.asarray(self.seed, dtype=float)[None, :]
+        return np.concatenate([own, seed]) if own.size else seed
 
     def solve_from(self, problem: GraspProblem, seed: Array | None) -> SolveResult:
         self.seed = seed

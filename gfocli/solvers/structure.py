@@ -131,8 +131,9 @@ class Structure:
         order = {r: k for k, r in enumerate(dict.fromkeys(roots.tolist()))}
         ct_cluster = np.array([order[r] for r in roots.tolist()], dtype=np.int64)
         nc = len(order)
-        members = [np.flatnonzero(ct_cluster == C) for C in range(nc)]
-        rows, cons = [], []
+        cluster_members = [np.flatnonzero(ct_cluster == C) for C in range(nc)]
+        rows: list[IntArray] = []
+        cons: list[IntArray] = []
         ct_local = np.full((n, 4), -1, dtype=np.int64)
         con_cluster = np.full(active.size, -1, dtype=np.int64)
         for k, cts in enumerate(con_contacts):
@@ -140,8 +141,8 @@ class Structure:
                 con_cluster[k] = ct_cluster[cts[0]]
         for C in range(nc):
             local = 0
-            r_C = []
-            for i in members[C]:
+            r_C: list[int] = []
+            for i in cluster_members[C]:
                 o = int(cs.offsets[i])
                 for s in range(4):
                     if pidx[i, s] >= 0:
