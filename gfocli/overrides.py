@@ -154,7 +154,7 @@ def _bracket(key: str, i: int, where: str) -> tuple[int, tuple[str, Any]]:
 
 # -- applying ----------------------------------------------------------------------------------------------
 def _plain(node: Any) -> Any:
-    """The tree as plain dicts and lists (what yaml.safe_dump can write)."""
+    """The tree as plain dicts and lists (what yaml.safe_dump can write); the sweep files use it too."""
     if isinstance(node, dict):
         return {k: _plain(v) for k, v in node.items()}
     if isinstance(node, list):

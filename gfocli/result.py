@@ -69,6 +69,32 @@ class SolveResult:
     message: str = ""
     info: dict = field(default_factory=dict)
 
+    @classmethod
+    def no_solution(
+        cls,
+        status: Status,
+        nm: int,
+        N: int,
+        *,
+        n_active: int,
+        solver: str,
+        message: str,
+        solve_time: float,
+        lambda_min: float = float("nan"),
+        limiting: Limiting | None = None,
+        iterations_initial: int = 0,
+        iterations: int = 0,
+        info: dict | None = None,
+    ) -> SolveResult:
+        """A step without forces (infeasible, numerical error): NaN wrenches, torques and residuals, never
+        made-up ones; ``lambda_min`` and ``limiting`` say how far from feasible and what binds."""
+        return cls(
+            status=status, c=np.full(nm, np.nan), tau=np.full(N, np.nan), tau_R=np.full(2 * N, np.nan),
+            objective=float("nan"), kkt_residual=float("nan"), lambda_min=lambda_min,
+            iterations_initial=iterations_initial, iterations=iterations, solve_time=solve_time,
+            n_active=n_active, solver=solver, limiting=limiting or Limiting(), message=message, info=info or {},
+        )
+
     @property
     def ok(self) -> bool:
         return self.status == Status.OPTIMAL

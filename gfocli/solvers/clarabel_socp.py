@@ -223,20 +223,8 @@ def _failed(
     iterations: int = 0,
     info: dict | None = None,
 ) -> SolveResult:
-    return SolveResult(
-        status=status,
-        c=np.full(problem.nm, np.nan),
-        tau=np.full(problem.N, np.nan),
-        tau_R=np.full(2 * problem.N, np.nan),
-        objective=math.nan,
-        kkt_residual=math.nan,
-        lambda_min=lambda_min,
-        iterations_initial=0,
-        iterations=iterations,
-        solve_time=time.perf_counter() - t0,
-        n_active=problem.n_active,
-        solver=LABEL,
-        limiting=limiting or Limiting(),
-        message=message,
-        info=info or {},
+    return SolveResult.no_solution(
+        status, problem.nm, problem.N, n_active=problem.n_active, solver=LABEL, message=message,
+        solve_time=time.perf_counter() - t0, lambda_min=lambda_min, limiting=limiting, iterations=iterations,
+        info=info,
     )

@@ -243,21 +243,8 @@ def _failed(
     iterations_initial: int = 0,
     info: dict | None = None,
 ) -> SolveResult:
-    nan_c = np.full(problem.nm, np.nan)
-    return SolveResult(
-        status=status,
-        c=nan_c,
-        tau=np.full(problem.N, np.nan),
-        tau_R=np.full(2 * problem.N, np.nan),
-        objective=math.nan,
-        kkt_residual=math.nan,
-        lambda_min=lambda_min,
-        iterations_initial=iterations_initial,
-        iterations=0,
-        solve_time=time.perf_counter() - t0,
-        n_active=problem.n_active,
-        solver=label,
-        limiting=limiting or Limiting(),
-        message=message,
-        info=info or {},
+    return SolveResult.no_solution(
+        status, problem.nm, problem.N, n_active=problem.n_active, solver=label, message=message,
+        solve_time=time.perf_counter() - t0, lambda_min=lambda_min, limiting=limiting,
+        iterations_initial=iterations_initial, info=info,
     )

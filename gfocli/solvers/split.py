@@ -466,22 +466,11 @@ class SplitSolver:
                 message = (f"single-hand split: {which} {what} no solution for its load share "
                            f"{tuple(round(s, 3) for s in shares)} ({message})")
             lam = [r.lambda_min for _, r in bad if math.isfinite(r.lambda_min)]
-            return SolveResult(
-                status=status,
-                c=np.full(problem.nm, np.nan),
-                tau=np.full(problem.N, np.nan),
-                tau_R=np.full(2 * problem.N, np.nan),
-                objective=math.nan,
-                kkt_residual=math.nan,
-                lambda_min=min(lam) if lam else math.nan,
-                iterations_initial=iters_init,
-                iterations=iters,
-                solve_time=time.perf_counter() - t0,
-                n_active=n_active,
-                solver=self.label,
+            return SolveResult.no_solution(
+                status, problem.nm, problem.N, n_active=n_active, solver=self.label, message=message,
+                solve_time=time.perf_counter() - t0, lambda_min=min(lam) if lam else math.nan,
                 limiting=_merge_limiting(problem.N, [(lay, r.limiting) for lay, r in bad]),
-                message=message,
-                info=info,
+                iterations_initial=iters_init, iterations=iters, info=info,
             )
         c = np.empty(problem.nm)
         for lay, r in zip(layouts, results, strict=True):

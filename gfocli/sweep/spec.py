@@ -25,7 +25,7 @@ from typing import Any
 import yaml
 
 from ..exceptions import ScenarioError
-from ..overrides import Override, format_value, parse_key
+from ..overrides import Override, _plain, format_value, parse_key
 
 #: longest readable variant name [characters]; longer names fall back to an index
 MAX_NAME = 100
@@ -175,14 +175,6 @@ def load_sweep(path: str | Path) -> SweepSpec:
         own = [Override(k, v, f"{p.name}: variant {name}: {k}={format_value(v)}") for k, v in values.items()]
         variants.append(Variant(i, name, values, tuple(common) + tuple(own)))
     return SweepSpec(p, scenario, tuple(common), tuple(keys), tuple(variants))
-
-
-def _plain(node: Any) -> Any:
-    if isinstance(node, dict):
-        return {k: _plain(v) for k, v in node.items()}
-    if isinstance(node, list):
-        return [_plain(v) for v in node]
-    return node
 
 
 def _check_key(at: Any, key: str) -> None:
