@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
-from functools import lru_cache
+from collections.abc import Callable, Sequence
+from functools import wraps
+from typing import TypeVar
 
 import numpy as np
 
@@ -23,8 +24,28 @@ from .self_evaluation import self_evaluate
 from .settings import ROUNDING_TOL, SolverSettings
 from .structure import Structure, Workspace
 
+T = TypeVar("T")
 
-@lru_cache(maxsize=64)
+def _per_settings(fn: Callable[[SolverSettings], T]) -> Callable[[SolverSettings], T]:
+    """Cache ``fn(settings)`` by the settings object itself: an ``lru_cache`` would hash the sixteen fields
+    of the frozen dataclass at every call, a cost a warm step of a few tens of microseconds notices."""
+    cache: dict[int, tuple[SolverSettings, T]] = {}
+
+    @wraps(fn)
+    def cached(settings: SolverSettings) -> T:
+        hit = cache.get(id(settings))
+        if hit is not None and hit[0] is settings:
+            return hit[1]
+        if len(cache) >= 64:
+            cache.clear()
+        value = fn(settings)
+        cache[id(settings)] = (settings, value)
+        return value
+
+    return cached
+
+
+@_per_settings
 def solver_label(settings: SolverSettings) -> str:
     """Short name of the configured optimiser, e.g. ``gradient-flow/dikin`` or ``newton``."""
     return f"gradient-flow/{settings.step_rule}" if settings.method == "gradient-flow" else settings.method
@@ -167,7 +188,7 @@ def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
     return np.stack(rows) if rows else np.zeros((0, nm))
 
 
-@lru_cache(maxsize=64)
+@_per_settings
 def _kernel_options(settings: SolverSettings) -> Array:
     """The settings :func:`kernels.solve_packed` reads, as one (read-only) float array."""
     opts = np.array([
