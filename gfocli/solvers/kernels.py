@@ -335,10 +335,12 @@ def psd_solve6(S, y):
 
 
 @njit(cache=True)
-def schur_step(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc):
+def schur_step(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc, S_out):
     """Solve ``H dc + G^T delta = -rhs``, ``G dc = r_p`` with the factored cluster blocks of H.
 
-    ``X`` (nm, 7) is workspace: per cluster ``H_C^-1 [G_C^T | rhs_C]``. Returns delta (6,).
+    ``X`` (nm, 7) is workspace: per cluster ``H_C^-1 [G_C^T | rhs_C]``; ``S_out`` (6, 6) receives the
+    Schur complement ``S = G H^-1 G^T``. Both serve :func:`schur_resolve` for another right-hand side.
+    Returns delta (6,).
     """
     S = np.zeros((6, 6))
     y = np.zeros(6)
@@ -360,10 +362,39 @@ def schur_step(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc):
                 for q in range(6):
                     S[r, q] += gra * X[lo + a, q]
                 y[r] += gra * X[lo + a, 6]
+    for r in range(6):
+        for q in range(6):
+            S_out[r, q] = 0.5 * (S[r, q] + S[q, r])
+    return _schur_finish(y, r_p, S_out, cl_ptr, cl_rows, X, dc)
+
+
+@njit(cache=True)
+def schur_resolve(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, S, dc):
+    """:func:`schur_step` for a new right-hand side with the same factorisation: ``X[:, :6] = H^-1 G^T``
+    and ``S`` are those of the last :func:`schur_step`; only ``H^-1 rhs`` is solved."""
+    y = np.zeros(6)
+    col = np.empty(max(64, c_max(cl_ptr)))
+    for C in range(cl_ptr.size - 1):
+        lo, hi = cl_ptr[C], cl_ptr[C + 1]
+        m = hi - lo
+        for a in range(m):
+            col[a] = rhs[cl_rows[lo + a]]
+        cho_solve(hbuf, hb_ptr[C], m, col)
+        for a in range(m):
+            row = cl_rows[lo + a]
+            X[lo + a, 6] = col[a]
+            for r in range(6):
+                y[r] += G[r, row] * col[a]
+    return _schur_finish(y, r_p, S, cl_ptr, cl_rows, X, dc)
+
+
+@njit(cache=True)
+def _schur_finish(y, r_p, S, cl_ptr, cl_rows, X, dc):
+    """``delta = S^+ (-y - r_p)``, ``dc = -(X_rhs + X_G delta)``."""
     b = np.empty(6)
     for r in range(6):
         b[r] = -y[r] - r_p[r]
-    delta = psd_solve6(0.5 * (S + S.T), b)
+    delta = psd_solve6(S, b)
     for C in range(cl_ptr.size - 1):
         lo, hi = cl_ptr[C], cl_ptr[C + 1]
         for a in range(hi - lo):
@@ -570,6 +601,7 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
     g = np.empty(nm)
     dc = np.empty(nm)
     X = np.empty((nm, 7))
+    S_last = np.empty((6, 6))
     # steps stay on G dc = 0: the start is on the balance (moved there by G^+, which also leaves alone
     # any part of h_e outside the range of a rank-deficient G)
     r_p = np.zeros(6)
@@ -595,7 +627,7 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
             # first the decrement in the metric of the last factorisation, a KKT residual that reuses it:
             # it equals the Newton decrement up to the relative change of H over the step just taken,
             # and a step that has converged then costs no factorisation
-            delta = schur_step(G, g, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc)
+            delta = schur_resolve(G, g, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, S_last, dc)
             lam2 = 0.0
             for j in range(nm):
                 lam2 -= g[j] * dc[j]
@@ -608,7 +640,7 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
                      kb_ptr, hb_ptr, hbuf)
             if not factor_all(cl_ptr, hb_ptr, hbuf):
                 return NUMERICAL, it, phi, np.inf
-            delta = schur_step(G, g, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc)
+            delta = schur_step(G, g, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc, S_last)
             lam2 = 0.0
             for j in range(nm):
                 lam2 -= g[j] * dc[j]
@@ -987,7 +1019,7 @@ def pmetric_kkt(p, t, g, phi, G, pscale, ct_cluster, ct_local, kblk, cl_ptr, cl_
     zero = np.zeros(6)
     w = np.empty(nm)
     tmp = np.empty(nm)
-    delta = schur_step(G, g, zero, cl_ptr, cl_rows, hb_ptr, hbuf, X, tmp)  # delta = -nu
+    delta = schur_step(G, g, zero, cl_ptr, cl_rows, hb_ptr, hbuf, X, tmp, np.empty((6, 6)))  # delta = -nu
     for j in range(nm):
         acc = g[j]
         for r in range(6):
