@@ -472,7 +472,10 @@ def test_signal_leaves_readable_partial_file(mini, tmp_path, sig):
     # the completed steps are those of a full run of as many steps
     full = tmp_path / "full.h5"
     scenario = pipeline.load_scenario(mini)
-    pipeline.run(scenario, SolverSettings(), pipeline.RunOptions(full, steps=done), builder=PinchBuilder(steps=100_000))
+    # with the CLI's settings (the scenario's solver block), not the defaults: two methods agree only to
+    # their tolerances, and the flow's (1e-8) is wider than this comparison
+    settings = pipeline.solver_settings(scenario)
+    pipeline.run(scenario, settings, pipeline.RunOptions(full, steps=done), builder=PinchBuilder(steps=100_000))
     np.testing.assert_allclose(c, read(full, "contact/wrench"), rtol=0, atol=1e-9)
 
 
