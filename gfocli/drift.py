@@ -30,12 +30,18 @@ NORMAL_TOLERANCE = float(np.deg2rad(5.0))
 
 def contact_geometry(problem: GraspProblem) -> tuple[Array, Array]:
     """Contact points (n, 3) [m] and inward normals (n, 3) in the object frame, read back from G."""
-    cs = problem.contacts
-    cols = cs.offsets[:-1, None] + np.arange(3)[None, :]  # (n, 3)
-    R = problem.G[:3][:, cols].transpose(1, 0, 2)  # (n, 3, 3): R_i
-    S = problem.G[3:][:, cols].transpose(1, 0, 2) @ np.swapaxes(R, 1, 2)  # S(p_i)
-    points = np.stack([S[:, 2, 1], S[:, 0, 2], S[:, 1, 0]], axis=1)
-    return points, R[:, :, 2].copy()
+    points, normals = contact_geometry_block(problem.G[None], problem.contacts.offsets)
+    return points[0], normals[0]
+
+
+def contact_geometry_block(G: Array, offsets: NDArray[np.int64]) -> tuple[Array, Array]:
+    """:func:`contact_geometry` of a block of steps: G (B, 6, nm), the contacts' column ``offsets``
+    (n + 1,); contact points (B, n, 3) [m] and inward normals (B, n, 3)."""
+    cols = offsets[:-1, None] + np.arange(3)[None, :]  # (n, 3)
+    R = G[:, :3][:, :, cols].transpose(0, 2, 1, 3)  # (B, n, 3, 3): R_i
+    S = G[:, 3:][:, :, cols].transpose(0, 2, 1, 3) @ np.swapaxes(R, 2, 3)  # S(p_i)
+    points = np.stack([S[..., 2, 1], S[..., 0, 2], S[..., 1, 0]], axis=-1)
+    return points, R[..., 2].copy()
 
 
 @dataclass
@@ -54,18 +60,27 @@ class DriftTracker:
 
     def update(self, t: float, problem: GraspProblem) -> Array:
         """(n, 2): position drift [m] and normal drift [rad] of each contact at this step."""
-        points, normals = contact_geometry(problem)
+        return self.update_block(np.array([t]), problem.G[None], problem.contacts.offsets)[0]
+
+    def update_block(self, times: Array, G: Array, offsets: NDArray[np.int64]) -> Array:
+        """:meth:`update` for a block of consecutive steps at ``times`` (B,) with grasp maps G (B, 6, nm):
+        (B, n, 2)."""
+        points, normals = contact_geometry_block(G, offsets)
         if self._points0 is None or self._normals0 is None:
-            self._points0, self._normals0 = points, normals
-        d = np.linalg.norm(points - self._points0, axis=1)
-        cos = np.clip(np.einsum("ij,ij->i", normals, self._normals0), -1.0, 1.0)
+            self._points0, self._normals0 = points[0], normals[0]
+        d = np.linalg.norm(points - self._points0, axis=2)
+        cos = np.clip((normals * self._normals0).sum(axis=2), -1.0, 1.0)
         a = np.arccos(cos)
-        out = np.stack([d, a], axis=1)
+        out = np.stack([d, a], axis=2)
         if self.first is None:
             over = (d > self.position_tolerance) | (a > self.normal_tolerance)
-            if over.any():
-                i = int(np.argmax(np.where(over, d / self.position_tolerance + a / self.normal_tolerance, -1)))
-                self.first = (self.names[i] if i < len(self.names) else str(i), float(d[i]), float(a[i]), t)
+            steps = np.flatnonzero(over.any(axis=1))
+            if steps.size:
+                b = int(steps[0])
+                score = np.where(over[b], d[b] / self.position_tolerance + a[b] / self.normal_tolerance, -1)
+                i = int(np.argmax(score))
+                name = self.names[i] if i < len(self.names) else str(i)
+                self.first = (name, float(d[b, i]), float(a[b, i]), float(times[b]))
         return out
 
     def warning(self) -> str | None:

@@ -77,12 +77,13 @@ def hands_by_name(
 
 
 def joint_hands_from_rows(J: Array, hand_rows: Array, by_name: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """``hand_rows`` (M, nm) is 1 on the rows of c of each hand's contacts; ``by_name`` (M, N) the
+    """Joint-to-hand masks (M, N) of J (nm, N), or (B, M, N) of a block of steps' J (B, nm, N):
+    ``hand_rows`` (M, nm) is 1 on the rows of c of each hand's contacts; ``by_name`` (M, N) the
     fallback for joints that move no contact."""
-    out = (hand_rows @ np.abs(J)) > 0
-    free = ~out.any(axis=0)
+    out: NDArray[np.bool_] = np.asarray((hand_rows @ np.abs(J)) > 0)
+    free: NDArray[np.bool_] = ~out.any(axis=-2)
     if free.any():
-        out[:, free] = by_name[:, free]
+        out = np.where(free[..., None, :], by_name, out)
     return out
 
 
@@ -112,16 +113,18 @@ def load_sharing(residual: Array, hands: NDArray[np.bool_]) -> Array:
 
     Args:
         residual: residual torques ``[tau - tau_L; tau_H - tau]`` (2N,) [N m], infinite where a joint is
-            unlimited.
-        hands: joint-to-hand masks (M, N).
+            unlimited; or (B, 2N) for a block of steps.
+        hands: joint-to-hand masks (M, N), or (B, M, N).
 
     ``delta_h`` is the minimum residual torque over the limited joints of hand h; every coefficient is NaN
-    when a hand has no limited joint or the residuals are NaN (infeasible step).
+    when a hand has no limited joint or the residuals are NaN (infeasible step). Returns (M,) or (B, M).
     """
-    M, N = hands.shape
-    per_joint = np.minimum(residual[:N], residual[N:])
-    delta = np.where(hands, per_joint, np.inf).min(axis=1) if N else np.full(M, np.inf)
-    total = float(delta.sum())  # NaN residuals propagate
-    if not np.isfinite(total) or total == 0:
-        return np.full(M, np.nan)
-    return delta / total
+    N = hands.shape[-1]
+    per_joint = np.minimum(residual[..., :N], residual[..., N:])
+    delta = np.where(hands, per_joint[..., None, :], np.inf).min(axis=-1, initial=np.inf)
+    total = delta.sum(axis=-1)  # NaN residuals propagate
+    bad = ~np.isfinite(total) | (total == 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = delta / total[..., None]
+    out[bad] = np.nan
+    return out

@@ -383,6 +383,7 @@ def run(
                     inputs=scenario_inputs(scenario),
                     robot_joint_names=geometry_joints,
                     scenario_path=getattr(scenario, "path", None),
+                    drift_tracker=drifts,
                 )
             write += time.perf_counter() - t0
             if on_start is not None:
@@ -398,11 +399,9 @@ def run(
                 t2 = time.perf_counter()
                 build += t1 - t0
                 solve_t += t2 - t1
-                drift = drifts.update(float(times[k]), problem)
                 with interrupts.deferred():  # a step is written whole, and a flush is never cut short
-                    extra: dict[str, Any] = {"drift": drift} if geo is None else {"drift": drift, "geometry": geo}
-                    try:
-                        writer.write_step(k, float(times[k]), problem, result, **extra)
+                    try:  # the contacts' drift: by the writer's drift tracker, a block at a time
+                        writer.write_step(k, float(times[k]), problem, result, geometry=geo)
                     except OSError as err:  # full disk, file size limit, I/O error
                         raise _write_failed(writer, total, err) from err
                     statuses.append(Status(result.status))

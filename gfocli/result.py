@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import IntEnum
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +43,10 @@ class Limiting:
             j, side = (k, "lower") if k < N else (k - N, "upper")
             parts.append(f"joint {joint_names[j] if joint_names else j} ({side} limit)")
         return ", ".join(parts) if parts else "nothing"
+
+
+#: the ``limiting`` of a step that nothing limits (shared: it is immutable)
+NOT_LIMITED = Limiting()
 
 
 @dataclass(frozen=True)
@@ -99,6 +104,7 @@ class SolveResult:
     def ok(self) -> bool:
         return self.status == Status.OPTIMAL
 
-    @property
+    @cached_property
     def feasible(self) -> bool:
-        return self.status != Status.INFEASIBLE and bool(np.all(np.isfinite(self.c)))
+        """Not infeasible, with finite wrenches (cached: the result is immutable)."""
+        return self.status != Status.INFEASIBLE and bool(np.isfinite(self.c).all())

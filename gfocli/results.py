@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from . import __version__
 from .contacts import ContactSet
+from .drift import DriftTracker
 from .exceptions import GfoError, ResultsFileError
 from .geometry import StepGeometry
 from .hands import (
@@ -162,6 +163,9 @@ class _Spec:
     units: str
     compress: bool = False
     description: str = ""
+    #: with HDF5's shuffle filter before deflate (only when ``compress``): better for smooth values; worse
+    #: and slower for mostly-zero or matrix-valued rows (J deflates 11x unshuffled, 8.6x shuffled)
+    shuffle: bool = True
     #: names of the axes after time (default: :data:`DIMENSIONS`, else generic names)
     dims: tuple[str, ...] = ()
     #: for a dataset that mixes units along one axis: (that axis's dimension, the unit of each entry);
@@ -398,6 +402,8 @@ class ResultsWriter:
             :meth:`write_step` needs its ``geometry``.
         scenario_path: the scenario file, stored as the root attribute ``scenario_path`` (absolute), so
             that a reader can resolve the scenario's relative paths (``gfo view`` loads the robot).
+        drift_tracker: computes ``contact/drift`` of the steps written without ``drift=``, a block at a
+            time (:meth:`DriftTracker.update_block`); without it such steps get NaN.
 
     Use it as a context manager: leaving the block normally closes the file as complete (when every step
     was written); leaving it by an exception (KeyboardInterrupt from SIGINT, or SIGTERM, which the block
@@ -421,6 +427,7 @@ class ResultsWriter:
         inputs: Iterable[str | Path] = (),
         robot_joint_names: tuple[str, ...] | list[str] | None = None,
         scenario_path: str | Path | None = None,
+        drift_tracker: DriftTracker | None = None,
     ):
         import h5py
 
@@ -470,6 +477,8 @@ class ResultsWriter:
         }
         # only the real entries of each contact are ever written: the padding of PCWF contacts stays 0
         self._buf["contact/wrench"][:] = 0.0
+        self._steps: list[tuple[float, GraspProblem, SolveResult, StepGeometry | None, Array | None]] = []
+        self._drift_tracker = drift_tracker
         self._count = 0  # steps received
         self._submitted = 0  # steps handed to a flush block (the buffer holds steps _submitted.._count-1)
         self._flushed = 0  # steps on disk
@@ -554,7 +563,7 @@ class ResultsWriter:
             ds = f.create_dataset(
                 name, shape=(self.steps_total, *s.row), maxshape=(None, *s.row), dtype=s.dtype,
                 chunks=(chunk_rows, *s.row), fillvalue=s.fill,
-                **({"compression": "gzip", "compression_opts": _GZIP_LEVEL, "shuffle": True}
+                **({"compression": "gzip", "compression_opts": _GZIP_LEVEL, "shuffle": s.shuffle}
                    if s.compress else {}),
             )
             ds.attrs["units"] = s.units
@@ -602,16 +611,16 @@ class ResultsWriter:
         if self.store_problem:
             specs |= {
                 "problem/grasp_matrix": _Spec(
-                    (6, nm), f8, "-", True, "grasp map G, eq. (1)",
+                    (6, nm), f8, "-", True, "grasp map G, eq. (1)", shuffle=False,
                     units_by=("wrench_axis", ("-", "-", "-", "m", "m", "m")),
                 ),
                 "problem/jacobian": _Spec(
-                    (nm, N), f8, "m", True, "hand Jacobian J, eq. (4) (per rad)",
+                    (nm, N), f8, "m", True, "hand Jacobian J, eq. (4) (per rad)", shuffle=False,
                     units_by=("wrench_entry", tuple(
                         "m" if j < 3 else "-" for mi in self.contacts.m for j in range(int(mi))
                     )),
                 ),
-                "problem/tau_external": _Spec((N,), f8, "N m", True, "tau_e = M qdd + C qd + g, eq. (4)"),
+                "problem/tau_external": _Spec((N,), f8, "N m", False, "tau_e = M qdd + C qd + g, eq. (4)"),
                 "problem/wrench": _Spec(
                     (6,), f8, "N", True, "h_e, the wrench G c must equal, eq. (1)",
                     units_by=("wrench_axis", ("N", "N", "N", "N m", "N m", "N m")),
@@ -620,16 +629,17 @@ class ResultsWriter:
         if self.robot_joint_names is not None:
             nq = len(self.robot_joint_names)
             specs |= {
-                "robot/q": _Spec((nq,), f8, "rad", True, "independent joint positions (m for a prismatic joint)"),
+                "robot/q": _Spec((nq,), f8, "rad", False, "independent joint positions (m for a prismatic joint)"),
                 "contact/position_world": _Spec((n, 3), f8, "m", True, "contact points, world frame"),
                 "contact/frame_world": _Spec(
-                    (n, 3, 3), f8, "-", True, "contact frames [x y z] (z: inward normal), world frame"
+                    (n, 3, 3), f8, "-", True, "contact frames [x y z] (z: inward normal), world frame",
+                    shuffle=False,
                 ),
                 "contact/force_world": _Spec(
-                    (n, 3), f8, "N", True, "force part of the contact wrench, world frame (NaN: infeasible)"
+                    (n, 3), f8, "N", False, "force part of the contact wrench, world frame (NaN: infeasible)"
                 ),
                 "object/position": _Spec((3,), f8, "m", True, "object frame origin, world frame"),
-                "object/rotation": _Spec((3, 3), f8, "-", True, "object frame orientation, world frame"),
+                "object/rotation": _Spec((3, 3), f8, "-", True, "object frame orientation, world frame", shuffle=False),
             }
         specs |= {
             "problem/active": _Spec(
@@ -774,59 +784,27 @@ class ResultsWriter:
     ) -> None:
         """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s], with its world ``geometry``
         when the file stores it (``robot_joint_names`` given); ``drift``: the contacts' drift on the
-        object (n, 2) [m, rad] (:mod:`gfocli.drift`), NaN when not given."""
+        object (n, 2) [m, rad] (:mod:`gfocli.drift`); when not given, the ``drift_tracker``'s (computed
+        from G), else NaN.
+
+        The step is kept as it is (its arrays are not copied: they must not change afterwards) and put
+        into the buffers with the other steps of its block when the block is handed over, all at once:
+        a step costs the interpreter a few attribute reads, not two dozen small copies.
+        """
         if self._closed:
             raise ValueError(f"{self.path}: results file is closed")
         if k != self._count:
             raise ValueError(f"steps must be written in order: expected step {self._count}, got {k}")
         if k >= self.steps_total:
             raise ValueError(f"step {k} is beyond steps_total = {self.steps_total}")
-        b = self._buf
-        i = k - self._submitted
-        infeasible = result.status == Status.INFEASIBLE
-        b["time"][i] = time
-        b["contact/drift"][i] = np.nan if drift is None else drift
-        b["contact/wrench"][i].reshape(-1)[self._wrench_index] = np.nan if infeasible else result.c
-        b["joint/tau_lower"][i] = problem.tau_L
-        b["joint/tau_upper"][i] = problem.tau_H
-        residual = b["joint/residual"][i]
-        if infeasible:
-            b["joint/torque"][i] = np.nan
-            residual[:] = np.nan
-        else:
-            b["joint/torque"][i] = result.tau
-            residual[:] = result.tau_R
-        J = problem.J
-        if self.store_problem:
-            b["problem/grasp_matrix"][i] = problem.G
-            b["problem/jacobian"][i] = J
-            b["problem/tau_external"][i] = problem.tau_e
-            b["problem/wrench"][i] = problem.h_e
-        if self.robot_joint_names is not None:
-            if geometry is None:
-                raise ValueError(f"{self.path}: step {k}: this file stores the geometry; pass geometry=")
-            b["robot/q"][i] = geometry.q
-            b["contact/position_world"][i] = geometry.contact_position
-            b["contact/frame_world"][i] = geometry.contact_frame
-            b["contact/force_world"][i] = geometry.force_world(b["contact/wrench"][i])
-            b["object/position"][i] = geometry.object_position
-            b["object/rotation"][i] = geometry.object_rotation
-        b["problem/active"][i] = problem.active
-        b["solver/status"][i] = int(result.status)
-        b["solver/objective"][i] = result.objective
-        b["solver/iterations"][i] = result.iterations
-        b["solver/iterations_initial"][i] = result.iterations_initial
-        b["solver/solve_time"][i] = result.solve_time
-        b["solver/kkt_residual"][i] = result.kkt_residual
-        b["solver/active_constraints"][i] = result.n_active
-        b["solver/lambda_min"][i] = result.lambda_min
-        hands = joint_hands_from_rows(J, self._hand_rows, self._by_name)
-        self._joint_hands |= hands
-        b["load_sharing"][i] = load_sharing(residual, hands)
+        if self.robot_joint_names is not None and geometry is None:
+            raise ValueError(f"{self.path}: step {k}: this file stores the geometry; pass geometry=")
+        self._steps.append((time, problem, result, geometry, drift))
+        weights = problem.weights
         if self._weights is None:
-            self._store_weights(problem.weights)
-        elif self._weights_constant and problem.weights is not self._weights:
-            self._weights_constant = _same_weights(problem.weights, self._weights)
+            self._store_weights(weights)
+        elif self._weights_constant and weights is not self._weights:
+            self._weights_constant = _same_weights(weights, self._weights)
         self._count += 1
         now = _time.monotonic()
         if self._count - self._submitted >= self._block_steps or now - self._last_flush >= self._block_seconds:
@@ -834,6 +812,65 @@ class ResultsWriter:
             self._submit()
         elif self._pending is not None and now - self._pending.submitted >= self._block_seconds:
             self._write_pending()
+
+    def _fill(self) -> None:
+        """Put the steps received since the last block into the buffers, vectorised over the steps."""
+        steps, self._steps = self._steps, []
+        B = len(steps)
+        if not B:
+            return
+        b = self._buf
+        times, problems, results, geometries, drifts = zip(*steps, strict=True)
+        infeasible = np.fromiter((r.status == Status.INFEASIBLE for r in results), dtype=bool, count=B)
+        b["time"][:B] = times
+        if all(d is not None for d in drifts):
+            b["contact/drift"][:B] = np.stack(drifts)
+        elif self._drift_tracker is not None and all(d is None for d in drifts):
+            G = np.stack([p.G for p in problems])
+            b["contact/drift"][:B] = self._drift_tracker.update_block(
+                np.asarray(times, dtype=float), G, self.contacts.offsets
+            )
+        else:
+            for i, d in enumerate(drifts):
+                b["contact/drift"][i] = np.nan if d is None else d
+        c = np.stack([r.c for r in results])
+        tau = np.stack([r.tau for r in results])
+        tau_R = np.stack([r.tau_R for r in results])
+        if infeasible.any():
+            c[infeasible] = np.nan
+            tau[infeasible] = np.nan
+            tau_R[infeasible] = np.nan
+        b["contact/wrench"][:B].reshape(B, -1)[:, self._wrench_index] = c
+        b["joint/torque"][:B] = tau
+        b["joint/residual"][:B] = tau_R
+        b["joint/tau_lower"][:B] = np.stack([p.tau_L for p in problems])
+        b["joint/tau_upper"][:B] = np.stack([p.tau_H for p in problems])
+        J = np.stack([p.J for p in problems])
+        if self.store_problem:
+            b["problem/grasp_matrix"][:B] = np.stack([p.G for p in problems])
+            b["problem/jacobian"][:B] = J
+            b["problem/tau_external"][:B] = np.stack([p.tau_e for p in problems])
+            b["problem/wrench"][:B] = np.stack([p.h_e for p in problems])
+        if self.robot_joint_names is not None:
+            frames = np.stack([g.contact_frame for g in geometries])
+            b["robot/q"][:B] = np.stack([g.q for g in geometries])
+            b["contact/position_world"][:B] = np.stack([g.contact_position for g in geometries])
+            b["contact/frame_world"][:B] = frames
+            b["contact/force_world"][:B] = (frames @ b["contact/wrench"][:B, :, :3, None])[..., 0]
+            b["object/position"][:B] = np.stack([g.object_position for g in geometries])
+            b["object/rotation"][:B] = np.stack([g.object_rotation for g in geometries])
+        b["problem/active"][:B] = np.stack([p.active for p in problems])
+        b["solver/status"][:B] = [int(r.status) for r in results]
+        b["solver/objective"][:B] = [r.objective for r in results]
+        b["solver/iterations"][:B] = [r.iterations for r in results]
+        b["solver/iterations_initial"][:B] = [r.iterations_initial for r in results]
+        b["solver/solve_time"][:B] = [r.solve_time for r in results]
+        b["solver/kkt_residual"][:B] = [r.kkt_residual for r in results]
+        b["solver/active_constraints"][:B] = [r.n_active for r in results]
+        b["solver/lambda_min"][:B] = [r.lambda_min for r in results]
+        hands = joint_hands_from_rows(J, self._hand_rows, self._by_name)  # (B, M, N)
+        self._joint_hands |= hands.any(axis=0)
+        b["load_sharing"][:B] = load_sharing(tau_R, hands)
 
     def _store_weights(self, weights: Weights) -> None:
         self._weights = weights
@@ -858,6 +895,7 @@ class ResultsWriter:
         chunks of the compressed ones assembled (with the rows of a chunk that an earlier block began)
         and deflated in the worker thread. Written to the file by :meth:`_write_pending`."""
         assert self._pending is None
+        self._fill()
         a, z = self._submitted, self._count
         self._last_flush = _time.monotonic()
         block = _Block(a, z, self._last_flush, self._joint_hands.copy(), self._weights_constant)
@@ -884,7 +922,9 @@ class ResultsWriter:
                 from concurrent.futures import ThreadPoolExecutor
 
                 self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gfo-deflate")
-            block.future = self._executor.submit(_deflate, [c for _, _, c in block.chunks], _GZIP_LEVEL)
+            block.future = self._executor.submit(
+                _deflate, [(c, self._specs[name].shuffle) for name, _, c in block.chunks], _GZIP_LEVEL
+            )
         self._pending = block
         if not self._deflate_off_thread:
             self._write_pending()
@@ -1013,14 +1053,15 @@ class _Block:
         self.future: Any = None
 
 
-def _deflate(chunks: list[NDArray[Any]], level: int) -> list[bytes]:
-    """The bytes HDF5's filter pipeline of a compressed dataset stores for each chunk: the shuffle filter
-    (the chunk's bytes regrouped by their place in an element) then the deflate filter (a zlib stream).
-    Runs in the writer's worker thread; zlib releases the GIL."""
+def _deflate(chunks: list[tuple[NDArray[Any], bool]], level: int) -> list[bytes]:
+    """The bytes HDF5's filter pipeline of a compressed dataset stores for each chunk: with ``shuffle``
+    the shuffle filter (the chunk's bytes regrouped by their place in an element), then the deflate
+    filter (a zlib stream). Runs in the writer's worker thread; zlib releases the GIL."""
     out = []
-    for chunk in chunks:
-        planes = np.ascontiguousarray(chunk.view(np.uint8).reshape(-1, chunk.dtype.itemsize).T)
-        out.append(zlib.compress(planes.data, level))
+    for chunk, shuffle in chunks:
+        if shuffle:
+            chunk = np.ascontiguousarray(chunk.view(np.uint8).reshape(-1, chunk.dtype.itemsize).T)
+        out.append(zlib.compress(chunk.data, level))
     return out
 
 

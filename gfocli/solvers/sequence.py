@@ -64,6 +64,7 @@ class SequenceSolver:
         self._previous: GraspProblem | None = None
         #: structure, G^+ and balance multiplier reused from step to step
         self.workspace = Workspace()
+        self._cands: Array | None = None
 
     def reset(self) -> None:
         """Forget the previous steps (the next step starts from the initial point, all limits active)."""
@@ -73,13 +74,17 @@ class SequenceSolver:
         self.workspace.nu[:] = 0.0
 
     def candidates(self) -> Array:
-        """Warm-start candidates for the next step, best first, as rows of a (k, nm) array."""
+        """Warm-start candidates for the next step, best first, as rows of a (k, nm) array (a buffer of
+        the solver's, valid until the next call)."""
         if not self.settings.warm_start or not self._history:
             return np.zeros((0, 0))
         last = self._history[-1]
         if len(self._history) >= 2 and self.settings.predictor:
-            out = np.empty((2, last.size))
-            np.subtract(2.0 * last, self._history[-2], out=out[0])
+            out = self._cands
+            if out is None or out.shape[1] != last.size:
+                out = self._cands = np.empty((2, last.size))
+            np.multiply(last, 2.0, out=out[0])
+            out[0] -= self._history[-2]
             out[1] = last
             return out
         return last[None, :]
@@ -106,7 +111,7 @@ class SequenceSolver:
         if selecting:
             result = replace(result, info={**result.info, "resolves": resolves})
         if result.feasible and result.c.shape == (problem.nm,):
-            self._history = [*self._history[-1:], np.asarray(result.c)]
+            self._history = [*self._history[-1:], result.c]
             self._previous = problem
             if selecting:
                 self._active = select_constraints(

@@ -13,7 +13,7 @@ import numpy as np
 from ..cost import Cost
 from ..exceptions import ProblemError
 from ..problem import GraspProblem
-from ..result import Limiting, SolveResult, Status
+from ..result import NOT_LIMITED, Limiting, SolveResult, Status
 from . import kernels
 from .base import Array
 from .gradient_flow import CHECK_EVERY, decomposed_gradient_flow
@@ -94,8 +94,9 @@ def solve(
     init_iters, init_method = 0, "warm"
     fast = settings.method == "newton" or not settings.affine_decomposition
     cands = _candidates(c_start, problem.nm)
-    if fast and cands.shape[0] and st is not None and st.pidx.shape[0] == problem.n:
-        # the common case: the structure and G^+ of the last step, checked inside the kernel
+    if fast and cands.shape[0] and st is not None and ws.serves(problem):
+        # the common case: the structure and G^+ of the last step (the same contacts and weights; the
+        # active set, the limits, J's pattern and G checked inside the kernel)
         result = _run(problem, settings, cands, ws, st, t0, label, 0, "warm")
         if result is not None:
             return result
@@ -211,23 +212,28 @@ def _run(
     t0: float, label: str, init_iters: int, init_method: str,
 ) -> SolveResult | None:
     """Newton or the flow from the first strictly feasible candidate, on the kernels; None when no
-    candidate is strictly feasible, or when ``st`` does not apply to the problem."""
+    candidate is strictly feasible, or when ``st`` does not apply to the problem.
+
+    This is the whole of a warm step once the structure is known: one kernel call and the result, so it
+    is written for the interpreter's sake (a warm step of the case study is 17 us in the kernel).
+    """
     nm = cands.shape[1]
-    N = problem.tau_e.size
+    N = problem.J.shape[1]
     out = np.empty(nm + 3 * N)
     nu = ws.nu.copy()
     ints, floats = st.packed
-    G0, G_pinv = ws.pinv_of(problem.G) if ws.pinv_G is None else (ws.pinv_G, ws.pinv)
+    G = problem.G
+    G0, G_pinv = ws.pinv_pair if ws.pinv_pair is not None else ws.pinv_of(G)
     opts = _kernel_options(settings)
     for _ in range(2):
         used, code, iters, phi, kkt, lam = kernels.solve_packed(
-            opts, cands, nu, problem.G, problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L,
+            opts, cands, nu, G, problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L,
             problem.tau_H, problem.active, ints, floats, st.outside, out,
         )
         if used != -3:
             break
-        ws.refresh_pinv(problem.G)
-        G0, G_pinv = ws.pinv_of(problem.G)
+        ws.refresh_pinv(G)
+        G0, G_pinv = ws.pinv_of(G)
     if used < 0:
         return None
     if code == kernels.NUMERICAL or not math.isfinite(phi):
@@ -235,22 +241,13 @@ def _run(
                        iterations_initial=init_iters)
     if code == kernels.CONVERGED and settings.method == "newton":
         ws.nu = nu
-    return SolveResult(
-        status=_STATUS[code],
-        c=out[:nm],
-        tau=out[nm:nm + N],
-        tau_R=out[nm + N:],
-        objective=float(phi),
-        kkt_residual=float(kkt),
-        lambda_min=float(lam),
-        iterations_initial=init_iters,
-        iterations=int(iters),
-        solve_time=time.perf_counter() - t0,
-        n_active=st.act_joint.size,
-        solver=label,
-        message=_MESSAGES[code],
-        info={"initial_point": init_method},
+    result = SolveResult(
+        _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, init_iters, iters,
+        time.perf_counter() - t0, st.act_joint.size, label, NOT_LIMITED, _MESSAGES[code],
+        {"initial_point": init_method},
     )
+    result.__dict__["feasible"] = True  # Phi is finite, so is every entry of c: no need to look at c again
+    return result
 
 
 def _failed(

@@ -205,6 +205,7 @@ class Workspace:
         self.rebuilds = 0
         self._G: Array | None = None
         self._G_pinv: Array | None = None
+        self._pinv_pair: tuple[Array, Array] | None = None
         self._checked: GraspProblem | None = None
         self._contacts: object = None
         self._weights: object = None
@@ -220,7 +221,7 @@ class Workspace:
             st = self.structure = Structure.build(problem)
             self.nu = np.zeros(6)
             self.rebuilds += 1
-            self._contacts, self._weights = problem.contacts, problem.weights
+        self._contacts, self._weights = problem.contacts, problem.weights
         self._checked = problem
         return st
 
@@ -233,6 +234,17 @@ class Workspace:
                 return False
             return not (st.outside.size and np.any(problem.J.ravel()[st.outside]))
         return st.applies_to(problem)
+
+    def serves(self, problem: GraspProblem) -> bool:
+        """Whether the last structure may be tried on ``problem`` without building or comparing: the same
+        contacts and weights objects (a run passes the same ones at every step). What else it depends on
+        (the active set, the limits, J's pattern) the kernel checks."""
+        return problem.contacts is self._contacts and problem.weights is self._weights
+
+    @property
+    def pinv_pair(self) -> tuple[Array, Array] | None:
+        """``(G0, G0^+)`` of the cached pseudo-inverse, None before the first."""
+        return self._pinv_pair
 
     def pinv_of(self, G: Array) -> tuple[Array, Array]:
         """``(G0, G0^+)``: the G whose pseudo-inverse is cached, and that pseudo-inverse (for G)."""
@@ -267,6 +279,7 @@ class Workspace:
         if G0 is None or G0.shape != G.shape or not _close(G0, G):
             self._G = np.array(G, dtype=float)
             self._G_pinv = np.ascontiguousarray(np.linalg.pinv(self._G))
+            self._pinv_pair = (self._G, self._G_pinv)
         assert self._G_pinv is not None
         return self._G_pinv
 
