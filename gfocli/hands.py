@@ -81,7 +81,7 @@ def joint_hands_from_rows(J: Array, hand_rows: Array, by_name: NDArray[np.bool_]
     ``hand_rows`` (M, nm) is 1 on the rows of c of each hand's contacts; ``by_name`` (M, N) the
     fallback for joints that move no contact."""
     out: NDArray[np.bool_] = np.asarray((hand_rows @ np.abs(J)) > 0)
-    free: NDArray[np.bool_] = ~out.any(axis=-2)
+    free = np.asarray(~out.any(axis=-2))
     if free.any():
         out = np.where(free[..., None, :], by_name, out)
     return out
