@@ -12,6 +12,7 @@ from gfocli.result import Status
 from gfocli.solvers import SequenceSolver, SolverSettings, solve
 from gfocli.solvers.self_evaluation import self_evaluate, virtual_problem
 from gfocli.solvers.sequence import select_constraints
+from gfocli.solvers.solve import warm_solve
 
 
 def rotating_load(seed: int, n: int = 6, steps: int = 40, degrees: float = 15.0) -> list[GraspProblem]:
@@ -58,6 +59,42 @@ def test_warm_and_cold_runs_reach_the_same_optimum(method):
         assert a.objective == pytest.approx(b.objective, rel=1e-9)
         assert np.linalg.norm(a.c - b.c) <= 1e-6 * np.linalg.norm(b.c)
     assert a.info["initial_point"] == "warm"
+
+
+@pytest.mark.parametrize("method", ["newton", "gradient-flow"])
+def test_the_one_call_warm_step_gives_what_the_full_path_gives(method, monkeypatch):
+    """``warm_solve`` (one kernel call from the workspace's history) is a shortcut, not another solver:
+    the same steps through the full path give bit-identical wrenches, costs and iteration counts; a
+    load the warm start cannot hold (step 7, three times heavier) falls back to the full path."""
+    import gfocli.solvers.sequence as sequence
+
+    problems = rotating_load(5, steps=12)
+    p7 = problems[7]
+    problems[7] = GraspProblem(p7.contacts, p7.G, p7.J, 3.0 * p7.h_e, p7.tau_e, p7.tau_L, p7.tau_H,
+                               weights=p7.weights)
+    lean = SequenceSolver(SolverSettings(method=method))
+    full = SequenceSolver(SolverSettings(method=method))
+    full._lean = False
+    shortcut: list[bool] = []
+
+    def spy(*args, **kwargs):
+        r = warm_solve(*args, **kwargs)
+        shortcut.append(r is not None)
+        return r
+
+    monkeypatch.setattr(sequence, "warm_solve", spy)
+    for p in problems:
+        a, b = lean.solve(p), full.solve(p)
+        assert a.status == b.status
+        np.testing.assert_array_equal(a.c, b.c)
+        np.testing.assert_array_equal(a.tau_R, b.tau_R)
+        assert (a.objective, a.iterations, a.iterations_initial) == (b.objective, b.iterations,
+                                                                      b.iterations_initial)
+        assert a.info["initial_point"] == b.info["initial_point"]
+        np.testing.assert_array_equal(lean.workspace.nu, full.workspace.nu)
+    # the first step has no history; step 7 and the step after it (from a far optimum) may fall back
+    assert len(shortcut) == len(problems) - 1 and sum(shortcut) >= len(problems) - 3
+    assert not shortcut[6], "step 7 was expected to need the full path"
 
 
 @pytest.mark.parametrize("sigma", [0.0, 0.5, 0.8])

@@ -6,7 +6,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from ..cost import Cost
@@ -40,6 +39,7 @@ def kkt_residual(cost: Cost, c: Array, gradient: Array | None = None) -> float:
     optimum (``grad Phi = G^T nu``: eq. (23)'s flow stops), is invariant to the units of c, and is
     computed without cancellation, so its floor is machine precision.
     """
+    import scipy.linalg as sla  # lazily: a run on the kernels never needs it
     g = cost.gradient(c) if gradient is None else gradient
     Hp = cost.p_metric(c)
     G = cost.problem.G

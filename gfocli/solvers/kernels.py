@@ -1448,3 +1448,67 @@ def unpack_columns(ints, floats):
     st_active = ints[o_act:o_act + 2 * N]
     f = 6 * n + 3 * n_act + nm
     return jcol_ptr, jcol_rows, st_active, floats[f:f + N], floats[f + N:f + 2 * N]
+
+
+# ------------------------------------------------------------------------------------------ a warm step
+#: entries of ``opts`` (:func:`solve_packed`) and of the head of ``cfg`` (:func:`warm_step`)
+N_OPTS = 7
+#: the head of a warm step's ``cfg``: ``opts``, then the predictor flag and the length of ``floats``
+CFG_HEAD = N_OPTS + 2
+#: the head of a sequence's ``state``: the balance multiplier (6), then how many past optima follow
+STATE_HEAD = 7
+
+
+@njit(cache=True)
+def warm_step(cfg, ints_all, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
+    """One step of a sequence from its own history, in one call with few arguments (a call's cost grows
+    with their number; this is the whole of a warm step, so it counts).
+
+    - ``cfg = [opts (N_OPTS) | predictor | len(floats) | floats | G0 (6 nm) | G0^+ (nm 6)]``: the
+      settings, the structure's floats and the cached pseudo-inverse (:func:`solve_packed`'s arguments);
+    - ``ints_all = [len(ints) | ints | outside]``;
+    - ``state = [nu (6) | h | c_{j-1} (nm) | c_{j-2} (nm)]``, ``h`` (0, 1, 2) past optima: the
+      candidates are the prediction ``2 c_{j-1} - c_{j-2}`` (with ``predictor`` and h = 2), then
+      ``c_{j-1}``. A step that ends with an optimum (or the iteration cap) pushes it into the history; a
+      Newton step that converged stores its multiplier. Otherwise ``state`` is left as it was, so that
+      the caller can take the step again by another path.
+
+    Returns :func:`solve_packed`'s tuple (-1 also when the history is empty).
+    """
+    nm = G.shape[1]
+    nf = int(cfg[N_OPTS + 1])
+    opts = cfg[:N_OPTS]
+    floats = cfg[CFG_HEAD:CFG_HEAD + nf]
+    o = CFG_HEAD + nf
+    G0 = cfg[o:o + 6 * nm].reshape((6, nm))
+    G_pinv = cfg[o + 6 * nm:o + 12 * nm].reshape((nm, 6))
+    ni = ints_all[0]
+    ints = ints_all[1:1 + ni]
+    outside = ints_all[1 + ni:]
+    h = int(state[6])
+    if h == 0 or state.size < STATE_HEAD + 2 * nm:
+        return -1, NUMERICAL, 0, np.nan, np.inf, np.nan
+    last = state[STATE_HEAD:STATE_HEAD + nm]
+    prev = state[STATE_HEAD + nm:STATE_HEAD + 2 * nm]
+    if h >= 2 and cfg[N_OPTS] != 0.0:
+        cands = np.empty((2, nm))
+        for j in range(nm):
+            cands[0, j] = 2.0 * last[j] - prev[j]
+            cands[1, j] = last[j]
+    else:
+        cands = np.empty((1, nm))
+        for j in range(nm):
+            cands[0, j] = last[j]
+    nu = state[:6].copy()
+    used, status, iters, phi, kkt, lam = solve_packed(
+        opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, outside, out
+    )
+    if used >= 0 and status != NUMERICAL and math.isfinite(phi):
+        for j in range(nm):
+            prev[j] = last[j]
+            last[j] = out[j]
+        state[6] = min(h + 1, 2)
+        if status == CONVERGED and int(opts[0]) == 0:
+            for r in range(6):
+                state[r] = nu[r]
+    return used, status, iters, phi, kkt, lam

@@ -16,7 +16,6 @@ paper's ``Q`` literally, for tests and flop comparisons.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from ..cost import Cost
@@ -32,6 +31,7 @@ class FlowProjector:
     uses_xi = False
 
     def __init__(self, problem: GraspProblem, cost: Cost | None = None):
+        import scipy.linalg as sla  # lazily: a run on the kernels never needs it
         cost = cost or Cost(problem)
         K = cost.K
         H = np.diag(1.0 / problem.contacts.metric()) + K @ K.T

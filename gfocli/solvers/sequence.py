@@ -12,7 +12,7 @@ from ..problem import GraspProblem
 from ..result import SolveResult
 from .base import Array
 from .settings import SolverSettings
-from .solve import solve
+from .solve import solve, warm_solve
 from .structure import Workspace
 
 
@@ -59,45 +59,48 @@ class SequenceSolver:
 
     def __init__(self, settings: SolverSettings):
         self.settings = settings
-        self._history: list[Array] = []
         self._active: NDArray[np.bool_] | None = None
         self._previous: GraspProblem | None = None
-        #: structure, G^+ and balance multiplier reused from step to step
+        #: structure, G^+, balance multiplier and the last optima, reused from step to step
         self.workspace = Workspace()
-        self._cands: Array | None = None
+        #: whether warm steps may take :func:`warm_solve`: no constraint selection, a method on the kernels
+        self._lean = (
+            settings.warm_start and settings.sigma_tau is None
+            and (settings.method == "newton" or settings.method == "gradient-flow" and not settings.affine_decomposition)
+        )
 
     def reset(self) -> None:
         """Forget the previous steps (the next step starts from the initial point, all limits active)."""
-        self._history.clear()
+        self.workspace.forget()
         self._active = None
         self._previous = None
-        self.workspace.nu[:] = 0.0
 
     def candidates(self) -> Array:
-        """Warm-start candidates for the next step, best first, as rows of a (k, nm) array (a buffer of
-        the solver's, valid until the next call)."""
-        if not self.settings.warm_start or not self._history:
+        """Warm-start candidates for the next step, best first, as rows of a (k, nm) array."""
+        history = self.workspace.history()
+        if not self.settings.warm_start or not history:
             return np.zeros((0, 0))
-        last = self._history[-1]
-        if len(self._history) >= 2 and self.settings.predictor:
-            out = self._cands
-            if out is None or out.shape[1] != last.size:
-                out = self._cands = np.empty((2, last.size))
-            np.multiply(last, 2.0, out=out[0])
-            out[0] -= self._history[-2]
-            out[1] = last
-            return out
+        last = history[-1]
+        if len(history) >= 2 and self.settings.predictor:
+            return np.stack([2.0 * last - history[-2], last])
         return last[None, :]
 
     def solve(self, problem: GraspProblem) -> SolveResult:
+        if self._lean and self.workspace.has_history:
+            # the common step: one kernel call from the history (the full path below gives the same
+            # result; this one skips what a warm step of an unchanged structure does not need)
+            result = warm_solve(problem, self.settings, self.workspace)
+            if result is not None:
+                self._previous = problem
+                return result
         s = self.settings
         sigma = s.sigma_tau
         selecting = sigma is not None and problem.n_active > 0
         if selecting and self._active is not None and self._active.shape == problem.active.shape:
             problem = problem.with_active(self._active & problem.active)
         previous = None
-        if s.warm_start and self._history and self._previous is not None:
-            previous = (self._previous, self._history[-1])
+        if s.warm_start and self.workspace.has_history and self._previous is not None:
+            previous = (self._previous, self.workspace.history()[-1])
         result = solve(problem, s, self.candidates(), previous, self.workspace)
         resolves = 0
         while selecting and s.resolve_violations and result.feasible:
@@ -111,7 +114,7 @@ class SequenceSolver:
         if selecting:
             result = replace(result, info={**result.info, "resolves": resolves})
         if result.feasible and result.c.shape == (problem.nm,):
-            self._history = [*self._history[-1:], result.c]
+            self.workspace.push(result.c)
             self._previous = problem
             if selecting:
                 self._active = select_constraints(

@@ -176,6 +176,46 @@ def solve(
     )
 
 
+def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -> SolveResult | None:
+    """The common step of a sequence, and nothing else: Newton (or the flow, without the affine
+    decomposition) from the workspace's history of optima (:func:`kernels.warm_step`: the prediction,
+    then the last optimum) on its structure, in one kernel call that also pushes the new optimum.
+
+    None when this path does not apply (no history, structure or pseudo-inverse yet, other contacts or
+    weights, a structure the kernel finds changed, no strictly feasible candidate, a numerical failure),
+    with the workspace as it was: :func:`solve` then takes the step from the start, from the same
+    candidates, and gives the result this path would have given.
+    """
+    st = ws.structure
+    if st is None or not ws.serves(problem):
+        return None
+    t0 = time.perf_counter()
+    J = problem.J
+    nm, N = J.shape
+    out = np.empty(nm + 3 * N)
+    opts = _kernel_options(settings)
+    for _ in range(2):
+        arrays = ws.warm_arrays(settings, opts, settings.predictor)
+        if arrays is None:
+            return None
+        used, code, iters, phi, kkt, lam = kernels.warm_step(
+            arrays[0], arrays[1], ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
+            problem.tau_H, problem.active, out,
+        )
+        if used != -3:
+            break
+        ws.refresh_pinv(problem.G)
+    if used < 0 or code == kernels.NUMERICAL or not math.isfinite(phi):
+        return None
+    result = SolveResult(
+        _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, 0, iters,
+        time.perf_counter() - t0, st.act_joint.size, solver_label(settings), NOT_LIMITED, _MESSAGES[code],
+        {"initial_point": "warm"},
+    )
+    result.__dict__["feasible"] = True  # Phi is finite, so is every entry of c
+    return result
+
+
 def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
     """Warm-start candidates as a C-contiguous (k, nm) float array (rows in order of preference)."""
     if c_start is None:

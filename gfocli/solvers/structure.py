@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import GraspProblem
+from .kernels import STATE_HEAD
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -201,8 +202,10 @@ class Workspace:
 
     def __init__(self) -> None:
         self.structure: Structure | None = None
-        self.nu = np.zeros(6)
+        # [nu (6) | h | the last h optima, newest first]: the layout of kernels.warm_step's ``state``
+        self._state = np.zeros(STATE_HEAD)
         self.rebuilds = 0
+        self._warm: tuple[object, object, object, Array, IntArray] | None = None
         self._G: Array | None = None
         self._G_pinv: Array | None = None
         self._pinv_pair: tuple[Array, Array] | None = None
@@ -210,6 +213,64 @@ class Workspace:
         self._contacts: object = None
         self._weights: object = None
 
+
+    @property
+    def nu(self) -> Array:
+        """The balance multiplier of the last optimum (6,) (a view: set it with ``ws.nu = value``)."""
+        return self._state[:6]
+
+    @nu.setter
+    def nu(self, value: Array) -> None:
+        self._state[:6] = value
+
+    # -- the warm-start history ----------------------------------------------------------------------
+    @property
+    def state(self) -> Array:
+        """The multiplier and the last optima in one array, as :func:`kernels.warm_step` reads and
+        updates it."""
+        return self._state
+
+    @property
+    def has_history(self) -> bool:
+        return self._state[6] > 0
+
+    def history(self) -> list[Array]:
+        """The last optima (at most 2), oldest first (copies)."""
+        h = int(self._state[6])
+        nm = (self._state.size - STATE_HEAD) // 2
+        rows = [self._state[STATE_HEAD + i * nm : STATE_HEAD + (i + 1) * nm].copy() for i in range(h)]
+        return rows[::-1]
+
+    def push(self, c: Array) -> None:
+        """Add an optimum to the history (the oldest of two is dropped)."""
+        nm = c.size
+        if self._state.size != STATE_HEAD + 2 * nm:  # first optimum, or other contacts: a new history
+            state = np.zeros(STATE_HEAD + 2 * nm)
+            state[:6] = self._state[:6]
+            self._state = state
+        s = self._state
+        s[STATE_HEAD + nm :] = s[STATE_HEAD : STATE_HEAD + nm]
+        s[STATE_HEAD : STATE_HEAD + nm] = c
+        s[6] = min(int(s[6]) + 1, 2)
+
+    def forget(self) -> None:
+        """Drop the history and the multiplier (the next step starts from the initial point)."""
+        self._state[:7] = 0.0
+
+    def warm_arrays(self, settings: object, opts: Array, predictor: bool) -> tuple[Array, IntArray] | None:
+        """``cfg`` and ``ints_all`` of :func:`kernels.warm_step` for the last structure, these settings and
+        the cached pseudo-inverse (rebuilt when one of them changes); None before the first of each."""
+        st, pair = self.structure, self._pinv_pair
+        if st is None or pair is None:
+            return None
+        w = self._warm
+        if w is None or w[0] is not settings or w[1] is not st or w[2] is not pair:
+            ints, floats = st.packed
+            cfg = np.concatenate([opts, [float(predictor), float(floats.size)], floats, pair[0].ravel(),
+                                  pair[1].ravel()])
+            ints_all = np.concatenate([[ints.size], ints, st.outside]).astype(np.int64)
+            w = self._warm = (settings, st, pair, cfg, ints_all)
+        return w[3], w[4]
 
     def structure_for(self, problem: GraspProblem) -> Structure:
         """The structure of ``problem``: the last one when it still applies, else a new one."""
