@@ -64,10 +64,10 @@ class SequenceSolver:
         #: structure, G^+, balance multiplier and the last optima, reused from step to step
         self.workspace = Workspace()
         #: whether warm steps may take :func:`warm_solve`: no constraint selection, a method on the kernels
-        self._lean = (
-            settings.warm_start and settings.sigma_tau is None
-            and (settings.method == "newton" or settings.method == "gradient-flow" and not settings.affine_decomposition)
+        on_kernels = settings.method == "newton" or (
+            settings.method == "gradient-flow" and not settings.affine_decomposition
         )
+        self._lean = settings.warm_start and settings.sigma_tau is None and on_kernels
 
     def reset(self) -> None:
         """Forget the previous steps (the next step starts from the initial point, all limits active)."""
