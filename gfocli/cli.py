@@ -329,9 +329,31 @@ def _version(ctx: click.Context, value: bool) -> None:
     ctx.exit()
 
 
+#: set by a command whose work is done and on disk (``gfo run``): :func:`main` may then end the process
+#: without the interpreter's teardown
+_DONE_AND_CLOSED = False
+
+
 def main() -> None:
-    """Console-script entry point (``gfo``)."""
-    cli(prog_name="gfo")
+    """Console-script entry point (``gfo``).
+
+    After ``gfo run`` (results file closed, lock released, summary printed) the process ends with
+    ``os._exit`` once stdout and stderr are flushed: the interpreter's teardown of numba, llvmlite and
+    pinocchio costs about 0.2 s and does nothing a finished run needs. Any other command, an error, or an
+    interruption exits the normal way.
+    """
+    try:
+        cli(prog_name="gfo")
+    except SystemExit as done:
+        if not _DONE_AND_CLOSED or not isinstance(done.code, int | None):
+            raise
+        code = done.code or 0
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a closed pipe: nothing left to say
+                pass
+        os._exit(code)
 
 
 # -- progress --------------------------------------------------------------------------------------------
@@ -472,7 +494,7 @@ Examples:
 @click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Solve the first K steps only.")
 @click.option("--no-store-problem", is_flag=True, help="Do not store G, J, tau_e, h_e and the geometry per step.")
 @click.option(
-    "--flush-every", type=click.IntRange(min=1), default=200, show_default=True, metavar="STEPS",
+    "--flush-every", type=click.IntRange(min=1), default=1000, show_default=True, metavar="STEPS",
     help="Put completed steps on disk at least every STEPS steps (and every 5 s).",
 )
 @json_option
@@ -558,6 +580,8 @@ def run(
         ctx.exit(EXIT_INTERRUPTED)
     if cfg.verbosity >= 1 and not as_json:
         click.echo(format_run_summary(sc.name, stats))
+    global _DONE_AND_CLOSED
+    _DONE_AND_CLOSED = True  # the file is closed and its lock released (pipeline.run has returned)
     ctx.exit(EXIT_OK if stats.all_optimal else EXIT_STEPS_FAILED)
 
 

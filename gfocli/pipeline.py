@@ -225,7 +225,7 @@ class RunOptions:
     steps: int | None = None
     torque_limits: bool = True
     store_problem: bool = True
-    flush_every_steps: int = 200
+    flush_every_steps: int = 1000
     flush_every_seconds: float = 5.0
     started: float | None = None
 

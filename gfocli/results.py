@@ -422,7 +422,7 @@ class ResultsWriter:
         joint_names: tuple[str, ...] | list[str],
         steps_total: int,
         store_problem: bool = True,
-        flush_every_steps: int = 200,
+        flush_every_steps: int = 1000,
         flush_every_seconds: float = 5.0,
         inputs: Iterable[str | Path] = (),
         robot_joint_names: tuple[str, ...] | list[str] | None = None,
