@@ -100,6 +100,26 @@ class SolveResult:
             n_active=n_active, solver=solver, limiting=limiting or Limiting(), message=message, info=info or {},
         )
 
+    @classmethod
+    def of_optimiser(
+        cls, status: Status, c: Array, tau: Array, tau_R: Array, objective: float, kkt_residual: float,
+        lambda_min: float, iterations: int, solve_time: float, n_active: int, solver: str, message: str,
+        initial_point: str, iterations_initial: int = 0,
+    ) -> SolveResult:
+        """The result of a step the optimiser solved from a strictly feasible start, with a finite cost
+        (so finite wrenches: :attr:`feasible` is known). The same object the constructor makes, built in
+        one go: a warm step of the case studies takes about 20 us, and the frozen dataclass's fifteen
+        ``object.__setattr__`` calls would be a tenth of it."""
+        self = object.__new__(cls)
+        self.__dict__.update(
+            status=status, c=c, tau=tau, tau_R=tau_R, objective=objective, kkt_residual=kkt_residual,
+            lambda_min=lambda_min, iterations_initial=iterations_initial, iterations=iterations,
+            solve_time=solve_time,
+            n_active=n_active, solver=solver, limiting=NOT_LIMITED, message=message,
+            info={"initial_point": initial_point}, feasible=True,
+        )
+        return self
+
     @property
     def ok(self) -> bool:
         return self.status == Status.OPTIMAL

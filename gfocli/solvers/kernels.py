@@ -1339,9 +1339,9 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
     balance, is strictly feasible starts Newton (``method`` 0) or the flow (1); then the torques
     ``tau = J^T c + tau_e`` (eq. 4, over J's column pattern) and all 2N residuals (eq. 10).
 
-    First it checks that the structure still applies (the same active set and limits, J zero at the
-    ``outside`` entries; else returns -2) and that ``G_pinv``, the pseudo-inverse of ``G0``, serves this
-    G (within 1e-9 relative; else -3).
+    First it checks that the structure still applies (the same active set and limits, J zero in the
+    ``outside`` runs ``[a0, b0, a1, b1, ...]`` of ``J.ravel()``; else returns -2) and that ``G_pinv``,
+    the pseudo-inverse of ``G0``, serves this G (within 1e-9 relative; else -3).
 
     ``opts = [method (0 Newton, 1 flow), tol, rounding_tol, max_iter, dikin, paper_normaliser,
     check_every]``; ``out = [c (nm), tau (N), tau_R (2N)]``, filled when a candidate was used.
@@ -1366,9 +1366,10 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
         if active[k] != (st_active[k] != 0):
             return -2, NUMERICAL, 0, np.nan, np.inf, np.nan
     J_flat = J.ravel()
-    for q in range(outside.size):
-        if J_flat[outside[q]] != 0.0:
-            return -2, NUMERICAL, 0, np.nan, np.inf, np.nan
+    for q in range(0, outside.size, 2):
+        for e in range(outside[q], outside[q + 1]):
+            if J_flat[e] != 0.0:
+                return -2, NUMERICAL, 0, np.nan, np.inf, np.nan
     g_max = 0.0
     g_diff = 0.0
     for r in range(6):
@@ -1466,7 +1467,7 @@ def warm_step(cfg, ints_all, state, G, h_e, J, tau_e, tau_L, tau_H, active, out)
 
     - ``cfg = [opts (N_OPTS) | predictor | len(floats) | floats | G0 (6 nm) | G0^+ (nm 6)]``: the
       settings, the structure's floats and the cached pseudo-inverse (:func:`solve_packed`'s arguments);
-    - ``ints_all = [len(ints) | ints | outside]``;
+    - ``ints_all = [len(ints) | ints | outside runs]``;
     - ``state = [nu (6) | h | c_{j-1} (nm) | c_{j-2} (nm)]``, ``h`` (0, 1, 2) past optima: the
       candidates are the prediction ``2 c_{j-1} - c_{j-2}`` (with ``predictor`` and h = 2), then
       ``c_{j-1}``. A step that ends with an optimum (or the iteration cap) pushes it into the history; a

@@ -13,7 +13,7 @@ import numpy as np
 from ..cost import Cost
 from ..exceptions import ProblemError
 from ..problem import GraspProblem
-from ..result import NOT_LIMITED, Limiting, SolveResult, Status
+from ..result import Limiting, SolveResult, Status
 from . import kernels
 from .base import Array
 from .gradient_flow import CHECK_EVERY, decomposed_gradient_flow
@@ -207,13 +207,10 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
         ws.refresh_pinv(problem.G)
     if used < 0 or code == kernels.NUMERICAL or not math.isfinite(phi):
         return None
-    result = SolveResult(
-        _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, 0, iters,
-        time.perf_counter() - t0, st.act_joint.size, solver_label(settings), NOT_LIMITED, _MESSAGES[code],
-        {"initial_point": "warm"},
+    return SolveResult.of_optimiser(
+        _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
+        st.act_joint.size, solver_label(settings), _MESSAGES[code], "warm",
     )
-    result.__dict__["feasible"] = True  # Phi is finite, so is every entry of c
-    return result
 
 
 def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
@@ -268,7 +265,7 @@ def _run(
     for _ in range(2):
         used, code, iters, phi, kkt, lam = kernels.solve_packed(
             opts, cands, nu, G, problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L,
-            problem.tau_H, problem.active, ints, floats, st.outside, out,
+            problem.tau_H, problem.active, ints, floats, st.outside_runs, out,
         )
         if used != -3:
             break
@@ -281,13 +278,10 @@ def _run(
                        iterations_initial=init_iters)
     if code == kernels.CONVERGED and settings.method == "newton":
         ws.nu = nu
-    result = SolveResult(
-        _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, init_iters, iters,
-        time.perf_counter() - t0, st.act_joint.size, label, NOT_LIMITED, _MESSAGES[code],
-        {"initial_point": init_method},
+    return SolveResult.of_optimiser(
+        _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
+        st.act_joint.size, label, _MESSAGES[code], init_method, iterations_initial=init_iters,
     )
-    result.__dict__["feasible"] = True  # Phi is finite, so is every entry of c: no need to look at c again
-    return result
 
 
 def _failed(

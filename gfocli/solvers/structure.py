@@ -45,6 +45,7 @@ class Structure:
     ct_cluster: IntArray
     ct_local: IntArray  # (n, 4)
     outside: IntArray  # flat indices into J of entries that must be zero for this cluster layout
+    outside_runs: IntArray  # the same entries as runs [a, b) of J.ravel(): (a0, b0, a1, b1, ...)
     jcol_ptr: IntArray  # (N + 1,) J's column pattern: rows jcol_rows[jcol_ptr[j]:jcol_ptr[j+1]] of column j
     jcol_rows: IntArray
     # what the structure was built from, to tell when it no longer applies
@@ -170,6 +171,11 @@ class Structure:
         inside |= contact_moved[row_contact]
         r_out, j_out = np.nonzero(~inside)
         outside = (r_out * N + j_out).astype(np.int64)
+        # the same entries as runs [a, b) of the row-major J: a kernel checks them in order, reading J once
+        # and a few dozen bounds (not an index per entry)
+        flat = np.concatenate([[False], (~inside).ravel(), [False]])
+        edges = np.flatnonzero(flat[1:] != flat[:-1])
+        outside_runs = edges.astype(np.int64)  # [a0, b0, a1, b1, ...]
         jcol = inside.T  # (N, nm)
         jcol_ptr = np.concatenate([[0], np.cumsum(jcol.sum(axis=1))]).astype(np.int64)
         jcol_rows = np.nonzero(jcol)[1].astype(np.int64)
@@ -177,7 +183,7 @@ class Structure:
             pidx=pidx, pscale=pscale, w_pf=w_pf, w_b=w_b, act_joint=act_joint, act_sign=act_sign,
             w_pt=w_pt, wr=wr, inv_metric=1.0 / cs.metric(), cl_ptr=cl_ptr, cl_rows=cl_rows,
             con_ptr=con_ptr, cl_cons=cl_cons, kb_ptr=kb_ptr, hb_ptr=hb_ptr, ct_cluster=ct_cluster,
-            ct_local=ct_local, outside=outside, jcol_ptr=jcol_ptr, jcol_rows=jcol_rows,
+            ct_local=ct_local, outside=outside, outside_runs=outside_runs, jcol_ptr=jcol_ptr, jcol_rows=jcol_rows,
             active=problem.active.copy(), tau_L=problem.tau_L.copy(),
             tau_H=problem.tau_H.copy(), key_weights=_weights_key(problem),
         )
@@ -232,7 +238,7 @@ class Workspace:
 
     @property
     def has_history(self) -> bool:
-        return self._state[6] > 0
+        return bool(self._state[6] > 0)
 
     def history(self) -> list[Array]:
         """The last optima (at most 2), oldest first (copies)."""
@@ -268,7 +274,7 @@ class Workspace:
             ints, floats = st.packed
             cfg = np.concatenate([opts, [float(predictor), float(floats.size)], floats, pair[0].ravel(),
                                   pair[1].ravel()])
-            ints_all = np.concatenate([[ints.size], ints, st.outside]).astype(np.int64)
+            ints_all = np.concatenate([[ints.size], ints, st.outside_runs]).astype(np.int64)
             w = self._warm = (settings, st, pair, cfg, ints_all)
         return w[3], w[4]
 
