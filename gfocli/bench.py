@@ -758,9 +758,11 @@ def _rows(
 
 
 def _first_calls(problem: GraspProblem, methods: dict[str, SolverSettings]) -> dict[str, float]:
-    """CPU time [us] of one untimed-in-the-table solve per method (the first call's extra cost)."""
+    """CPU time [us] of one untimed-in-the-table solve per method (the first call's extra cost); then, untimed,
+    two steps of a sequence, so that the warm rows do not pay the first warm step's kernel load either."""
     import time
 
+    from .solvers.sequence import SequenceSolver
     from .solvers.solve import solve
 
     out = {}
@@ -769,6 +771,10 @@ def _first_calls(problem: GraspProblem, methods: dict[str, SolverSettings]) -> d
         c0 = time.process_time_ns()
         solve(fresh, s)
         out[m] = (time.process_time_ns() - c0) / 1e3
+        # and a warm step, untimed: the kernel of a warm step is loaded (or compiled) here, not in the table
+        seq = SequenceSolver(replace(s, warm_start=True, sigma_tau=None, split=None))
+        for _ in range(2):
+            seq.solve(replace(problem))
     return out
 
 
