@@ -379,6 +379,11 @@ def _str_array(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
     return np.array(list(values), dtype=h5py.string_dtype())
 
 
+#: a step as :meth:`ResultsWriter.write_step` keeps it until its block is filled: time, problem, result,
+#: geometry, drift
+_Step = tuple[float, GraspProblem, SolveResult, StepGeometry | None, Array | None]
+
+
 class ResultsWriter:
     """Writes a run's results file step by step (layout: ``docs/results.md``).
 
@@ -477,8 +482,9 @@ class ResultsWriter:
         }
         # only the real entries of each contact are ever written: the padding of PCWF contacts stays 0
         self._buf["contact/wrench"][:] = 0.0
-        self._steps: list[tuple[float, GraspProblem, SolveResult, StepGeometry | None, Array | None]] = []
+        self._steps: list[_Step] = []
         self._drift_tracker = drift_tracker
+        self._c_shape = (nm,)
         self._count = 0  # steps received
         self._submitted = 0  # steps handed to a flush block (the buffer holds steps _submitted.._count-1)
         self._flushed = 0  # steps on disk
@@ -799,6 +805,8 @@ class ResultsWriter:
             raise ValueError(f"step {k} is beyond steps_total = {self.steps_total}")
         if self.robot_joint_names is not None and geometry is None:
             raise ValueError(f"{self.path}: step {k}: this file stores the geometry; pass geometry=")
+        if result.c.shape != self._c_shape:
+            raise ValueError(f"{self.path}: step {k}: wrenches of shape {result.c.shape}, expected {self._c_shape}")
         self._steps.append((time, problem, result, geometry, drift))
         weights = problem.weights
         if self._weights is None:
@@ -814,28 +822,44 @@ class ResultsWriter:
             self._write_pending()
 
     def _fill(self) -> None:
-        """Put the steps received since the last block into the buffers, vectorised over the steps."""
+        """Put the steps received since the last block into the buffers, vectorised over the steps.
+
+        Should a step not fit (an array of another shape), the steps since the last block are dropped
+        (they are not counted, so no file ever claims rows that were not filled) and the error raised."""
         steps, self._steps = self._steps, []
-        B = len(steps)
-        if not B:
+        if not steps:
             return
+        try:
+            self._fill_rows(steps)
+        except BaseException:
+            self._count = self._submitted
+            raise
+
+    def _fill_rows(self, steps: list[_Step]) -> None:
+        B = len(steps)
         b = self._buf
         times, problems, results, geometries, drifts = zip(*steps, strict=True)
         infeasible = np.fromiter((r.status == Status.INFEASIBLE for r in results), dtype=bool, count=B)
         b["time"][:B] = times
-        if all(d is not None for d in drifts):
-            b["contact/drift"][:B] = np.stack(drifts)
-        elif self._drift_tracker is not None and all(d is None for d in drifts):
-            G = np.stack([p.G for p in problems])
-            b["contact/drift"][:B] = self._drift_tracker.update_block(
-                np.asarray(times, dtype=float), G, self.contacts.offsets
-            )
-        else:
+        untracked = [i for i, d in enumerate(drifts) if d is None]
+        tracked = self._drift_tracker is not None and bool(untracked)
+        G = _rows([p.G for p in problems]) if self.store_problem or tracked else None
+        drift = b["contact/drift"]
+        if len(untracked) < B:  # the drifts given with the steps
             for i, d in enumerate(drifts):
-                b["contact/drift"][i] = np.nan if d is None else d
-        c = np.stack([r.c for r in results])
-        tau = np.stack([r.tau for r in results])
-        tau_R = np.stack([r.tau_R for r in results])
+                if d is not None:
+                    drift[i] = d
+        if tracked:  # the tracker sees the steps written without drift=
+            assert self._drift_tracker is not None and G is not None
+            rows = np.asarray(untracked)
+            drift[rows] = self._drift_tracker.update_block(
+                np.asarray(times, dtype=float)[rows], G if rows.size == B else G[rows], self.contacts.offsets
+            )
+        elif untracked:
+            drift[np.asarray(untracked)] = np.nan
+        c = _rows([r.c for r in results])
+        tau = _rows([r.tau for r in results])
+        tau_R = _rows([r.tau_R for r in results])
         if infeasible.any():
             c[infeasible] = np.nan
             tau[infeasible] = np.nan
@@ -843,23 +867,23 @@ class ResultsWriter:
         b["contact/wrench"][:B].reshape(B, -1)[:, self._wrench_index] = c
         b["joint/torque"][:B] = tau
         b["joint/residual"][:B] = tau_R
-        b["joint/tau_lower"][:B] = np.stack([p.tau_L for p in problems])
-        b["joint/tau_upper"][:B] = np.stack([p.tau_H for p in problems])
-        J = np.stack([p.J for p in problems])
+        b["joint/tau_lower"][:B] = _rows([p.tau_L for p in problems])
+        b["joint/tau_upper"][:B] = _rows([p.tau_H for p in problems])
+        J = _rows([p.J for p in problems])
         if self.store_problem:
-            b["problem/grasp_matrix"][:B] = np.stack([p.G for p in problems])
+            b["problem/grasp_matrix"][:B] = G
             b["problem/jacobian"][:B] = J
-            b["problem/tau_external"][:B] = np.stack([p.tau_e for p in problems])
-            b["problem/wrench"][:B] = np.stack([p.h_e for p in problems])
+            b["problem/tau_external"][:B] = _rows([p.tau_e for p in problems])
+            b["problem/wrench"][:B] = _rows([p.h_e for p in problems])
         if self.robot_joint_names is not None:
-            frames = np.stack([g.contact_frame for g in geometries])
-            b["robot/q"][:B] = np.stack([g.q for g in geometries])
-            b["contact/position_world"][:B] = np.stack([g.contact_position for g in geometries])
+            frames = _rows([g.contact_frame for g in geometries])
+            b["robot/q"][:B] = _rows([g.q for g in geometries])
+            b["contact/position_world"][:B] = _rows([g.contact_position for g in geometries])
             b["contact/frame_world"][:B] = frames
             b["contact/force_world"][:B] = (frames @ b["contact/wrench"][:B, :, :3, None])[..., 0]
-            b["object/position"][:B] = np.stack([g.object_position for g in geometries])
-            b["object/rotation"][:B] = np.stack([g.object_rotation for g in geometries])
-        b["problem/active"][:B] = np.stack([p.active for p in problems])
+            b["object/position"][:B] = _rows([g.object_position for g in geometries])
+            b["object/rotation"][:B] = _rows([g.object_rotation for g in geometries])
+        b["problem/active"][:B] = _rows([p.active for p in problems])
         b["solver/status"][:B] = [int(r.status) for r in results]
         b["solver/objective"][:B] = [r.objective for r in results]
         b["solver/iterations"][:B] = [r.iterations for r in results]
@@ -1051,6 +1075,12 @@ class _Block:
         self.rows: dict[str, NDArray[Any]] = {}
         self.chunks: list[tuple[str, tuple[int, ...], NDArray[Any]]] = []
         self.future: Any = None
+
+
+def _rows(arrays: Any) -> NDArray[Any]:
+    """Equal-shape arrays stacked along a new first axis: ``np.array`` of the list, which copies in one C
+    loop (``np.stack`` is three times slower on the 500 small rows of a block)."""
+    return np.array(arrays)
 
 
 def _deflate(chunks: list[tuple[NDArray[Any], bool]], level: int) -> list[bytes]:

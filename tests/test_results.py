@@ -309,6 +309,50 @@ def test_flush_by_steps_and_order(tmp_path: Path) -> None:
     w.close(False)
 
 
+def test_a_step_that_does_not_fit_is_never_claimed(tmp_path: Path) -> None:
+    """Steps are kept as given and put into the buffers a block at a time: a step whose arrays do not fit
+    must not leave a file whose ``steps_done`` counts rows that were never filled."""
+    from dataclasses import replace
+
+    path = tmp_path / "bad.h5"
+    with synthetic_writer(path, 10, flush_every_steps=4, flush_every_seconds=1e9) as w:  # blocks of 2 steps
+        for k in range(2):
+            w.write_step(k, 0.01 * k, *synthetic_step(k))
+        problem, result = synthetic_step(2)
+        with pytest.raises(ValueError, match="wrenches of shape"):
+            w.write_step(2, 0.02, problem, replace(result, c=result.c[:-1]))
+        problem, result = synthetic_step(2)
+        w.write_step(2, 0.02, problem, replace(result, tau_R=result.tau_R[:-1]))  # caught at the fill
+        with pytest.raises(ValueError):
+            w.write_step(3, 0.03, *synthetic_step(3))  # the block of steps 2-3 fails as a whole
+        assert w.steps_written == 2 and w.steps_flushed == 2
+    with open_results(path) as r:
+        assert r.steps_done == 2
+        np.testing.assert_array_equal(r.time, [0.0, 0.01])
+        np.testing.assert_allclose(r.wrench.reshape(2, -1), [synthetic_step(k)[1].c for k in range(2)])
+
+
+def test_drift_given_or_tracked_per_step(tmp_path: Path) -> None:
+    """``contact/drift``: the steps written with ``drift=`` keep theirs, the others get the tracker's
+    (measured from G against the first step the tracker sees), or NaN without a tracker."""
+    from gfocli.drift import DriftTracker
+
+    given = np.full((2, 2), 0.5)
+    tracker = DriftTracker(("right_thumb", "left_thumb"))
+    for name, kw in (("tracked.h5", {"drift_tracker": tracker}), ("untracked.h5", {})):
+        with synthetic_writer(tmp_path / name, 4, flush_every_steps=4, **kw) as w:
+            for k in range(4):
+                w.write_step(k, 0.01 * k, *synthetic_step(k), drift=given if k % 2 else None)
+        with h5py.File(tmp_path / name, "r") as f:
+            drift = f["contact/drift"][()]
+        np.testing.assert_array_equal(drift[1], given)
+        np.testing.assert_array_equal(drift[3], given)
+        if kw:  # G is the same at every step: no drift
+            np.testing.assert_allclose(drift[[0, 2]], 0.0, atol=1e-12)
+        else:
+            assert np.isnan(drift[[0, 2]]).all()
+
+
 def test_helpers() -> None:
     problem, result = synthetic_step(1)
     hands = joint_hands(problem.contacts, problem.J, JOINTS)

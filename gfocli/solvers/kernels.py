@@ -1487,7 +1487,7 @@ def warm_step(cfg, ints_all, state, G, h_e, J, tau_e, tau_L, tau_H, active, out)
     ints = ints_all[1:1 + ni]
     outside = ints_all[1 + ni:]
     h = int(state[6])
-    if h == 0 or state.size < STATE_HEAD + 2 * nm:
+    if h == 0 or state.size != STATE_HEAD + 2 * nm:
         return -1, NUMERICAL, 0, np.nan, np.inf, np.nan
     last = state[STATE_HEAD:STATE_HEAD + nm]
     prev = state[STATE_HEAD + nm:STATE_HEAD + 2 * nm]
