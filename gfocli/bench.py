@@ -406,8 +406,9 @@ class RunRow:
 
     Args:
         scenario: ``n10`` or ``n6``; steps: steps solved; solver: the run's solver label.
-        run_s: wall time of ``gfo run`` in a child process, from its start to its exit (start-up, reading
-            the scenario, building, solving, writing and closing the results file, problem stored) [s].
+        run_s: wall time of ``gfo run`` in a child process, from its start to its exit, best of ``repeat``
+            (start-up, reading the scenario, building, solving, writing and closing the results file,
+            problem stored) [s].
         startup_s, build_s, solve_s, write_s, other_s: the run's own time split (results file
             attributes) [s]; real_time_factor: trajectory seconds per wall second of the run [-].
         kinematics_s: the bare pinocchio pass over the same steps, in this process (best of ``repeat``) [s]:
@@ -508,7 +509,8 @@ def run_bench(
         method: solver method (None: the scenario's, as ``gfo run`` without ``--solver``).
         scenarios: short names of :data:`SCENARIOS`.
         scenario_dir: where the scenario files are (default: the repository's ``scenarios/``).
-        repeat: the kinematics pass is timed this many times, the best kept (the run once).
+        repeat: the kinematics pass and the run are each timed this many times, interleaved, and the best
+            of each kept (the run's split is that of its best run).
         on_row: called with each case study's row when it is done.
     """
     import tempfile
@@ -522,13 +524,20 @@ def run_bench(
             if name not in SCENARIOS:
                 raise ValueError(f"unknown case study {name!r}; expected one of {', '.join(SCENARIOS)}")
             path = folder / SCENARIOS[name]
-            kin, total = kinematics_pass(path, steps, repeat)
             out = Path(tmp) / f"{name}.h5"
-            wall = whole_run(path, out, steps, method)
-            with open_results(out) as r:
-                a = r.attrs
-                optimal = int(np.count_nonzero(r.status == 0))
-                solver = r.solver
+            kin = wall = math.inf
+            a: dict[str, Any] = {}
+            optimal, solver, total = 0, "", 0
+            for _ in range(max(1, repeat)):  # interleaved: the machine's load falls on both alike
+                kin_r, total = kinematics_pass(path, steps, 1)
+                kin = min(kin, kin_r)
+                wall_r = whole_run(path, out, steps, method)
+                if wall_r < wall:  # the best run, with its own split
+                    wall = wall_r
+                    with open_results(out) as r:
+                        a = dict(r.attrs)
+                        optimal = int(np.count_nonzero(r.status == 0))
+                        solver = r.solver
             row = RunRow(
                 scenario=name, steps=total, solver=solver, run_s=wall,
                 startup_s=float(a.get("time_startup", math.nan)), build_s=float(a.get("time_build", math.nan)),

@@ -976,7 +976,7 @@ Examples:
 )
 @click.option(
     "--repeat", type=click.IntRange(min=1), default=3, show_default=True,
-    help="Time the kinematics pass this many times and keep the best.",
+    help="Time the kinematics pass and the run this many times each, interleaved; keep the best of each.",
 )
 @click.option(
     "--scenario-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
