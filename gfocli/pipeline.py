@@ -14,8 +14,7 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -176,14 +175,13 @@ class Interrupts:
             self._old = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
         return self
 
-    @contextmanager
-    def deferred(self, raise_pending: bool = True) -> Iterator[None]:
+    def deferred(self, raise_pending: bool = True) -> _Deferred:
         """Hold signals in the block; then raise KeyboardInterrupt if one came (and ``raise_pending``)."""
-        self._depth += 1
-        try:
-            yield
-        finally:
-            self._depth -= 1
+        return _Deferred(self, raise_pending)
+
+    def _leave(self, raise_pending: bool) -> None:
+        """End a deferred block (the pending signal raised only when ``raise_pending``)."""
+        self._depth -= 1
         if self._depth == 0 and self.pending is not None and raise_pending:
             signum, self.pending = self.pending, None
             self.fired = Interrupts.seen = True
@@ -195,6 +193,23 @@ class Interrupts:
         for s, handler in self._old.items():
             signal.signal(s, handler)
         self._old = {}
+
+
+class _Deferred:
+    """The context of :meth:`Interrupts.deferred` (a class, not a generator: a run enters one a step)."""
+
+    __slots__ = ("_interrupts", "_raise")
+
+    def __init__(self, interrupts: Interrupts, raise_pending: bool):
+        self._interrupts = interrupts
+        self._raise = raise_pending
+
+    def __enter__(self) -> None:
+        self._interrupts._depth += 1
+
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        # the block's own exception goes on as it is; a signal held during a clean block is raised now
+        self._interrupts._leave(self._raise and exc_type is None)
 
 
 def ignore_interrupts() -> None:
