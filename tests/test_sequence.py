@@ -97,6 +97,26 @@ def test_the_one_call_warm_step_gives_what_the_full_path_gives(method, monkeypat
     assert not shortcut[6], "step 7 was expected to need the full path"
 
 
+def test_a_reused_solver_follows_a_change_of_friction_and_weights():
+    """The same shapes with another friction coefficient or other weights are another problem: a solver
+    that saw the first must give what a fresh solver gives for the second (the structure it keeps holds
+    mu and the weights, and is not reused for other contacts or weights)."""
+    from dataclasses import replace
+
+    base = rotating_load(9, steps=2)[1]
+    other_mu = replace(base, contacts=replace(base.contacts, mu=1.3 * base.contacts.mu))
+    other_w = replace(base, weights=replace(base.weights, w_bF=3.0))
+    for second in (other_mu, other_w):
+        reused = SequenceSolver(SolverSettings())
+        reused.solve(base)
+        a = reused.solve(second)
+        b = SequenceSolver(SolverSettings()).solve(second)
+        assert a.status == b.status == Status.OPTIMAL
+        assert_physics(second, a)
+        assert a.objective == pytest.approx(b.objective, rel=1e-12)
+        assert a.objective != pytest.approx(reused.solve(base).objective, rel=1e-6)
+
+
 @pytest.mark.parametrize("sigma", [0.0, 0.5, 0.8])
 def test_sigma_tau_with_resolve_never_leaves_a_violation(sigma):
     problems = rotating_load(5, steps=30, degrees=40.0)
