@@ -86,9 +86,10 @@ class SequenceSolver:
         return last[None, :]
 
     def solve(self, problem: GraspProblem) -> SolveResult:
-        if self._lean and self.workspace.has_history:
+        if self._lean:
             # the common step: one kernel call from the history (the full path below gives the same
-            # result; this one skips what a warm step of an unchanged structure does not need)
+            # result; this one skips what a warm step of an unchanged structure does not need; without a
+            # history the kernel says so at once)
             result = warm_solve(problem, self.settings, self.workspace)
             if result is not None:
                 self._previous = problem

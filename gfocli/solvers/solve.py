@@ -186,30 +186,31 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
     with the workspace as it was: :func:`solve` then takes the step from the start, from the same
     candidates, and gives the result this path would have given.
     """
-    st = ws.structure
-    if st is None or not ws.serves(problem):
+    w = ws.warm_arrays(settings, _warm_options)
+    if w is None or not ws.serves(problem):
         return None
     t0 = time.perf_counter()
     J = problem.J
     nm, N = J.shape
     out = np.empty(nm + 3 * N)
-    opts = _kernel_options(settings)
-    for _ in range(2):
-        arrays = ws.warm_arrays(settings, opts, settings.predictor)
-        if arrays is None:
+    used, code, iters, phi, kkt, lam = kernels.warm_step(
+        w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L, problem.tau_H,
+        problem.active, out,
+    )
+    if used == -3:  # G moved away from the cached pseudo-inverse's
+        ws.refresh_pinv(problem.G)
+        w = ws.warm_arrays(settings, _warm_options)
+        if w is None:
             return None
         used, code, iters, phi, kkt, lam = kernels.warm_step(
-            arrays[0], arrays[1], ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
+            w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
             problem.tau_H, problem.active, out,
         )
-        if used != -3:
-            break
-        ws.refresh_pinv(problem.G)
     if used < 0 or code == kernels.NUMERICAL or not math.isfinite(phi):
         return None
     return SolveResult.of_optimiser(
         _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
-        st.act_joint.size, solver_label(settings), _MESSAGES[code], "warm",
+        w.n_active, w.label, _MESSAGES[code], "warm",
     )
 
 
@@ -235,6 +236,11 @@ def _kernel_options(settings: SolverSettings) -> Array:
     ], dtype=float)
     opts.setflags(write=False)
     return opts
+
+
+def _warm_options(settings: SolverSettings) -> tuple[Array, bool, str]:
+    """What :meth:`Workspace.warm_arrays` builds a warm step's arrays from."""
+    return _kernel_options(settings), settings.predictor, solver_label(settings)
 
 
 _STATUS = {

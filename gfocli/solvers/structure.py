@@ -10,8 +10,10 @@ changes (the case studies keep it for the whole run). Per step only J, tau_e, G 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +23,7 @@ from .kernels import STATE_HEAD
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+S = TypeVar("S")
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,6 +200,15 @@ def _weights_key(problem: GraspProblem) -> tuple[bytes, ...]:
     )
 
 
+class WarmArrays(NamedTuple):
+    """The per-structure arguments of :func:`kernels.warm_step`, and what a warm step's result reports."""
+
+    cfg: Array
+    ints_all: IntArray
+    label: str
+    n_active: int
+
+
 class Workspace:
     """What one sequence of solves reuses: the structure, ``G^+`` of the last G, the last multiplier.
 
@@ -211,7 +223,7 @@ class Workspace:
         # [nu (6) | h | the last h optima, newest first]: the layout of kernels.warm_step's ``state``
         self._state = np.zeros(STATE_HEAD)
         self.rebuilds = 0
-        self._warm: tuple[object, object, object, Array, IntArray] | None = None
+        self._warm: tuple[object, object, object, WarmArrays] | None = None
         self._G: Array | None = None
         self._G_pinv: Array | None = None
         self._pinv_pair: tuple[Array, Array] | None = None
@@ -263,20 +275,25 @@ class Workspace:
         """Drop the history and the multiplier (the next step starts from the initial point)."""
         self._state[:7] = 0.0
 
-    def warm_arrays(self, settings: object, opts: Array, predictor: bool) -> tuple[Array, IntArray] | None:
-        """``cfg`` and ``ints_all`` of :func:`kernels.warm_step` for the last structure, these settings and
-        the cached pseudo-inverse (rebuilt when one of them changes); None before the first of each."""
+    def warm_arrays(self, settings: S, options: Callable[[S], tuple[Array, bool, str]]) -> WarmArrays | None:
+        """What :func:`kernels.warm_step` needs besides the step (``cfg``, ``ints_all``), and what the result
+        says (the solver's label, the number of active constraints), for the last structure, these settings
+        and the cached pseudo-inverse; rebuilt when one of them changes (``options(settings)``: the kernel
+        options, the predictor flag, the label), None before the first of each."""
+        w = self._warm
+        if w is not None and w[0] is settings and w[1] is self.structure and w[2] is self._pinv_pair:
+            return w[3]
         st, pair = self.structure, self._pinv_pair
         if st is None or pair is None:
             return None
-        w = self._warm
-        if w is None or w[0] is not settings or w[1] is not st or w[2] is not pair:
-            ints, floats = st.packed
-            cfg = np.concatenate([opts, [float(predictor), float(floats.size)], floats, pair[0].ravel(),
-                                  pair[1].ravel()])
-            ints_all = np.concatenate([[ints.size], ints, st.outside_runs]).astype(np.int64)
-            w = self._warm = (settings, st, pair, cfg, ints_all)
-        return w[3], w[4]
+        opts, predictor, label = options(settings)
+        ints, floats = st.packed
+        cfg = np.concatenate([opts, [float(predictor), float(floats.size)], floats, pair[0].ravel(),
+                              pair[1].ravel()])
+        ints_all = np.concatenate([[ints.size], ints, st.outside_runs]).astype(np.int64)
+        arrays = WarmArrays(cfg, ints_all, label, int(st.act_joint.size))
+        self._warm = (settings, st, pair, arrays)
+        return arrays
 
     def structure_for(self, problem: GraspProblem) -> Structure:
         """The structure of ``problem``: the last one when it still applies, else a new one."""
