@@ -342,9 +342,10 @@ def schur_step(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc, S_out):
     Schur complement ``S = G H^-1 G^T``. Both serve :func:`schur_resolve` for another right-hand side.
     Returns delta (6,).
     """
-    S = np.zeros((6, 6))
-    y = np.zeros(6)
-    col = np.empty(max(64, c_max(cl_ptr)))
+    buf = np.zeros(42 + max(64, c_max(cl_ptr)))
+    S = buf[:36].reshape((6, 6))
+    y = buf[36:42]
+    col = buf[42:]
     for C in range(cl_ptr.size - 1):
         lo, hi = cl_ptr[C], cl_ptr[C + 1]
         m = hi - lo
@@ -372,8 +373,9 @@ def schur_step(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc, S_out):
 def schur_resolve(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, S, dc):
     """:func:`schur_step` for a new right-hand side with the same factorisation: ``X[:, :6] = H^-1 G^T``
     and ``S`` are those of the last :func:`schur_step`; only ``H^-1 rhs`` is solved."""
-    y = np.zeros(6)
-    col = np.empty(max(64, c_max(cl_ptr)))
+    buf = np.zeros(6 + max(64, c_max(cl_ptr)))
+    y = buf[:6]
+    col = buf[6:]
     for C in range(cl_ptr.size - 1):
         lo, hi = cl_ptr[C], cl_ptr[C + 1]
         m = hi - lo
@@ -590,21 +592,40 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H,
     n = pidx.shape[0]
     nm = c.size
     n_act = act_joint.size
-    p = np.empty((n, 4))
-    dp = np.empty((n, 4))
-    t = np.empty(n_act)
-    dt = np.zeros(n_act)
-    r0 = np.empty(n_act)
-    coef = np.empty(n_act)
-    kblk = np.empty(max(kb_ptr[-1], 1))
-    hbuf = np.empty(max(hb_ptr[-1], 1))
-    g = np.empty(nm)
-    dc = np.empty(nm)
-    X = np.empty((nm, 7))
-    S_last = np.empty((6, 6))
+    nk, nh = max(kb_ptr[-1], 1), max(hb_ptr[-1], 1)
+    # every work array a view of one allocation (a call allocates once: the step is short, and a cold
+    # allocator is not)
+    buf = np.empty(8 * n + 4 * n_act + nk + nh + 9 * nm + 42)
+    o = 0
+    p = buf[o:o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    dp = buf[o:o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    t = buf[o:o + n_act]
+    o += n_act
+    dt = buf[o:o + n_act]
+    o += n_act
+    dt[:] = 0.0
+    r0 = buf[o:o + n_act]
+    o += n_act
+    coef = buf[o:o + n_act]
+    o += n_act
+    kblk = buf[o:o + nk]
+    o += nk
+    hbuf = buf[o:o + nh]
+    o += nh
+    g = buf[o:o + nm]
+    o += nm
+    dc = buf[o:o + nm]
+    o += nm
+    X = buf[o:o + 7 * nm].reshape((nm, 7))
+    o += 7 * nm
+    S_last = buf[o:o + 36].reshape((6, 6))
+    o += 36
     # steps stay on G dc = 0: the start is on the balance (moved there by G^+, which also leaves alone
     # any part of h_e outside the range of a rank-deficient G)
-    r_p = np.zeros(6)
+    r_p = buf[o:o + 6]
+    r_p[:] = 0.0
     fill_blocks(J, tau_e, tau_L, tau_H, act_joint, act_sign, cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr,
                 kblk, r0)
     coords(c, pidx, pscale, p)
@@ -1379,10 +1400,12 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
     if not g_diff <= 1e-9 * g_max:
         return -3, NUMERICAL, 0, np.nan, np.inf, np.nan
     n, n_act = pidx.shape[0], act_joint.size
-    kblk = np.empty(max(kb_ptr[-1], 1))
-    r0 = np.empty(n_act)
-    p = np.empty((n, 4))
-    t = np.empty(n_act)
+    nk = max(kb_ptr[-1], 1)
+    buf = np.empty(nk + 2 * n_act + 4 * n)
+    kblk = buf[:nk]
+    r0 = buf[nk:nk + n_act]
+    t = buf[nk + n_act:nk + 2 * n_act]
+    p = buf[nk + 2 * n_act:].reshape((n, 4))
     fill_blocks(J, tau_e, tau_L, tau_H, act_joint, act_sign, cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr, kblk,
                 r0)
     used = -1
