@@ -336,16 +336,6 @@ class Workspace:
         assert self._G is not None
         return self._G, pinv
 
-    @property
-    def pinv_G(self) -> Array | None:
-        """The G of the cached pseudo-inverse (None before the first)."""
-        return self._G
-
-    @property
-    def pinv(self) -> Array:
-        assert self._G_pinv is not None
-        return self._G_pinv
-
     def refresh_pinv(self, G: Array) -> None:
         """Recompute the cached pseudo-inverse for G."""
         self._G = None
