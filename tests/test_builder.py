@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from test_scenario import BALL_CENTRE, BASE_YAML, _check_error, _line_of, write_tiny_hand
+from test_scenario import BALL_CENTRE, BASE_YAML, _line_of, expect_one_line_error, write_tiny_hand
 
 from gfocli.builder import ProblemBuilder
 from gfocli.exceptions import ScenarioError
@@ -224,14 +224,13 @@ BUILD_CASES = [
 ]
 
 
+def _build(path: Path) -> ProblemBuilder:
+    return ProblemBuilder(Scenario.load(path))
+
+
 @pytest.mark.parametrize(("old", "new", "key", "marker", "part"), BUILD_CASES, ids=[c[2] for c in BUILD_CASES])
 def test_bad_scenario_found_by_the_builder(tmp_path, old, new, key, marker, part):
-    assert old in BASE_YAML
-    text = BASE_YAML.replace(old, new, 1)
-    path = write_tiny_hand(tmp_path, text)
-    with pytest.raises(ScenarioError) as info:
-        ProblemBuilder(Scenario.load(path))
-    _check_error(info.value, path, key, _line_of(text, marker), part)
+    expect_one_line_error(tmp_path, [(old, new)], key, marker, part, load=_build)
 
 
 # -- shipped scenarios ------------------------------------------------------------------------------------
@@ -427,14 +426,7 @@ HAND_CASES = [
 
 @pytest.mark.parametrize(("replacements", "key", "marker", "part"), HAND_CASES, ids=[c[3][:30] for c in HAND_CASES])
 def test_bad_hands_give_one_line_errors(tmp_path, replacements, key, marker, part):
-    text = BASE_YAML
-    for old, new in replacements:
-        assert old in text
-        text = text.replace(old, new, 1)
-    path = write_tiny_hand(tmp_path, text)
-    with pytest.raises(ScenarioError) as info:
-        ProblemBuilder(Scenario.load(path))
-    _check_error(info.value, path, key, _line_of(text, marker), part)
+    expect_one_line_error(tmp_path, replacements, key, marker, part, load=_build)
 
 
 def test_per_hand_hand_joints_and_hand_order(tmp_path):

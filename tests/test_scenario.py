@@ -365,14 +365,25 @@ def _check_error(err: ScenarioError, path: Path, key: str, line: int | None, par
     assert part in msg, msg
 
 
-@pytest.mark.parametrize(("old", "new", "key", "marker", "part"), BAD_CASES, ids=[c[2] or c[4] for c in BAD_CASES])
-def test_bad_scenario_gives_one_line_error(tmp_path, old, new, key, marker, part):
-    assert old in BASE_YAML
-    text = BASE_YAML.replace(old, new, 1)
+def expect_one_line_error(
+    tmp_path: Path, replacements, key: str, marker: str | None, part: str, load=Scenario.load
+) -> None:
+    """The tiny hand's scenario with ``replacements`` [(old, new), ...] made (each old text must be there):
+    ``load(path)`` raises the one-line ScenarioError naming the file, ``key``, the line of ``marker``
+    and containing ``part``."""
+    text = BASE_YAML
+    for old, new in replacements:
+        assert old in text
+        text = text.replace(old, new, 1)
     path = write_tiny_hand(tmp_path, text)
     with pytest.raises(ScenarioError) as info:
-        Scenario.load(path)
+        load(path)
     _check_error(info.value, path, key, _line_of(text, marker), part)
+
+
+@pytest.mark.parametrize(("old", "new", "key", "marker", "part"), BAD_CASES, ids=[c[2] or c[4] for c in BAD_CASES])
+def test_bad_scenario_gives_one_line_error(tmp_path, old, new, key, marker, part):
+    expect_one_line_error(tmp_path, [(old, new)], key, marker, part)
 
 
 def test_object_shape(tmp_path):
@@ -517,12 +528,7 @@ NUMBER_CASES = [
 
 @pytest.mark.parametrize(("old", "new", "key", "marker", "part"), NUMBER_CASES, ids=[c[2] for c in NUMBER_CASES])
 def test_absurd_numbers_are_refused_at_load(tmp_path, old, new, key, marker, part):
-    assert old in BASE_YAML
-    text = BASE_YAML.replace(old, new, 1)
-    path = write_tiny_hand(tmp_path, text)
-    with pytest.raises(ScenarioError) as info:
-        Scenario.load(path)
-    _check_error(info.value, path, key, _line_of(text, marker), part)
+    expect_one_line_error(tmp_path, [(old, new)], key, marker, part)
 
 
 def test_deep_nesting_is_a_scenario_error(tmp_path):
