@@ -277,6 +277,21 @@ def cho_solve(hbuf, off, m, x):
 
 
 @njit(cache=True)
+def block_solve(v, cl_ptr, cl_rows, hb_ptr, hbuf, out):
+    """``out = H^-1 v`` for the factored cluster blocks of H (block diagonal: each cluster's rows of v
+    gathered, solved with its factor, scattered back); ``out`` may be ``v``."""
+    col = np.empty(max(64, c_max(cl_ptr)))
+    for C in range(cl_ptr.size - 1):
+        lo, hi = cl_ptr[C], cl_ptr[C + 1]
+        m = hi - lo
+        for a in range(m):
+            col[a] = v[cl_rows[lo + a]]
+        cho_solve(hbuf, hb_ptr[C], m, col)
+        for a in range(m):
+            out[cl_rows[lo + a]] = col[a]
+
+
+@njit(cache=True)
 def factor_all(cl_ptr, hb_ptr, hbuf):
     for C in range(cl_ptr.size - 1):
         if not cholesky(hbuf, hb_ptr[C], cl_ptr[C + 1] - cl_ptr[C]):
@@ -373,20 +388,15 @@ def schur_step(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, dc, S_out):
 def schur_resolve(G, rhs, r_p, cl_ptr, cl_rows, hb_ptr, hbuf, X, S, dc):
     """:func:`schur_step` for a new right-hand side with the same factorisation: ``X[:, :6] = H^-1 G^T``
     and ``S`` are those of the last :func:`schur_step`; only ``H^-1 rhs`` is solved."""
-    buf = np.zeros(6 + max(64, c_max(cl_ptr)))
-    y = buf[:6]
-    col = buf[6:]
+    y = np.zeros(6)
+    block_solve(rhs, cl_ptr, cl_rows, hb_ptr, hbuf, dc)  # dc as workspace: H^-1 rhs
     for C in range(cl_ptr.size - 1):
-        lo, hi = cl_ptr[C], cl_ptr[C + 1]
-        m = hi - lo
-        for a in range(m):
-            col[a] = rhs[cl_rows[lo + a]]
-        cho_solve(hbuf, hb_ptr[C], m, col)
-        for a in range(m):
+        lo = cl_ptr[C]
+        for a in range(cl_ptr[C + 1] - lo):
             row = cl_rows[lo + a]
-            X[lo + a, 6] = col[a]
+            X[lo + a, 6] = dc[row]
             for r in range(6):
-                y[r] += G[r, row] * col[a]
+                y[r] += G[r, row] * dc[row]
     return _schur_finish(y, r_p, S, cl_ptr, cl_rows, X, dc)
 
 
@@ -1000,19 +1010,13 @@ def c_max(cl_ptr):
 @njit(cache=True)
 def flow_project(r, G, S0, cl_ptr, cl_rows, hb_ptr, hbuf, X0, out):
     """``out = Pi r``, ``Pi = H0^-1 - H0^-1 G^T S0^-1 G H0^-1`` (the c-part of eq. 23's Q)."""
-    col = np.empty(max(64, c_max(cl_ptr)))
     w = np.zeros(6)
+    block_solve(r, cl_ptr, cl_rows, hb_ptr, hbuf, out)
     for C in range(cl_ptr.size - 1):
-        lo, hi = cl_ptr[C], cl_ptr[C + 1]
-        m = hi - lo
-        for a in range(m):
-            col[a] = r[cl_rows[lo + a]]
-        cho_solve(hbuf, hb_ptr[C], m, col)
-        for a in range(m):
-            row = cl_rows[lo + a]
-            out[row] = col[a]
+        for a in range(cl_ptr[C + 1] - cl_ptr[C]):
+            row = cl_rows[cl_ptr[C] + a]
             for q in range(6):
-                w[q] += G[q, row] * col[a]
+                w[q] += G[q, row] * out[row]
     v = psd_solve6(S0, w)
     for C in range(cl_ptr.size - 1):
         lo, hi = cl_ptr[C], cl_ptr[C + 1]
@@ -1046,16 +1050,12 @@ def pmetric_kkt(p, t, g, phi, G, pscale, ct_cluster, ct_local, kblk, cl_ptr, cl_
         for r in range(6):
             acc += G[r, j] * delta[r]
         w[j] = acc
-    col = np.empty(max(64, c_max(cl_ptr)))
+    block_solve(w, cl_ptr, cl_rows, hb_ptr, hbuf, tmp)  # tmp = Hp^-1 w
     q = 0.0
     for C in range(cl_ptr.size - 1):
-        lo, hi = cl_ptr[C], cl_ptr[C + 1]
-        m = hi - lo
-        for a in range(m):
-            col[a] = w[cl_rows[lo + a]]
-        cho_solve(hbuf, hb_ptr[C], m, col)
-        for a in range(m):
-            q += w[cl_rows[lo + a]] * col[a]
+        for a in range(cl_ptr[C + 1] - cl_ptr[C]):
+            row = cl_rows[cl_ptr[C] + a]
+            q += w[row] * tmp[row]
     return math.sqrt(max(q, 0.0)) / max(abs(phi), 1e-300)
 
 
