@@ -186,19 +186,13 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
     with the workspace as it was: :func:`solve` then takes the step from the start, from the same
     candidates, and gives the result this path would have given.
     """
-    w = ws.warm_arrays(settings, _warm_options)
-    if w is None or not ws.serves(problem):
+    if not ws.serves(problem):
         return None
     t0 = time.perf_counter()
     J = problem.J
     nm, N = J.shape
     out = np.empty(nm + 3 * N)
-    used, code, iters, phi, kkt, lam = kernels.warm_step(
-        w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L, problem.tau_H,
-        problem.active, out,
-    )
-    if used == -3:  # G moved away from the cached pseudo-inverse's
-        ws.refresh_pinv(problem.G)
+    for _ in range(2):  # once more after a refresh of G^+, when G moved away from the cached one's
         w = ws.warm_arrays(settings, _warm_options)
         if w is None:
             return None
@@ -206,8 +200,12 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
             w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
             problem.tau_H, problem.active, out,
         )
+        if used != -3:
+            break
+        ws.refresh_pinv(problem.G)
     if used < 0 or code == kernels.NUMERICAL or not math.isfinite(phi):
         return None
+    assert w is not None
     return SolveResult.of_optimiser(
         _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
         w.n_active, w.label, _MESSAGES[code], "warm",
@@ -255,11 +253,8 @@ def _run(
     t0: float, label: str, init_iters: int, init_method: str,
 ) -> SolveResult | None:
     """Newton or the flow from the first strictly feasible candidate, on the kernels; None when no
-    candidate is strictly feasible, or when ``st`` does not apply to the problem.
-
-    This is the whole of a warm step once the structure is known: one kernel call and the result, so it
-    is written for the interpreter's sake (a warm step of the case study is 17 us in the kernel).
-    """
+    candidate is strictly feasible, or when ``st`` does not apply to the problem (the full path's kernel
+    call; a sequence's warm steps take :func:`warm_solve`)."""
     nm = cands.shape[1]
     N = problem.J.shape[1]
     out = np.empty(nm + 3 * N)
