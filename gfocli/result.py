@@ -114,8 +114,7 @@ class SolveResult:
         self.__dict__.update(
             status=status, c=c, tau=tau, tau_R=tau_R, objective=objective, kkt_residual=kkt_residual,
             lambda_min=lambda_min, iterations_initial=iterations_initial, iterations=iterations,
-            solve_time=solve_time,
-            n_active=n_active, solver=solver, limiting=NOT_LIMITED, message=message,
+            solve_time=solve_time, n_active=n_active, solver=solver, limiting=NOT_LIMITED, message=message,
             info={"initial_point": initial_point}, feasible=True,
         )
         return self

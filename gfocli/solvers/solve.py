@@ -261,7 +261,7 @@ def _run(
     nu = ws.nu.copy()
     ints, floats = st.packed
     G = problem.G
-    G0, G_pinv = ws.pinv_pair if ws.pinv_pair is not None else ws.pinv_of(G)
+    G0, G_pinv = ws.pinv_pair or ws.pinv_of(G)
     opts = _kernel_options(settings)
     for _ in range(2):
         used, code, iters, phi, kkt, lam = kernels.solve_packed(

@@ -224,13 +224,10 @@ class Workspace:
         self._state = np.zeros(STATE_HEAD)
         self.rebuilds = 0
         self._warm: tuple[object, object, object, WarmArrays] | None = None
-        self._G: Array | None = None
-        self._G_pinv: Array | None = None
-        self._pinv_pair: tuple[Array, Array] | None = None
+        self._pinv_pair: tuple[Array, Array] | None = None  # (G0, G0^+) of the cached pseudo-inverse
         self._checked: GraspProblem | None = None
         self._contacts: object = None
         self._weights: object = None
-
 
     @property
     def nu(self) -> Array:
@@ -273,7 +270,7 @@ class Workspace:
 
     def forget(self) -> None:
         """Drop the history and the multiplier (the next step starts from the initial point)."""
-        self._state[:7] = 0.0
+        self._state[:STATE_HEAD] = 0.0
 
     def warm_arrays(self, settings: S, options: Callable[[S], tuple[Array, bool, str]]) -> WarmArrays | None:
         """What :func:`kernels.warm_step` needs besides the step (``cfg``, ``ints_all``), and what the result
@@ -332,13 +329,13 @@ class Workspace:
 
     def pinv_of(self, G: Array) -> tuple[Array, Array]:
         """``(G0, G0^+)``: the G whose pseudo-inverse is cached, and that pseudo-inverse (for G)."""
-        pinv = self.G_pinv(G)
-        assert self._G is not None
-        return self._G, pinv
+        self.G_pinv(G)
+        assert self._pinv_pair is not None
+        return self._pinv_pair
 
     def refresh_pinv(self, G: Array) -> None:
         """Recompute the cached pseudo-inverse for G."""
-        self._G = None
+        self._pinv_pair = None
         self.G_pinv(G)
 
     def G_pinv(self, G: Array) -> Array:
@@ -349,13 +346,11 @@ class Workspace:
         balance, whose residual is always computed with the step's own G (the error left is of the
         order of that relative difference times the residual, and Newton removes it).
         """
-        G0 = self._G
-        if G0 is None or G0.shape != G.shape or not _close(G0, G):
-            self._G = np.array(G, dtype=float)
-            self._G_pinv = np.ascontiguousarray(np.linalg.pinv(self._G))
-            self._pinv_pair = (self._G, self._G_pinv)
-        assert self._G_pinv is not None
-        return self._G_pinv
+        pair = self._pinv_pair
+        if pair is None or pair[0].shape != G.shape or not _close(pair[0], G):
+            G0 = np.array(G, dtype=float)
+            pair = self._pinv_pair = (G0, np.ascontiguousarray(np.linalg.pinv(G0)))
+        return pair[1]
 
 
 def _close(A: Array, B: Array, rtol: float = 1e-9) -> bool:
