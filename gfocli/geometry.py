@@ -33,7 +33,10 @@ class StepGeometry:
     object_position: Array
     object_rotation: Array
 
-    def force_world(self, wrench: Array) -> Array:
-        """The force part of contact-frame wrenches (n, m >= 3) [N] rotated to the world: (n, 3) [N]."""
-        f = np.asarray(wrench, dtype=float)[:, :3]
-        return (self.contact_frame @ f[:, :, None])[:, :, 0]  # (einsum is several times slower here)
+
+
+def force_world(contact_frame: Array, wrench: Array) -> Array:
+    """The force part of contact-frame wrenches (..., n, m >= 3) [N] rotated to the world by the contact
+    frames (..., n, 3, 3): (..., n, 3) [N] (one step, or a block of steps)."""
+    f = np.asarray(wrench, dtype=float)[..., :3]
+    return (contact_frame @ f[..., None])[..., 0]  # (einsum is several times slower here)

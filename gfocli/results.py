@@ -30,7 +30,7 @@ from . import __version__
 from .contacts import ContactSet
 from .drift import DriftTracker
 from .exceptions import GfoError, ResultsFileError
-from .geometry import StepGeometry
+from .geometry import StepGeometry, force_world
 from .hands import (
     HANDS,
     LEGACY_HANDS,
@@ -841,22 +841,21 @@ class ResultsWriter:
         times, problems, results, geometries, drifts = zip(*steps, strict=True)
         infeasible = np.fromiter((r.status == Status.INFEASIBLE for r in results), dtype=bool, count=B)
         b["time"][:B] = times
-        untracked = [i for i, d in enumerate(drifts) if d is None]
-        tracked = self._drift_tracker is not None and bool(untracked)
-        G = _rows([p.G for p in problems]) if self.store_problem or tracked else None
+        # contact/drift: as given with the step, else the tracker's (from G), else NaN
+        untracked = np.array([d is None for d in drifts])
+        tracker = self._drift_tracker if untracked.any() else None
+        G = _rows([p.G for p in problems]) if self.store_problem or tracker is not None else None
         drift = b["contact/drift"]
-        if len(untracked) < B:  # the drifts given with the steps
-            for i, d in enumerate(drifts):
-                if d is not None:
-                    drift[i] = d
-        if tracked:  # the tracker sees the steps written without drift=
-            assert self._drift_tracker is not None and G is not None
-            rows = np.asarray(untracked)
-            drift[rows] = self._drift_tracker.update_block(
-                np.asarray(times, dtype=float)[rows], G if rows.size == B else G[rows], self.contacts.offsets
+        if not untracked.all():
+            drift[:B][~untracked] = _rows([d for d in drifts if d is not None])
+        if tracker is not None:
+            assert G is not None
+            every = bool(untracked.all())  # the run's case: no copy of G
+            drift[:B][untracked] = tracker.update_block(
+                np.asarray(times, dtype=float)[untracked], G if every else G[untracked], self.contacts.offsets
             )
-        elif untracked:
-            drift[np.asarray(untracked)] = np.nan
+        else:
+            drift[:B][untracked] = np.nan
         c = _rows([r.c for r in results])
         tau = _rows([r.tau for r in results])
         tau_R = _rows([r.tau_R for r in results])
@@ -880,7 +879,7 @@ class ResultsWriter:
             b["robot/q"][:B] = _rows([g.q for g in geometries])
             b["contact/position_world"][:B] = _rows([g.contact_position for g in geometries])
             b["contact/frame_world"][:B] = frames
-            b["contact/force_world"][:B] = (frames @ b["contact/wrench"][:B, :, :3, None])[..., 0]
+            b["contact/force_world"][:B] = force_world(frames, b["contact/wrench"][:B])
             b["object/position"][:B] = _rows([g.object_position for g in geometries])
             b["object/rotation"][:B] = _rows([g.object_rotation for g in geometries])
         b["problem/active"][:B] = _rows([p.active for p in problems])
