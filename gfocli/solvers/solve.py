@@ -232,6 +232,7 @@ def _kernel_options(settings: SolverSettings) -> Array:
         0.0 if settings.method == "newton" else 1.0, settings.tolerance, ROUNDING_TOL, settings.max_iter,
         settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY,
     ], dtype=float)
+    assert opts.size == kernels.N_OPTS  # the kernels read them by position
     opts.setflags(write=False)
     return opts
 
