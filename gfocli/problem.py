@@ -69,12 +69,14 @@ class GraspProblem:
 
     def __post_init__(self) -> None:
         nm = self.contacts.nm
-        G = np.asarray(self.G, dtype=float)
-        J = np.asarray(self.J, dtype=float).reshape(nm, -1)
+        # C-contiguous float64, read-only: the compiled kernels are called without a type check
+        # (:func:`gfocli.solvers.kernels.compiled_for`)
+        G = np.ascontiguousarray(self.G, dtype=float)
+        J = np.ascontiguousarray(np.asarray(self.J, dtype=float).reshape(nm, -1))
         N = J.shape[1]
         arrays = {
-            "G": G, "J": J, "h_e": np.asarray(self.h_e, dtype=float),
-            "tau_e": np.asarray(self.tau_e, dtype=float).reshape(N),
+            "G": G, "J": J, "h_e": np.ascontiguousarray(self.h_e, dtype=float),
+            "tau_e": np.ascontiguousarray(np.asarray(self.tau_e, dtype=float).reshape(N)),
             "tau_L": np.broadcast_to(np.asarray(self.tau_L, dtype=float), (N,)).copy(),
             "tau_H": np.broadcast_to(np.asarray(self.tau_H, dtype=float), (N,)).copy(),
         }
@@ -215,13 +217,14 @@ class GraspProblem:
         For a builder that makes every step of a run from arrays of the right shapes and dtype (float64):
         of the per-step checks of the constructor only those of what changes from step to step are made
         (finite G, J, h_e, tau_e), and not even those when ``checked`` (the caller found them finite, e.g.
-        for a whole block of steps at once). The arrays are kept (read-only views), not copied.
+        for a whole block of steps at once). The arrays are kept (read-only views), not copied, unless they
+        are not C-contiguous float64 (what every problem's arrays are).
         """
         self = object.__new__(cls)
         for name, v in (("G", G), ("J", J), ("h_e", h_e), ("tau_e", tau_e)):
             if not checked and not np.isfinite(v).all():
                 raise ProblemError(f"{name} has non-finite entries")
-            v = v.view()
+            v = np.ascontiguousarray(v, dtype=np.float64).view()  # a copy only if strided or not float64
             v.setflags(write=False)
             object.__setattr__(self, name, v)
         for name in ("contacts", "tau_L", "tau_H", "weights", "active", "joint_names"):

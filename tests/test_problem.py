@@ -128,6 +128,27 @@ def test_bad_problem_data_are_errors(change, match):
         GraspProblem(**kwargs)
 
 
+def test_every_problem_array_is_c_contiguous_float64_and_read_only():
+    """The warm step calls its compiled code without numba's type check (``kernels.compiled_for``): a
+    problem's arrays must always have the same types, whatever the caller passed (Fortran order, strided
+    views, integers), by the constructor and by ``from_trusted``."""
+    base = pinch_problem(limit=2.0)
+    J_f = np.asfortranarray(np.repeat(base.J, 2, axis=1))[:, ::2]  # strided, Fortran order: base.J's values
+    G_f = np.asfortranarray(base.G)
+    made = [
+        GraspProblem(base.contacts, G_f, J_f, list(base.h_e), base.tau_e.astype(np.float32), base.tau_L,
+                     base.tau_H, base.weights),
+        GraspProblem.from_trusted(base, G=G_f, J=J_f, h_e=base.h_e[::1], tau_e=np.array([1, 2])),
+    ]
+    for p in made:
+        for name in ("G", "J", "h_e", "tau_e", "tau_L", "tau_H", "active"):
+            v = getattr(p, name)
+            assert v.flags.c_contiguous and v.flags.aligned and not v.flags.writeable, name
+            assert v.dtype == (bool if name == "active" else np.float64), name
+        np.testing.assert_array_equal(p.J, base.J)
+        np.testing.assert_array_equal(p.G, base.G)
+
+
 def test_from_trusted_keeps_the_run_data_and_checks_only_the_step_arrays():
     base = pinch_problem(limit=2.0).with_active(np.array([True, False, True, True]))
     G, J = base.G * 1.5, base.J * 2.0

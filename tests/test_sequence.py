@@ -98,6 +98,38 @@ def test_the_one_call_warm_step_gives_what_the_full_path_gives(method, monkeypat
     assert not shortcut[7], "step 7 was expected to need the full path"
 
 
+def test_the_warm_step_without_type_dispatch_gives_what_numba_dispatch_gives(monkeypatch):
+    """After its first call the warm step's machine code is called directly (``kernels.compiled_for``):
+    the same steps through numba's own dispatch give bit-identical results, also for problems made from
+    Fortran-ordered and strided arrays (which every problem stores C-contiguous)."""
+    import importlib
+
+    from gfocli.solvers import kernels
+
+    solve_module = importlib.import_module("gfocli.solvers.solve")  # the module, not the function
+
+    monkeypatch.setattr(solve_module, "_WARM_STEP", [None])  # as in a new process; restored after
+    problems = rotating_load(3, steps=8)
+    odd = [GraspProblem(p.contacts, np.asfortranarray(p.G), np.asfortranarray(p.J), p.h_e[::-1][::-1],
+                        p.tau_e, p.tau_L, p.tau_H, weights=p.weights) for p in problems]
+    direct, dispatched = SequenceSolver(SolverSettings()), SequenceSolver(SolverSettings())
+    direct.solve(problems[0]), dispatched.solve(problems[0])
+    direct.solve(problems[1])  # its first warm step: through the dispatcher, then the machine code kept
+    entry = solve_module._WARM_STEP[0]
+    assert entry is not None and entry is not kernels.warm_step
+    dispatched.solve(problems[1])
+    for k in range(2, len(problems)):
+        solve_module._WARM_STEP[0] = entry
+        a = direct.solve(odd[k])
+        solve_module._WARM_STEP[0] = kernels.warm_step
+        b = dispatched.solve(problems[k])
+        assert a.info["initial_point"] == b.info["initial_point"] == "warm"
+        np.testing.assert_array_equal(a.c, b.c)
+        np.testing.assert_array_equal(a.tau_R, b.tau_R)
+        assert (a.objective, a.iterations, a.kkt_residual) == (b.objective, b.iterations, b.kkt_residual)
+        assert_physics(odd[k], a)
+
+
 def test_a_reused_solver_follows_a_change_of_friction_and_weights():
     """The same shapes with another friction coefficient or other weights are another problem: a solver
     that saw the first must give what a fresh solver gives for the second (the structure it keeps holds

@@ -1536,3 +1536,22 @@ def warm_step(cfg, ints_all, state, G, h_e, J, tau_e, tau_L, tau_H, active, out)
             for r in range(6):
                 state[r] = nu[r]
     return used, status, iters, phi, kkt, lam
+
+
+def compiled_for(kernel, args):
+    """The machine code ``kernel`` (a numba dispatcher) has for the types of ``args``, as a callable that
+    takes the same arguments without numba's per-call type dispatch; None when there is none yet (the
+    kernel has not been called with these types) or numba does not expose it.
+
+    numba types every argument of every call (``typeof``) to pick the compiled version. For the warm step,
+    called at every step with the same types (the workspace's own arrays, and a problem's, which
+    :class:`~gfocli.problem.GraspProblem` keeps C-contiguous, float64 or bool, read-only), that is a
+    quarter of the call when the caches are cold (measured, docs/performance.md). The caller must pass
+    arguments of exactly these types: the compiled code does not check them."""
+    import numba
+
+    try:
+        cres = kernel.overloads.get(tuple(numba.typeof(a) for a in args))
+        return None if cres is None else cres.entry_point
+    except (AttributeError, TypeError, ValueError):  # another numba's internals: the dispatcher stays
+        return None

@@ -196,10 +196,14 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
         w = ws.warm_arrays(settings, _warm_options)
         if w is None:
             return None
-        used, code, iters, phi, kkt, lam = kernels.warm_step(
-            w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
-            problem.tau_H, problem.active, out,
-        )
+        args = (w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
+                problem.tau_H, problem.active, out)
+        call = _WARM_STEP[0]
+        if call is None:  # the first warm step of the process: through numba's dispatch, once
+            used, code, iters, phi, kkt, lam = kernels.warm_step(*args)
+            _WARM_STEP[0] = kernels.compiled_for(kernels.warm_step, args)
+        else:
+            used, code, iters, phi, kkt, lam = call(*args)
         if used != -3:
             break
         ws.refresh_pinv(problem.G)
@@ -210,6 +214,12 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
         _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
         w.n_active, w.label, _MESSAGES[code], "warm",
     )
+
+
+#: :func:`kernels.warm_step`'s machine code for the types of its arguments, which are the same at every
+#: call (the workspace's float64 and int64 arrays, the problem's C-contiguous read-only ones): called
+#: without numba's type dispatch after the first call (:func:`kernels.compiled_for`)
+_WARM_STEP: list[Callable[..., tuple[int, int, int, float, float, float]] | None] = [None]
 
 
 def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
