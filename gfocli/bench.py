@@ -416,6 +416,10 @@ class RunRow:
             each contact frame and rnea.
         ratio: run_s / kinematics_s; build_ratio: build_s / kinematics_s.
         status_optimal: steps with status optimal.
+        startup_floor_s: wall time of ``python -m gfocli.startup_floor`` in a child process, best of
+            ``repeat``: the imports every run makes and the load of the warm kernel from its cache [s].
+        floor_ratio: ``(startup_floor_s + kinematics_s) / kinematics_s``: the least ``ratio`` any run can
+            have, with building, solving and writing free.
     """
 
     scenario: str
@@ -432,6 +436,8 @@ class RunRow:
     ratio: float
     build_ratio: float
     status_optimal: int
+    startup_floor_s: float = math.nan
+    floor_ratio: float = math.nan
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -493,6 +499,23 @@ def whole_run(path: Path, output: Path, steps: int | None = None, method: str | 
     return wall
 
 
+def startup_floor() -> float:
+    """Wall time [s] of ``python -m gfocli.startup_floor`` in a child process, from its start to its exit
+    (:mod:`gfocli.startup_floor`: the imports every ``gfo run`` makes and the load of the warm kernel from
+    numba's cache). RuntimeError if it fails."""
+    import subprocess
+    import sys
+    import time
+
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "gfocli.startup_floor"], capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"python -m gfocli.startup_floor failed (exit {proc.returncode}): "
+                           f"{proc.stderr.strip()[-500:]}")
+    return wall
+
+
 def run_bench(
     *,
     steps: int | None = None,
@@ -519,18 +542,20 @@ def run_bench(
 
     folder = scenario_dir or default_scenario_dir()
     rows: list[RunRow] = []
+    startup_floor()  # untimed: compiles the warm kernel if its cache is missing (the runs would)
     with tempfile.TemporaryDirectory(prefix="gfo-bench-run-") as tmp:
         for name in scenarios:
             if name not in SCENARIOS:
                 raise ValueError(f"unknown case study {name!r}; expected one of {', '.join(SCENARIOS)}")
             path = folder / SCENARIOS[name]
             out = Path(tmp) / f"{name}.h5"
-            kin = wall = math.inf
+            kin = wall = floor = math.inf
             a: dict[str, Any] = {}
             optimal, solver, total = 0, "", 0
-            for _ in range(max(1, repeat)):  # interleaved: the machine's load falls on both alike
+            for _ in range(max(1, repeat)):  # interleaved: the machine's load falls on all alike
                 kin_r, total = kinematics_pass(path, steps, 1)
                 kin = min(kin, kin_r)
+                floor = min(floor, startup_floor())
                 wall_r = whole_run(path, out, steps, method)
                 if wall_r < wall:  # the best run, with its own split
                     wall = wall_r
@@ -545,7 +570,7 @@ def run_bench(
                 other_s=float(a.get("time_other", math.nan)),
                 real_time_factor=float(a.get("real_time_factor", math.nan)),
                 kinematics_s=kin, ratio=wall / kin, build_ratio=float(a.get("time_build", math.nan)) / kin,
-                status_optimal=optimal,
+                status_optimal=optimal, startup_floor_s=floor, floor_ratio=(floor + kin) / kin,
             )
             rows.append(row)
             out.unlink()
@@ -558,7 +583,8 @@ def format_run_table(rows: Sequence[RunRow]) -> str:
     """``gfo bench run``'s table: the whole run, its split, the kinematics floor and their ratio."""
     lines = [
         f"  {'case':<6}{'steps':>7}  {'run s':>7}{'start':>7}{'build':>7}{'solve':>7}{'write':>7}{'other':>7}"
-        f"{'RTF':>7}  {'kin. s':>7}{'us/step':>8}  {'run/kin':>7}{'build/kin':>10}  solver",
+        f"{'RTF':>7}  {'kin. s':>7}{'us/step':>8}  {'run/kin':>7}{'build/kin':>10}  {'floor s':>7}"
+        f"{'floor/kin':>10}  solver",
     ]
     for r in rows:
         per_step = r.kinematics_s / max(r.steps, 1) * 1e6
@@ -566,14 +592,17 @@ def format_run_table(rows: Sequence[RunRow]) -> str:
             f"  {r.scenario:<6}{r.steps:>7}  {r.run_s:>7.2f}{_num(r.startup_s, '.2f'):>7}{_num(r.build_s, '.2f'):>7}"
             f"{_num(r.solve_s, '.2f'):>7}{_num(r.write_s, '.2f'):>7}{_num(r.other_s, '.2f'):>7}"
             f"{_num(r.real_time_factor, '.3g'):>7}  {r.kinematics_s:>7.3f}{per_step:>8.1f}"
-            f"  {r.ratio:>7.2f}{_num(r.build_ratio, '.2f'):>10}  {r.solver}"
+            f"  {r.ratio:>7.2f}{_num(r.build_ratio, '.2f'):>10}  {_num(r.startup_floor_s, '.2f'):>7}"
+            f"{_num(r.floor_ratio, '.2f'):>10}  {r.solver}"
         )
     lines.append(
         "  run: wall time of `gfo run` (a child process, problem stored) from its start to its exit; start .. other:"
         " its own\n  split (results file attributes); RTF: trajectory seconds per wall second; kin.: the bare"
         " pinocchio pass over\n  the same steps in this process (forward kinematics, frame placements, joint"
         " Jacobians, one frame Jacobian per\n  contact, RNEA), best of the repeats; run/kin: the whole run"
-        " over it (the issue's target: <= 4)."
+        " over it (the issue's target: <= 4).\n  floor: the start-up no run can avoid (`python -m"
+        " gfocli.startup_floor` in a child process: the imports every run\n  makes and the warm kernel's"
+        " load from numba's cache); floor/kin: (floor + kin.) / kin., the least run/kin of any run."
     )
     return "\n".join(lines)
 
@@ -581,7 +610,7 @@ def format_run_table(rows: Sequence[RunRow]) -> str:
 __all__ = [
     "CASES", "PAPER_APPROX_RATIO", "PAPER_MFLOP", "PAPER_MS", "SCENARIOS", "CaseRow", "RunRow", "case_settings",
     "flop_counts", "format_flops", "format_run_table", "format_table", "kinematics_pass", "run_bench",
-    "solve_case", "summarise", "table1", "whole_run", "with_ratios",
+    "solve_case", "startup_floor", "summarise", "table1", "whole_run", "with_ratios",
 ]
 
 

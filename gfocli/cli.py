@@ -993,7 +993,9 @@ def bench_run(
     timed from its start to its exit, start-up included; its own split (start-up, build, solve, write,
     other) comes from the results file. The floor is a bare pinocchio pass over the same steps in this
     process: forward kinematics, frame placements, joint Jacobians, the frame Jacobian of every contact
-    and RNEA per step, nothing else. Prints both and their ratio.
+    and RNEA per step, nothing else. Prints both and their ratio, and the start-up floor: a child process
+    that only imports what every run imports and loads the warm kernel from its cache (`python -m
+    gfocli.startup_floor`); with the kinematics it is the least a run can take.
     """
     from . import bench as _bench
 
@@ -1005,7 +1007,7 @@ def bench_run(
         if cfg.verbosity >= 1 and not as_json:
             click.echo(
                 f"  {row.scenario}: run {row.run_s:.2f} s, kinematics {row.kinematics_s:.3f} s, ratio "
-                f"{row.ratio:.2f} ({row.steps} steps)",
+                f"{row.ratio:.2f}, start-up floor {row.startup_floor_s:.2f} s ({row.steps} steps)",
                 err=True,
             )
 

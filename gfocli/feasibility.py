@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .cost import Cost
@@ -62,6 +61,7 @@ def feasibility_margin(
             ``binding_tol * max(1, |t|)`` of t.
     """
     import clarabel
+    import scipy.sparse as sp  # here, not at import: `gfo run` loads this module, rarely needs it
 
     cost = Cost(problem)
     cs = problem.contacts
@@ -235,6 +235,7 @@ def load_margins(problem: GraspProblem, share: float = BINDING_SHARE) -> LoadMar
 
 def _margin_socp(problem: GraspProblem, cost: Cost, mode: str, share: float) -> LoadMargin:
     import clarabel
+    import scipy.sparse as sp  # here, not at import: `gfo run` loads this module, rarely needs it
 
     cs = problem.contacts
     nm = cs.nm
@@ -301,6 +302,7 @@ def _infeasible_reason(problem: GraspProblem, mode: str) -> str:
     """Why a margin's SOCP has no solution: the balance alone, or the torque limits (force margin) or
     the cones (torque margin) on top of it."""
     import clarabel
+    import scipy.sparse as sp  # here, not at import: `gfo run` loads this module, rarely needs it
 
     nm = problem.contacts.nm
     settings = clarabel.DefaultSettings()

@@ -102,7 +102,10 @@ def test_bench_run_times_the_whole_run_and_the_kinematics(tmp_path: Path) -> Non
     # the child's own accounting (from its process start) fits in the wall time the parent measured
     assert sum(split) <= row["run_s"] + 0.05
     assert row["real_time_factor"] > 0
-    assert "run/kin" in res.output and "n6" in res.output
+    # the start-up floor: a child that imports what a run imports and loads the warm kernel
+    assert row["startup_floor_s"] > 0
+    assert row["floor_ratio"] == pytest.approx((row["startup_floor_s"] + row["kinematics_s"]) / row["kinematics_s"])
+    assert "run/kin" in res.output and "floor/kin" in res.output and "n6" in res.output
     assert not list(tmp_path.glob("*.h5"))  # the run's file was temporary
 
 

@@ -242,12 +242,25 @@ def test_problem_round_trip(run_file: Path) -> None:
             r.problem(10)
 
 
-def test_deflated_chunks_read_back_with_any_flush_pattern(tmp_path: Path) -> None:
+@pytest.mark.parametrize("compressor", ["isal", "zlib"])
+def test_deflated_chunks_read_back_with_any_flush_pattern(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, compressor: str
+) -> None:
     """The compressed datasets are deflated off the main thread and their chunks written whole, also
     when a flush comes in the middle of a chunk (the chunk is completed by later flushes); every step is
-    on disk within flush_every_steps steps of its write_step."""
+    on disk within flush_every_steps steps of its write_step. ISA-L's deflate (installed with gfocli on
+    the usual platforms) and the standard library's fallback both write chunks HDF5's own filter reads."""
+    import zlib
+
     import h5py
 
+    import gfocli.results as results_module
+
+    if compressor == "zlib":
+        monkeypatch.setattr(results_module, "_zlib_compress", zlib.compress)
+    else:
+        isal_zlib = pytest.importorskip("isal.isal_zlib", reason="ISA-L has no wheel for this platform")
+        assert results_module._zlib_compress is isal_zlib.compress
     path = tmp_path / "chunks.h5"
     steps = 23
     w = synthetic_writer(path, steps, flush_every_steps=6, flush_every_seconds=1e9)
