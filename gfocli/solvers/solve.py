@@ -186,30 +186,37 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
     with the workspace as it was: :func:`solve` then takes the step from the start, from the same
     candidates, and gives the result this path would have given.
     """
-    if not ws.serves(problem):
-        return None
     t0 = time.perf_counter()
-    J = problem.J
-    nm, N = J.shape
-    out = np.empty(nm + 3 * N)
-    for _ in range(2):  # once more after a refresh of G^+, when G moved away from the cached one's
+    w = ws.ready(problem, settings)  # identity checks: the arrays of the last step serve this one
+    if w is None:
+        if not ws.serves(problem):
+            return None
         w = ws.warm_arrays(settings, _warm_options)
         if w is None:
             return None
+    J = problem.J
+    nm, N = J.shape
+    out = np.empty(nm + 3 * N)
+    call = _WARM_STEP[0]
+    if call is None:  # the first warm step of the process: through numba's dispatch, once
         args = (w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
                 problem.tau_H, problem.active, out)
-        call = _WARM_STEP[0]
-        if call is None:  # the first warm step of the process: through numba's dispatch, once
-            used, code, iters, phi, kkt, lam = kernels.warm_step(*args)
-            _WARM_STEP[0] = kernels.compiled_for(kernels.warm_step, args)
-        else:
-            used, code, iters, phi, kkt, lam = call(*args)
-        if used != -3:
-            break
+        used, code, iters, phi, kkt, lam = kernels.warm_step(*args)
+        _WARM_STEP[0] = kernels.compiled_for(kernels.warm_step, args)
+    else:
+        used, code, iters, phi, kkt, lam = call(w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J,
+                                                problem.tau_e, problem.tau_L, problem.tau_H, problem.active, out)
+    if used == -3:  # G moved away from the cached pseudo-inverse's: refresh it, take the step again
         ws.refresh_pinv(problem.G)
+        w = ws.warm_arrays(settings, _warm_options)
+        if w is None:
+            return None
+        used, code, iters, phi, kkt, lam = kernels.warm_step(
+            w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L, problem.tau_H,
+            problem.active, out,
+        )
     if used < 0 or code == kernels.NUMERICAL or not math.isfinite(phi):
         return None
-    assert w is not None
     return SolveResult.of_optimiser(
         _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
         w.n_active, w.label, _MESSAGES[code], "warm",

@@ -220,8 +220,9 @@ class Workspace:
 
     def __init__(self) -> None:
         self.structure: Structure | None = None
-        # [nu (6) | h | the last h optima, newest first]: the layout of kernels.warm_step's ``state``
-        self._state = np.zeros(STATE_HEAD)
+        #: the multiplier and the last optima in one array, as :func:`kernels.warm_step` reads and updates
+        #: it: ``[nu (6) | h | the last h optima, newest first]``
+        self.state = np.zeros(STATE_HEAD)
         self.rebuilds = 0
         self._warm: tuple[object, object, object, WarmArrays] | None = None
         self._pinv_pair: tuple[Array, Array] | None = None  # (G0, G0^+) of the cached pseudo-inverse
@@ -232,45 +233,50 @@ class Workspace:
     @property
     def nu(self) -> Array:
         """The balance multiplier of the last optimum (6,) (a view: set it with ``ws.nu = value``)."""
-        return self._state[:6]
+        return self.state[:6]
 
     @nu.setter
     def nu(self, value: Array) -> None:
-        self._state[:6] = value
+        self.state[:6] = value
 
     # -- the warm-start history ----------------------------------------------------------------------
     @property
-    def state(self) -> Array:
-        """The multiplier and the last optima in one array, as :func:`kernels.warm_step` reads and
-        updates it."""
-        return self._state
-
-    @property
     def has_history(self) -> bool:
-        return bool(self._state[6] > 0)
+        return bool(self.state[6] > 0)
 
     def history(self) -> list[Array]:
         """The last optima (at most 2), oldest first (copies)."""
-        h = int(self._state[6])
-        nm = (self._state.size - STATE_HEAD) // 2
-        rows = [self._state[STATE_HEAD + i * nm : STATE_HEAD + (i + 1) * nm].copy() for i in range(h)]
+        h = int(self.state[6])
+        nm = (self.state.size - STATE_HEAD) // 2
+        rows = [self.state[STATE_HEAD + i * nm : STATE_HEAD + (i + 1) * nm].copy() for i in range(h)]
         return rows[::-1]
 
     def push(self, c: Array) -> None:
         """Add an optimum to the history (the oldest of two is dropped)."""
         nm = c.size
-        if self._state.size != STATE_HEAD + 2 * nm:  # first optimum, or other contacts: a new history
+        if self.state.size != STATE_HEAD + 2 * nm:  # first optimum, or other contacts: a new history
             state = np.zeros(STATE_HEAD + 2 * nm)
-            state[:6] = self._state[:6]
-            self._state = state
-        s = self._state
+            state[:6] = self.state[:6]
+            self.state = state
+        s = self.state
         s[STATE_HEAD + nm :] = s[STATE_HEAD : STATE_HEAD + nm]
         s[STATE_HEAD : STATE_HEAD + nm] = c
         s[6] = min(int(s[6]) + 1, 2)
 
     def forget(self) -> None:
         """Drop the history and the multiplier (the next step starts from the initial point)."""
-        self._state[:STATE_HEAD] = 0.0
+        self.state[:STATE_HEAD] = 0.0
+
+    def ready(self, problem: GraspProblem, settings: S) -> WarmArrays | None:
+        """The warm arrays of the common step, when they serve ``problem`` and ``settings`` as they are:
+        the same contacts and weights objects as the structure's (:meth:`serves`), and the settings,
+        structure and pseudo-inverse they were built for. Identity checks only (this is on the path of
+        every step); None otherwise (:meth:`warm_arrays` then builds them when it can)."""
+        w = self._warm
+        if (w is not None and w[0] is settings and w[1] is self.structure and w[2] is self._pinv_pair
+                and problem.contacts is self._contacts and problem.weights is self._weights):
+            return w[3]
+        return None
 
     def warm_arrays(self, settings: S, options: Callable[[S], tuple[Array, bool, str]]) -> WarmArrays | None:
         """What :func:`kernels.warm_step` needs besides the step (``cfg``, ``ints_all``), and what the result
