@@ -542,6 +542,9 @@ def run_bench(
 
     folder = scenario_dir or default_scenario_dir()
     rows: list[RunRow] = []
+    unknown = [name for name in scenarios if name not in SCENARIOS]
+    if unknown:
+        raise ValueError(f"unknown case study {unknown[0]!r}; expected one of {', '.join(SCENARIOS)}")
     startup_floor()  # untimed: compiles the warm kernel if its cache is missing (the runs would)
     with tempfile.TemporaryDirectory(prefix="gfo-bench-run-") as tmp:
         for name in scenarios:

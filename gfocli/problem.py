@@ -111,6 +111,19 @@ class GraspProblem:
         active.setflags(write=False)
         object.__setattr__(self, "active", active)
 
+    #: the arrays a problem keeps C-contiguous and read-only
+    ARRAYS = ("G", "J", "h_e", "tau_e", "tau_L", "tau_H", "active")
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickling and ``copy.deepcopy`` (which do not run ``__post_init__``): the arrays as the
+        constructor keeps them, C-contiguous and read-only (the compiled warm step is called without a type
+        check, :func:`gfocli.solvers.kernels.compiled_for`)."""
+        for k, v in state.items():
+            if k in self.ARRAYS and isinstance(v, np.ndarray):
+                v = np.ascontiguousarray(v)
+                v.setflags(write=False)
+            object.__setattr__(self, k, v)
+
     def _joint_label(self, j: int) -> str:
         return self.joint_names[j] if self.joint_names else str(j)
 
@@ -222,6 +235,8 @@ class GraspProblem:
         """
         self = object.__new__(cls)
         for name, v in (("G", G), ("J", J), ("h_e", h_e), ("tau_e", tau_e)):
+            if v.shape != getattr(like, name).shape:  # the compiled warm step trusts the shapes
+                raise ProblemError(f"{name} of shape {v.shape}, expected {getattr(like, name).shape}")
             if not checked and not np.isfinite(v).all():
                 raise ProblemError(f"{name} has non-finite entries")
             v = np.ascontiguousarray(v, dtype=np.float64).view()  # a copy only if strided or not float64

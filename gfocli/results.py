@@ -15,6 +15,7 @@ import signal
 import struct
 import threading
 import time as _time
+import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
@@ -150,12 +151,20 @@ WEIGHT_NAMES = ("w_pf", "w_pt", "w_bF", "w_bT")
 # addresses past the end of the file. SWMR needs the 1.10 file format.
 _LIBVER = "latest"
 _CHUNK_BYTES = 4 << 20  # cap on a chunk's size [B], for large problems
-_GZIP_LEVEL = 1  # level 4 compresses J 2 % better at ~20 % more time
+_GZIP_LEVEL = 1  # zlib's level 4 compresses J 2 % better at ~20 % more time (ISA-L has levels 0-3 only)
 
+_isal_compress: Any = None
 try:  # ISA-L's deflate: zlib streams as zlib's (any HDF5 reads them), five times faster at level 1
-    from isal.isal_zlib import compress as _zlib_compress
+    from isal.isal_zlib import compress as _isal_compress
 except ImportError:  # a platform without its wheel: the standard library's, the same format
-    from zlib import compress as _zlib_compress
+    pass
+
+
+def _zlib_compress(data: Any, level: int) -> bytes:
+    """A zlib stream of ``data`` at ``level``: by ISA-L (levels 0-3) when installed, else by zlib."""
+    if _isal_compress is not None and level <= 3:
+        return bytes(_isal_compress(data, level))
+    return zlib.compress(data, level)
 
 
 @dataclass(frozen=True)

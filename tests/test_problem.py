@@ -135,10 +135,15 @@ def test_every_problem_array_is_c_contiguous_float64_and_read_only():
     base = pinch_problem(limit=2.0)
     J_f = np.asfortranarray(np.repeat(base.J, 2, axis=1))[:, ::2]  # strided, Fortran order: base.J's values
     G_f = np.asfortranarray(base.G)
+    import copy
+    import pickle
+
     made = [
         GraspProblem(base.contacts, G_f, J_f, list(base.h_e), base.tau_e.astype(np.float32), base.tau_L,
                      base.tau_H, base.weights),
         GraspProblem.from_trusted(base, G=G_f, J=J_f, h_e=base.h_e[::1], tau_e=np.array([1, 2])),
+        pickle.loads(pickle.dumps(base)),  # unpickling does not run __post_init__
+        copy.deepcopy(base),
     ]
     for p in made:
         for name in ("G", "J", "h_e", "tau_e", "tau_L", "tau_H", "active"):
@@ -147,6 +152,8 @@ def test_every_problem_array_is_c_contiguous_float64_and_read_only():
             assert v.dtype == (bool if name == "active" else np.float64), name
         np.testing.assert_array_equal(p.J, base.J)
         np.testing.assert_array_equal(p.G, base.G)
+    with pytest.raises(ProblemError, match="J of shape"):  # from_trusted trusts values, not shapes
+        GraspProblem.from_trusted(base, G=base.G, J=base.J[:, :1], h_e=base.h_e, tau_e=base.tau_e)
 
 
 def test_from_trusted_keeps_the_run_data_and_checks_only_the_step_arrays():

@@ -257,10 +257,13 @@ def test_deflated_chunks_read_back_with_any_flush_pattern(
     import gfocli.results as results_module
 
     if compressor == "zlib":
-        monkeypatch.setattr(results_module, "_zlib_compress", zlib.compress)
+        monkeypatch.setattr(results_module, "_isal_compress", None)
     else:
         isal_zlib = pytest.importorskip("isal.isal_zlib", reason="ISA-L has no wheel for this platform")
-        assert results_module._zlib_compress is isal_zlib.compress
+        assert results_module._isal_compress is isal_zlib.compress
+    data = np.arange(1000.0).tobytes()
+    assert zlib.decompress(results_module._zlib_compress(data, 1)) == data
+    assert zlib.decompress(results_module._zlib_compress(data, 6)) == data  # above ISA-L's levels: zlib
     path = tmp_path / "chunks.h5"
     steps = 23
     w = synthetic_writer(path, steps, flush_every_steps=6, flush_every_seconds=1e9)

@@ -202,7 +202,7 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
         args = (w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
                 problem.tau_H, problem.active, out)
         used, code, iters, phi, kkt, lam = kernels.warm_step(*args)
-        _WARM_STEP[0] = kernels.compiled_for(kernels.warm_step, args)
+        _WARM_STEP[0] = kernels.compiled_for(kernels.warm_step, args) or kernels.warm_step
     else:
         used, code, iters, phi, kkt, lam = call(w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J,
                                                 problem.tau_e, problem.tau_L, problem.tau_H, problem.active, out)
