@@ -54,6 +54,16 @@ def default_scenario_dir() -> Path:
     return Path(__file__).resolve().parents[1] / "scenarios"
 
 
+def scenario_paths(names: Sequence[str], folder: Path | None = None) -> dict[str, Path]:
+    """The scenario file of each case study in ``names`` (:data:`SCENARIOS`) in ``folder`` (default: the
+    repository's); ValueError naming the first unknown one."""
+    unknown = [name for name in names if name not in SCENARIOS]
+    if unknown:
+        raise ValueError(f"unknown case study {unknown[0]!r}; expected one of {', '.join(SCENARIOS)}")
+    folder = folder or default_scenario_dir()
+    return {name: folder / SCENARIOS[name] for name in names}
+
+
 @dataclass(frozen=True)
 class CaseRow:
     """One case of Table I on one case study.
@@ -225,13 +235,11 @@ def table1(
     """
     from .solvers.split import step_solver_label
 
-    folder = scenario_dir or default_scenario_dir()
+    paths = scenario_paths(scenarios, scenario_dir)
     base = base_settings(method)
     rows: list[CaseRow] = []
-    for name in scenarios:
-        if name not in SCENARIOS:
-            raise ValueError(f"unknown case study {name!r}; expected one of {', '.join(SCENARIOS)}")
-        problems, _ = build_problems(folder / SCENARIOS[name], steps)
+    for name, path in paths.items():
+        problems, _ = build_problems(path, steps)
         unlimited: list[GraspProblem] | None = None
         for case in cases:
             settings = case_settings(base, case)
@@ -540,17 +548,11 @@ def run_bench(
 
     from .results import open_results
 
-    folder = scenario_dir or default_scenario_dir()
+    paths = scenario_paths(scenarios, scenario_dir)
     rows: list[RunRow] = []
-    unknown = [name for name in scenarios if name not in SCENARIOS]
-    if unknown:
-        raise ValueError(f"unknown case study {unknown[0]!r}; expected one of {', '.join(SCENARIOS)}")
     startup_floor()  # untimed: compiles the warm kernel if its cache is missing (the runs would)
     with tempfile.TemporaryDirectory(prefix="gfo-bench-run-") as tmp:
-        for name in scenarios:
-            if name not in SCENARIOS:
-                raise ValueError(f"unknown case study {name!r}; expected one of {', '.join(SCENARIOS)}")
-            path = folder / SCENARIOS[name]
+        for name, path in paths.items():
             out = Path(tmp) / f"{name}.h5"
             kin = wall = floor = math.inf
             a: dict[str, Any] = {}
@@ -613,7 +615,7 @@ def format_run_table(rows: Sequence[RunRow]) -> str:
 __all__ = [
     "CASES", "PAPER_APPROX_RATIO", "PAPER_MFLOP", "PAPER_MS", "SCENARIOS", "CaseRow", "RunRow", "case_settings",
     "flop_counts", "format_flops", "format_run_table", "format_table", "kinematics_pass", "run_bench",
-    "solve_case", "startup_floor", "summarise", "table1", "whole_run", "with_ratios",
+    "scenario_paths", "solve_case", "startup_floor", "summarise", "table1", "whole_run", "with_ratios",
 ]
 
 
@@ -896,14 +898,12 @@ def solver_benchmark(
     """
     from .bench_problems import bottle_sequence
 
-    folder = scenario_dir or default_scenario_dir()
+    paths = scenario_paths(scenarios, scenario_dir)
     with _blas_limit(blas_threads) as limiter:
         threads = blas_threads if limiter is not None else None
         rows: list[SolverRow] = []
-        for name in scenarios:
-            if name not in SCENARIOS:
-                raise ValueError(f"unknown case study {name!r}; expected one of {', '.join(SCENARIOS)}")
-            problems, _ = build_problems(folder / SCENARIOS[name], steps)
+        for name, path in paths.items():
+            problems, _ = build_problems(path, steps)
             block = bench_solvers_on(
                 name, problems, cold_steps=cold_steps, infeasible=infeasible_repeats > 0,
                 repeats=infeasible_repeats, blas_threads=threads,

@@ -163,7 +163,7 @@ except ImportError:  # a platform without its wheel: the standard library's, the
 def _zlib_compress(data: Any, level: int) -> bytes:
     """A zlib stream of ``data`` at ``level``: by ISA-L (levels 0-3) when installed, else by zlib."""
     if _isal_compress is not None and level <= 3:
-        return bytes(_isal_compress(data, level))
+        return _isal_compress(data, level)
     return zlib.compress(data, level)
 
 

@@ -197,24 +197,16 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
     J = problem.J
     nm, N = J.shape
     out = np.empty(nm + 3 * N)
-    call = _WARM_STEP[0]
-    if call is None:  # the first warm step of the process: through numba's dispatch, once
-        args = (w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L,
-                problem.tau_H, problem.active, out)
-        used, code, iters, phi, kkt, lam = kernels.warm_step(*args)
-        _WARM_STEP[0] = kernels.compiled_for(kernels.warm_step, args) or kernels.warm_step
-    else:
+    call = _WARM_STEP[0] or _first_warm_step
+    for _ in range(2):  # once more after a refresh of G^+, when G moved away from the cached one's
         used, code, iters, phi, kkt, lam = call(w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J,
                                                 problem.tau_e, problem.tau_L, problem.tau_H, problem.active, out)
-    if used == -3:  # G moved away from the cached pseudo-inverse's: refresh it, take the step again
+        if used != -3:
+            break
         ws.refresh_pinv(problem.G)
         w = ws.warm_arrays(settings, _warm_options)
         if w is None:
             return None
-        used, code, iters, phi, kkt, lam = kernels.warm_step(
-            w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J, problem.tau_e, problem.tau_L, problem.tau_H,
-            problem.active, out,
-        )
     if used < 0 or code == kernels.NUMERICAL or not math.isfinite(phi):
         return None
     return SolveResult.of_optimiser(
@@ -227,6 +219,14 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
 #: call (the workspace's float64 and int64 arrays, the problem's C-contiguous read-only ones): called
 #: without numba's type dispatch after the first call (:func:`kernels.compiled_for`)
 _WARM_STEP: list[Callable[..., tuple[int, int, int, float, float, float]] | None] = [None]
+
+
+def _first_warm_step(*args: np.ndarray) -> tuple[int, int, int, float, float, float]:
+    """The process's first warm step: through numba's dispatch, which then has the machine code that
+    :data:`_WARM_STEP` keeps for the later ones."""
+    result = kernels.warm_step(*args)
+    _WARM_STEP[0] = kernels.compiled_for(kernels.warm_step, args) or kernels.warm_step
+    return result
 
 
 def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:

@@ -271,7 +271,7 @@ class Workspace:
         """The warm arrays of the common step, when they serve ``problem`` and ``settings`` as they are:
         the same contacts and weights objects as the structure's (:meth:`serves`), and the settings,
         structure and pseudo-inverse they were built for. Identity checks only (this is on the path of
-        every step); None otherwise (:meth:`warm_arrays` then builds them when it can)."""
+        every step); None otherwise (:meth:`warm_arrays` then builds them)."""
         w = self._warm
         if (w is not None and w[0] is settings and w[1] is self.structure and w[2] is self._pinv_pair
                 and problem.contacts is self._contacts and problem.weights is self._weights):
@@ -279,13 +279,10 @@ class Workspace:
         return None
 
     def warm_arrays(self, settings: S, options: Callable[[S], tuple[Array, bool, str]]) -> WarmArrays | None:
-        """What :func:`kernels.warm_step` needs besides the step (``cfg``, ``ints_all``), and what the result
-        says (the solver's label, the number of active constraints), for the last structure, these settings
-        and the cached pseudo-inverse; rebuilt when one of them changes (``options(settings)``: the kernel
-        options, the predictor flag, the label), None before the first of each."""
-        w = self._warm
-        if w is not None and w[0] is settings and w[1] is self.structure and w[2] is self._pinv_pair:
-            return w[3]
+        """Build what :func:`kernels.warm_step` needs besides the step (``cfg``, ``ints_all``), and what the
+        result says (the solver's label, the number of active constraints), for the last structure, these
+        settings and the cached pseudo-inverse (``options(settings)``: the kernel options, the predictor
+        flag, the label); kept for :meth:`ready`. None before the first structure or pseudo-inverse."""
         st, pair = self.structure, self._pinv_pair
         if st is None or pair is None:
             return None
