@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from reference import reference_optimum  # noqa: E402
 
 from gfocli.bench_problems import bottle_grasp as _bottle_grasp  # noqa: E402
-from gfocli.problem import GraspProblem  # noqa: E402
+from gfocli.model.problem import GraspProblem  # noqa: E402
 from gfocli.solvers import SolverSettings, solve  # noqa: E402
 
 SOLVERS = {

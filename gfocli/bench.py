@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from .problem import GraspProblem
-from .result import SolveResult, Status
+from .model.problem import GraspProblem
+from .model.solve_result import SolveResult, Status
 from .solvers.settings import SolverSettings
 
 #: Table I's cases, in the paper's order, then the split
@@ -142,7 +142,7 @@ def solve_case(problems: Sequence[GraspProblem], settings: SolverSettings) -> li
 def full_objectives(problems: Sequence[GraspProblem], results: Sequence[SolveResult]) -> list[float]:
     """Phi of each result's wrenches on the problem with every torque constraint active (eq. 18), so that
     cases with fewer active constraints (sigma_tau) or the split compare on the same cost."""
-    from .cost import Cost
+    from .model.cost import Cost
 
     return [Cost(p).value(r.c) if r.feasible else math.nan for p, r in zip(problems, results, strict=True)]
 
@@ -200,7 +200,7 @@ def with_ratios(rows: Sequence[CaseRow]) -> list[CaseRow]:
 
 def build_problems(path: Path, steps: int | None) -> tuple[list[GraspProblem], str]:
     """The first ``steps`` problems of a scenario (all when None), built once; and the scenario's name."""
-    from .builder import ProblemBuilder
+    from .build.builder import ProblemBuilder
     from .scenario import load_scenario
 
     scenario = load_scenario(path)
@@ -460,7 +460,7 @@ def kinematics_pass(path: Path, steps: int | None = None, repeat: int = 3) -> tu
 
     import pinocchio as pin
 
-    from .builder import ProblemBuilder
+    from .build.builder import ProblemBuilder
     from .scenario import load_scenario
 
     builder = ProblemBuilder(load_scenario(path))

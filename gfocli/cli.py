@@ -34,7 +34,7 @@ import click
 
 from . import pipeline
 from .exceptions import GfoError
-from .result import SolveResult, Status
+from .model.solve_result import SolveResult, Status
 
 
 class _SolverNames(Sequence[str]):
@@ -701,7 +701,7 @@ def feasibility(
 def _find(
     ctx: click.Context, sc: Any, kind: str, tol: float, steps: int | None, torque_limits: bool, as_json: bool
 ) -> None:
-    from .design import find_scale, format_scale
+    from .analysis.find import find_scale, format_scale
 
     cfg = _config(ctx)
     progress = _Progress(cfg.verbosity >= 1 and not as_json, f"{sc.name} --find {kind}")

@@ -23,12 +23,12 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .result import Limiting, SolveResult, Status
+from .model.solve_result import Limiting, SolveResult, Status
 
 if TYPE_CHECKING:
-    from .contacts import ContactSet
-    from .feasibility import LoadMargins
-    from .problem import GraspProblem
+    from .analysis.feasibility import LoadMargins
+    from .model.contacts import ContactSet
+    from .model.problem import GraspProblem
     from .scenario import Scenario
     from .solvers import SolverSettings
 
@@ -39,7 +39,7 @@ EXIT_INTERRUPTED = 130
 
 
 class Builder(Protocol):
-    """What the pipeline needs from :class:`gfocli.builder.ProblemBuilder` (tests pass stand-ins)."""
+    """What the pipeline needs from :class:`gfocli.build.builder.ProblemBuilder` (tests pass stand-ins)."""
 
     @property
     def times(self) -> Array: ...
@@ -72,7 +72,7 @@ def load_scenario(path: str | Path, overrides: Sequence[Any] = ()) -> Scenario:
 
 def make_builder(scenario: Scenario) -> Builder:
     """The per-step problem builder of a scenario (loads the robot model: the slow part of building)."""
-    from .builder import ProblemBuilder
+    from .build.builder import ProblemBuilder
 
     return ProblemBuilder(scenario)
 
@@ -268,7 +268,7 @@ class RunStats:
             the scenario) [s]; 0 without ``started``.
         trajectory_time: trajectory time the saved steps cover, ``t_last - t_first`` [s].
         replaced: the output replaced an earlier gfocli results file.
-        warnings: what the user should look at (a contact drifting on the object, :mod:`gfocli.drift`).
+        warnings: what the user should look at (a contact drifting on the object, :mod:`gfocli.analysis.drift`).
     """
 
     output: Path
@@ -343,7 +343,7 @@ def run(
         The run's :class:`RunStats`; ``interrupted`` is set when SIGINT/SIGTERM stopped it, in which case
         the file holds every completed step and is marked partial.
     """
-    from .drift import DriftTracker
+    from .analysis.drift import DriftTracker
     from .results import ResultsWriter, check_output
     from .solvers.sequence import SequenceSolver
     from .solvers.split import SplitSolver, step_solver_label
@@ -501,7 +501,7 @@ def _close_quietly(writer: Any) -> None:
 # -- gfo check feasibility -------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MarginOf:
-    """One margin of a step (:class:`gfocli.feasibility.LoadMargin`, with names).
+    """One margin of a step (:class:`gfocli.analysis.feasibility.LoadMargin`, with names).
 
     Args:
         margin: the force margin [N] or the torque margin [fraction of each limit]; ``inf`` when
@@ -623,11 +623,11 @@ def check_feasibility(
     on_start: Callable[[int], None] | None = None,
     builder: Builder | None = None,
 ) -> FeasibilityReport:
-    """The force and torque margins (:func:`gfocli.feasibility.load_margins`) of every step.
+    """The force and torque margins (:func:`gfocli.analysis.feasibility.load_margins`) of every step.
 
     An interruption (Ctrl-C, SIGTERM) returns the steps checked so far with ``interrupted`` set.
     """
-    from .feasibility import load_margins
+    from .analysis.feasibility import load_margins
 
     t_start = time.perf_counter()
     out: list[StepMargin] = []

@@ -27,11 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import __version__
-from .contacts import ContactSet
-from .drift import DriftTracker
-from .exceptions import GfoError, ResultsFileError
-from .geometry import StepGeometry, force_world
-from .hands import (
+from .analysis.drift import DriftTracker
+from .analysis.hands import (
     HANDS,
     LEGACY_HANDS,
     contact_hand_names,
@@ -43,13 +40,16 @@ from .hands import (
     load_sharing,
     masks_from_labels,
 )
-from .problem import GraspProblem, Weights
-from .result import SolveResult, Status
+from .exceptions import GfoError, ResultsFileError
+from .model.contacts import ContactSet
+from .model.geometry import StepGeometry, force_world
+from .model.problem import GraspProblem, Weights
+from .model.solve_result import SolveResult, Status
 
 Array = NDArray[np.float64]
 
 #: the hands' names (M,), in the column order of ``load_sharing`` (files written before hands had names
-#: lack it: their hands are :data:`gfocli.hands.LEGACY_HANDS`)
+#: lack it: their hands are :data:`gfocli.analysis.hands.LEGACY_HANDS`)
 HAND_DATASET = "hand/name"
 
 #: root attributes every results file has
@@ -803,7 +803,7 @@ class ResultsWriter:
     ) -> None:
         """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s], with its world ``geometry``
         when the file stores it (``robot_joint_names`` given); ``drift``: the contacts' drift on the
-        object (n, 2) [m, rad] (:mod:`gfocli.drift`); when not given, the ``drift_tracker``'s (computed
+        object (n, 2) [m, rad] (:mod:`gfocli.analysis.drift`); when not given, the ``drift_tracker``'s (computed
         from G), else NaN.
 
         The step is kept as it is (its arrays are not copied: they must not change afterwards) and put
@@ -1572,7 +1572,7 @@ class ResultsFile:
 
     @property
     def status(self) -> NDArray[np.int32]:
-        """Status codes (T,); see :class:`gfocli.result.Status`."""
+        """Status codes (T,); see :class:`gfocli.model.solve_result.Status`."""
         return self._cached("solver/status")
 
     @property

@@ -19,13 +19,13 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from .contacts import CONTACT_MODELS
+from .build.trajectory import DIFF_METHODS, MAX_MAGNITUDE, MAX_STEPS, read_csv, step_count_of
 from .exceptions import ProblemError, ScenarioError, SolverError
-from .problem import Weights
-from .rotations import quaternion_to_matrix, rpy_to_matrix
-from .schedule import Schedule
+from .model.contacts import CONTACT_MODELS
+from .model.problem import Weights
+from .model.rotations import quaternion_to_matrix, rpy_to_matrix
+from .model.schedule import Schedule
 from .solvers.settings import SolverSettings
-from .trajectory import DIFF_METHODS, MAX_MAGNITUDE, MAX_STEPS, read_csv, step_count_of
 
 Array = NDArray[np.float64]
 
@@ -195,7 +195,7 @@ class TrajectorySpec:
         generator: ``"constant"`` or None.
         q: generator joint values, ``(regex, value)`` in order, later ones overriding; others 0.
         duration, dt: generator length and sampling [s].
-        derivatives: ``"spline"`` or ``"savgol"`` (see :mod:`gfocli.trajectory`); window, order: savgol.
+        derivatives: ``"spline"`` or ``"savgol"`` (see :mod:`gfocli.build.trajectory`); window, order: savgol.
     """
 
     file: Path | None = None
@@ -853,7 +853,7 @@ def _wrench(at: _At, base: Path) -> WrenchSpec:
                     extra[0], WRENCH_COLUMNS), lines[0] - 1)
             cols = [header.index(c) for c in WRENCH_COLUMNS]
             values = data[:, cols]
-            from .trajectory import check_times
+            from .build.trajectory import check_times
 
             check_times(str(table), values[:, 0], "t", lines)
             bad = np.argwhere(~np.isfinite(values[:, 1:]))

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from gfocli.robot import RobotModel
+from gfocli.build.robot import RobotModel
 
 RADIUS = 0.03  # [m] distance of the fingertip frames from the ball's centre
 DURATION = 1.0  # [s]

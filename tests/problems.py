@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from gfocli.contacts import ContactSet
-from gfocli.feasibility import feasibility_margin
-from gfocli.grasp import grasp_matrix
-from gfocli.problem import GraspProblem, Weights
+from gfocli.analysis.feasibility import feasibility_margin
+from gfocli.model.contacts import ContactSet
+from gfocli.model.grasp import grasp_matrix
+from gfocli.model.problem import GraspProblem, Weights
 
 GRAVITY = 9.81
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 
-from gfocli.problem import GraspProblem
+from gfocli.model.problem import GraspProblem
 
 
 def _blocks(problem: GraspProblem, c: cp.Variable):

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gfocli.analysis.feasibility import feasibility_margin
 from gfocli.bench_problems import bottle_grasp, bottle_sequence, overloaded
-from gfocli.feasibility import feasibility_margin
 
 
 @pytest.mark.parametrize("n", [6, 20])

@@ -9,10 +9,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 from test_scenario import BALL_CENTRE, BASE_YAML, _line_of, expect_one_line_error, write_tiny_hand
 
-from gfocli.builder import ProblemBuilder
+from gfocli.build.builder import ProblemBuilder
 from gfocli.exceptions import ScenarioError
-from gfocli.grasp import grasp_rank
-from gfocli.problem import GraspProblem
+from gfocli.model.grasp import grasp_rank
+from gfocli.model.problem import GraspProblem
 from gfocli.scenario import Scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -247,15 +247,7 @@ CASE_STUDY = [("bottle-pouring-n10.yaml", 10), ("bottle-pouring-n6.yaml", 6)]
 
 
 def _case_study(name: str) -> ProblemBuilder:
-    path = SCENARIOS / name
-    if not path.is_file():
-        pytest.skip(f"{name} not shipped yet")
-    try:
-        return ProblemBuilder(Scenario.load(path))
-    except ScenarioError as err:
-        if "not found" in str(err):
-            pytest.skip(f"case-study data missing: {err}")
-        raise
+    return ProblemBuilder(Scenario.load(SCENARIOS / name))
 
 
 @pytest.mark.parametrize(("name", "n"), CASE_STUDY)

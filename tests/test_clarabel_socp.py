@@ -13,11 +13,11 @@ from click.testing import CliRunner
 from problems import pinch_problem, random_grasp, two_hand_box
 from reference import reference_optimum
 
+from gfocli.analysis.feasibility import feasibility_margin
 from gfocli.cli import cli
-from gfocli.contacts import pauli
-from gfocli.cost import Cost
-from gfocli.feasibility import feasibility_margin
-from gfocli.result import Status
+from gfocli.model.contacts import pauli
+from gfocli.model.cost import Cost
+from gfocli.model.solve_result import Status
 from gfocli.solvers import SequenceSolver, SolverSettings, solve
 from gfocli.solvers.clarabel_socp import socp_data, solve_clarabel
 from gfocli.solvers.settings import DEFAULT_TOL

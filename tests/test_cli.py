@@ -6,7 +6,7 @@ Two kinds of tests:
   from ``tests/problems.py``), patched in for :func:`gfocli.pipeline.make_builder`: these exercise the
   CLI and the run loop without a robot model, and always run;
 - on the shipped scenarios (``scenarios/allegro-pinch.yaml``, ``scenarios/bottle-pouring-n*.yaml``) through
-  the real builder: skipped, with the reason, when the scenario or ``gfocli/builder.py`` is missing.
+  the real builder.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from click.testing import CliRunner
 
 from gfocli import __version__, pipeline
 from gfocli.cli import cli, format_run_summary
-from gfocli.result import Status
+from gfocli.model.solve_result import Status
 from gfocli.solvers import SolverSettings
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -821,18 +821,6 @@ def test_check_missing_file_exit_2(tmp_path):
 
 
 # -- gfo report ------------------------------------------------------------------------------------------
-def _report_available() -> bool:
-    try:
-        from gfocli.report import format_summary, make_report, summarise  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-needs_report = pytest.mark.skipif(not _report_available(), reason="gfocli/report/ is not there yet")
-
-
-@needs_report
 def test_report_writes_html_and_png(mini, use_builder, tmp_path):
     use_builder(steps=10, infeasible=(4,))
     a, b = tmp_path / "a.h5", tmp_path / "b.h5"
@@ -853,7 +841,6 @@ def test_report_writes_html_and_png(mini, use_builder, tmp_path):
     assert list(other.glob("*.html")) and list(other.rglob("*.png"))
 
 
-@needs_report
 def test_report_partial_file(mini, tmp_path):
     out = tmp_path / "partial.h5"
 
@@ -886,25 +873,9 @@ def test_report_errors_exit_2(tmp_path):
 
 
 # -- the shipped scenarios, through the real builder ------------------------------------------------------
-def _needs(*names: str):
-    missing = [n for n in names if not (SCENARIOS / n).exists()]
-    if not (REPO / "gfocli" / "builder.py").exists():
-        missing.append("gfocli/builder.py")
-    return pytest.mark.skipif(bool(missing), reason=f"not there yet: {', '.join(missing)}")
-
-
-def _first_scenario(longest: bool = False) -> Path | None:
-    names = ("allegro-pinch.yaml", "bottle-pouring-n6.yaml", "bottle-pouring-n10.yaml")
-    for name in reversed(names) if longest else names:
-        if (SCENARIOS / name).exists():
-            return SCENARIOS / name
-    return None
-
-
-needs_real = pytest.mark.skipif(
-    _first_scenario() is None or not (REPO / "gfocli" / "builder.py").exists(),
-    reason="no shipped scenario (scenarios/allegro-pinch.yaml, bottle-pouring-n*.yaml) or no gfocli/builder.py yet",
-)
+def _first_scenario(longest: bool = False) -> Path:
+    """The shipped scenario tests run through the real builder: the shortest, or the longest."""
+    return SCENARIOS / ("bottle-pouring-n10.yaml" if longest else "allegro-pinch.yaml")
 
 PATH_KEYS = (("robot", "urdf"), ("trajectory", "file"), ("wrench", "table"))
 
@@ -926,7 +897,6 @@ def _copy_scenario(src: Path, dst: Path, edit=None) -> Path:
     return dst
 
 
-@needs_real
 def test_real_run_few_steps(tmp_path):
     src = _first_scenario()
     out = tmp_path / "real.h5"
@@ -945,7 +915,6 @@ def test_real_run_few_steps(tmp_path):
             assert np.all(problem.residuals(rf.c[k])[problem.active] > 0)  # strictly inside the limits
 
 
-@needs_real
 def test_real_tiny_torque_limits_exit_1(tmp_path):
     def squash(data):
         data["torque_limits"] = {"default": 1e-6}
@@ -962,7 +931,6 @@ def test_real_tiny_torque_limits_exit_1(tmp_path):
     assert data["feasible_steps"] == 0 and data["failing_ranges"]
 
 
-@needs_real
 def test_real_bad_key(tmp_path):
     def typo(data):
         data["trajectorie"] = data.pop("trajectory")
@@ -973,7 +941,6 @@ def test_real_bad_key(tmp_path):
     assert "trajectorie" in one_line_error(result)
 
 
-@needs_real
 def test_real_check_feasibility(tmp_path):
     result = invoke("check", "feasibility", _first_scenario(), "--steps", "3", "--json")
     assert result.exit_code in (0, 1), result.output
@@ -981,7 +948,6 @@ def test_real_check_feasibility(tmp_path):
     assert data["steps"] == 3 and len(data["per_step"]) == 3
 
 
-@needs_real
 @pytest.mark.slow
 def test_real_sigint_partial_file_matches_full_run(tmp_path):
     src = _first_scenario(longest=True)
@@ -1068,7 +1034,6 @@ def test_run_json(mini, use_builder, tmp_path):
     assert doc["wall_time"] >= doc["solve_time"] >= 0
 
 
-@needs_report
 def test_report_json_output_alias_and_format(mini, use_builder, tmp_path, monkeypatch):
     from gfocli.report import figures
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gfocli.contacts import CONTACT_MODELS, ContactSet, pauli
 from gfocli.exceptions import ProblemError
+from gfocli.model.contacts import CONTACT_MODELS, ContactSet, pauli
 
 rng = np.random.default_rng(7)
 

@@ -123,7 +123,7 @@ class _Pinch:
 @pytest.mark.parametrize("kind", ["mu", "torque"])
 def test_find_on_a_pinch_matches_the_analytic_threshold(kind):
     """The threshold of the pinch in closed form: mu* = m g / (2 N_max), L* = m g / (2 mu) * 0.05."""
-    from gfocli.design import find_scale
+    from gfocli.analysis.find import find_scale
     from gfocli.scenario import Scenario
 
     g = 9.81

@@ -12,13 +12,13 @@ import pytest
 from click.testing import CliRunner
 from reference import reference_optimum
 
-from gfocli.builder import ProblemBuilder
+from gfocli.analysis.hands import hand_names, hands_by_name, joint_hand_labels, load_sharing, masks_from_labels
+from gfocli.build.builder import ProblemBuilder
+from gfocli.build.robot import RobotModel
 from gfocli.cli import cli
-from gfocli.cost import Cost
-from gfocli.hands import hand_names, hands_by_name, joint_hand_labels, load_sharing, masks_from_labels
-from gfocli.result import Status
+from gfocli.model.cost import Cost
+from gfocli.model.solve_result import Status
 from gfocli.results import open_results
-from gfocli.robot import RobotModel
 from gfocli.scenario import Scenario
 
 REPO = Path(__file__).resolve().parents[1]

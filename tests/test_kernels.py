@@ -1,4 +1,4 @@
-"""The compiled kernels against the dense formulation (:mod:`gfocli.cost`, :mod:`gfocli.solvers.projection`),
+"""The compiled kernels against the dense formulation (:mod:`gfocli.model.cost`, :mod:`gfocli.solvers.projection`),
 which is their oracle, and the structured solvers against cvxpy and the conic margin."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ import pytest
 from problems import pinch_problem, random_grasp
 from reference import reference_margin, reference_optimum
 
-from gfocli.cost import Cost
-from gfocli.feasibility import feasibility_margin
-from gfocli.problem import GraspProblem
-from gfocli.result import Status
+from gfocli.analysis.feasibility import feasibility_margin
+from gfocli.model.cost import Cost
+from gfocli.model.problem import GraspProblem
+from gfocli.model.solve_result import Status
 from gfocli.solvers import SequenceSolver, SolverSettings, kernels, solve
 from gfocli.solvers.base import kkt_residual
 from gfocli.solvers.gradient_flow import x_norm

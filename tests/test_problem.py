@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from problems import pinch_problem, random_grasp
 
-from gfocli.contacts import ContactSet
-from gfocli.cost import Cost
 from gfocli.exceptions import ProblemError
-from gfocli.grasp import grasp_matrix, skew, weighted_pinv
-from gfocli.problem import GraspProblem
+from gfocli.model.contacts import ContactSet
+from gfocli.model.cost import Cost
+from gfocli.model.grasp import grasp_matrix, skew, weighted_pinv
+from gfocli.model.problem import GraspProblem
 from gfocli.solvers import SolverSettings, solve
 from gfocli.solvers.projection import FlowProjector, decomposed_Qbar, paper_Q
 

@@ -280,7 +280,7 @@ def _only(monkeypatch: pytest.MonkeyPatch, *names: str) -> None:
 def test_one_hand_has_no_load_sharing_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from test_results import JOINTS, SCENARIO
 
-    from gfocli.contacts import ContactSet
+    from gfocli.model.contacts import ContactSet
     from gfocli.results import ResultsWriter
 
     one = ContactSet(models=("pcwf", "pcwf"), mu=np.array([0.5, 0.7]), mu_t=np.ones(2), names=("thumb", "index"),

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 import gfocli
-from gfocli.contacts import ContactSet
 from gfocli.exceptions import ResultsFileError
-from gfocli.grasp import grasp_matrix
-from gfocli.problem import GraspProblem, Weights
-from gfocli.result import SolveResult, Status
+from gfocli.model.contacts import ContactSet
+from gfocli.model.grasp import grasp_matrix
+from gfocli.model.problem import GraspProblem, Weights
+from gfocli.model.solve_result import SolveResult, Status
 from gfocli.results import (
     PROBLEM_DATASETS,
     REQUIRED_DATASETS,
@@ -351,7 +351,7 @@ def test_a_step_that_does_not_fit_is_never_claimed(tmp_path: Path) -> None:
 def test_drift_given_or_tracked_per_step(tmp_path: Path) -> None:
     """``contact/drift``: the steps written with ``drift=`` keep theirs, the others get the tracker's
     (measured from G against the first step the tracker sees), or NaN without a tracker."""
-    from gfocli.drift import DriftTracker
+    from gfocli.analysis.drift import DriftTracker
 
     given = np.full((2, 2), 0.5)
     tracker = DriftTracker(("right_thumb", "left_thumb"))
@@ -677,7 +677,7 @@ def test_mixed_grasp_padding(tmp_path: Path) -> None:
 
 
 def test_contact_geometry_is_read_back_from_G() -> None:
-    from gfocli.drift import contact_geometry
+    from gfocli.analysis.drift import contact_geometry
 
     problem, _ = synthetic_step(0)
     points, normals = contact_geometry(problem)
@@ -753,7 +753,7 @@ def test_file_of_the_old_layout_still_opens() -> None:
         p = r.problem(3)
         assert p.N == 30 and np.linalg.norm(p.G @ r.c[3] - p.h_e) < 1e-8 * np.linalg.norm(p.h_e)
     old = np.array(["both", "right", "left", ""])
-    from gfocli.hands import masks_from_labels
+    from gfocli.analysis.hands import masks_from_labels
 
     assert masks_from_labels(old, ("right", "left")).tolist() == [[1, 1, 0, 0], [1, 0, 1, 0]]
 

@@ -1,4 +1,4 @@
-"""Robot models (gfocli.robot), the case-study URDF and the bottle-pouring trajectories."""
+"""Robot models (gfocli.build.robot), the case-study URDF and the bottle-pouring trajectories."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from gfocli.build.robot import RobotModel
 from gfocli.exceptions import RobotModelError
-from gfocli.robot import RobotModel
 
 REPO = Path(__file__).resolve().parents[1]
 DEXMART = REPO / "robots" / "dual_arm_dexmart" / "dual_arm_dexmart.urdf"
@@ -159,7 +159,7 @@ def test_tau_is_coupling_transpose_of_full_rnea(dexmart):
 
 
 def coupling_from_urdf(path, independent, all_names):
-    """S and offset from the URDF's <mimic> tags, built here independently of gfocli.robot."""
+    """S and offset from the URDF's <mimic> tags, built here independently of gfocli.build.robot."""
     root = ET.parse(path).getroot()
     mimic = {}
     for joint in root.findall("joint"):
@@ -305,7 +305,7 @@ def test_missing_example_robot_data_names_the_extra(monkeypatch):
 
     import yaml
 
-    from gfocli.robot import example_robot_data_dir
+    from gfocli.build.robot import example_robot_data_dir
 
     def not_installed(name):
         raise importlib.metadata.PackageNotFoundError(name)

@@ -1,11 +1,11 @@
-"""gfocli.rotations against scipy's Rotation (the convention it follows)."""
+"""gfocli.model.rotations against scipy's Rotation (the convention it follows)."""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from gfocli.rotations import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
+from gfocli.model.rotations import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
 
 
 def _rotations() -> Rotation:

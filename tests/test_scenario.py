@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gfocli.build.trajectory import differentiate, load_csv, load_hdf5
 from gfocli.exceptions import ScenarioError
+from gfocli.model.schedule import Schedule
 from gfocli.scenario import Scenario
-from gfocli.schedule import Schedule
-from gfocli.trajectory import differentiate, load_csv, load_hdf5
 
 # -- a tiny three-finger hand on a one-joint arm ------------------------------------------------------
 #: finger f: base at angle PHI[f] on a 50 mm circle; j1 about z (abduction), j2 about the circle's tangent
@@ -470,7 +470,7 @@ TRAJ_CASES = [
 
 @pytest.mark.parametrize(("csv_text", "inner_key", "inner_line", "part"), TRAJ_CASES, ids=[c[3] for c in TRAJ_CASES])
 def test_bad_trajectory_gives_one_line_error(tmp_path, csv_text, inner_key, inner_line, part):
-    from gfocli.builder import ProblemBuilder
+    from gfocli.build.builder import ProblemBuilder
 
     path = write_tiny_hand(tmp_path)
     (tmp_path / "traj.csv").write_text(csv_text)
@@ -482,7 +482,7 @@ def test_bad_trajectory_gives_one_line_error(tmp_path, csv_text, inner_key, inne
 
 # -- bad input is one line, never an internal error (the fuzzer's findings) --------------------------------
 def test_binary_and_utf16_csv_are_scenario_errors(tmp_path):
-    from gfocli.builder import ProblemBuilder
+    from gfocli.build.builder import ProblemBuilder
 
     path = write_tiny_hand(tmp_path)
     good = (tmp_path / "traj.csv").read_text()

@@ -7,8 +7,8 @@ import pytest
 from problems import pinch_problem, random_grasp
 from test_solvers import assert_physics
 
-from gfocli.problem import GraspProblem
-from gfocli.result import Status
+from gfocli.model.problem import GraspProblem
+from gfocli.model.solve_result import Status
 from gfocli.solvers import SequenceSolver, SolverSettings, solve
 from gfocli.solvers.self_evaluation import self_evaluate, virtual_problem
 from gfocli.solvers.sequence import select_constraints

@@ -12,11 +12,11 @@ from problems import GRAVITY, frame_from_normal, pinch_optimum, pinch_problem, r
 from reference import reference_margin, reference_optimum
 from scipy.optimize import minimize_scalar
 
-from gfocli.contacts import ContactSet, pauli
-from gfocli.cost import Cost
-from gfocli.grasp import grasp_matrix
-from gfocli.problem import GraspProblem, Weights
-from gfocli.result import Status
+from gfocli.model.contacts import ContactSet, pauli
+from gfocli.model.cost import Cost
+from gfocli.model.grasp import grasp_matrix
+from gfocli.model.problem import GraspProblem, Weights
+from gfocli.model.solve_result import Status
 from gfocli.solvers import SolverSettings, solve
 
 SOLVERS = {
@@ -252,7 +252,7 @@ def test_initial_point_flow_reaches_a_strictly_feasible_point_by_itself():
     """Eq. (27), with the tied-block ascent direction, without the exact-margin fallback: it reaches a
     strictly feasible point on the hand-derived grasps and the case studies' first steps, and reports
     an infeasible step as such."""
-    from gfocli.builder import ProblemBuilder
+    from gfocli.build.builder import ProblemBuilder
     from gfocli.scenario import load_scenario
     from gfocli.solvers.initial_point import find_initial_point
     from gfocli.solvers.projection import FlowProjector
@@ -322,7 +322,7 @@ def _reference_load_margins(problem):
     import cvxpy as cp
     from reference import _blocks
 
-    from gfocli.feasibility import torque_scales
+    from gfocli.analysis.feasibility import torque_scales
 
     tau = problem.J.T @ (c := cp.Variable(problem.nm)) + problem.tau_e
     resid = cp.hstack([tau - problem.tau_L, problem.tau_H - tau])
@@ -343,7 +343,7 @@ def _reference_load_margins(problem):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_load_margins_match_their_definitions(seed):
-    from gfocli.feasibility import feasibility_margin, load_margins
+    from gfocli.analysis.feasibility import feasibility_margin, load_margins
 
     rng = np.random.default_rng(100 + seed)
     problem = random_grasp(rng, n=3 + seed % 2, model="sfc" if seed % 2 else "pcwf", limits="random")
@@ -364,7 +364,7 @@ def test_a_limit_that_touches_the_margin_but_does_not_bind_is_not_listed():
     the same residual in every solution, yet neither stops either margin."""
     from dataclasses import replace
 
-    from gfocli.feasibility import load_margins
+    from gfocli.analysis.feasibility import load_margins
 
     base = pinch_problem(limit=1.0)
     J = np.hstack([base.J, np.zeros((base.nm, 1))])

@@ -11,14 +11,14 @@ import pytest
 from click.testing import CliRunner
 from problems import GRAVITY, frame_from_normal, pinch_problem, two_hand_box
 
+from gfocli.analysis.feasibility import feasibility_margin
 from gfocli.cli import cli
-from gfocli.contacts import ContactSet, pauli
-from gfocli.cost import Cost
 from gfocli.exceptions import SolverError
-from gfocli.feasibility import feasibility_margin
-from gfocli.grasp import grasp_matrix
-from gfocli.problem import GraspProblem, Weights
-from gfocli.result import Status
+from gfocli.model.contacts import ContactSet, pauli
+from gfocli.model.cost import Cost
+from gfocli.model.grasp import grasp_matrix
+from gfocli.model.problem import GraspProblem, Weights
+from gfocli.model.solve_result import Status
 from gfocli.solvers import SolverSettings, solve
 from gfocli.solvers.split import SplitSolver, load_shares, step_solver_label, weighted_split
 
@@ -188,7 +188,7 @@ def test_infeasible_hand_is_reported_not_replaced() -> None:
 
 def test_split_without_internal_forces_fails_on_the_bottle() -> None:
     """``c' = G#_W h_e`` alone has no squeeze between the hands; a hand alone cannot squeeze the bottle."""
-    from gfocli.builder import ProblemBuilder
+    from gfocli.build.builder import ProblemBuilder
     from gfocli.scenario import load_scenario
 
     builder = ProblemBuilder(load_scenario(SCENARIOS / "bottle-pouring-n6.yaml"))

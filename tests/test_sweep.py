@@ -19,7 +19,7 @@ import yaml
 from click.testing import CliRunner
 
 from gfocli.cli import cli
-from gfocli.result import Status
+from gfocli.model.solve_result import Status
 from gfocli.results import open_results
 from gfocli.sweep import load_sweep
 from gfocli.sweep.spec import key_labels, variant_names

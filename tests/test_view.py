@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from gfocli.builder import ProblemBuilder, load_robot
+from gfocli.build.builder import ProblemBuilder, load_robot
 from gfocli.cli import cli
 from gfocli.results import GEOMETRY_DATASETS, open_results
 from gfocli.scenario import Scenario

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gfocli.schedule import Schedule
-from gfocli.wrench import ObjectMotion, inertial_wrench, scheduled_wrench, table_wrench
+from gfocli.build.wrench import ObjectMotion, inertial_wrench, scheduled_wrench, table_wrench
+from gfocli.model.schedule import Schedule
 
 G = np.array([0.0, 0.0, -9.81])
 

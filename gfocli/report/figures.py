@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import GfoError
-from ..result import Status
+from ..model.solve_result import Status
 from ..results import ResultsFile
 from .summary import hand_joint_masks, min_residual_per_step
 

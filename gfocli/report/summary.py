@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..result import Status
+from ..model.solve_result import Status
 from ..results import ResultsFile
 
 Array = NDArray[np.float64]

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..cost import Cost
+from ..model.cost import Cost
 from .projection import psd_solve
 
 Array = NDArray[np.float64]

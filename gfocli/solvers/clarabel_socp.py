@@ -10,7 +10,7 @@ In the Pauli coordinates ``p_i = (z_i, u_i)`` of each cone block (``z = c_z``, `
                (r_i + h_i, r_i - h_i, 2) in SOC     (r_i h_i >= 1, r_i, h_i > 0)
                (s q_k + t_k / s, s q_k - t_k / s, 2) in SOC   (q_k t_k >= 1, t_k > 0; s = tau_r,k / 4)
 
-with ``t = K^T c + r0`` the active torque residuals (:class:`gfocli.cost.Cost`). At the optimum every
+with ``t = K^T c + r0`` the active torque residuals (:class:`gfocli.model.cost.Cost`). At the optimum every
 inequality is tight, so ``r_i = 1 / h_i = tr F_i^-1 / 2`` and ``q_k = 1 / t_k``: the optimum of the SOCP is
 the optimum of (18). It is solved by Clarabel's own Python API (no modelling layer), from Clarabel's own
 starting point; gfocli's warm starts do not apply.
@@ -24,9 +24,9 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from ..cost import Cost
-from ..problem import GraspProblem
-from ..result import Limiting, SolveResult, Status
+from ..model.cost import Cost
+from ..model.problem import GraspProblem
+from ..model.solve_result import Limiting, SolveResult, Status
 from .base import Array, kkt_residual
 
 #: the solver's label in results (``SolveResult.solver``)
@@ -123,7 +123,7 @@ def solve_clarabel(
     point passes the physics check, else max-iterations; ``MaxIterations``/``MaxTime`` are max-iterations
     (with the forces only if they pass the check); ``PrimalInfeasible`` (and ``AlmostPrimalInfeasible``
     when the feasibility margin confirms it) is infeasible, with the margin and what binds from
-    :func:`gfocli.feasibility.feasibility_margin`; anything else is a numerical error. The physics check:
+    :func:`gfocli.analysis.feasibility.feasibility_margin`; anything else is a numerical error. The physics check:
     ``G c = h_e`` (relative :data:`BALANCE_TOL`, then moved exactly onto it), every cone block and every
     active torque residual strictly positive.
     """
@@ -156,7 +156,7 @@ def solve_clarabel(
     }
     iters = int(sol.iterations)
     if status in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
-        from ..feasibility import feasibility_margin
+        from ..analysis.feasibility import feasibility_margin
 
         margin = feasibility_margin(problem)
         if status == "PrimalInfeasible" or not margin.margin > 0:

@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from ..cost import Cost
-from ..problem import GraspProblem
+from ..model.cost import Cost
+from ..model.problem import GraspProblem
 from . import kernels
 from .base import Array, Iterate, kkt_residual
 from .linesearch import exact_step

@@ -7,7 +7,7 @@ of the smallest eigenvalue of ``P`` (it lives in one block) and ``beta_k`` from 
 
 The flow is a projected sub-gradient ascent of a non-smooth concave function and can stall when two
 blocks trade places as the minimum; when it stalls or hits its iteration cap, the exact feasibility
-margin (:mod:`gfocli.feasibility`) decides: it either gives a strictly feasible point or certifies that
+margin (:mod:`gfocli.analysis.feasibility`) decides: it either gives a strictly feasible point or certifies that
 none exists.
 """
 
@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..contacts import pauli
-from ..cost import Cost
-from ..feasibility import binding, feasibility_margin
-from ..problem import GraspProblem
-from ..result import Limiting
+from ..analysis.feasibility import binding, feasibility_margin
+from ..model.contacts import pauli
+from ..model.cost import Cost
+from ..model.problem import GraspProblem
+from ..model.solve_result import Limiting
 from . import kernels
 from .projection import DecomposedProjector, FlowProjector
 from .structure import Workspace
@@ -258,7 +258,7 @@ def phase_one(
     ``c_start`` must satisfy the balance (``G^+ h_e`` does). An infeasible verdict carries the margin
     (``max lambda_min(P) <= 0``, to ``rtol``) and the binding contacts and constraints; when the barrier
     method cannot decide (a margin within rounding of 0, a force cap that binds) the exact conic margin
-    (:func:`gfocli.feasibility.feasibility_margin`) decides, as for the flow (27).
+    (:func:`gfocli.analysis.feasibility.feasibility_margin`) decides, as for the flow (27).
     """
     st = workspace.structure_for(problem)
     c = np.array(c_start, dtype=float)

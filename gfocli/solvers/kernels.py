@@ -3,8 +3,8 @@ and phase-I loops, on packed arrays.
 
 Everything here is a pure function of contiguous float64/int64 arrays, compiled by numba with
 ``cache=True`` (a second process pays no compilation). The Python classes around it
-(:mod:`.structure`) pack a :class:`~gfocli.problem.GraspProblem` once per step and unpack the result;
-the readable dense formulation (:mod:`gfocli.cost`) is the oracle every kernel is tested against.
+(:mod:`.structure`) pack a :class:`~gfocli.model.problem.GraspProblem` once per step and unpack the result;
+the readable dense formulation (:mod:`gfocli.model.cost`) is the oracle every kernel is tested against.
 
 Layout (see :class:`.structure.Structure`):
 
@@ -1545,7 +1545,7 @@ def compiled_for(kernel, args):
 
     numba types every argument of every call (``typeof``) to pick the compiled version. For the warm step,
     called at every step with the same types (the workspace's own arrays, and a problem's, which
-    :class:`~gfocli.problem.GraspProblem` keeps C-contiguous, float64 or bool, read-only), that is a
+    :class:`~gfocli.model.problem.GraspProblem` keeps C-contiguous, float64 or bool, read-only), that is a
     quarter of the call when the caches are cold (measured, docs/performance.md). The caller must pass
     arguments of exactly these types: the compiled code does not check them."""
     import numba

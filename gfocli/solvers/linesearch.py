@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ..cost import LineFunction
+from ..model.cost import LineFunction
 
 #: fraction of the distance to the boundary of the feasible set a step may take
 BOUNDARY_FRACTION = 0.99

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..problem import GraspProblem
+from ..model.problem import GraspProblem
 from . import kernels
 from .base import Array, Iterate
 from .settings import ROUNDING_TOL

@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..cost import Cost
 from ..exceptions import ProblemError
-from ..problem import GraspProblem
+from ..model.cost import Cost
+from ..model.problem import GraspProblem
 
 Array = NDArray[np.float64]
 

@@ -23,8 +23,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..cost import Cost
-from ..problem import GraspProblem
+from ..model.cost import Cost
+from ..model.problem import GraspProblem
 from .base import Array
 from .gradient_flow import gradient_flow
 from .newton import newton

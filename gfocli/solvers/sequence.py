@@ -8,8 +8,8 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..problem import GraspProblem
-from ..result import SolveResult
+from ..model.problem import GraspProblem
+from ..model.solve_result import SolveResult
 from .base import Array
 from .settings import SolverSettings
 from .solve import solve, warm_solve

@@ -10,10 +10,10 @@ from typing import TypeVar
 
 import numpy as np
 
-from ..cost import Cost
 from ..exceptions import ProblemError
-from ..problem import GraspProblem
-from ..result import Limiting, SolveResult, Status
+from ..model.cost import Cost
+from ..model.problem import GraspProblem
+from ..model.solve_result import Limiting, SolveResult, Status
 from . import kernels
 from .base import Array
 from .gradient_flow import CHECK_EVERY, decomposed_gradient_flow

@@ -51,12 +51,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..contacts import ContactSet
-from ..cost import Cost
+from ..analysis.hands import contact_hand_names, joint_hands
 from ..exceptions import SolverError
-from ..hands import contact_hand_names, joint_hands
-from ..problem import GraspProblem, Weights
-from ..result import Limiting, SolveResult, Status
+from ..model.contacts import ContactSet
+from ..model.cost import Cost
+from ..model.problem import GraspProblem, Weights
+from ..model.solve_result import Limiting, SolveResult, Status
 from .base import Array
 from .projection import psd_solve
 from .sequence import SequenceSolver

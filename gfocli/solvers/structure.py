@@ -18,7 +18,7 @@ from typing import NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from ..problem import GraspProblem
+from ..model.problem import GraspProblem
 from .kernels import STATE_HEAD
 
 Array = NDArray[np.float64]
@@ -364,8 +364,8 @@ def warm_up(method: str = "newton") -> None:
     """Compile, or load from numba's on-disk cache, the kernels a run uses, on a two-finger pinch: a cold
     step (phase I, then the optimiser) and a warm one. ``gfo run`` calls it during start-up, so that the
     first step's solve time is the step's and not the compiler's."""
-    from ..contacts import ContactSet
-    from ..grasp import grasp_matrix
+    from ..model.contacts import ContactSet
+    from ..model.grasp import grasp_matrix
 
     if method not in ("newton", "gradient-flow"):
         return

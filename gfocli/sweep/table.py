@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..result import Status
+from ..model.solve_result import Status
 
 SUMMARY_CSV = "summary.csv"
 SUMMARY_PARQUET = "summary.parquet"

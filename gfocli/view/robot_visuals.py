@@ -2,7 +2,7 @@
 their world placements along a joint trajectory.
 
 The URDF is read with yourdfpy (visuals only; no scene graph); ``package://`` mesh files resolve through
-:meth:`gfocli.robot.RobotModel.resolve_uri` (example-robot-data, the scenario's ``package_dirs``). Boxes,
+:meth:`gfocli.build.robot.RobotModel.resolve_uri` (example-robot-data, the scenario's ``package_dirs``). Boxes,
 cylinders and spheres become small meshes; mesh files are loaded with trimesh and decimated to at most
 ``max_faces`` triangles each, so that the HTML file stays small. The placements come from pinocchio's
 forward kinematics of the same model the run used.
@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..build.robot import RobotModel
 from ..exceptions import RobotModelError
-from ..robot import RobotModel
 from .mesh import decimate
 
 Array = NDArray[np.float64]

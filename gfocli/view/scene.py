@@ -111,7 +111,7 @@ def _object_shape(scenario: Any) -> dict[str, Any] | None:
 def from_results(path: str | Path, every: int | None = None, scenario_path: str | Path | None = None) -> ViewScene:
     """The scene of a results file (its stored geometry; the robot is loaded from the stored scenario,
     whose relative paths resolve against ``scenario_path`` or the path stored in the file)."""
-    from ..builder import load_robot
+    from ..build.builder import load_robot
     from ..results import GEOMETRY_DATASETS, open_results
     from ..scenario import Scenario
 
@@ -177,7 +177,7 @@ def from_results(path: str | Path, every: int | None = None, scenario_path: str 
 def from_scenario(path: str | Path, step: int | None = None, time: float | None = None) -> ViewScene:
     """The scene of one step of a scenario before any run: robot, object, contact points and normals,
     friction cones (no forces). ``time`` picks the step nearest to it [s]; neither: step 0."""
-    from ..builder import ProblemBuilder
+    from ..build.builder import ProblemBuilder
     from ..exceptions import ScenarioError
     from ..scenario import Scenario
 

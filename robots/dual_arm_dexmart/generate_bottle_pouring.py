@@ -76,7 +76,7 @@ sys.path.insert(0, str(HERE))
 
 from generate_urdf import CHEST_RADIUS  # noqa: E402
 
-from gfocli.robot import RobotModel  # noqa: E402
+from gfocli.build.robot import RobotModel  # noqa: E402
 
 URDF = HERE / "dual_arm_dexmart.urdf"
 OUT_DIR = REPO / "scenarios" / "data"

@@ -38,7 +38,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from gfocli.robot import RobotModel, example_robot_data_dir
+from gfocli.build.robot import RobotModel, example_robot_data_dir
 
 HERE = Path(__file__).resolve().parent
 URDF_OUT = HERE / "tri_allegro.urdf"

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .cost import Cost
-from .problem import GraspProblem
-from .result import Limiting
+from ..model.cost import Cost
+from ..model.problem import GraspProblem
+from ..model.solve_result import Limiting
 
 Array = NDArray[np.float64]
 
@@ -136,7 +136,7 @@ def feasibility_margin(
 
 def binding(cost: Cost, c: Array, level: float, tol: float = 1e-6) -> Limiting:
     """Contacts and torque constraints whose smallest eigenvalue at ``c`` is within tol of ``level``."""
-    from .contacts import pauli
+    from ..model.contacts import pauli
 
     p, tr = cost.split(c)
     eps = tol * max(1.0, abs(level))

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .rotations import matrix_to_quaternion
-from .schedule import Schedule
+from ..model.rotations import matrix_to_quaternion
+from ..model.schedule import Schedule
 from .trajectory import differentiate
 
 Array = NDArray[np.float64]
@@ -77,7 +77,7 @@ class ObjectMotion:
 
         The orientation is differentiated as a unit quaternion ``q(t)`` (signs made continuous):
         ``omega_b = 2 vec(q* q')`` and ``omega_dot_b = 2 vec(q* q'')`` (``q'* q'`` is real).
-        See :func:`gfocli.trajectory.differentiate` for the methods.
+        See :func:`gfocli.build.trajectory.differentiate` for the methods.
         """
         times = np.asarray(times, dtype=float)
         position = np.asarray(position, dtype=float)

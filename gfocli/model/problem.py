@@ -8,8 +8,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from ..exceptions import ProblemError
 from .contacts import ContactSet
-from .exceptions import ProblemError
 
 Array = NDArray[np.float64]
 

@@ -3,7 +3,7 @@
 With ``P = P(c)`` affine in ``c`` (eqs. 7-10), Phi is smooth and strictly convex on the open feasible set
 and infinite outside it. This module evaluates Phi, its gradient and Hessian in ``c``, the flow matrix
 ``X(P) = P^-1 W_b P^-1 - W_p`` through ``xi(X)``, and Phi along a line, all in closed form on the 2x2
-Pauli blocks (:mod:`gfocli.contacts.pauli`) and the diagonal torque block.
+Pauli blocks (:mod:`gfocli.model.contacts.pauli`) and the diagonal torque block.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .contacts import ContactSet
+from ..model.contacts import ContactSet
 
 Array = NDArray[np.float64]
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import ScenarioError
+from ..exceptions import ScenarioError
 
 Array = NDArray[np.float64]
 
@@ -195,7 +195,7 @@ def _take(traj: Trajectory, idx: NDArray[np.int64], times: Array | None) -> Traj
 
 
 def _linear(t: Array, values: Array, times: Array) -> Array:
-    from .schedule import Schedule
+    from ..model.schedule import Schedule
 
     return Schedule(t, values)(times)
 

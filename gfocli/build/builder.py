@@ -11,7 +11,7 @@ For step k at time t_k with joint state (q, qd, qdd) and object pose (R_o, p_o) 
 - J (eq. 4), rows of contact i: ``R_ci^T J_p,i`` (the contact-frame linear velocity of the finger's
   contact point) and, for SFC, ``z_i^T J_w,i`` (its angular velocity about the normal), restricted to the
   N torque-limited hand joints;
-- tau_e = ``M qdd + C qd + g`` of the whole robot on those joints; h_e from :mod:`gfocli.wrench`.
+- tau_e = ``M qdd + C qd + g`` of the whole robot on those joints; h_e from :mod:`gfocli.build.wrench`.
 """
 
 from __future__ import annotations
@@ -26,14 +26,14 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .contacts import ContactSet
-from .exceptions import RobotModelError, ScenarioError
-from .geometry import StepGeometry
-from .grasp import grasp_matrix, grasp_rank, skew
-from .problem import GraspProblem, Weights
+from ..exceptions import RobotModelError, ScenarioError
+from ..model.contacts import ContactSet
+from ..model.geometry import StepGeometry
+from ..model.grasp import grasp_matrix, grasp_rank, skew
+from ..model.problem import GraspProblem, Weights
+from ..model.rotations import quaternion_to_matrix
+from ..scenario import Scenario
 from .robot import KinematicState, RobotModel
-from .rotations import quaternion_to_matrix
-from .scenario import Scenario
 from .trajectory import Trajectory, constant, load, uniform_times
 from .wrench import ObjectMotion, scheduled_wrench, table_wrench
 

@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .exceptions import RobotModelError
+from ..exceptions import RobotModelError
 
 Array = NDArray[np.float64]
 

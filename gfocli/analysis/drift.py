@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .problem import GraspProblem
+from ..model.problem import GraspProblem
 
 Array = NDArray[np.float64]
 

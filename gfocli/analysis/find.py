@@ -7,7 +7,7 @@ For a uniform scale ``s`` of
 - ``mass``: the object's mass schedule (h_e is affine in it, ``h_e(s) = h_e(1) + (s - 1) dh``: the
   gravity and linear-inertia terms scale, ``I_c``'s terms do not; the robot's own ``tau_e`` does not),
 
-a step is feasible when its exact feasibility margin (:func:`gfocli.feasibility.feasibility_margin`,
+a step is feasible when its exact feasibility margin (:func:`gfocli.analysis.feasibility.feasibility_margin`,
 Clarabel) is > 0. More friction or wider limits never hurt (the cones and the limit intervals grow with
 ``s``), so each step k has a threshold ``s_k`` and the answer is ``max_k s_k`` (for mass, the largest
 scale ``min_k s_k``, lighter being easier). It is found by bisection to a relative tolerance: the steps
@@ -29,12 +29,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .exceptions import GfoError
+from ..exceptions import GfoError
 
 if TYPE_CHECKING:
-    from .pipeline import Builder
-    from .problem import GraspProblem
-    from .scenario import Scenario
+    from ..model.problem import GraspProblem
+    from ..pipeline import Builder
+    from ..scenario import Scenario
 
 #: what ``--find`` scales
 FIND_KINDS = ("mu", "torque", "mass")
@@ -106,7 +106,7 @@ class _Scaler:
         if self.kind == "mu":
             cs = self._cs.get(s)
             if cs is None:
-                from .contacts import ContactSet
+                from ..model.contacts import ContactSet
 
                 base = problem.contacts
                 cs = ContactSet(models=base.models, mu=base.mu * s, mu_t=base.mu_t, names=base.names,
@@ -122,8 +122,8 @@ class _Scaler:
 
 def _mass_derivative(scenario: Scenario, builder: Builder) -> Any:
     """``dh_e/ds`` (T, 6): h_e with the mass schedule doubled, minus h_e (exact: h_e is affine in it)."""
-    from .builder import ProblemBuilder
-    from .schedule import Schedule
+    from ..build.builder import ProblemBuilder
+    from ..model.schedule import Schedule
 
     mass = scenario.object.mass
     doubled = replace(scenario, object=replace(scenario.object, mass=Schedule(mass.t, 2.0 * np.asarray(mass.values))))
@@ -155,8 +155,8 @@ def find_scale(
         builder: the problem builder (default :func:`gfocli.pipeline.make_builder`).
         on_start, on_step: progress (number of steps; each step visited, with its time [s]).
     """
+    from ..pipeline import binding_names, make_builder, step_count
     from .feasibility import feasibility_margin
-    from .pipeline import binding_names, make_builder, step_count
 
     if kind not in FIND_KINDS:
         raise GfoError(f"--find: expected one of {', '.join(FIND_KINDS)}, got {kind!r}")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..exceptions import ProblemError
 from .contacts import ContactSet
-from .exceptions import ProblemError
 
 Array = NDArray[np.float64]
 

@@ -1,6 +1,6 @@
 """The world geometry of one time step, as stored in results files and drawn by ``gfo view``.
 
-The builder has it at hand when it builds a step's problem (:meth:`gfocli.builder.ProblemBuilder.geometry`);
+The builder has it at hand when it builds a step's problem (:meth:`gfocli.build.builder.ProblemBuilder.geometry`);
 the results writer stores it per step (``robot/q``, ``contact/position_world``, ``contact/frame_world``,
 ``contact/force_world``, ``object/position``, ``object/rotation``; ``docs/results.md``).
 """

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..exceptions import ProblemError
+from ...exceptions import ProblemError
 from . import pauli
 from .base import Array, ContactModel
 from .registry import CONTACT_MODELS
