@@ -560,7 +560,7 @@ def run(
             msg = f": {result.message}" if result.message else ""
             click.echo(f"step {k} (t = {t:.4g} s): {Status(result.status).label}{msg}", err=True)
 
-    from .solvers.structure import warm_up
+    from .solvers import warm_up
 
     warm_up(settings.method)  # the kernels' compilation (first run) or cache load is start-up, not step 0
     try:
