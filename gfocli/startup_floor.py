@@ -18,26 +18,13 @@ def load() -> None:
     run loads)."""
     import click  # noqa: F401
     import h5py  # noqa: F401
-    import numpy as np
+    import numpy  # noqa: F401
     import pinocchio  # noqa: F401
     import yaml  # noqa: F401
 
-    from .solvers import kernels
+    from .solvers.warmup import load_warm_kernel
 
-    def frozen(a: np.ndarray) -> np.ndarray:  # the types of a problem's arrays (C-contiguous, read-only)
-        a = np.ascontiguousarray(a)
-        a.setflags(write=False)
-        return a
-
-    nm, N = 6, 3
-    state = np.zeros(kernels.STATE_HEAD + 2 * nm)  # no past optimum: the kernel returns at once
-    used = kernels.warm_step(
-        np.zeros(kernels.CFG_HEAD + 12 * nm), np.zeros(1, dtype=np.int64), state, frozen(np.zeros((6, nm))),
-        frozen(np.zeros(6)), frozen(np.zeros((nm, N))), frozen(np.zeros(N)), frozen(np.zeros(N)),
-        frozen(np.zeros(N)), frozen(np.zeros(2 * N, dtype=bool)), np.empty(nm + 3 * N),
-    )[0]
-    if used != -1:
-        raise RuntimeError(f"the warm step without history returned {used}, expected -1")
+    load_warm_kernel()
 
 
 if __name__ == "__main__":

@@ -74,7 +74,7 @@ def test_the_one_call_warm_step_gives_what_the_full_path_gives(method, monkeypat
                                weights=p7.weights)
     lean = SequenceSolver(SolverSettings(method=method))
     full = SequenceSolver(SolverSettings(method=method))
-    full._lean = False
+    full._warm_path = False
     shortcut: list[bool] = []
 
     def spy(*args, **kwargs):
@@ -108,20 +108,20 @@ def test_the_warm_step_without_type_dispatch_gives_what_numba_dispatch_gives(mon
 
     solve_module = importlib.import_module("gfocli.solvers.solve")  # the module, not the function
 
-    monkeypatch.setattr(solve_module, "_WARM_STEP", [None])  # as in a new process; restored after
+    monkeypatch.setattr(solve_module, "WARM_STEP", solve_module.WarmStepCall())  # as in a new process
     problems = rotating_load(3, steps=8)
     odd = [GraspProblem(p.contacts, np.asfortranarray(p.G), np.asfortranarray(p.J), p.h_e[::-1][::-1],
                         p.tau_e, p.tau_L, p.tau_H, weights=p.weights) for p in problems]
     direct, dispatched = SequenceSolver(SolverSettings()), SequenceSolver(SolverSettings())
     direct.solve(problems[0]), dispatched.solve(problems[0])
     direct.solve(problems[1])  # its first warm step: through the dispatcher, then the machine code kept
-    entry = solve_module._WARM_STEP[0]
+    entry = solve_module.WARM_STEP.call
     assert entry is not None and entry is not kernels.warm_step
     dispatched.solve(problems[1])
     for k in range(2, len(problems)):
-        solve_module._WARM_STEP[0] = entry
+        solve_module.WARM_STEP.call = entry
         a = direct.solve(odd[k])
-        solve_module._WARM_STEP[0] = kernels.warm_step
+        solve_module.WARM_STEP.call = kernels.warm_step
         b = dispatched.solve(problems[k])
         assert a.info["initial_point"] == b.info["initial_point"] == "warm"
         np.testing.assert_array_equal(a.c, b.c)

@@ -14,7 +14,7 @@ In both, ``Q xi(X)`` is computed in c as ``Pi (-grad_c Phi)`` (identical, see :m
 trial points are kept inside the feasible set by the closed-form distance to its boundary. ``Pi`` is
 applied on the structure: ``H0 = M_G^-1 + K K^T`` is block diagonal by cluster, so it is factored per
 cluster once per step and the balance is eliminated by a 6 x 6 Schur complement
-(:func:`gfocli.solvers.kernels.flow`). The affine decomposition (eq. 28) runs on the dense projector
+(:func:`gfocli.solvers.kernels.flow.flow`). The affine decomposition (eq. 28) runs on the dense projector
 (:func:`decomposed_gradient_flow`).
 """
 
@@ -29,10 +29,9 @@ from ..model.problem import GraspProblem
 from . import kernels
 from .base import Array, Iterate, kkt_residual
 from .linesearch import exact_step
-from .newton import _MESSAGES
 from .projection import DecomposedProjector, FlowProjector
 from .settings import ROUNDING_TOL
-from .structure import Workspace
+from .workspace import Workspace
 
 #: iterations between evaluations of the KKT residual
 CHECK_EVERY = 5
@@ -71,7 +70,7 @@ def gradient_flow(
         problem.tau_H, ints, floats, step_rule == "dikin", dikin_normaliser == "paper", float(tol),
         ROUNDING_TOL, int(max_iter), CHECK_EVERY,
     )
-    return Iterate(c, float(phi), float(kkt), int(iters), status == kernels.CONVERGED, _MESSAGES[status],
+    return Iterate(c, float(phi), float(kkt), int(iters), status == kernels.CONVERGED, kernels.MESSAGES[status],
                    numerical_error=status == kernels.NUMERICAL)
 
 

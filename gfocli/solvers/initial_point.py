@@ -26,7 +26,7 @@ from ..model.problem import GraspProblem
 from ..model.solve_result import Limiting
 from . import kernels
 from .projection import DecomposedProjector, FlowProjector
-from .structure import Workspace
+from .workspace import Workspace
 
 Array = NDArray[np.float64]
 

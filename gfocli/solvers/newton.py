@@ -7,7 +7,7 @@ cluster block once and eliminates the six balance rows with a 6 x 6 Schur comple
 linear in the number of contacts; it stops on the Newton decrement, which the factorisation gives for
 free. Steps are damped by Armijo backtracking (falling back to an exact line search) inside the
 closed-form distance to the boundary; convergence is quadratic near the optimum. The arithmetic is the
-compiled :func:`gfocli.solvers.kernels.newton`.
+compiled :func:`gfocli.solvers.kernels.newton.newton`.
 """
 
 from __future__ import annotations
@@ -18,14 +18,7 @@ from ..model.problem import GraspProblem
 from . import kernels
 from .base import Array, Iterate
 from .settings import ROUNDING_TOL
-from .structure import Workspace
-
-_MESSAGES = {
-    kernels.CONVERGED: "",
-    kernels.MAX_ITER: "iteration cap reached",
-    kernels.NO_DESCENT: "no further descent",
-    kernels.NUMERICAL: "numerical failure (a Hessian block not positive definite, or a non-finite value)",
-}
+from .workspace import Workspace
 
 
 def newton(
@@ -53,5 +46,5 @@ def newton(
     converged = status == kernels.CONVERGED
     if converged:
         ws.nu = nu
-    return Iterate(c, float(phi), float(kkt), int(iters), converged, _MESSAGES[status],
+    return Iterate(c, float(phi), float(kkt), int(iters), converged, kernels.MESSAGES[status],
                    numerical_error=status == kernels.NUMERICAL)

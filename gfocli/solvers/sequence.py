@@ -13,7 +13,7 @@ from ..model.solve_result import SolveResult
 from .base import Array
 from .settings import SolverSettings
 from .solve import solve, warm_solve
-from .structure import Workspace
+from .workspace import Workspace
 
 
 def select_constraints(
@@ -63,11 +63,11 @@ class SequenceSolver:
         self._previous: GraspProblem | None = None
         #: structure, G^+, balance multiplier and the last optima, reused from step to step
         self.workspace = Workspace()
-        #: whether warm steps may take :func:`warm_solve`: no constraint selection, a method on the kernels
         on_kernels = settings.method == "newton" or (
             settings.method == "gradient-flow" and not settings.affine_decomposition
         )
-        self._lean = settings.warm_start and settings.sigma_tau is None and on_kernels
+        #: whether warm steps may take :func:`warm_solve`: no constraint selection, a method on the kernels
+        self._warm_path = settings.warm_start and settings.sigma_tau is None and on_kernels
 
     def reset(self) -> None:
         """Forget the previous steps (the next step starts from the initial point, all limits active)."""
@@ -86,7 +86,7 @@ class SequenceSolver:
         return last[None, :]
 
     def solve(self, problem: GraspProblem) -> SolveResult:
-        if self._lean:
+        if self._warm_path:
             # the common step: one kernel call from the history (the full path below gives the same
             # result; this one skips what a warm step of an unchanged structure does not need; without a
             # history the kernel says so at once)

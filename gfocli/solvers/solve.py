@@ -18,11 +18,11 @@ from . import kernels
 from .base import Array
 from .gradient_flow import CHECK_EVERY, decomposed_gradient_flow
 from .initial_point import find_initial_point, phase_one
-from .newton import _MESSAGES
 from .projection import DecomposedProjector, FlowProjector
 from .self_evaluation import self_evaluate
 from .settings import ROUNDING_TOL, SolverSettings
-from .structure import Structure, Workspace
+from .structure import Structure
+from .workspace import Workspace
 
 T = TypeVar("T")
 
@@ -92,22 +92,24 @@ def solve(
         return cost
 
     init_iters, init_method = 0, "warm"
-    fast = settings.method == "newton" or not settings.affine_decomposition
+    # Newton and the flow in c run on the kernels; the flow with the affine decomposition (eq. 28) on the
+    # dense formulation
+    on_kernels = settings.method == "newton" or not settings.affine_decomposition
     cands = _candidates(c_start, problem.nm)
-    if fast and cands.shape[0] and st is not None and ws.serves(problem):
+    if on_kernels and cands.shape[0] and st is not None and ws.serves(problem):
         # the common case: the structure and G^+ of the last step (the same contacts and weights; the
         # active set, the limits, J's pattern and G checked inside the kernel)
-        result = _run(problem, settings, cands, ws, st, t0, label, 0, "warm")
+        result = _optimise(problem, settings, cands, ws, st, t0, label, 0, "warm")
         if result is not None:
             return result
     st = ws.structure_for(problem)
     G_pinv = ws.G_pinv(problem.G)
-    if fast and cands.shape[0]:
-        result = _run(problem, settings, cands, ws, st, t0, label, 0, "warm")
+    if on_kernels and cands.shape[0]:
+        result = _optimise(problem, settings, cands, ws, st, t0, label, 0, "warm")
         if result is not None:
             return result
     c0 = None
-    if not fast:
+    if not on_kernels:
         for cand in cands:
             c_try = problem.rebalance(cand)
             if dense_cost().is_interior(c_try):
@@ -141,8 +143,8 @@ def solve(
                 info={"initial_point": init_method},
             )
         c0 = ip.c
-    if fast:
-        result = _run(problem, settings, c0[None, :], ws, st, t0, label, init_iters, init_method)
+    if on_kernels:
+        result = _optimise(problem, settings, c0[None, :], ws, st, t0, label, init_iters, init_method)
         if result is None:  # rounding put the start on the boundary
             return _failed(problem, Status.NUMERICAL_ERROR, "the initial point is not strictly feasible", t0,
                            label, iterations_initial=init_iters)
@@ -197,11 +199,11 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
     J = problem.J
     nm, N = J.shape
     out = np.empty(nm + 3 * N)
-    call = _WARM_STEP[0] or _first_warm_step
+    call = WARM_STEP.call
     for _ in range(2):  # once more after a refresh of G^+, when G moved away from the cached one's
-        used, code, iters, phi, kkt, lam = call(w.cfg, w.ints_all, ws.state, problem.G, problem.h_e, J,
+        used, code, iters, phi, kkt, lam = call(w.config, w.ints, ws.state, problem.G, problem.h_e, J,
                                                 problem.tau_e, problem.tau_L, problem.tau_H, problem.active, out)
-        if used != -3:
+        if used != kernels.STALE_PINV:
             break
         ws.refresh_pinv(problem.G)
         w = ws.warm_arrays(settings, _warm_options)
@@ -211,22 +213,29 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
         return None
     return SolveResult.of_optimiser(
         _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
-        w.n_active, w.label, _MESSAGES[code], "warm",
+        w.n_active, w.label, kernels.MESSAGES[code], "warm",
     )
 
 
-#: :func:`kernels.warm_step`'s machine code for the types of its arguments, which are the same at every
-#: call (the workspace's float64 and int64 arrays, the problem's C-contiguous read-only ones): called
-#: without numba's type dispatch after the first call (:func:`kernels.compiled_for`)
-_WARM_STEP: list[Callable[..., tuple[int, int, int, float, float, float]] | None] = [None]
+class WarmStepCall:
+    """How :func:`warm_solve` calls :func:`kernels.warm_step`: through numba's dispatch the first time, then
+    its machine code for the types of its arguments, which are the same at every call (the workspace's
+    float64 and int64 arrays, the problem's C-contiguous read-only ones), without the type dispatch
+    (:func:`kernels.compiled_for`)."""
+
+    def __init__(self) -> None:
+        self.call: Callable[..., tuple[int, int, int, float, float, float]] = self.first
+
+    def first(self, *args: np.ndarray) -> tuple[int, int, int, float, float, float]:
+        """The process's first warm step: through numba's dispatch, which then has the machine code kept
+        for the later ones."""
+        result = kernels.warm_step(*args)
+        self.call = kernels.compiled_for(kernels.warm_step, args) or kernels.warm_step
+        return result
 
 
-def _first_warm_step(*args: np.ndarray) -> tuple[int, int, int, float, float, float]:
-    """The process's first warm step: through numba's dispatch, which then has the machine code that
-    :data:`_WARM_STEP` keeps for the later ones."""
-    result = kernels.warm_step(*args)
-    _WARM_STEP[0] = kernels.compiled_for(kernels.warm_step, args) or kernels.warm_step
-    return result
+#: the one warm-step call of the process
+WARM_STEP = WarmStepCall()
 
 
 def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
@@ -245,13 +254,8 @@ def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
 @_per_settings
 def _kernel_options(settings: SolverSettings) -> Array:
     """The settings :func:`kernels.solve_packed` reads, as one (read-only) float array."""
-    opts = np.array([
-        0.0 if settings.method == "newton" else 1.0, settings.tolerance, ROUNDING_TOL, settings.max_iter,
-        settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY,
-    ], dtype=float)
-    assert opts.size == kernels.N_OPTS  # the kernels read them by position
-    opts.setflags(write=False)
-    return opts
+    return kernels.options(settings.method != "newton", settings.tolerance, ROUNDING_TOL, settings.max_iter,
+                           settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY)
 
 
 def _warm_options(settings: SolverSettings) -> tuple[Array, bool, str]:
@@ -266,7 +270,7 @@ _STATUS = {
 }
 
 
-def _run(
+def _optimise(
     problem: GraspProblem, settings: SolverSettings, cands: Array, ws: Workspace, st: Structure,
     t0: float, label: str, init_iters: int, init_method: str,
 ) -> SolveResult | None:
@@ -284,22 +288,22 @@ def _run(
     for _ in range(2):
         used, code, iters, phi, kkt, lam = kernels.solve_packed(
             opts, cands, nu, G, problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L,
-            problem.tau_H, problem.active, ints, floats, st.outside_runs, out,
+            problem.tau_H, problem.active, ints, floats, out,
         )
-        if used != -3:
+        if used != kernels.STALE_PINV:
             break
         ws.refresh_pinv(G)
         G0, G_pinv = ws.pinv_of(G)
     if used < 0:
         return None
     if code == kernels.NUMERICAL or not math.isfinite(phi):
-        return _failed(problem, Status.NUMERICAL_ERROR, _MESSAGES[kernels.NUMERICAL], t0, label,
+        return _failed(problem, Status.NUMERICAL_ERROR, kernels.MESSAGES[kernels.NUMERICAL], t0, label,
                        iterations_initial=init_iters)
     if code == kernels.CONVERGED and settings.method == "newton":
         ws.nu = nu
     return SolveResult.of_optimiser(
         _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
-        st.act_joint.size, label, _MESSAGES[code], init_method, iterations_initial=init_iters,
+        st.act_joint.size, label, kernels.MESSAGES[code], init_method, iterations_initial=init_iters,
     )
 
 

@@ -7,6 +7,7 @@ import numpy as np
 from ..model.contacts import ContactSet
 from ..model.grasp import grasp_matrix
 from ..model.problem import GraspProblem
+from . import kernels
 from .sequence import SequenceSolver
 from .settings import SolverSettings
 
@@ -30,3 +31,27 @@ def warm_up(method: str = "newton") -> None:
     seq = SequenceSolver(SolverSettings(method=method))
     for _ in range(2):
         seq.solve(problem)
+
+
+def load_warm_kernel() -> None:
+    """Load (or compile) the warm-step kernel alone, with the argument types of a run's warm steps, by one
+    call without history that returns at once: what the first warm step of a run loads (``gfo bench run``
+    measures it as part of the start-up floor)."""
+
+    def frozen(a: np.ndarray) -> np.ndarray:  # the types of a problem's arrays (C-contiguous, read-only)
+        a = np.ascontiguousarray(a)
+        a.setflags(write=False)
+        return a
+
+    nm, N = 6, 3
+    ints, floats = kernels.pack({name: np.zeros((0, 4) if name in ("pidx", "ct_local", "pscale") else 0)
+                                 for name in (*kernels.layout.INT_FIELDS, *kernels.layout.FLOAT_FIELDS)})
+    config = kernels.warm_config(np.zeros(kernels.N_OPTS), False, floats, np.zeros((6, nm)), np.zeros((nm, 6)))
+    state = np.zeros(kernels.STATE_HEAD + 2 * nm)  # no past optimum: the kernel returns at once
+    used = kernels.warm_step(
+        config, ints, state, frozen(np.zeros((6, nm))), frozen(np.zeros(6)), frozen(np.zeros((nm, N))),
+        frozen(np.zeros(N)), frozen(np.zeros(N)), frozen(np.zeros(N)), frozen(np.zeros(2 * N, dtype=bool)),
+        np.empty(nm + 3 * N),
+    )[0]
+    if used != kernels.NO_CANDIDATE:
+        raise RuntimeError(f"the warm step without history returned {used}, expected {kernels.NO_CANDIDATE}")

@@ -1,0 +1,223 @@
+"""The entry points Python calls: a whole step from its warm-start candidates (:func:`solve_packed`), a
+sequence's warm step from its own history (:func:`warm_step`), and Newton, the flow and phase I alone; each
+takes the structure packed (:mod:`.layout`), since numba's dispatch costs per argument."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .barrier import coords, fill_blocks, interior, lambda_min, residuals
+from .codes import CONVERGED, NO_CANDIDATE, NUMERICAL, STALE_PINV, STRUCTURE_CHANGED
+from .flow import flow
+from .layout import (
+    OPT_CHECK_EVERY,
+    OPT_DIKIN,
+    OPT_MAX_ITER,
+    OPT_METHOD,
+    OPT_PAPER_NORMALISER,
+    OPT_ROUNDING_TOL,
+    OPT_TOL,
+    STATE_HEAD,
+    STATE_HISTORY,
+    split_warm_config,
+    unpack,
+)
+from .linalg import rebalance
+from .newton import newton
+from .phase_one import phase_one
+
+
+@njit(cache=True)
+def newton_packed(c, nu, G, h_e, J, tau_e, tau_L, tau_H, ints, floats, tol, rounding_tol, max_iter):
+    """:func:`.newton.newton` on the packed structure."""
+    return newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, unpack(ints, floats), tol, rounding_tol, max_iter)
+
+
+@njit(cache=True)
+def flow_packed(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, ints, floats, dikin, paper_normaliser, tol,
+                rounding_tol, max_iter, check_every):
+    """:func:`.flow.flow` on the packed structure."""
+    return flow(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, unpack(ints, floats), dikin, paper_normaliser, tol,
+                rounding_tol, max_iter, check_every)
+
+
+@njit(cache=True)
+def phase_one_packed(c, G, h_e, J, tau_e, tau_L, tau_H, ints, floats, s_cap, rtol, max_newton):
+    """:func:`.phase_one.phase_one` on the packed structure."""
+    return phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, unpack(ints, floats), s_cap, rtol, max_newton)
+
+
+@njit(cache=True)
+def _structure_applies(lay, J, tau_L, tau_H, active):
+    """Whether the packed structure is this step's: the same limits and active set, and J zero in the
+    ``outside`` runs of ``J.ravel()``."""
+    st_tau_L, st_tau_H, st_active, outside = lay.tau_L, lay.tau_H, lay.active, lay.outside
+    for j in range(st_tau_L.size):
+        if tau_L[j] != st_tau_L[j] or tau_H[j] != st_tau_H[j]:
+            return False
+    for k in range(st_active.size):
+        if active[k] != (st_active[k] != 0):
+            return False
+    J_flat = J.ravel()
+    for q in range(0, outside.size, 2):
+        for e in range(outside[q], outside[q + 1]):
+            if J_flat[e] != 0.0:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _pinv_serves(G, G0):
+    """Whether the pseudo-inverse of ``G0`` serves ``G`` (within 1e-9 relative)."""
+    g_max = 0.0
+    g_diff = 0.0
+    for r in range(6):
+        for j in range(G.shape[1]):
+            g_max = max(g_max, abs(G0[r, j]))
+            g_diff = max(g_diff, abs(G0[r, j] - G[r, j]))
+    return g_diff <= 1e-9 * g_max
+
+
+@njit(cache=True)
+def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out):
+    """One step from its warm-start candidates, in one call: the first candidate that, moved onto the
+    balance, is strictly feasible starts Newton (``opts[OPT_METHOD]`` 0) or the flow (1); then the torques
+    ``tau = J^T c + tau_e`` (eq. 4, over J's column pattern) and all 2N residuals (eq. 10).
+
+    First it checks that the structure still applies (else :data:`STRUCTURE_CHANGED`) and that
+    ``G_pinv``, the pseudo-inverse of ``G0``, serves this G (else :data:`STALE_PINV`).
+    ``out = [c (nm), tau (N), tau_R (2N)]``, filled when a candidate was used.
+
+    Returns (the index of the candidate used, or a code < 0: :data:`NO_CANDIDATE` when none is strictly
+    feasible, status, iterations, Phi, kkt, lambda_min).
+    """
+    lay = unpack(ints, floats)
+    tol, rounding_tol = opts[OPT_TOL], opts[OPT_ROUNDING_TOL]
+    max_iter = int(opts[OPT_MAX_ITER])
+    N = tau_e.size
+    nm_ = cands.shape[1]
+    c_out = out[:nm_]
+    tau_out = out[nm_:nm_ + N]
+    tauR_out = out[nm_ + N:]
+    if not _structure_applies(lay, J, tau_L, tau_H, active):
+        return STRUCTURE_CHANGED, NUMERICAL, 0, np.nan, np.inf, np.nan
+    if not _pinv_serves(G, G0):
+        return STALE_PINV, NUMERICAL, 0, np.nan, np.inf, np.nan
+    n, n_act = lay.pidx.shape[0], lay.act_joint.size
+    nk = max(lay.kb_ptr[-1], 1)
+    buf = np.empty(nk + 2 * n_act + 4 * n)
+    kblk = buf[:nk]
+    r0 = buf[nk:nk + n_act]
+    t = buf[nk + n_act:nk + 2 * n_act]
+    p = buf[nk + 2 * n_act:].reshape((n, 4))
+    fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0)
+    used = NO_CANDIDATE
+    for k in range(cands.shape[0]):
+        ok = True
+        for j in range(cands.shape[1]):
+            c_out[j] = cands[k, j]
+            if not math.isfinite(c_out[j]):
+                ok = False
+        if not ok:
+            continue
+        rebalance(c_out, G, G_pinv, h_e)
+        coords(c_out, lay, p)
+        residuals(c_out, r0, kblk, lay, t)
+        if interior(p, t):
+            used = k
+            break
+    if used < 0:
+        return NO_CANDIDATE, NUMERICAL, 0, np.nan, np.inf, np.nan
+    if int(opts[OPT_METHOD]) == 0:
+        status, iters, phi, kkt = newton(c_out, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_iter)
+    else:
+        status, iters, phi, kkt = flow(c_out, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, opts[OPT_DIKIN] != 0.0,
+                                       opts[OPT_PAPER_NORMALISER] != 0.0, tol, rounding_tol, max_iter,
+                                       int(opts[OPT_CHECK_EVERY]))
+    torques(c_out, J, tau_e, tau_L, tau_H, lay, tau_out, tauR_out)
+    coords(c_out, lay, p)
+    residuals(c_out, r0, kblk, lay, t)
+    return used, status, iters, phi, kkt, lambda_min(p, t)
+
+
+@njit(cache=True)
+def torques(c, J, tau_e, tau_L, tau_H, lay, tau_out, tauR_out):
+    """``tau = J^T c + tau_e`` over J's column pattern, and ``tau_R = [tau - tau_L; tau_H - tau]``."""
+    jcol_ptr, jcol_rows = lay.jcol_ptr, lay.jcol_rows
+    N = tau_e.size
+    for j in range(N):
+        acc = tau_e[j]
+        for q in range(jcol_ptr[j], jcol_ptr[j + 1]):
+            r = jcol_rows[q]
+            acc += J[r, j] * c[r]
+        tau_out[j] = acc
+        tauR_out[j] = acc - tau_L[j]
+        tauR_out[N + j] = tau_H[j] - acc
+
+
+@njit(cache=True)
+def warm_step(cfg, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
+    """One step of a sequence from its own history, in one call with few arguments (a call's cost grows
+    with their number; this is the whole of a warm step, so it counts).
+
+    - ``cfg``: the settings, the structure's floats and the cached pseudo-inverse
+      (:func:`.layout.warm_config`); ``ints``: the packed structure's ints;
+    - ``state = [nu (6) | h | c_{j-1} (nm) | c_{j-2} (nm)]``, ``h`` (0, 1, 2) past optima: the
+      candidates are the prediction ``2 c_{j-1} - c_{j-2}`` (with the predictor and h = 2), then
+      ``c_{j-1}``. A step that ends with an optimum (or the iteration cap) pushes it into the history; a
+      Newton step that converged stores its multiplier. Otherwise ``state`` is left as it was, so that
+      the caller can take the step again by another path.
+
+    Returns :func:`solve_packed`'s tuple (:data:`NO_CANDIDATE` also when the history is empty).
+    """
+    nm = G.shape[1]
+    opts, predictor, floats, G0, G_pinv = split_warm_config(cfg, ints, nm)
+    h = int(state[STATE_HISTORY])
+    if h == 0 or state.size != STATE_HEAD + 2 * nm:
+        return NO_CANDIDATE, NUMERICAL, 0, np.nan, np.inf, np.nan
+    last = state[STATE_HEAD:STATE_HEAD + nm]
+    prev = state[STATE_HEAD + nm:STATE_HEAD + 2 * nm]
+    if h >= 2 and predictor:
+        cands = np.empty((2, nm))
+        for j in range(nm):
+            cands[0, j] = 2.0 * last[j] - prev[j]
+            cands[1, j] = last[j]
+    else:
+        cands = np.empty((1, nm))
+        for j in range(nm):
+            cands[0, j] = last[j]
+    nu = state[:6].copy()
+    used, status, iters, phi, kkt, lam = solve_packed(
+        opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out
+    )
+    if used >= 0 and status != NUMERICAL and math.isfinite(phi):
+        for j in range(nm):
+            prev[j] = last[j]
+            last[j] = out[j]
+        state[STATE_HISTORY] = min(h + 1, 2)
+        if status == CONVERGED and int(opts[OPT_METHOD]) == 0:
+            for r in range(6):
+                state[r] = nu[r]
+    return used, status, iters, phi, kkt, lam
+
+
+def compiled_for(kernel, args):
+    """The machine code ``kernel`` (a numba dispatcher) has for the types of ``args``, as a callable that
+    takes the same arguments without numba's per-call type dispatch; None when there is none yet (the
+    kernel has not been called with these types) or numba does not expose it.
+
+    numba types every argument of every call (``typeof``) to pick the compiled version. For the warm step,
+    called at every step with the same types (the workspace's own arrays, and a problem's, which
+    :class:`~gfocli.model.problem.GraspProblem` keeps C-contiguous, float64 or bool, read-only), that is a
+    quarter of the call when the caches are cold (measured, docs/performance.md). The caller must pass
+    arguments of exactly these types: the compiled code does not check them."""
+    import numba
+
+    try:
+        cres = kernel.overloads.get(tuple(numba.typeof(a) for a in args))
+        return None if cres is None else cres.entry_point
+    except (AttributeError, TypeError, ValueError):  # another numba's internals: the dispatcher stays
+        return None

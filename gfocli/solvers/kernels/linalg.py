@@ -1,0 +1,273 @@
+"""The linear algebra of a step on the cluster structure: Cholesky factors of the cluster blocks, the
+6 x 6 Schur complement of the balance ``G c = h_e`` (eq. 1), small dense solves, and the moves onto the
+balance with a cached pseudo-inverse of G."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def cholesky(hbuf, off, m):
+    """In-place lower Cholesky factor of the m x m block at ``hbuf[off:]``; False if not PD."""
+    for j in range(m):
+        s = hbuf[off + j * m + j]
+        for k in range(j):
+            s -= hbuf[off + j * m + k] ** 2
+        if not s > 0.0:
+            return False
+        ljj = math.sqrt(s)
+        hbuf[off + j * m + j] = ljj
+        for i in range(j + 1, m):
+            s = hbuf[off + i * m + j]
+            for k in range(j):
+                s -= hbuf[off + i * m + k] * hbuf[off + j * m + k]
+            hbuf[off + i * m + j] = s / ljj
+    return True
+
+
+@njit(cache=True)
+def cho_solve(hbuf, off, m, x):
+    """Solve ``L L^T y = x`` in place for the factor at ``hbuf[off:]``."""
+    for i in range(m):
+        s = x[i]
+        for k in range(i):
+            s -= hbuf[off + i * m + k] * x[k]
+        x[i] = s / hbuf[off + i * m + i]
+    for i in range(m - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, m):
+            s -= hbuf[off + k * m + i] * x[k]
+        x[i] = s / hbuf[off + i * m + i]
+
+
+@njit(cache=True)
+def largest_cluster(lay):
+    """Rows of the largest cluster (the length of a gather buffer)."""
+    cl_ptr = lay.cl_ptr
+    m = 0
+    for C in range(cl_ptr.size - 1):
+        m = max(m, cl_ptr[C + 1] - cl_ptr[C])
+    return m
+
+
+@njit(cache=True)
+def block_solve(v, lay, hbuf, out):
+    """``out = H^-1 v`` for the factored cluster blocks of H (block diagonal: each cluster's rows of v
+    gathered, solved with its factor, scattered back); ``out`` may be ``v``."""
+    cl_ptr, cl_rows, hb_ptr = lay.cl_ptr, lay.cl_rows, lay.hb_ptr
+    col = np.empty(max(64, largest_cluster(lay)))
+    for C in range(cl_ptr.size - 1):
+        lo, hi = cl_ptr[C], cl_ptr[C + 1]
+        m = hi - lo
+        for a in range(m):
+            col[a] = v[cl_rows[lo + a]]
+        cho_solve(hbuf, hb_ptr[C], m, col)
+        for a in range(m):
+            out[cl_rows[lo + a]] = col[a]
+
+
+@njit(cache=True)
+def factor_all(lay, hbuf):
+    """Factor every cluster block of ``hbuf`` in place; False when one is not positive definite."""
+    cl_ptr, hb_ptr = lay.cl_ptr, lay.hb_ptr
+    for C in range(cl_ptr.size - 1):
+        if not cholesky(hbuf, hb_ptr[C], cl_ptr[C + 1] - cl_ptr[C]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def psd_solve6(S, y):
+    """``S^+ y`` for a symmetric PSD ``S`` (6 x 6 or 7 x 7): Cholesky, or the eigen pseudo-inverse when
+    S is singular (a grasp map of rank < 6 that still balances the load). NaN when S is not finite."""
+    n = S.shape[0]
+    L = S.copy()
+    ok = True
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, abs(S[i, i]))
+    for j in range(n):
+        s = L[j, j]
+        for k in range(j):
+            s -= L[j, k] ** 2
+        if not s > 1e-13 * scale:
+            ok = False
+            break
+        L[j, j] = math.sqrt(s)
+        for i in range(j + 1, n):
+            s = L[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    if ok:
+        x = y.copy()
+        for i in range(n):
+            s = x[i]
+            for k in range(i):
+                s -= L[i, k] * x[k]
+            x[i] = s / L[i, i]
+        for i in range(n - 1, -1, -1):
+            s = x[i]
+            for k in range(i + 1, n):
+                s -= L[k, i] * x[k]
+            x[i] = s / L[i, i]
+        return x
+    x = np.zeros(n)
+    if not (math.isfinite(scale) and np.all(np.isfinite(S))):  # eigh refuses non-finite input
+        x[:] = np.nan
+        return x
+    w, V = np.linalg.eigh(S)
+    top = max(w[-1], 1e-300)
+    for k in range(n):
+        if w[k] > 1e-12 * top:
+            coef = 0.0
+            for i in range(n):
+                coef += V[i, k] * y[i]
+            coef /= w[k]
+            for i in range(n):
+                x[i] += coef * V[i, k]
+    return x
+
+
+@njit(cache=True)
+def schur_step(G, rhs, r_p, lay, hbuf, X, dc, S_out):
+    """Solve ``H dc + G^T delta = -rhs``, ``G dc = r_p`` with the factored cluster blocks of H.
+
+    ``X`` (nm, 7) is workspace: per cluster ``H_C^-1 [G_C^T | rhs_C]``; ``S_out`` (6, 6) receives the
+    Schur complement ``S = G H^-1 G^T``. Both serve :func:`schur_resolve` for another right-hand side.
+    Returns delta (6,).
+    """
+    cl_ptr, cl_rows, hb_ptr = lay.cl_ptr, lay.cl_rows, lay.hb_ptr
+    buf = np.zeros(42 + max(64, largest_cluster(lay)))
+    S = buf[:36].reshape((6, 6))
+    y = buf[36:42]
+    col = buf[42:]
+    for C in range(cl_ptr.size - 1):
+        lo, hi = cl_ptr[C], cl_ptr[C + 1]
+        m = hi - lo
+        for q in range(7):
+            for a in range(m):
+                row = cl_rows[lo + a]
+                col[a] = G[q, row] if q < 6 else rhs[row]
+            cho_solve(hbuf, hb_ptr[C], m, col)
+            for a in range(m):
+                X[lo + a, q] = col[a]
+        for a in range(m):
+            row = cl_rows[lo + a]
+            for r in range(6):
+                gra = G[r, row]
+                for q in range(6):
+                    S[r, q] += gra * X[lo + a, q]
+                y[r] += gra * X[lo + a, 6]
+    for r in range(6):
+        for q in range(6):
+            S_out[r, q] = 0.5 * (S[r, q] + S[q, r])
+    return _schur_finish(y, r_p, S_out, lay, X, dc)
+
+
+@njit(cache=True)
+def schur_resolve(G, rhs, r_p, lay, hbuf, X, S, dc):
+    """:func:`schur_step` for a new right-hand side with the same factorisation: ``X[:, :6] = H^-1 G^T``
+    and ``S`` are those of the last :func:`schur_step`; only ``H^-1 rhs`` is solved."""
+    cl_ptr, cl_rows = lay.cl_ptr, lay.cl_rows
+    y = np.zeros(6)
+    block_solve(rhs, lay, hbuf, dc)  # dc as workspace: H^-1 rhs
+    for C in range(cl_ptr.size - 1):
+        lo = cl_ptr[C]
+        for a in range(cl_ptr[C + 1] - lo):
+            row = cl_rows[lo + a]
+            X[lo + a, 6] = dc[row]
+            for r in range(6):
+                y[r] += G[r, row] * dc[row]
+    return _schur_finish(y, r_p, S, lay, X, dc)
+
+
+@njit(cache=True)
+def _schur_finish(y, r_p, S, lay, X, dc):
+    """``delta = S^+ (-y - r_p)``, ``dc = -(X_rhs + X_G delta)``."""
+    cl_ptr, cl_rows = lay.cl_ptr, lay.cl_rows
+    b = np.empty(6)
+    for r in range(6):
+        b[r] = -y[r] - r_p[r]
+    delta = psd_solve6(S, b)
+    for C in range(cl_ptr.size - 1):
+        lo, hi = cl_ptr[C], cl_ptr[C + 1]
+        for a in range(hi - lo):
+            acc = X[lo + a, 6]
+            for q in range(6):
+                acc += X[lo + a, q] * delta[q]
+            dc[cl_rows[lo + a]] = -acc
+    return delta
+
+
+@njit(cache=True)
+def small_solve(A, b):
+    """``A x = b`` for a small dense A by Gaussian elimination with partial pivoting; the least-squares
+    solution when a pivot vanishes (a rank-deficient A); NaN when A or b is not finite."""
+    n = b.size
+    M = A.copy()
+    x = b.copy()
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(M[i, j]))
+    if not (math.isfinite(scale) and np.all(np.isfinite(b))):  # lstsq refuses non-finite input
+        x[:] = np.nan
+        return x
+    for k in range(n):
+        piv = k
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > abs(M[piv, k]):
+                piv = i
+        if not abs(M[piv, k]) > 1e-13 * scale:
+            return np.linalg.lstsq(A, b)[0]
+        if piv != k:
+            for j in range(n):
+                M[k, j], M[piv, j] = M[piv, j], M[k, j]
+            x[k], x[piv] = x[piv], x[k]
+        for i in range(k + 1, n):
+            f = M[i, k] / M[k, k]
+            if f != 0.0:
+                for j in range(k, n):
+                    M[i, j] -= f * M[k, j]
+                x[i] -= f * x[k]
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for j in range(i + 1, n):
+            acc -= M[i, j] * x[j]
+        x[i] = acc / M[i, i]
+    return x
+
+
+# ---------------------------------------------------------------------------------------- the balance
+@njit(cache=True)
+def add_pinv(x, G, G_pinv, b):
+    """``x += G^+ (b - G x)``."""
+    nm = x.size
+    e = np.empty(6)
+    for r in range(6):
+        acc = b[r]
+        for j in range(nm):
+            acc -= G[r, j] * x[j]
+        e[r] = acc
+    for j in range(nm):
+        acc = 0.0
+        for r in range(6):
+            acc += G_pinv[j, r] * e[r]
+        x[j] += acc
+
+
+@njit(cache=True)
+def project_balance(d, G, G_pinv):
+    """``d -= G^+ G d``: a direction exactly on ``G d = 0`` (to rounding)."""
+    add_pinv(d, G, G_pinv, np.zeros(6))
+
+
+@njit(cache=True)
+def rebalance(c, G, G_pinv, h_e):
+    """``c += G^+ (h_e - G c)``: the nearest point on the balance ``G c = h_e`` (eq. 1)."""
+    add_pinv(c, G, G_pinv, h_e)

@@ -1,0 +1,240 @@
+"""Phase I: the largest margin ``max s: P(c) - s I > 0, G c = h_e`` by a barrier Newton on the cluster
+structure (Section V's problem, ``max lambda_min(P)``, solved exactly): a strictly feasible start for the
+optimiser, or a proof that the step has none (:mod:`gfocli.solvers.initial_point`)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .barrier import assemble, coords, fill_blocks, k_times, lambda_min, residuals
+from .codes import FEASIBLE, INFEASIBLE, UNDECIDED
+from .linalg import cho_solve, factor_all, small_solve
+from .line import BOUNDARY_FRACTION, alpha_max
+from .newton import ARMIJO
+
+
+@njit(cache=True)
+def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
+    """Phase I: maximise s subject to ``P(c) - s I > 0``, ``G c = h_e``, ``s < s_cap`` (Section V's
+    problem, ``max lambda_min(P)``, solved exactly) by a barrier method on the same kernels.
+
+    Centres ``f_t(c, s) = -t s - sum log det(F_i - s I) - sum log(t_k - s) - log(s_cap - s)`` by Newton
+    (the (c, s) Hessian is the P-metric at the shifted point, cluster block diagonal plus a border in s;
+    the balance and s are eliminated by a 7 x 7 Schur complement), then raises t. At a centre ``s`` is
+    within ``nu_b / t`` of the optimum ``s*`` (``nu_b`` the barrier's parameter), so:
+
+    - ``s > 0`` and ``s >= nu_b / t`` (or ``s >= s_cap / 2``): a strictly feasible, well centred c:
+      FEASIBLE;
+    - ``s + nu_b / t <= 0``: no strictly feasible c exists; refined until ``nu_b / t <= rtol max(1,
+      |s|)``, s is the margin: INFEASIBLE;
+    - otherwise after ``max_newton`` Newton steps: UNDECIDED (the caller asks the conic solver).
+
+    ``c`` (in) is any point on the balance (``G^+ h_e``); (out) the last centre; steps keep ``G dc = 0``.
+    Returns (verdict, s, iterations).
+    """
+    pidx, pscale, ct_cluster, ct_local = lay.pidx, lay.pscale, lay.ct_cluster, lay.ct_local
+    cl_ptr, cl_rows, hb_ptr = lay.cl_ptr, lay.cl_rows, lay.hb_ptr
+    n = pidx.shape[0]
+    nm = c.size
+    n_act = lay.act_joint.size
+    p = np.empty((n, 4))
+    dp = np.empty((n, 4))
+    t = np.empty(n_act)
+    dt = np.empty(n_act)
+    r0 = np.empty(n_act)
+    kblk = np.empty(max(lay.kb_ptr[-1], 1))
+    hbuf = np.empty(max(hb_ptr[-1], 1))
+    g = np.zeros(nm)
+    h = np.zeros(nm)  # d^2 f / dc ds
+    coef = np.empty(n_act)
+    coef2 = np.empty(n_act)
+    Xg = np.empty((nm, 8))
+    dc = np.empty(nm)
+    col = np.empty(max(64, nm))
+    fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0)
+    coords(c, lay, p)
+    residuals(c, r0, kblk, lay, t)
+    lam = lambda_min(p, t)
+    scale = max(1e-6, s_cap)
+    s = min(lam, s_cap) - max(abs(lam), scale)
+    # a cap on each normal force keeps the centre finite where internal forces are not bounded by any
+    # torque limit (no limits, or a contact no limited joint moves); at an infeasible verdict it must
+    # not bind, else the verdict is left to the conic solver
+    z_cap = 0.0
+    for i in range(n):
+        z_cap = max(z_cap, abs(p[i, 0]), math.sqrt(p[i, 1] ** 2 + p[i, 2] ** 2 + p[i, 3] ** 2))
+    for r in range(3):
+        z_cap = max(z_cap, abs(h_e[r]))
+    z_cap = 100.0 * max(z_cap, scale)
+    nu_b = 3.0 * n + n_act + 1.0
+    tb = 10.0 * nu_b / max(abs(s), scale)
+    total = 0
+    while total < max_newton:
+        # -- centring for this tb
+        for _ in range(60):
+            total += 1
+            # gradient and Hessian of f_t in (c, s)
+            g[:] = 0.0
+            h[:] = 0.0
+            gs = -tb + 1.0 / (s_cap - s)
+            hss = 1.0 / ((s_cap - s) ** 2)
+            f0 = -tb * s - math.log(s_cap - s)
+            for i in range(n):
+                z = p[i, 0] - s
+                d = z * z - (p[i, 1] ** 2 + p[i, 2] ** 2 + p[i, 3] ** 2)
+                f0 -= math.log(d)
+                # -log d: d/dz = -2 z / d, d/du = 2 u / d; s enters as -z
+                zc = z_cap - p[i, 0]
+                f0 -= math.log(zc)
+                g[pidx[i, 0]] += pscale[i, 0] * (-2.0 * z / d + 1.0 / zc)
+                gs += 2.0 * z / d
+                hzz = 4.0 * z * z / (d * d) - 2.0 / d
+                hss += hzz
+                h[pidx[i, 0]] -= pscale[i, 0] * hzz
+                for sl in range(1, 4):
+                    k = pidx[i, sl]
+                    if k >= 0:
+                        g[k] += pscale[i, sl] * 2.0 * p[i, sl] / d
+                        hzu = -4.0 * z * p[i, sl] / (d * d)
+                        h[k] -= pscale[i, sl] * hzu
+            for k in range(n_act):
+                r = t[k] - s
+                f0 -= math.log(r)
+                coef[k] = -1.0 / r
+                coef2[k] = -1.0 / (r * r)
+                gs += 1.0 / r
+                hss += 1.0 / (r * r)
+            k_times(coef, kblk, lay, g)
+            k_times(coef2, kblk, lay, h)
+            assemble(1, p, t, s, lay, kblk, hbuf)
+            for i in range(n):
+                C = ct_cluster[i]
+                m = cl_ptr[C + 1] - cl_ptr[C]
+                lz = ct_local[i, 0]
+                hbuf[hb_ptr[C] + lz * m + lz] += (pscale[i, 0] / (z_cap - p[i, 0])) ** 2
+            if not factor_all(lay, hbuf):
+                return UNDECIDED, s, total
+            # Schur complement in (nu, ds): X = H^-1 [G^T | h | g] per cluster
+            S = np.zeros((7, 7))
+            rhs = np.zeros(7)
+            Sg = np.zeros(6)
+            Shg = 0.0
+            for C in range(cl_ptr.size - 1):
+                lo, hi = cl_ptr[C], cl_ptr[C + 1]
+                m = hi - lo
+                for q in range(8):
+                    for a in range(m):
+                        row = cl_rows[lo + a]
+                        col[a] = G[q, row] if q < 6 else (h[row] if q == 6 else g[row])
+                    cho_solve(hbuf, hb_ptr[C], m, col)
+                    for a in range(m):
+                        Xg[lo + a, q] = col[a]
+                for a in range(m):
+                    row = cl_rows[lo + a]
+                    for r in range(7):
+                        vr = G[r, row] if r < 6 else h[row]
+                        for q in range(7):
+                            S[r, q] += vr * Xg[lo + a, q]
+                        if r < 6:
+                            Sg[r] += vr * Xg[lo + a, 7]
+                        else:
+                            Shg += vr * Xg[lo + a, 7]
+            # unknowns x = (nu (6), ds): dc = -X_g - X_G nu - X_h ds
+            # G dc = r_p:        -S_GG nu - S_Gh ds = r_p + Sg
+            # h.dc + hss ds = -gs: -S_hG nu + (hss - S_hh) ds = -gs + Shg
+            A = np.empty((7, 7))
+            for r in range(7):
+                for q in range(7):
+                    A[r, q] = -S[r, q]
+            A[6, 6] += hss
+            for r in range(6):
+                rhs[r] = Sg[r]  # steps on G dc = 0 (the start is on the balance)
+            rhs[6] = -gs + Shg
+            # symmetric indefinite 7 x 7 (singular when G has rank < 6): LU, else least squares
+            sol = small_solve(A, rhs)
+            ds = sol[6]
+            lam2 = 0.0
+            for C in range(cl_ptr.size - 1):
+                lo, hi = cl_ptr[C], cl_ptr[C + 1]
+                for a in range(hi - lo):
+                    acc = Xg[lo + a, 7] + Xg[lo + a, 6] * ds
+                    for q in range(6):
+                        acc += Xg[lo + a, q] * sol[q]
+                    dc[cl_rows[lo + a]] = -acc
+            for j in range(nm):
+                lam2 -= g[j] * dc[j]
+            lam2 -= gs * ds
+            if lam2 <= 1e-9:
+                break
+            # backtracking on f_t inside the shifted cones
+            coords(dc, lay, dp)
+            dt[:] = 0.0
+            residuals(dc, dt, kblk, lay, dt)
+            a = alpha_max(p, dp, t, dt, s, ds)
+            if ds > 0.0:
+                a = min(a, (s_cap - s) / ds)
+            for i in range(n):
+                if dp[i, 0] > 0.0:
+                    a = min(a, (z_cap - p[i, 0]) / dp[i, 0])
+            a = min(1.0, BOUNDARY_FRACTION * a)
+            slope = -lam2
+            ok = False
+            for _ in range(40):
+                f1 = -tb * (s + a * ds)
+                cap_gap = s_cap - (s + a * ds)
+                valid = cap_gap > 0.0
+                if valid:
+                    f1 -= math.log(cap_gap)
+                    for i in range(n):
+                        zc = z_cap - p[i, 0] - a * dp[i, 0]
+                        if not zc > 0.0:
+                            valid = False
+                            break
+                        f1 -= math.log(zc)
+                        zz = p[i, 0] + a * dp[i, 0] - s - a * ds
+                        dd = zz * zz - ((p[i, 1] + a * dp[i, 1]) ** 2 + (p[i, 2] + a * dp[i, 2]) ** 2
+                                        + (p[i, 3] + a * dp[i, 3]) ** 2)
+                        if not (zz > 0.0 and dd > 0.0):
+                            valid = False
+                            break
+                        f1 -= math.log(dd)
+                if valid:
+                    for k in range(n_act):
+                        rr = t[k] + a * dt[k] - s - a * ds
+                        if not rr > 0.0:
+                            valid = False
+                            break
+                        f1 -= math.log(rr)
+                if valid and f1 <= f0 + ARMIJO * a * slope:
+                    ok = True
+                    break
+                a *= 0.5
+            if not ok:
+                break
+            for j in range(nm):
+                c[j] += a * dc[j]
+            s += a * ds
+            coords(c, lay, p)
+            residuals(c, r0, kblk, lay, t)
+            if lambda_min(p, t) >= 0.5 * s_cap:
+                return FEASIBLE, min(lambda_min(p, t), s_cap), total
+            if total >= max_newton:
+                break
+        # -- verdict at this centre; s is the true lambda_min lower bound of the point itself
+        s_true = min(lambda_min(p, t), s_cap)
+        gap = nu_b / tb
+        if s_true > 0.0 and (s_true >= gap or s_true >= 0.5 * s_cap):
+            return FEASIBLE, s_true, total
+        if s_true + gap <= 0.0:
+            if gap <= rtol * max(1.0, abs(s_true)):
+                for i in range(n):
+                    if z_cap - p[i, 0] < 0.01 * z_cap:
+                        return UNDECIDED, s_true, total  # the force cap binds: not a proof
+                return INFEASIBLE, s_true, total
+            tb *= 100.0  # proved infeasible: only the margin's digits are left to refine
+        else:
+            tb *= 20.0
+    return UNDECIDED, min(lambda_min(p, t), s_cap), total
