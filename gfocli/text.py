@@ -28,14 +28,10 @@ def one_line(err: BaseException | str) -> str:
 
 
 def did_you_mean(name: object, candidates: Iterable[object], n: int = 1, cutoff: float = 0.5) -> str:
-    """``"; did you mean 'x'?"`` (up to ``n`` close spellings: ``"; did you mean 'a', 'b' or 'c'?"``), or
-    ``""`` when nothing is close enough (:func:`difflib.get_close_matches`)."""
+    """``"; did you mean 'x'?"`` (up to ``n`` close spellings, closest first: ``"; did you mean 'a', 'b'?"``),
+    or ``""`` when nothing is close enough (:func:`difflib.get_close_matches`)."""
     close = difflib.get_close_matches(str(name), [str(c) for c in candidates], n=n, cutoff=cutoff)
-    if not close:
-        return ""
-    shown = [repr(c) for c in close]
-    text = shown[0] if len(shown) == 1 else ", ".join(shown[:-1]) + " or " + shown[-1]
-    return f"; did you mean {text}?"
+    return f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
 
 
 def child_key(parent: str, token: str | int) -> str:

@@ -16,7 +16,6 @@ and the CSV line.
 from __future__ import annotations
 
 import csv
-import difflib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -26,13 +25,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import ScenarioError
+from ..model.rotations import continuous_quaternions
+from ..text import did_you_mean
+from .interp import DIFF_METHODS, CubicSpline, differentiate, linear  # noqa: F401 -- DIFF_METHODS: what scenarios may name
 
 Array = NDArray[np.float64]
 
 #: object pose columns a CSV trajectory may carry (world frame; quaternion xyzw)
 POSITION_COLUMNS = ("object_x", "object_y", "object_z")
 QUATERNION_COLUMNS = ("object_qx", "object_qy", "object_qz", "object_qw")
-DIFF_METHODS = ("spline", "savgol")
 #: largest magnitude of any number read from a scenario or its files: beyond it products overflow (and
 #: no SI quantity of a grasp is that large)
 MAX_MAGNITUDE = 1e12
@@ -94,16 +95,14 @@ class Trajectory:
         spline = CubicSpline(self.times, self.q, axis=0)
         q = spline(times)
         if self.qd is not None:
-            qd = _linear(self.times, self.qd, times)
-            qdd = (_linear(self.times, self.qdd, times) if self.qdd is not None
+            qd = linear(self.times, self.qd, times)
+            qdd = (linear(self.times, self.qdd, times) if self.qdd is not None
                    else CubicSpline(self.times, self.qd, axis=0)(times, 1))
         else:
             qd = spline(times, 1)
-            qdd = _linear(self.times, self.qdd, times) if self.qdd is not None else spline(times, 2)
+            qdd = linear(self.times, self.qdd, times) if self.qdd is not None else spline(times, 2)
         pos = quat = None
         if self.object_position is not None and self.object_quaternion is not None:
-            from .wrench import continuous_quaternions
-
             pos = CubicSpline(self.times, self.object_position, axis=0)(times)
             quat = CubicSpline(self.times, continuous_quaternions(self.object_quaternion), axis=0)(times)
             quat /= np.linalg.norm(quat, axis=1, keepdims=True)
@@ -112,71 +111,6 @@ class Trajectory:
     def head(self, steps: int) -> Trajectory:
         """The first ``steps`` samples."""
         return _take(self, np.arange(min(steps, self.T)), None)
-
-
-class CubicSpline:
-    """The not-a-knot cubic spline through samples ``y`` (n, ...) at ``x`` (n,), strictly increasing, along
-    axis 0: ``scipy.interpolate.CubicSpline(x, y, axis=0)`` (its equations, its tridiagonal solve and its
-    evaluation order, so the same numbers), without importing scipy.interpolate, a large part of
-    ``gfo run``'s start-up (scipy.spatial, scipy.optimize, scipy.special come with it). Outside
-    ``[x[0], x[-1]]`` the end polynomials are extrapolated.
-    """
-
-    def __init__(self, x: Array, y: Array, axis: int = 0):
-        if axis != 0:
-            raise ValueError("only axis=0 is supported")
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        self.x, self._shape = x, y.shape[1:]
-        n = x.size
-        y2 = y.reshape(n, -1)
-        dx = np.diff(x)
-        dxr = dx[:, None]
-        slope = np.diff(y2, axis=0) / dxr
-        if n == 2:  # a straight line
-            s = np.vstack([slope, slope])
-        elif n == 3:  # both ends not-a-knot: the parabola through the three points
-            A = np.array([[1.0, 1.0, 0.0], [dx[1], 2 * (dx[0] + dx[1]), dx[0]], [0.0, 1.0, 1.0]])
-            b = np.vstack([2 * slope[0], 3 * (dxr[0] * slope[1] + dxr[1] * slope[0]), 2 * slope[1]])
-            s = np.linalg.solve(A, b)
-        else:
-            from scipy.linalg import solve_banded  # loaded by the solvers anyway
-
-            A = np.zeros((3, n))  # banded: upper, diagonal, lower
-            b = np.empty((n, y2.shape[1]))
-            A[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
-            A[0, 2:] = dx[:-1]
-            A[-1, :-2] = dx[1:]
-            b[1:-1] = 3 * (dxr[1:] * slope[:-1] + dxr[:-1] * slope[1:])
-            A[1, 0] = dx[1]
-            A[0, 1] = x[2] - x[0]
-            d = x[2] - x[0]
-            b[0] = ((dxr[0] + 2 * d) * dxr[1] * slope[0] + dxr[0] ** 2 * slope[1]) / d
-            A[1, -1] = dx[-2]
-            A[-1, -2] = x[-1] - x[-3]
-            d = x[-1] - x[-3]
-            b[-1] = (dxr[-1] ** 2 * slope[-2] + (2 * d + dxr[-1]) * dxr[-2] * slope[-1]) / d
-            s = solve_banded((1, 1), A, b, overwrite_ab=True, overwrite_b=True, check_finite=False)
-        # the Hermite cubic of each interval: c0 h^3 + c1 h^2 + c2 h + c3, h = t - x[i]
-        t = (s[:-1] + s[1:] - 2 * slope) / dxr
-        self._c = (t / dxr, (slope - s[:-1]) / dxr - t, s[:-1], y2[:-1])
-
-    def __call__(self, times: Array, nu: int = 0) -> Array:
-        """Values (nu = 0), first (1) or second (2) derivatives at ``times``, shape (len(times), ...)."""
-        times = np.asarray(times, dtype=float)
-        i = np.clip(np.searchsorted(self.x, times, side="right") - 1, 0, self.x.size - 2)
-        h = (times - self.x[i])[:, None]
-        c0, c1, c2, c3 = (c[i] for c in self._c)
-        h2 = h * h  # the terms in scipy's PPoly order: (c_k h^p) times the derivative's factor
-        if nu == 0:
-            out = c3 + c2 * h + c1 * h2 + c0 * (h2 * h)
-        elif nu == 1:
-            out = c2 + (c1 * h) * 2 + (c0 * h2) * 3
-        elif nu == 2:
-            out = c1 * 2 + (c0 * h) * 6
-        else:
-            raise ValueError(f"derivative order {nu} not supported (0, 1 or 2)")
-        return out.reshape((times.size, *self._shape))
 
 
 def _take(traj: Trajectory, idx: NDArray[np.int64], times: Array | None) -> Trajectory:
@@ -192,45 +126,6 @@ def _take(traj: Trajectory, idx: NDArray[np.int64], times: Array | None) -> Traj
         object_position=pick(traj.object_position),
         object_quaternion=pick(traj.object_quaternion),
     )
-
-
-def _linear(t: Array, values: Array, times: Array) -> Array:
-    from ..model.schedule import Schedule
-
-    return Schedule(t, values)(times)
-
-
-def differentiate(
-    times: Array, values: Array, method: str = "spline", window: int = 9, order: int = 3
-) -> tuple[Array, Array, Array]:
-    """Smoothed values, first and second time derivatives of samples ``values`` (T, ...) at ``times``.
-
-    ``spline``: not-a-knot cubic spline, analytic derivatives (values returned unchanged).
-    ``savgol``: Savitzky-Golay filter of ``order`` over ``window`` samples (uniform times only).
-    A single sample has zero derivatives; two samples a constant velocity.
-    """
-    times = np.asarray(times, dtype=float)
-    values = np.asarray(values, dtype=float)
-    T = times.size
-    if T == 1:
-        return values.copy(), np.zeros_like(values), np.zeros_like(values)
-    if method == "spline":
-        spline = CubicSpline(times, values, axis=0)
-        return values.copy(), spline(times, 1), spline(times, 2)
-    if method == "savgol":
-        from scipy.signal import savgol_filter
-
-        steps = np.diff(times)
-        dt = float(np.mean(steps))
-        if np.max(np.abs(steps - dt)) > 1e-6 * dt:
-            raise ValueError("the savgol method needs uniformly spaced times; use spline")
-        w = min(window, T if T % 2 else T - 1)
-        p = min(order, w - 1)
-        if w < 3:
-            return differentiate(times, values, "spline")
-        out = [savgol_filter(values, w, p, deriv=k, delta=dt, axis=0, mode="interp") for k in range(3)]
-        return out[0], out[1], out[2]
-    raise ValueError(f"unknown differentiation method {method!r}; expected one of {', '.join(DIFF_METHODS)}")
 
 
 def check_times(path: str, times: Array, key: str = "t", lines: Sequence[int] | None = None) -> None:
@@ -301,11 +196,6 @@ def read_csv(path: str | Path) -> tuple[list[str], Array, list[int]]:
     return header, data, lines
 
 
-def _closest(name: str, candidates: Sequence[str]) -> str:
-    close = difflib.get_close_matches(name, list(candidates), n=1)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 def _missing(path: str, key: str, missing: Sequence[str], line: int | None = None) -> ScenarioError:
     shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
     return ScenarioError(path, key, f"no data for robot joint(s) {shown}", line)
@@ -320,7 +210,7 @@ def load_csv(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
     col = {h: j for j, h in enumerate(header)}
     header_line = lines[0] - 1 if lines else None
     if "t" not in col:
-        raise ScenarioError(p, "t", "missing time column 't'" + _closest("t", header), header_line)
+        raise ScenarioError(p, "t", "missing time column 't'" + did_you_mean("t", header, cutoff=0.6), header_line)
     known = set(joint_names)
     pose_cols = set(POSITION_COLUMNS + QUATERNION_COLUMNS)
     for h in header:
@@ -330,7 +220,7 @@ def load_csv(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
         if base is not None and base in known:
             continue
         target = base if base is not None else h
-        hint = _closest(target, list(known) + ([] if base is not None else sorted(pose_cols)))
+        hint = did_you_mean(target, list(known) + ([] if base is not None else sorted(pose_cols)), cutoff=0.6)
         raise ScenarioError(p, h, f"column is not a joint of the robot nor an object pose column{hint}",
                             header_line)
     missing = [j for j in joint_names if j not in col]
@@ -392,7 +282,7 @@ def load_hdf5(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
     with fh:
         for name in ("time", "q", "joint_names"):
             if name not in fh:
-                raise ScenarioError(p, name, "missing dataset" + _closest(name, list(fh.keys())))
+                raise ScenarioError(p, name, "missing dataset" + did_you_mean(name, list(fh.keys()), cutoff=0.6))
         numeric = ("time", "q", "qd", "qdd", "object_position", "object_quaternion")
         for name in ("joint_names", *numeric):
             if name in fh and not isinstance(fh[name], h5py.Dataset):
@@ -422,7 +312,7 @@ def load_hdf5(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
     extra = [n for n in names if n not in known]
     if extra:
         raise ScenarioError(p, "joint_names", f"{extra[0]!r} is not a joint of the robot"
-                            + _closest(extra[0], joint_names))
+                            + did_you_mean(extra[0], joint_names, cutoff=0.6))
     missing = [j for j in joint_names if j not in set(names)]
     if missing:
         raise _missing(p, "joint_names", missing)

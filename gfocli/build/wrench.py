@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model.rotations import matrix_to_quaternion
+from ..model.rotations import continuous_quaternions, matrix_to_quaternion, quaternion_conjugate, quaternion_product_vec
 from ..model.schedule import Schedule
-from .trajectory import differentiate
+from .interp import differentiate
 
 Array = NDArray[np.float64]
 
@@ -88,32 +88,9 @@ class ObjectMotion:
         quat = matrix_to_quaternion(rotation)  # xyzw
         quat = continuous_quaternions(quat)
         _, dq, ddq = differentiate(times, quat, method, window, order)
-        omega_b = 2.0 * quaternion_product_vec(conjugate(quat), dq)
-        omega_dot_b = 2.0 * quaternion_product_vec(conjugate(quat), ddq)
+        omega_b = 2.0 * quaternion_product_vec(quaternion_conjugate(quat), dq)
+        omega_dot_b = 2.0 * quaternion_product_vec(quaternion_conjugate(quat), ddq)
         return cls(times, position, rotation, acc, omega_b, omega_dot_b)
-
-
-def continuous_quaternions(quat: Array) -> Array:
-    """Flip signs so that consecutive quaternions (T, 4) are in the same hemisphere."""
-    q = np.array(quat, dtype=float)
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
-    flips = np.concatenate([[1.0], np.cumprod(np.where(dots < 0, -1.0, 1.0))])
-    return q * flips[:, None]
-
-
-def conjugate(quat: Array) -> Array:
-    """Conjugate of xyzw quaternions."""
-    out = np.array(quat, dtype=float)
-    out[..., :3] *= -1
-    return out
-
-
-def quaternion_product_vec(a: Array, b: Array) -> Array:
-    """Vector part of the products ``a b`` of xyzw quaternions (..., 4) -> (..., 3)."""
-    av, aw = a[..., :3], a[..., 3:]
-    bv, bw = b[..., :3], b[..., 3:]
-    return aw * bv + bw * av + np.cross(av, bv)
 
 
 def inertial_wrench(

@@ -216,10 +216,6 @@ class GraspProblem:
         P[k, k] = t
         return P
 
-    def load_split(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-        """Masks over contacts of the right and left hands."""
-        return self.contacts.hand_mask("right"), self.contacts.hand_mask("left")
-
     @classmethod
     def from_trusted(
         cls, like: GraspProblem, *, G: Array, J: Array, h_e: Array, tau_e: Array, checked: bool = False

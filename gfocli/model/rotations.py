@@ -79,3 +79,26 @@ def rpy_to_matrix(rpy: ArrayLike) -> Array:
     R[..., 2, 1] = cp * sr
     R[..., 2, 2] = cp * cr
     return R
+
+
+def continuous_quaternions(quat: Array) -> Array:
+    """Flip signs so that consecutive quaternions (T, 4) are in the same hemisphere."""
+    q = np.array(quat, dtype=float)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
+    flips = np.concatenate([[1.0], np.cumprod(np.where(dots < 0, -1.0, 1.0))])
+    return q * flips[:, None]
+
+
+def quaternion_conjugate(quat: Array) -> Array:
+    """Conjugate of xyzw quaternions."""
+    out = np.array(quat, dtype=float)
+    out[..., :3] *= -1
+    return out
+
+
+def quaternion_product_vec(a: Array, b: Array) -> Array:
+    """Vector part of the products ``a b`` of xyzw quaternions (..., 4) -> (..., 3)."""
+    av, aw = a[..., :3], a[..., 3:]
+    bv, bw = b[..., :3], b[..., 3:]
+    return aw * bv + bw * av + np.cross(av, bv)

@@ -56,19 +56,3 @@ def exact_step(line: LineFunction, cap: float = math.inf) -> float:
                 break
             hi *= 2.0
     return minimise_on_interval(line, hi)
-
-
-def backtracking_step(
-    line: LineFunction, a0: float = 1.0, armijo: float = 1e-4, shrink: float = 0.5, max_halvings: int = 60
-) -> float:
-    """Armijo backtracking from ``min(a0, 0.99 a_max)`` (Newton steps); 0 when it fails."""
-    a = min(a0, BOUNDARY_FRACTION * line.alpha_max())
-    f0 = line.value(0.0)
-    s0 = line.slope(0.0)
-    if not s0 < 0:
-        return 0.0
-    for _ in range(max_halvings):
-        if line.value(a) <= f0 + armijo * a * s0:
-            return a
-        a *= shrink
-    return 0.0

@@ -1,4 +1,4 @@
-"""gfocli.build.trajectory.CubicSpline: scipy's not-a-knot cubic spline, without importing scipy.interpolate."""
+"""gfocli.build.interp.CubicSpline: scipy's not-a-knot cubic spline, without importing scipy.interpolate."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline as ScipySpline
 
-from gfocli.build.trajectory import CubicSpline, differentiate
+from gfocli.build.interp import CubicSpline, differentiate
 
 
 @pytest.mark.parametrize("n", [2, 3, 4, 5, 60])
