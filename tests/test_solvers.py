@@ -218,20 +218,23 @@ def test_affine_decomposition_flow(step_rule, limits):
     """Eq. (28): iterating on c with Qbar keeps the balance and the limits and approaches the optimum.
 
     Without torque constraints Qbar is Q and the flow converges. With them, Qbar's direction turns
-    orthogonal to the gradient before the optimum (its fixed point is not eq. (23)'s): the flow stops
-    with no descent left, about 1e-7 above the optimal cost, and says so in its status.
+    orthogonal to the gradient before the optimum (its fixed point is not eq. (23)'s): the flow alone
+    (``finish: none``) stops with no descent left, about 1e-7 above the optimal cost, and says so in its
+    status; by default Newton finishes the step from there, to the optimum.
     """
     problem = random_grasp(np.random.default_rng(21), 5, "pcwf", N=10, limits=limits)
-    settings = SolverSettings(method="gradient-flow", step_rule=step_rule, affine_decomposition=True, max_iter=20000)
-    result = solve(problem, settings)
-    assert_physics(problem, result)
     best = solve(problem, SOLVERS["newton"]).objective
-    if limits == "none":
-        assert result.status == Status.OPTIMAL
-        assert result.objective == pytest.approx(best, rel=1e-9)
-    else:
-        assert result.status in (Status.OPTIMAL, Status.MAX_ITERATIONS)
-        assert best <= result.objective <= best * (1 + 1e-6)
+    for finish in ("none", "newton"):
+        settings = SolverSettings(method="gradient-flow", step_rule=step_rule, affine_decomposition=True,
+                                  max_iter=20000, finish=finish)
+        result = solve(problem, settings)
+        assert_physics(problem, result)
+        if limits == "none" or finish == "newton":
+            assert result.status == Status.OPTIMAL
+            assert result.objective == pytest.approx(best, rel=1e-9)
+        else:
+            assert result.status in (Status.OPTIMAL, Status.MAX_ITERATIONS)
+            assert best <= result.objective <= best * (1 + 1e-6)
 
 
 def test_decomposed_projector_matches_Q_without_torque_limits():

@@ -19,6 +19,8 @@ STEP_RULES = ("euler", "dikin")
 #: how a step with no strictly feasible warm start finds one: the phase-I barrier Newton on the margin
 #: problem (exact, with an infeasibility verdict), or the paper's minimum-eigenvalue flow (27)
 INITIAL_POINTS = ("phase-one", "flow")
+#: what ends a gradient-flow step that stopped short of the optimum: Newton from its last point, or nothing
+FINISHES = ("newton", "none")
 #: default KKT tolerance per method: Newton converges quadratically, the flows linearly and reach the
 #: rounding floor of Phi (about 1e-8 in the relative projected gradient) first; for clarabel it is
 #: Clarabel's gap and feasibility tolerance
@@ -124,6 +126,7 @@ FIELDS: dict[str, Field] = {
     "workers": Field("int", low=1, high=1024),
     "affine_decomposition": Field("bool"),
     "dikin_normaliser": Field("choice", ("step", "paper")),
+    "finish": Field("choice", FINISHES),
 }
 
 
@@ -159,6 +162,10 @@ class SolverSettings:
         affine_decomposition: iterate on c with the decomposed projector (eq. 28) instead of Q (eq. 23).
         dikin_normaliser: ``"step"`` (the P-norm of the projected step, a true Dikin step) or
             ``"paper"`` (``||X||_P`` as printed in eq. 25; slow near the optimum).
+        finish: gradient flow: when the flow stops short of the optimum (its iteration cap, or no descent
+            above rounding, as near the boundary of a barely feasible step), ``"newton"`` (the default)
+            finishes the step by Newton from the flow's last point, which is strictly feasible; ``"none"``
+            reports the flow's own outcome (``max-iterations``), as the paper's method alone gives it.
     """
 
     method: str = "newton"
@@ -177,6 +184,7 @@ class SolverSettings:
     workers: int = 1
     affine_decomposition: bool = False
     dikin_normaliser: str = "step"
+    finish: str = "newton"
 
     def __post_init__(self) -> None:
         # every field typed and range-checked (FIELDS), whoever builds the settings: scenario, CLI, code

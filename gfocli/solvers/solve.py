@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from functools import wraps
 from typing import TypeVar
 
@@ -160,6 +161,13 @@ def solve(
     objective = dense_cost().value(c)
     if not (np.all(np.isfinite(c)) and math.isfinite(objective)):
         return _failed(problem, Status.NUMERICAL_ERROR, "non-finite iterate", t0, label)
+    if not it.converged and settings.finish == "newton" and dense_cost().is_interior(c):
+        # the flow stopped short of the optimum at a strictly feasible point: Newton finishes the step
+        done = _optimise(problem, _newton_finish(settings), c[None, :], ws, ws.structure_for(problem), t0, label,
+                         init_iters, init_method)
+        if done is not None and done.status == Status.OPTIMAL:
+            return replace(done, iterations=it.iterations + done.iterations,
+                           message=kernels.MESSAGES[kernels.FINISHED])
     return SolveResult(
         status=Status.OPTIMAL if it.converged else Status.MAX_ITERATIONS,
         c=c,
@@ -252,10 +260,17 @@ def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
 
 
 @_per_settings
+def _newton_finish(settings: SolverSettings) -> SolverSettings:
+    """The settings of Newton finishing a step the dense flow stopped short of the optimum."""
+    return replace(settings, method="newton", tol=None)
+
+
+@_per_settings
 def _kernel_options(settings: SolverSettings) -> Array:
     """The settings :func:`kernels.solve_packed` reads, as one (read-only) float array."""
     return kernels.options(settings.method != "newton", settings.tolerance, ROUNDING_TOL, settings.max_iter,
-                           settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY)
+                           settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY,
+                           settings.finish == "newton")
 
 
 def _warm_options(settings: SolverSettings) -> tuple[Array, bool, str]:
@@ -265,6 +280,7 @@ def _warm_options(settings: SolverSettings) -> tuple[Array, bool, str]:
 
 _STATUS = {
     kernels.CONVERGED: Status.OPTIMAL,
+    kernels.FINISHED: Status.OPTIMAL,
     kernels.MAX_ITER: Status.MAX_ITERATIONS,
     kernels.NO_DESCENT: Status.MAX_ITERATIONS,
 }

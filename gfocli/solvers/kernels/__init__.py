@@ -2,8 +2,8 @@
 and phase-I loops, on the packed structure of a step.
 
 Everything here is a pure function of contiguous float64/int64 arrays (and the :class:`.layout.Layout`
-named tuple of them), compiled by numba with ``cache=True``: a second process pays no compilation
-(:mod:`.cache` keys the cache by the whole package's source). The Python classes around them
+named tuple of them), compiled by numba with IEEE arithmetic (never an exception) and ``cache=True``: a
+second process pays no compilation (:mod:`.jit`). The Python classes around them
 (:mod:`gfocli.solvers.structure`, :mod:`gfocli.solvers.workspace`) pack a problem once per structure and
 unpack the result; the readable dense formulation (:mod:`gfocli.model.cost`) is the oracle every kernel
 is tested against.
@@ -18,26 +18,27 @@ The balance ``G c = h_e`` (eq. 1) is eliminated with a 6 x 6 Schur complement ``
 G_C^T``: the cost of an iteration is linear in the number of contacts for bounded cluster size.
 """
 
-from . import cache  # noqa: F401 -- first: numba's cache of every kernel keyed by the whole package
+from . import jit  # noqa: F401 -- first: numba's cache of every kernel keyed by the whole package
 from .codes import (
-                    CONVERGED,
-                    FEASIBLE,
-                    INFEASIBLE,
-                    MAX_ITER,
-                    MESSAGES,
-                    NO_CANDIDATE,
-                    NO_DESCENT,
-                    NUMERICAL,
-                    STALE_PINV,
-                    STRUCTURE_CHANGED,
-                    UNDECIDED,
+    CONVERGED,
+    FEASIBLE,
+    FINISHED,
+    INFEASIBLE,
+    MAX_ITER,
+    MESSAGES,
+    NO_CANDIDATE,
+    NO_DESCENT,
+    NUMERICAL,
+    STALE_PINV,
+    STRUCTURE_CHANGED,
+    UNDECIDED,
 )
 from .entry import compiled_for, flow_packed, newton_packed, phase_one_packed, solve_packed, warm_step
 from .layout import N_OPTS, STATE_HEAD, STATE_HISTORY, Layout, options, pack, unpack, warm_config
 
 __all__ = [
-    "CONVERGED", "FEASIBLE", "INFEASIBLE", "MAX_ITER", "MESSAGES", "NO_CANDIDATE", "NO_DESCENT", "NUMERICAL", "N_OPTS",
-    "STALE_PINV", "STATE_HEAD", "STATE_HISTORY", "STRUCTURE_CHANGED", "UNDECIDED", "Layout", "compiled_for",
-    "flow_packed", "newton_packed", "options", "pack", "phase_one_packed", "solve_packed", "unpack",
-    "warm_config", "warm_step",
+    "CONVERGED", "FEASIBLE", "FINISHED", "INFEASIBLE", "MAX_ITER", "MESSAGES", "NO_CANDIDATE", "NO_DESCENT",
+    "NUMERICAL", "N_OPTS", "STALE_PINV", "STATE_HEAD", "STATE_HISTORY", "STRUCTURE_CHANGED", "UNDECIDED", "Layout",
+    "compiled_for", "flow_packed", "newton_packed", "options", "pack", "phase_one_packed", "solve_packed",
+    "unpack", "warm_config", "warm_step",
 ]

@@ -5,6 +5,7 @@ CONVERGED = 0
 MAX_ITER = 1
 NO_DESCENT = 2
 NUMERICAL = 3
+FINISHED = 4  # the flow stopped short of the optimum and Newton finished the step from its point
 
 # phase I: its verdict on the step
 FEASIBLE = 0
@@ -22,4 +23,5 @@ MESSAGES = {
     MAX_ITER: "iteration cap reached",
     NO_DESCENT: "no further descent",
     NUMERICAL: "numerical failure (a Hessian block not positive definite, or a non-finite value)",
+    FINISHED: "the flow stopped short of the optimum; Newton finished the step from its point",
 }

@@ -7,14 +7,24 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .barrier import coords, fill_blocks, interior, lambda_min, residuals
-from .codes import CONVERGED, NO_CANDIDATE, NUMERICAL, STALE_PINV, STRUCTURE_CHANGED
+from .codes import (
+    CONVERGED,
+    FINISHED,
+    MAX_ITER,
+    NO_CANDIDATE,
+    NO_DESCENT,
+    NUMERICAL,
+    STALE_PINV,
+    STRUCTURE_CHANGED,
+)
 from .flow import flow
+from .jit import kernel
 from .layout import (
     OPT_CHECK_EVERY,
     OPT_DIKIN,
+    OPT_FINISH,
     OPT_MAX_ITER,
     OPT_METHOD,
     OPT_PAPER_NORMALISER,
@@ -30,13 +40,13 @@ from .newton import newton
 from .phase_one import phase_one
 
 
-@njit(cache=True)
+@kernel
 def newton_packed(c, nu, G, h_e, J, tau_e, tau_L, tau_H, ints, floats, tol, rounding_tol, max_iter):
     """:func:`.newton.newton` on the packed structure."""
     return newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, unpack(ints, floats), tol, rounding_tol, max_iter)
 
 
-@njit(cache=True)
+@kernel
 def flow_packed(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, ints, floats, dikin, paper_normaliser, tol,
                 rounding_tol, max_iter, check_every):
     """:func:`.flow.flow` on the packed structure."""
@@ -44,13 +54,13 @@ def flow_packed(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, ints, floats, dikin, 
                 rounding_tol, max_iter, check_every)
 
 
-@njit(cache=True)
+@kernel
 def phase_one_packed(c, G, h_e, J, tau_e, tau_L, tau_H, ints, floats, s_cap, rtol, max_newton):
     """:func:`.phase_one.phase_one` on the packed structure."""
     return phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, unpack(ints, floats), s_cap, rtol, max_newton)
 
 
-@njit(cache=True)
+@kernel
 def _structure_applies(lay, J, tau_L, tau_H, active):
     """Whether the packed structure is this step's: the same limits and active set, and J zero in the
     ``outside`` runs of ``J.ravel()``."""
@@ -69,7 +79,7 @@ def _structure_applies(lay, J, tau_L, tau_H, active):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _pinv_serves(G, G0):
     """Whether the pseudo-inverse of ``G0`` serves ``G`` (within 1e-9 relative)."""
     g_max = 0.0
@@ -81,7 +91,7 @@ def _pinv_serves(G, G0):
     return g_diff <= 1e-9 * g_max
 
 
-@njit(cache=True)
+@kernel
 def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out):
     """One step from its warm-start candidates, in one call: the first candidate that, moved onto the
     balance, is strictly feasible starts Newton (``opts[OPT_METHOD]`` 0) or the flow (1); then the torques
@@ -137,13 +147,21 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
         status, iters, phi, kkt = flow(c_out, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, opts[OPT_DIKIN] != 0.0,
                                        opts[OPT_PAPER_NORMALISER] != 0.0, tol, rounding_tol, max_iter,
                                        int(opts[OPT_CHECK_EVERY]))
+        if (status == MAX_ITER or status == NO_DESCENT) and opts[OPT_FINISH] != 0.0 and math.isfinite(phi):
+            # the flow's point is strictly feasible (it never leaves P > 0): Newton finishes the step,
+            # to Newton's own tolerance (the flow's is looser)
+            status, more, phi, kkt = newton(c_out, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, min(tol, 1e-10),
+                                            rounding_tol, max_iter)
+            iters += more
+            if status == CONVERGED:
+                status = FINISHED
     torques(c_out, J, tau_e, tau_L, tau_H, lay, tau_out, tauR_out)
     coords(c_out, lay, p)
     residuals(c_out, r0, kblk, lay, t)
     return used, status, iters, phi, kkt, lambda_min(p, t)
 
 
-@njit(cache=True)
+@kernel
 def torques(c, J, tau_e, tau_L, tau_H, lay, tau_out, tauR_out):
     """``tau = J^T c + tau_e`` over J's column pattern, and ``tau_R = [tau - tau_L; tau_H - tau]``."""
     jcol_ptr, jcol_rows = lay.jcol_ptr, lay.jcol_rows
@@ -158,7 +176,7 @@ def torques(c, J, tau_e, tau_L, tau_H, lay, tau_out, tauR_out):
         tauR_out[N + j] = tau_H[j] - acc
 
 
-@njit(cache=True)
+@kernel
 def warm_step(cfg, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
     """One step of a sequence from its own history, in one call with few arguments (a call's cost grows
     with their number; this is the whole of a warm step, so it counts).

@@ -7,10 +7,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .barrier import assemble, coords, fill_blocks, gradient, interior, residuals, value
 from .codes import CONVERGED, MAX_ITER, NO_DESCENT, NUMERICAL
+from .jit import kernel
 from .linalg import (
     block_solve,
     cho_solve,
@@ -24,7 +24,7 @@ from .linalg import (
 from .line import exact_step
 
 
-@njit(cache=True)
+@kernel
 def flow_metric(G, lay, kblk, hbuf, X0):
     """Factor ``H0 = M_G^-1 + K K^T`` by cluster and its Schur complement ``S0 = G H0^-1 G^T``: the
     constant metric of the flow (eq. 23 in c, :mod:`gfocli.solvers.projection`). Returns S0 (6, 6)."""
@@ -66,7 +66,7 @@ def flow_metric(G, lay, kblk, hbuf, X0):
     return 0.5 * (S + S.T)
 
 
-@njit(cache=True)
+@kernel
 def flow_project(r, G, S0, lay, hbuf, X0, out):
     """``out = Pi r``, ``Pi = H0^-1 - H0^-1 G^T S0^-1 G H0^-1`` (the c-part of eq. 23's Q)."""
     cl_ptr, cl_rows = lay.cl_ptr, lay.cl_rows
@@ -87,7 +87,7 @@ def flow_project(r, G, S0, lay, hbuf, X0, out):
             out[cl_rows[lo + a]] -= acc
 
 
-@njit(cache=True)
+@kernel
 def pmetric_kkt(p, t, g, phi, G, lay, kblk, hbuf, X):
     """The flow's stopping measure: the projected gradient in the P-metric relative to Phi.
 
@@ -117,7 +117,7 @@ def pmetric_kkt(p, t, g, phi, G, lay, kblk, hbuf, X):
     return math.sqrt(max(q, 0.0)) / max(abs(phi), 1e-300)
 
 
-@njit(cache=True)
+@kernel
 def p_metric_norm(p, dp, t, dt):
     """``||D||_P = sqrt(tr(P^-1 D P^-1 D))``: per 2x2 block with ``A = F^-1``, ``B = dF`` in Pauli
     coordinates ``tr(ABAB) = 2 [(a0 b0 + a.b)^2 + |a0 b + b0 a|^2 - |a x b|^2]``; torques ``(dt / t)^2``."""
@@ -137,7 +137,7 @@ def p_metric_norm(p, dp, t, dt):
     return math.sqrt(max(acc, 0.0))
 
 
-@njit(cache=True)
+@kernel
 def x_norm(p, t, lay):
     """``||X(P)||_P`` with ``X = P^-1 W_b P^-1 - W_p`` (the paper's Dikin normaliser, eq. 25)."""
     w_pf, w_b, w_pt, wr = lay.w_pf, lay.w_b, lay.w_pt, lay.wr
@@ -151,7 +151,7 @@ def x_norm(p, t, lay):
     return math.sqrt(acc)
 
 
-@njit(cache=True)
+@kernel
 def flow(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, dikin, paper_normaliser, tol, rounding_tol, max_iter,
          check_every):
     """The paper's projected gradient flow from a strictly feasible c (in place): Euler steps (eq. 24)
@@ -239,7 +239,7 @@ def flow(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, dikin, paper_normaliser
     return MAX_ITER, max_iter, phi, kkt
 
 
-@njit(cache=True)
+@kernel
 def _rebalanced_value(c_new, G, h_e, G_pinv, lay, r0, kblk, p, t):
     """Move ``c_new`` back onto ``G c = h_e`` when that keeps it interior; leave p, t at the point; Phi."""
     c_bal = c_new.copy()

@@ -40,8 +40,9 @@ from collections import namedtuple
 from collections.abc import Mapping
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+from .jit import kernel
 
 INT_FIELDS = ("pidx", "act_joint", "cl_ptr", "cl_rows", "con_ptr", "cl_cons", "kb_ptr", "hb_ptr", "ct_cluster",
               "ct_local", "jcol_ptr", "jcol_rows", "active", "outside")
@@ -72,17 +73,17 @@ def pack(fields: Mapping[str, NDArray[np.generic]]) -> tuple[NDArray[np.int64], 
     return ints, floats
 
 
-@njit(cache=True)
+@kernel
 def _ints(ints, k):
     return ints[ints[INT_OFFSETS + k]:ints[INT_OFFSETS + k + 1]]
 
 
-@njit(cache=True)
+@kernel
 def _floats(ints, floats, k):
     return floats[ints[FLOAT_OFFSETS + k]:ints[FLOAT_OFFSETS + k + 1]]
 
 
-@njit(cache=True)
+@kernel
 def unpack(ints, floats):
     """The :class:`Layout` of packed ``ints`` / ``floats`` (views, no copy)."""
     n = ints[0]
@@ -96,7 +97,7 @@ def unpack(ints, floats):
     )
 
 
-@njit(cache=True)
+@kernel
 def float_count(ints):
     """The length of the ``floats`` that go with ``ints``."""
     return ints[FLOAT_OFFSETS + len(FLOAT_FIELDS)]
@@ -111,11 +112,12 @@ OPT_MAX_ITER = 3
 OPT_DIKIN = 4  # the flow's step: 1 Dikin (eq. 25), 0 Euler (eq. 24)
 OPT_PAPER_NORMALISER = 5  # Dikin's normaliser: 1 the paper's ||X||_P, 0 the step's own P-norm
 OPT_CHECK_EVERY = 6  # the flow's iterations between KKT checks
-N_OPTS = 7
+OPT_FINISH = 7  # the flow: 1 Newton finishes a step the flow stopped short of the optimum, 0 not
+N_OPTS = 8
 
 
 def options(flow: bool, tol: float, rounding_tol: float, max_iter: int, dikin: bool, paper_normaliser: bool,
-            check_every: int) -> NDArray[np.float64]:
+            check_every: int, finish: bool = True) -> NDArray[np.float64]:
     """The options array the kernels read (read-only)."""
     opts = np.zeros(N_OPTS)
     opts[OPT_METHOD] = float(flow)
@@ -125,6 +127,7 @@ def options(flow: bool, tol: float, rounding_tol: float, max_iter: int, dikin: b
     opts[OPT_DIKIN] = float(dikin)
     opts[OPT_PAPER_NORMALISER] = float(paper_normaliser)
     opts[OPT_CHECK_EVERY] = check_every
+    opts[OPT_FINISH] = float(finish)
     opts.setflags(write=False)
     return opts
 
@@ -142,7 +145,7 @@ def warm_config(opts: NDArray[np.float64], predictor: bool, floats: NDArray[np.f
     return np.concatenate([opts, [float(predictor)], floats, G0.ravel(), G0_pinv.ravel()])
 
 
-@njit(cache=True)
+@kernel
 def split_warm_config(cfg, ints, nm):
     """``(opts, predictor, floats, G0, G0^+)`` of a :func:`warm_config` array (views)."""
     nf = float_count(ints)

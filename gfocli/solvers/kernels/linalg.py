@@ -7,10 +7,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def cholesky(hbuf, off, m):
     """In-place lower Cholesky factor of the m x m block at ``hbuf[off:]``; False if not PD."""
     for j in range(m):
@@ -29,7 +30,7 @@ def cholesky(hbuf, off, m):
     return True
 
 
-@njit(cache=True)
+@kernel
 def cho_solve(hbuf, off, m, x):
     """Solve ``L L^T y = x`` in place for the factor at ``hbuf[off:]``."""
     for i in range(m):
@@ -44,7 +45,7 @@ def cho_solve(hbuf, off, m, x):
         x[i] = s / hbuf[off + i * m + i]
 
 
-@njit(cache=True)
+@kernel
 def largest_cluster(lay):
     """Rows of the largest cluster (the length of a gather buffer)."""
     cl_ptr = lay.cl_ptr
@@ -54,7 +55,7 @@ def largest_cluster(lay):
     return m
 
 
-@njit(cache=True)
+@kernel
 def block_solve(v, lay, hbuf, out):
     """``out = H^-1 v`` for the factored cluster blocks of H (block diagonal: each cluster's rows of v
     gathered, solved with its factor, scattered back); ``out`` may be ``v``."""
@@ -70,7 +71,7 @@ def block_solve(v, lay, hbuf, out):
             out[cl_rows[lo + a]] = col[a]
 
 
-@njit(cache=True)
+@kernel
 def factor_all(lay, hbuf):
     """Factor every cluster block of ``hbuf`` in place; False when one is not positive definite."""
     cl_ptr, hb_ptr = lay.cl_ptr, lay.hb_ptr
@@ -80,7 +81,7 @@ def factor_all(lay, hbuf):
     return True
 
 
-@njit(cache=True)
+@kernel
 def psd_solve6(S, y):
     """``S^+ y`` for a symmetric PSD ``S`` (6 x 6 or 7 x 7): Cholesky, or the eigen pseudo-inverse when
     S is singular (a grasp map of rank < 6 that still balances the load). NaN when S is not finite."""
@@ -133,7 +134,7 @@ def psd_solve6(S, y):
     return x
 
 
-@njit(cache=True)
+@kernel
 def schur_step(G, rhs, r_p, lay, hbuf, X, dc, S_out):
     """Solve ``H dc + G^T delta = -rhs``, ``G dc = r_p`` with the factored cluster blocks of H.
 
@@ -169,7 +170,7 @@ def schur_step(G, rhs, r_p, lay, hbuf, X, dc, S_out):
     return _schur_finish(y, r_p, S_out, lay, X, dc)
 
 
-@njit(cache=True)
+@kernel
 def schur_resolve(G, rhs, r_p, lay, hbuf, X, S, dc):
     """:func:`schur_step` for a new right-hand side with the same factorisation: ``X[:, :6] = H^-1 G^T``
     and ``S`` are those of the last :func:`schur_step`; only ``H^-1 rhs`` is solved."""
@@ -186,7 +187,7 @@ def schur_resolve(G, rhs, r_p, lay, hbuf, X, S, dc):
     return _schur_finish(y, r_p, S, lay, X, dc)
 
 
-@njit(cache=True)
+@kernel
 def _schur_finish(y, r_p, S, lay, X, dc):
     """``delta = S^+ (-y - r_p)``, ``dc = -(X_rhs + X_G delta)``."""
     cl_ptr, cl_rows = lay.cl_ptr, lay.cl_rows
@@ -204,7 +205,7 @@ def _schur_finish(y, r_p, S, lay, X, dc):
     return delta
 
 
-@njit(cache=True)
+@kernel
 def small_solve(A, b):
     """``A x = b`` for a small dense A by Gaussian elimination with partial pivoting; the least-squares
     solution when a pivot vanishes (a rank-deficient A); NaN when A or b is not finite."""
@@ -244,7 +245,7 @@ def small_solve(A, b):
 
 
 # ---------------------------------------------------------------------------------------- the balance
-@njit(cache=True)
+@kernel
 def add_pinv(x, G, G_pinv, b):
     """``x += G^+ (b - G x)``."""
     nm = x.size
@@ -261,13 +262,13 @@ def add_pinv(x, G, G_pinv, b):
         x[j] += acc
 
 
-@njit(cache=True)
+@kernel
 def project_balance(d, G, G_pinv):
     """``d -= G^+ G d``: a direction exactly on ``G d = 0`` (to rounding)."""
     add_pinv(d, G, G_pinv, np.zeros(6))
 
 
-@njit(cache=True)
+@kernel
 def rebalance(c, G, G_pinv, h_e):
     """``c += G^+ (h_e - G c)``: the nearest point on the balance ``G c = h_e`` (eq. 1)."""
     add_pinv(c, G, G_pinv, h_e)

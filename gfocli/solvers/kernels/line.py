@@ -6,13 +6,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .jit import kernel
 
 #: the fraction of the distance to the boundary a step may take
 BOUNDARY_FRACTION = 0.99
 
 
-@njit(cache=True)
+@kernel
 def step_to_boundary(z, dz, u1, u2, u3, du1, du2, du3):
     """Largest a with ``z(a) > |u(a)|`` on ``[0, a)`` for one block (closed form; inf if never left)."""
     d = z * z - (u1 * u1 + u2 * u2 + u3 * u3)
@@ -40,7 +41,7 @@ def step_to_boundary(z, dz, u1, u2, u3, du1, du2, du3):
     return best
 
 
-@njit(cache=True)
+@kernel
 def alpha_max(p, dp, t, dt, shift, dshift):
     """Largest a keeping ``P(c + a dc) - (shift + a dshift) I > 0``."""
     a = np.inf
@@ -54,7 +55,7 @@ def alpha_max(p, dp, t, dt, shift, dshift):
     return a
 
 
-@njit(cache=True)
+@kernel
 def line_value(a, p, dp, t, dt, lay):
     """Phi at ``c + a dc``; inf outside P > 0."""
     w_pf, w_b, w_pt, wr = lay.w_pf, lay.w_b, lay.w_pt, lay.wr
@@ -76,7 +77,7 @@ def line_value(a, p, dp, t, dt, lay):
     return phi
 
 
-@njit(cache=True)
+@kernel
 def line_slope(a, p, dp, t, dt, lay, want_curv):
     """``phi'(a)`` and (if ``want_curv``) ``phi''(a)`` along the line, in closed form per block (at an
     interior point: ``a`` below the distance to the boundary)."""
@@ -104,7 +105,7 @@ def line_slope(a, p, dp, t, dt, lay, want_curv):
     return s1, s2
 
 
-@njit(cache=True)
+@kernel
 def minimise_on_interval(a_hi, p, dp, t, dt, lay, rtol):
     """Minimiser of the convex line function on ``[0, a_hi]``: safeguarded Newton on its slope."""
     s0, _ = line_slope(0.0, p, dp, t, dt, lay, False)
@@ -130,7 +131,7 @@ def minimise_on_interval(a_hi, p, dp, t, dt, lay, rtol):
     return lo if lo > 0.0 else 0.5 * hi
 
 
-@njit(cache=True)
+@kernel
 def exact_step(cap, p, dp, t, dt, lay):
     """Bounded exact line search: argmin on ``[0, min(cap, 0.99 a_max)]`` (bracket grown if unbounded)."""
     hi = min(cap, BOUNDARY_FRACTION * alpha_max(p, dp, t, dt, 0.0, 0.0))

@@ -6,10 +6,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .barrier import assemble, coords, fill_blocks, gradient, residuals, value
 from .codes import CONVERGED, MAX_ITER, NO_DESCENT, NUMERICAL
+from .jit import kernel
 from .linalg import factor_all, schur_resolve, schur_step
 from .line import BOUNDARY_FRACTION, alpha_max, exact_step, line_slope, line_value
 
@@ -17,7 +17,7 @@ from .line import BOUNDARY_FRACTION, alpha_max, exact_step, line_slope, line_val
 ARMIJO = 1e-4
 
 
-@njit(cache=True)
+@kernel
 def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_iter):
     """Damped Newton on Phi(c) subject to ``G c = h_e`` from a strictly feasible c (in place).
 

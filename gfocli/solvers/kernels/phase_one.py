@@ -7,16 +7,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .barrier import assemble, coords, fill_blocks, k_times, lambda_min, residuals
 from .codes import FEASIBLE, INFEASIBLE, UNDECIDED
+from .jit import kernel
 from .linalg import cho_solve, factor_all, small_solve
 from .line import BOUNDARY_FRACTION, alpha_max
 from .newton import ARMIJO
 
 
-@njit(cache=True)
+@kernel
 def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
     """Phase I: maximise s subject to ``P(c) - s I > 0``, ``G c = h_e``, ``s < s_cap`` (Section V's
     problem, ``max lambda_min(P)``, solved exactly) by a barrier method on the same kernels.
@@ -73,9 +73,13 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
     tb = 10.0 * nu_b / max(abs(s), scale)
     total = 0
     while total < max_newton:
-        # -- centring for this tb
+        # -- centring for this tb; only a centred point bounds the margin from above
+        centred = False
+        decrement = 0.0
         for _ in range(60):
             total += 1
+            if not _shifted_interior(p, t, s, z_cap, s_cap):  # the barrier's logarithms need it
+                return UNDECIDED, min(lambda_min(p, t), s_cap), total
             # gradient and Hessian of f_t in (c, s)
             g[:] = 0.0
             h[:] = 0.0
@@ -168,6 +172,8 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
                 lam2 -= g[j] * dc[j]
             lam2 -= gs * ds
             if lam2 <= 1e-9:
+                centred = True
+                decrement = math.sqrt(max(lam2, 0.0))
                 break
             # backtracking on f_t inside the shifted cones
             coords(dc, lay, dp)
@@ -219,15 +225,26 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
             s += a * ds
             coords(c, lay, p)
             residuals(c, r0, kblk, lay, t)
-            if lambda_min(p, t) >= 0.5 * s_cap:
-                return FEASIBLE, min(lambda_min(p, t), s_cap), total
+            lam = lambda_min(p, t)
+            if lam >= 0.5 * s_cap:
+                return FEASIBLE, min(lam, s_cap), total
+            # the line search kept the shifted point interior as c + a dc; the point recomputed from c may
+            # sit a rounding error outside (where the margin is all but 0): lower s, a free variable, until
+            # it is strictly inside again
+            s = _back_inside(p, t, s, lam, z_cap, s_cap)
+            if not math.isfinite(s):
+                return UNDECIDED, min(lam, s_cap), total
             if total >= max_newton:
                 break
         # -- verdict at this centre; s is the true lambda_min lower bound of the point itself
         s_true = min(lambda_min(p, t), s_cap)
-        gap = nu_b / tb
+        # at a point with Newton decrement lambda < 1 the margin is within (nu + (lambda + sqrt(nu)) lambda /
+        # (1 - lambda)) / t of its optimum (self-concordant barrier of parameter nu)
+        gap = (nu_b + (decrement + math.sqrt(nu_b)) * decrement / (1.0 - decrement)) / tb
         if s_true > 0.0 and (s_true >= gap or s_true >= 0.5 * s_cap):
             return FEASIBLE, s_true, total
+        if not centred:  # a line search that failed, or the centring's cap: no bound, no proof
+            return UNDECIDED, s_true, total
         if s_true + gap <= 0.0:
             if gap <= rtol * max(1.0, abs(s_true)):
                 for i in range(n):
@@ -238,3 +255,41 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
         else:
             tb *= 20.0
     return UNDECIDED, min(lambda_min(p, t), s_cap), total
+
+
+@kernel
+def _shifted_interior(p, t, s, z_cap, s_cap):
+    """Whether every logarithm of the phase-I barrier at (c, s) has a positive argument, computed as the
+    barrier computes them: ``det(F_i - s I)``, ``z_i - s``, ``z_cap - z_i``, ``t_k - s``, ``s_cap - s``."""
+    if not s_cap - s > 0.0:
+        return False
+    for i in range(p.shape[0]):
+        z = p[i, 0] - s
+        if not (z > 0.0 and z * z - (p[i, 1] ** 2 + p[i, 2] ** 2 + p[i, 3] ** 2) > 0.0
+                and z_cap - p[i, 0] > 0.0):
+            return False
+    for k in range(t.size):
+        if not t[k] - s > 0.0:
+            return False
+    return True
+
+
+@kernel
+def _back_inside(p, t, s, lam, z_cap, s_cap):
+    """``s``, or the largest ``s`` below both it and the point's own margin ``lam`` by a growing multiple of
+    the rounding of the blocks, at which the point is strictly inside the shifted cones and limits; NaN
+    when none is found (a force cap reached, or values that are not finite)."""
+    if _shifted_interior(p, t, s, z_cap, s_cap):
+        return s
+    size = 1.0
+    for i in range(p.shape[0]):
+        size = max(size, abs(p[i, 0]))
+    for k in range(t.size):
+        size = max(size, abs(t[k]))
+    step = 4e-16 * size
+    for _ in range(40):
+        trial = min(s, lam) - step
+        if _shifted_interior(p, t, trial, z_cap, s_cap):
+            return trial
+        step *= 4.0
+    return np.nan

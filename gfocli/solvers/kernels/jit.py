@@ -1,4 +1,10 @@
-"""numba's on-disk cache for the kernels, keyed by the source of the whole kernels package.
+"""How the kernels are compiled: :data:`kernel`, numba's nopython mode with IEEE arithmetic and an
+on-disk cache keyed by the source of the whole kernels package.
+
+IEEE arithmetic (``error_model="numpy"``): a division by zero gives inf or NaN, as in NumPy, and never
+raises; every loop checks its values for finiteness and ends a step with a numerical-failure code
+instead. (numba's default, Python's error model, raises ZeroDivisionError out of compiled code, which a
+near-infeasible step could reach through rounding.)
 
 numba keys a cached function by the text of its own file only, yet a kernel's machine code includes the
 kernels it calls from the package's other files: with the default key, editing ``linalg.py`` would leave
@@ -13,6 +19,7 @@ import hashlib
 from functools import cache
 from pathlib import Path
 
+from numba import njit
 from numba.core import caching
 
 #: the folder of the kernel sources
@@ -64,3 +71,7 @@ try:
     _install()
 except AttributeError:  # another numba's internals: its own per-file stamps (edit-then-run may need a clean cache)
     pass
+
+
+#: the decorator of every kernel
+kernel = njit(cache=True, error_model="numpy")
