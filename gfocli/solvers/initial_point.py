@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..analysis.feasibility import binding, feasibility_margin
+from ..analysis.feasibility import Margin, binding, feasibility_margin
 from ..model.contacts import pauli
 from ..model.cost import Cost
 from ..model.problem import GraspProblem
@@ -35,13 +35,16 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 @dataclass(frozen=True)
 class InitialPoint:
-    """Outcome of the initial-point search: ``c`` strictly feasible, or None with the best lambda_min."""
+    """Outcome of the initial-point search: ``c`` strictly feasible, or None with the best lambda_min;
+    ``proved``: whether that None is a proof that the step has no strictly feasible point (phase I at a
+    centred point, or the conic margin solved) rather than a search that could not decide."""
 
     c: Array | None
     lambda_min: float
     iterations: int
     method: str  # "flow" (eq. 27), "margin" (exact SOCP fallback), "warm" (previous step)
     limiting: Limiting
+    proved: bool = True
 
 
 def lambda_min_along(p: Array, dp: Array, t: Array, dt: Array, beta: float) -> float:
@@ -231,7 +234,7 @@ def find_initial_point(
         return InitialPoint(c, lam, k, "flow", Limiting())
     limiting_flow = binding(cost, c, lam, 1e-3)
     if not use_margin_fallback:
-        return InitialPoint(None, lam, k, "flow", limiting_flow)
+        return InitialPoint(None, lam, k, "flow", limiting_flow, proved=False)  # a stalled flow proves nothing
     # the exact margin, capped at the flow's own target so that an unbounded margin (no active torque
     # limit) gives a moderate squeeze rather than a huge one
     cap = 0.1 * force_scale(problem, cost)
@@ -241,7 +244,8 @@ def find_initial_point(
         if lam_m > 0:
             return InitialPoint(m.c, lam_m, k, "margin", Limiting())
     best = m.margin if (m.c is not None and math.isfinite(m.margin)) else lam
-    return InitialPoint(None, best, k, "margin", m.limiting if m.c is not None else limiting_flow)
+    return InitialPoint(None, best, k, "margin", m.limiting if m.c is not None else limiting_flow,
+                        proved=_proved(m))
 
 
 def phase_one(
@@ -278,4 +282,10 @@ def phase_one(
         if lam > 0:
             return InitialPoint(m.c, lam, int(iters), "margin", Limiting())
     best = m.margin if (m.c is not None and math.isfinite(m.margin)) else float(s)
-    return InitialPoint(None, best, int(iters), "margin", m.limiting)
+    return InitialPoint(None, best, int(iters), "margin", m.limiting, proved=_proved(m))
+
+
+def _proved(m: Margin) -> bool:
+    """Whether the conic margin proves that no strictly feasible point exists: solved with a margin <= 0,
+    or the balance itself infeasible (Clarabel's certificate); not when Clarabel could not decide."""
+    return m.status == "balance-infeasible" or (m.status == "solved" and m.margin <= 0)

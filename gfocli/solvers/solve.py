@@ -137,6 +137,13 @@ def solve(
             ip = phase_one(problem, G_pinv @ problem.h_e, ws, s_cap)
         init_iters, init_method = init_iters + ip.iterations, ip.method
         if ip.c is None:
+            if not ip.proved:  # neither phase I nor the conic margin could decide: no verdict to give
+                return _failed(
+                    problem, Status.NUMERICAL_ERROR,
+                    f"the initial point could not be decided (best lambda_min(P) = {ip.lambda_min:.3g})",
+                    t0, label, lambda_min=ip.lambda_min, iterations_initial=init_iters,
+                    info={"initial_point": init_method},
+                )
             return _failed(
                 problem, Status.INFEASIBLE,
                 f"no strictly feasible contact wrenches: best lambda_min(P) = {ip.lambda_min:.3g}",
