@@ -1,4 +1,5 @@
-"""The ``gfo`` command line: a thin click layer over :mod:`gfocli.pipeline` and :mod:`gfocli.report`.
+"""The ``gfo`` command line: a thin click layer over :mod:`gfocli.run`, :mod:`gfocli.analysis.check` and
+:mod:`gfocli.report`.
 
 Exit codes: 0 success; 1 some step infeasible or not converged (``run``) or not feasible (``check``);
 2 bad input (any :class:`~gfocli.exceptions.GfoError`, click's usage errors, an output that cannot be
@@ -19,22 +20,25 @@ import errno
 import json
 import math
 import os
-import signal
 import sys
-import threading
 import time
 import warnings
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from . import pipeline
+from . import inputs
 from .exceptions import GfoError
-from .model.solve_result import SolveResult, Status
+from .interrupts import EXIT_INTERRUPTED, ignore_interrupts, interruptible
+from .step_ranges import format_ranges
+
+if TYPE_CHECKING:
+    from .analysis.check import FeasibilityReport, MarginOf
+    from .model.solve_result import SolveResult
+    from .run import RunStats
 
 
 class _SolverNames(Sequence[str]):
@@ -93,7 +97,6 @@ EXIT_OK = 0
 EXIT_STEPS_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
-EXIT_INTERRUPTED = pipeline.EXIT_INTERRUPTED
 
 _IMPORTED = time.perf_counter()
 
@@ -195,30 +198,6 @@ def _one_line(err: BaseException) -> str:
     return text or type(err).__name__
 
 
-@contextmanager
-def _interrupt_once() -> Iterator[None]:
-    """SIGINT and SIGTERM raise KeyboardInterrupt (exit 130) once; after that, or after a run that was
-    interrupted, further signals are ignored: a double Ctrl-C still exits 130 with the file saved."""
-    pipeline.Interrupts.seen = False
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum: int, frame: Any) -> None:
-        if pipeline.Interrupts.seen:
-            return
-        pipeline.Interrupts.seen = True
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    old = {s: signal.signal(s, handler) for s in pipeline.Interrupts.SIGNALS}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            if signal.getsignal(s) is handler:
-                signal.signal(s, h)
-
-
 def _show_warnings(caught: list[warnings.WarningMessage]) -> None:
     seen: set[str] = set()
     for w in caught:
@@ -242,14 +221,14 @@ class _GfoGroup(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         # Python warnings (numpy, scipy, h5py) are held back: after a bad input the error line says
         # what is wrong and they are dropped; after a command that went through they are shown once each
-        with warnings.catch_warnings(record=True) as caught, _interrupt_once():
+        with warnings.catch_warnings(record=True) as caught, interruptible():
             try:
                 result = self._invoke(ctx)
             except BaseException as err:
                 if isinstance(err, click.exceptions.Exit) and err.exit_code in (EXIT_OK, EXIT_STEPS_FAILED):
                     _show_warnings(caught)
                 if isinstance(err, click.exceptions.Exit) and err.exit_code == EXIT_INTERRUPTED:
-                    pipeline.ignore_interrupts()  # exit 130, whatever signal comes next
+                    ignore_interrupts()  # exit 130, whatever signal comes next
                 raise
         _show_warnings(caught)
         return result
@@ -273,7 +252,7 @@ class _GfoGroup(click.Group):
             _internal(err)
             ctx.exit(EXIT_INTERNAL)
         except KeyboardInterrupt:
-            pipeline.ignore_interrupts()
+            ignore_interrupts()
             if _config(ctx).debug or ctx.params.get("debug"):
                 raise
             click.echo("gfo: interrupted", err=True)
@@ -533,9 +512,12 @@ def run(
     Exit status: 0 every step optimal, 1 some step infeasible or not converged, 2 bad input,
     130 interrupted.
     """
+    from . import run as run_loop
+    from .model.solve_result import Status
+
     cfg = _config(ctx)
-    sc = pipeline.load_scenario(scenario, overrides)
-    settings = pipeline.solver_settings(
+    sc = inputs.load_scenario(scenario, overrides)
+    settings = inputs.solver_settings(
         sc, method=method, step_rule=step_rule, tol=tol, max_iter=max_iter, sigma_tau=sigma_tau,
         warm_start=False if no_warm_start else None, initial_point=initial_point, split=split, workers=workers,
         hysteresis=hysteresis,
@@ -547,8 +529,8 @@ def run(
         raise click.UsageError(
             f"--workers {settings.workers} needs --split (or split: in the scenario's solver block)"
         )
-    out = output if output is not None else pipeline.default_output(scenario)
-    options = pipeline.RunOptions(
+    out = output if output is not None else run_loop.default_output(scenario)
+    options = run_loop.RunOptions(
         output=out, steps=steps, torque_limits=not no_torque_limits, store_problem=not no_store_problem,
         flush_every_steps=flush_every, started=_process_start(),
     )
@@ -560,11 +542,8 @@ def run(
             msg = f": {result.message}" if result.message else ""
             click.echo(f"step {k} (t = {t:.4g} s): {Status(result.status).label}{msg}", err=True)
 
-    from .solvers import warm_up
-
-    warm_up(settings.method)  # the kernels' compilation (first run) or cache load is start-up, not step 0
-    try:
-        stats = pipeline.run(sc, settings, options, on_start=progress.start, on_step=on_step)
+    try:  # the run warms the solver up first (start-up, not step 0)
+        stats = run_loop.run(sc, settings, options, on_start=progress.start, on_step=on_step)
     finally:
         progress.finish()
     for warning in stats.warnings:
@@ -581,12 +560,14 @@ def run(
     if cfg.verbosity >= 1 and not as_json:
         click.echo(format_run_summary(sc.name, stats))
     global _DONE_AND_CLOSED
-    _DONE_AND_CLOSED = True  # the file is closed and its lock released (pipeline.run has returned)
+    _DONE_AND_CLOSED = True  # the file is closed and its lock released (the run has returned)
     ctx.exit(EXIT_OK if stats.all_optimal else EXIT_STEPS_FAILED)
 
 
-def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
+def format_run_summary(name: str, stats: RunStats) -> str:
     """The few lines ``gfo run`` prints at the end."""
+    from .model.solve_result import Status
+
     order = [s.label for s in Status]
     counts = ", ".join(
         f"{stats.status_counts[s]} {s}" for s in sorted(stats.status_counts, key=order.index)
@@ -598,7 +579,7 @@ def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
     ]
     for status in sorted(stats.not_optimal, key=order.index):
         ranges = stats.not_optimal[status]
-        lines.append(f"  {status} at t = {pipeline.format_ranges(ranges)}")
+        lines.append(f"  {status} at t = {format_ranges(ranges)}")
     startup = f"start-up {stats.startup_time:.2f} s, " if stats.startup_time > 0 else ""
     lines.append(
         f"  time: {stats.wall_time:.2f} s ({startup}building problems {stats.build_time:.2f} s, "
@@ -613,7 +594,7 @@ def format_run_summary(name: str, stats: pipeline.RunStats) -> str:
     return "\n".join(lines)
 
 
-def run_summary_json(name: str, stats: pipeline.RunStats) -> dict[str, Any]:
+def run_summary_json(name: str, stats: RunStats) -> dict[str, Any]:
     """The ``gfo run --json`` document: the run summary as data (times in seconds)."""
     d = jsonable(stats)
     d["not_optimal"] = {k: [list(r) for r in v] for k, v in stats.not_optimal.items()}
@@ -673,14 +654,16 @@ def feasibility(
     Exit status: 0 feasible at every step (with --find: a scale was found), 1 not, 2 bad input,
     130 interrupted.
     """
+    from .analysis.check import check_feasibility
+
     cfg = _config(ctx)
-    sc = pipeline.load_scenario(scenario, overrides)
+    sc = inputs.load_scenario(scenario, overrides)
     if find is not None:
         _find(ctx, sc, find, tol, steps, not no_torque_limits, as_json)
         return
     progress = _Progress(cfg.verbosity >= 1 and not as_json, f"{sc.name} feasibility")
     try:
-        report = pipeline.check_feasibility(
+        report = check_feasibility(
             sc, steps=steps, torque_limits=not no_torque_limits, on_start=progress.start,
             on_step=lambda k, t, m: progress.step(t),
         )
@@ -705,10 +688,9 @@ def _find(
 
     cfg = _config(ctx)
     progress = _Progress(cfg.verbosity >= 1 and not as_json, f"{sc.name} --find {kind}")
-    try:
-        with pipeline.Interrupts():
-            result = find_scale(sc, kind, tol=tol, steps=steps, torque_limits=torque_limits,
-                                on_start=progress.start, on_step=lambda k, t: progress.step(t))
+    try:  # an interruption ends the search: the group exits 130
+        result = find_scale(sc, kind, tol=tol, steps=steps, torque_limits=torque_limits,
+                            on_start=progress.start, on_step=lambda k, t: progress.step(t))
     finally:
         progress.finish()
     if as_json:
@@ -718,7 +700,7 @@ def _find(
     ctx.exit(EXIT_OK if result.status == "found" or result.status == "every-scale" else EXIT_STEPS_FAILED)
 
 
-def _margin_text(m: pipeline.MarginOf, which: str) -> str:
+def _margin_text(m: MarginOf, which: str) -> str:
     if m.status == "unbounded":
         return "unbounded"
     if m.status == "no-limits":
@@ -734,14 +716,14 @@ _MARGIN_WHAT = {
 }
 
 
-def format_feasibility(name: str, report: pipeline.FeasibilityReport, per_step: bool = False) -> str:
+def format_feasibility(name: str, report: FeasibilityReport, per_step: bool = False) -> str:
     """The text ``gfo check feasibility`` prints."""
     n = len(report.steps)
     lines = [f"{name}: {report.feasible_steps} of {n} steps feasible"]
     for which, w in (("force", report.worst_force), ("torque", report.worst_torque)):
         if w is None:
             continue
-        m: pipeline.MarginOf = getattr(w, which)
+        m: MarginOf = getattr(w, which)
         if m.status in ("unbounded", "no-limits"):
             why = "no torque limit stops an ever harder squeeze" if m.status == "unbounded" else ""
             lines.append(f"  {which} margin: {_margin_text(m, which)}" + (f" ({why})" if why else ""))
@@ -751,7 +733,7 @@ def format_feasibility(name: str, report: pipeline.FeasibilityReport, per_step: 
         lines.append(f"    binding: {shown or 'nothing'}")
     failing = report.failing_ranges
     if failing:
-        lines.append(f"  infeasible at t = {pipeline.format_ranges(failing)}")
+        lines.append(f"  infeasible at t = {format_ranges(failing)}")
     if per_step:
         lines.append(f"  {'step':>6} {'t [s]':>10} {'force [N]':>12} {'torque [-]':>12}  binding (force; torque)")
         for s in report.steps:
@@ -1132,6 +1114,12 @@ def solvers(
 
 
 # -- gfo report ------------------------------------------------------------------------------------------
+def default_report_dir(results_path: str | Path) -> Path:
+    """Report folder next to the (first) results file: ``runs/x.h5`` -> ``runs/x-report/``."""
+    p = Path(results_path)
+    return p.with_name(f"{p.stem}-report")
+
+
 @cli.command(
     short_help="Summarise results files; write figures and an HTML report.",
     epilog="""\b
@@ -1187,7 +1175,7 @@ def report(
         open_results(path).close()
     from .report import format_summary, make_report
 
-    out = out_dir if out_dir is not None else pipeline.default_report_dir(results[0])
+    out = out_dir if out_dir is not None else default_report_dir(results[0])
     try:
         made = make_report(list(results), out, labels=list(labels) if labels else None, fmt=fmt)
     except OSError as err:  # a read-only or missing folder, a full disk: the user's to fix

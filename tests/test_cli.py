@@ -3,7 +3,7 @@
 Two kinds of tests:
 
 - with a stand-in problem builder (:class:`PinchBuilder`, a two-finger pinch whose load varies in time,
-  from ``tests/problems.py``), patched in for :func:`gfocli.pipeline.make_builder`: these exercise the
+  from ``tests/problems.py``), patched in for :func:`gfocli.inputs.make_builder`: these exercise the
   CLI and the run loop without a robot model, and always run;
 - on the shipped scenarios (``scenarios/allegro-pinch.yaml``, ``scenarios/bottle-pouring-n*.yaml``) through
   the real builder.
@@ -27,8 +27,9 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from gfocli import __version__, pipeline
-from gfocli.cli import cli, format_run_summary
+from gfocli import __version__, inputs, step_ranges
+from gfocli import run as run_loop
+from gfocli.cli import cli, default_report_dir, format_run_summary
 from gfocli.model.solve_result import Status
 from gfocli.solvers import SolverSettings
 
@@ -94,7 +95,7 @@ def use_builder(monkeypatch: pytest.MonkeyPatch):
     """Patch in a :class:`PinchBuilder` with the given arguments for the scenario loaded by the CLI."""
 
     def use(**kwargs):
-        monkeypatch.setattr(pipeline, "make_builder", lambda scenario: PinchBuilder(**kwargs))
+        monkeypatch.setattr(inputs, "make_builder", lambda scenario: PinchBuilder(**kwargs))
 
     return use
 
@@ -263,7 +264,7 @@ def test_internal_error_exit_3_and_debug(mini, monkeypatch):
     def broken(scenario):
         raise RuntimeError("kaputt")
 
-    monkeypatch.setattr(pipeline, "make_builder", broken)
+    monkeypatch.setattr(inputs, "make_builder", broken)
     result = invoke("run", mini)
     assert result.exit_code == 3
     lines = result.stderr.strip().splitlines()
@@ -280,19 +281,19 @@ def test_gfo_error_with_debug_raises(tmp_path):
 
 
 # -- the run loop ----------------------------------------------------------------------------------------
-def test_pipeline_interrupt_keeps_completed_steps(mini, tmp_path):
+def test_run_loop_interrupt_keeps_completed_steps(mini, tmp_path):
     """A KeyboardInterrupt inside the loop (what SIGINT/SIGTERM raise) closes the file as partial."""
-    scenario = pipeline.load_scenario(mini)
+    scenario = inputs.load_scenario(mini)
     out = tmp_path / "partial.h5"
 
     def stop_after_7(k, t, result):
         if k == 6:
             raise KeyboardInterrupt
 
-    stats = pipeline.run(
+    stats = run_loop.run(
         scenario,
         SolverSettings(),
-        pipeline.RunOptions(out, flush_every_steps=3),
+        run_loop.RunOptions(out, flush_every_steps=3),
         on_step=stop_after_7,
         builder=PinchBuilder(steps=20),
     )
@@ -300,8 +301,8 @@ def test_pipeline_interrupt_keeps_completed_steps(mini, tmp_path):
     assert not stats.all_optimal
     a = attrs(out)
     assert a["steps_done"] == 7 and not bool(a["complete"])
-    pipeline.run(
-        scenario, SolverSettings(), pipeline.RunOptions(tmp_path / "full.h5", steps=7), builder=PinchBuilder(steps=20)
+    run_loop.run(
+        scenario, SolverSettings(), run_loop.RunOptions(tmp_path / "full.h5", steps=7), builder=PinchBuilder(steps=20)
     )
     np.testing.assert_allclose(
         read(out, "contact/wrench"), read(tmp_path / "full.h5", "contact/wrench"), rtol=0, atol=1e-9
@@ -321,25 +322,71 @@ def test_signal_during_a_write_waits_for_the_step(mini, tmp_path, monkeypatch):
 
     monkeypatch.setattr(ResultsWriter, "write_step", write_step_then_signal)
     out, full = tmp_path / "partial.h5", tmp_path / "full.h5"
-    scenario = pipeline.load_scenario(mini)
-    stats = pipeline.run(
-        scenario, SolverSettings(), pipeline.RunOptions(out, flush_every_steps=3), builder=PinchBuilder(steps=20)
+    scenario = inputs.load_scenario(mini)
+    stats = run_loop.run(
+        scenario, SolverSettings(), run_loop.RunOptions(out, flush_every_steps=3), builder=PinchBuilder(steps=20)
     )
     assert stats.interrupted and stats.steps_done == 6 and stats.status_counts == {"optimal": 6}
     assert attrs(out)["steps_done"] == 6
     monkeypatch.setattr(ResultsWriter, "write_step", write_step)
-    pipeline.run(scenario, SolverSettings(), pipeline.RunOptions(full, steps=6), builder=PinchBuilder(steps=20))
+    run_loop.run(scenario, SolverSettings(), run_loop.RunOptions(full, steps=6), builder=PinchBuilder(steps=20))
     np.testing.assert_allclose(read(out, "contact/wrench"), read(full, "contact/wrench"), rtol=0, atol=1e-9)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_run_loop_called_from_python(mini, tmp_path, sig):
+    """``gfocli.run.run`` outside the CLI keeps its policy: SIGINT and SIGTERM alike stop it after the step
+    they arrive in, the file is partial, and the caller's handlers are back."""
+
+    def signal_at_step_4(k, t, result):
+        if k == 4:
+            signal.raise_signal(sig)
+
+    out = tmp_path / "stopped.h5"
+    stats = run_loop.run(
+        inputs.load_scenario(mini), SolverSettings(), run_loop.RunOptions(out, flush_every_steps=3),
+        on_step=signal_at_step_4, builder=PinchBuilder(steps=20),
+    )
+    assert stats.interrupted and stats.steps_done == 5 and stats.steps_total == 20
+    a = attrs(out)
+    assert a["steps_done"] == 5 and not bool(a["complete"])
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_the_run_loop_warms_the_solver_up_during_start_up(mini, use_builder, tmp_path, monkeypatch):
+    """``run`` warms the method's kernels up itself, before the first problem, and counts it as start-up;
+    so a variant of ``gfo sweep`` (``run_variant``) warms up too."""
+    import gfocli.solvers
+    from gfocli.sweep.runner import run_variant
+
+    calls = []
+
+    def slow_warm_up(method):
+        calls.append(method)
+        time.sleep(0.2)
+
+    monkeypatch.setattr(gfocli.solvers, "warm_up", slow_warm_up)
+    stats = run_loop.run(
+        inputs.load_scenario(mini), SolverSettings(method="newton"), run_loop.RunOptions(tmp_path / "w.h5"),
+        builder=PinchBuilder(steps=3),
+    )
+    assert calls == ["newton"]
+    assert stats.startup_time >= 0.2 and stats.wall_time >= stats.startup_time + stats.solve_time
+    use_builder(steps=3)
+    row = run_variant(str(mini), (), str(tmp_path / "v.h5"), "v")
+    assert row["state"] == "ran", row
+    assert calls == ["newton", "gradient-flow"]  # the scenario's method
+
+
 def test_run_stats_and_summary(mini, tmp_path):
-    scenario = pipeline.load_scenario(mini)
-    stats = pipeline.run(
+    scenario = inputs.load_scenario(mini)
+    stats = run_loop.run(
         scenario,
         SolverSettings(),
-        pipeline.RunOptions(tmp_path / "r.h5"),
+        run_loop.RunOptions(tmp_path / "r.h5"),
         builder=PinchBuilder(steps=10, infeasible=(0, 9)),
     )
     assert stats.steps_done == stats.steps_total == 10 and not stats.interrupted
@@ -359,8 +406,8 @@ def test_run_stores_the_time_split_and_the_real_time_factor(mini, tmp_path):
 
     started = time.perf_counter() - 0.25  # as if start-up had taken 0.25 s
     out = tmp_path / "r.h5"
-    stats = pipeline.run(
-        pipeline.load_scenario(mini), SolverSettings(), pipeline.RunOptions(out, started=started),
+    stats = run_loop.run(
+        inputs.load_scenario(mini), SolverSettings(), run_loop.RunOptions(out, started=started),
         builder=PinchBuilder(steps=10),
     )
     assert stats.startup_time >= 0.25 and stats.wall_time >= stats.startup_time + stats.solve_time
@@ -383,32 +430,33 @@ def test_run_stores_the_time_split_and_the_real_time_factor(mini, tmp_path):
 def test_solver_overrides(mini):
     from gfocli.solvers.settings import DEFAULT_TOL
 
-    sc = pipeline.load_scenario(mini)
-    s = pipeline.solver_settings(sc, method="newton", step_rule=None, tol=None, warm_start=False)
+    sc = inputs.load_scenario(mini)
+    s = inputs.solver_settings(sc, method="newton", step_rule=None, tol=None, warm_start=False)
     assert s.method == "newton" and s.tolerance == DEFAULT_TOL["newton"] and not s.warm_start
     assert s.step_rule == "dikin"  # not given: the scenario's
-    assert pipeline.solver_settings(sc, method="newton", tol=1e-5).tolerance == 1e-5
+    assert inputs.solver_settings(sc, method="newton", tol=1e-5).tolerance == 1e-5
     mini.write_text(MINI_SCENARIO.replace("step_rule: dikin", "step_rule: dikin\n  tol: 1.0e-6"))
-    sc = pipeline.load_scenario(mini)
-    assert pipeline.solver_settings(sc, method="newton").tolerance == 1e-6  # the scenario's own tol stays
+    sc = inputs.load_scenario(mini)
+    assert inputs.solver_settings(sc, method="newton").tolerance == 1e-6  # the scenario's own tol stays
 
 
 def test_ranges():
-    assert pipeline.index_ranges([8, 0, 1, 2, 5, 7]) == [(0, 2), (5, 5), (7, 8)]
-    assert pipeline.index_ranges([]) == []
-    assert pipeline.time_ranges([0.0, 0.1, 0.2, 0.3], [1, 2]) == [(0.1, 0.2)]
-    assert pipeline.format_ranges([(0.1, 0.2), (0.5, 0.5)]) == "0.1-0.2, 0.5 s"
-    assert pipeline.default_output("scenarios/x.yaml") == Path("scenarios/x.h5")
-    assert pipeline.default_report_dir("runs/x.h5") == Path("runs/x-report")
+    assert step_ranges.index_ranges([8, 0, 1, 2, 5, 7]) == [(0, 2), (5, 5), (7, 8)]
+    assert step_ranges.index_ranges([]) == []
+    assert step_ranges.time_ranges([0.0, 0.1, 0.2, 0.3], [1, 2]) == [(0.1, 0.2)]
+    assert step_ranges.time_ranges(np.array([0.0, 0.1, 0.2, 0.3]), [1, 2]) == [(0.1, 0.2)]
+    assert step_ranges.format_ranges([(0.1, 0.2), (0.5, 0.5)]) == "0.1-0.2, 0.5 s"
+    assert run_loop.default_output("scenarios/x.yaml") == Path("scenarios/x.h5")
+    assert default_report_dir("runs/x.h5") == Path("runs/x-report")
 
 
 # -- interruption by a signal, in a subprocess -----------------------------------------------------------
 DRIVER = """\
 import sys
 sys.path[:0] = [{repo!r}, {tests!r}]
-from gfocli import pipeline
+from gfocli import inputs
 from test_cli import PinchBuilder
-pipeline.make_builder = lambda scenario: PinchBuilder(steps={steps}, delay={delay})
+inputs.make_builder = lambda scenario: PinchBuilder(steps={steps}, delay={delay})
 from gfocli.cli import main
 sys.argv = ["gfo"] + sys.argv[1:]
 main()
@@ -471,11 +519,11 @@ def test_signal_leaves_readable_partial_file(mini, tmp_path, sig):
     assert f"saved {done} of 100000 steps" in stderr
     # the completed steps are those of a full run of as many steps
     full = tmp_path / "full.h5"
-    scenario = pipeline.load_scenario(mini)
+    scenario = inputs.load_scenario(mini)
     # with the CLI's settings (the scenario's solver block), not the defaults: two methods agree only to
     # their tolerances, and the flow's (1e-8) is wider than this comparison
-    settings = pipeline.solver_settings(scenario)
-    pipeline.run(scenario, settings, pipeline.RunOptions(full, steps=done), builder=PinchBuilder(steps=100_000))
+    settings = inputs.solver_settings(scenario)
+    run_loop.run(scenario, settings, run_loop.RunOptions(full, steps=done), builder=PinchBuilder(steps=100_000))
     np.testing.assert_allclose(c, read(full, "contact/wrench"), rtol=0, atol=1e-9)
 
 
@@ -634,21 +682,21 @@ def test_warnings_never_follow_a_bad_input(mini, use_builder, monkeypatch):
         warnings.warn("overflow encountered in multiply", RuntimeWarning, stacklevel=1)
         raise ScenarioError(str(path), "object.mass", "out of range", 3)
 
-    monkeypatch.setattr(pipeline, "load_scenario", warn_then_fail)
+    monkeypatch.setattr(inputs, "load_scenario", warn_then_fail)
     result = invoke("run", mini)
     assert result.exit_code == 2
     assert "object.mass: out of range" in one_line_error(result)  # the only line: no warning
 
     monkeypatch.undo()
     use_builder(steps=2)
-    real_run = pipeline.run
+    real_run = run_loop.run
 
     def warn_twice(*args, **kwargs):
         for _ in range(2):
             warnings.warn("something odd", UserWarning, stacklevel=1)
         return real_run(*args, **kwargs)
 
-    monkeypatch.setattr(pipeline, "run", warn_twice)
+    monkeypatch.setattr(run_loop, "run", warn_twice)
     result = invoke("run", mini)
     assert result.exit_code == 0
     assert result.stderr.strip().splitlines() == ["gfo: warning: UserWarning: something odd"]
@@ -688,7 +736,7 @@ def test_after_an_interruption_further_signals_are_ignored(mini, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(pipeline, "load_scenario", interrupted)
+    monkeypatch.setattr(inputs, "load_scenario", interrupted)
     try:
         result = invoke("run", mini)
         assert result.exit_code == 130 and "gfo: interrupted" in result.stderr
@@ -707,7 +755,7 @@ class DriftingBuilder(PinchBuilder):
 
 
 def test_contact_drift_warns_once_and_is_stored(mini, monkeypatch, tmp_path):
-    monkeypatch.setattr(pipeline, "make_builder", lambda scenario: DriftingBuilder(steps=10))
+    monkeypatch.setattr(inputs, "make_builder", lambda scenario: DriftingBuilder(steps=10))
     out = tmp_path / "drift.h5"
     result = invoke("run", mini, "-o", out)
     assert result.exit_code == 0, result.output
@@ -722,7 +770,7 @@ def test_contact_drift_warns_once_and_is_stored(mini, monkeypatch, tmp_path):
         np.testing.assert_allclose(rf.drift[:, :, 1], 0.0, atol=1e-7)
         assert rf.units("contact/drift") == "m"  # per component: units_by_drift = [m, rad]
     # a grasp that holds still: no warning, zero drift
-    monkeypatch.setattr(pipeline, "make_builder", lambda scenario: PinchBuilder(steps=5))
+    monkeypatch.setattr(inputs, "make_builder", lambda scenario: PinchBuilder(steps=5))
     result = invoke("run", mini, "-o", out)
     assert "warning" not in result.stderr
     with open_results(out) as rf:
@@ -848,10 +896,10 @@ def test_report_partial_file(mini, tmp_path):
         if k == 4:
             raise KeyboardInterrupt
 
-    pipeline.run(
-        pipeline.load_scenario(mini),
+    run_loop.run(
+        inputs.load_scenario(mini),
         SolverSettings(),
-        pipeline.RunOptions(out),
+        run_loop.RunOptions(out),
         on_step=stop,
         builder=PinchBuilder(steps=20),
     )
@@ -984,11 +1032,10 @@ def test_mini_scenario_text_is_valid():
 
 def test_run_section_vi_options_reach_the_settings(tmp_path):
     """Every Section VI switch of `gfo run` lands in the solver settings and the run writes its file."""
-    from gfocli import pipeline as pl
     from gfocli.results import open_results
 
-    sc = pl.load_scenario(SCENARIOS / "allegro-pinch.yaml")
-    s = pl.solver_settings(
+    sc = inputs.load_scenario(SCENARIOS / "allegro-pinch.yaml")
+    s = inputs.solver_settings(
         sc, sigma_tau=0.5, hysteresis=0.1, resolve_violations=False, self_evaluation=False, predictor=False,
         affine_decomposition=True,
     )

@@ -171,15 +171,15 @@ def test_never_overwrites_another_variant_and_reruns_a_partial_one(tmp_path):
     partial = out / "mu=1.0,mass=0.4.h5"
     code = textwrap.dedent(f"""\
         import os
-        from gfocli import pipeline
+        from gfocli import inputs, run
         from gfocli.sweep import load_sweep
         v = load_sweep({str(path)!r}).variants[1]
-        sc = pipeline.load_scenario({str(N6)!r}, v.overrides)
+        sc = inputs.load_scenario({str(N6)!r}, v.overrides)
         def die(k, t, result):
             if k == 3:
                 os._exit(9)
-        pipeline.run(sc, pipeline.solver_settings(sc),
-                     pipeline.RunOptions(output={str(partial)!r}, flush_every_steps=2), on_step=die)
+        run.run(sc, inputs.solver_settings(sc),
+                run.RunOptions(output={str(partial)!r}, flush_every_steps=2), on_step=die)
         """)
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     assert subprocess.run([sys.executable, "-c", code], env=env, timeout=120).returncode == 9
@@ -352,8 +352,8 @@ def test_interrupted_sweep_keeps_finished_variants_and_resumes(tmp_path):
     # the second, cut short: no file yet, or a partial one of this variant, which a rerun runs again; or,
     # when its worker finished it while the cluster shut down (a 10 s run takes about 2 s), a complete
     # one, which a rerun skips
-    from gfocli import pipeline
+    from gfocli import inputs
     from gfocli.sweep.runner import existing
 
-    text = pipeline.load_scenario(N6, load_sweep(path).variants[1].overrides).text
+    text = inputs.load_scenario(N6, load_sweep(path).variants[1].overrides).text
     assert existing(out / "steps=10001.h5", text) in ("missing", "partial", "complete")

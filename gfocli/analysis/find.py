@@ -32,8 +32,8 @@ import numpy as np
 from ..exceptions import GfoError
 
 if TYPE_CHECKING:
+    from ..inputs import Builder
     from ..model.problem import GraspProblem
-    from ..pipeline import Builder
     from ..scenario import Scenario
 
 #: what ``--find`` scales
@@ -152,10 +152,11 @@ def find_scale(
         tol: relative width of the final bracket (0 < tol < 1).
         steps: check the first ``steps`` steps only.
         torque_limits: False checks the friction cones alone (not with ``kind="torque"``).
-        builder: the problem builder (default :func:`gfocli.pipeline.make_builder`).
+        builder: the problem builder (default :func:`gfocli.inputs.make_builder`).
         on_start, on_step: progress (number of steps; each step visited, with its time [s]).
     """
-    from ..pipeline import binding_names, make_builder, step_count
+    from ..inputs import make_builder, step_count
+    from .check import binding_names
     from .feasibility import feasibility_margin
 
     if kind not in FIND_KINDS:

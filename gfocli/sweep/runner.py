@@ -1,7 +1,7 @@
 """The variants of a sweep on dask.distributed: a ``LocalCluster`` sized to the machine, or an existing
 scheduler (``tcp://host:8786``) whose workers have gfocli installed and see the same files.
 
-Each variant is one ``gfo run`` (:func:`gfocli.pipeline.run`, in a worker) into ``DIR/<name>.h5``. Before
+Each variant is one ``gfo run`` (:func:`gfocli.run.run`, in a worker) into ``DIR/<name>.h5``. Before
 anything is submitted, every variant's scenario is validated here: an invalid one is a row with its error.
 A complete results file of the same effective scenario is skipped (the sweep is resumable); a file of a
 different variant, or a file that is not a gfocli results file, is never overwritten (the variant is a
@@ -23,7 +23,9 @@ from typing import Any
 import yaml
 
 from ..exceptions import GfoError
+from ..interrupts import interruptible
 from ..overrides import Override, format_value
+from ..text import one_line
 from .spec import SweepSpec, Variant
 from .table import SUMMARY_CSV, SUMMARY_PARQUET, columns, metrics, read_csv, write_csv, write_parquet
 
@@ -74,27 +76,24 @@ def import_distributed() -> Any:
 # -- one variant (runs in a Dask worker) -------------------------------------------------------------------
 def run_variant(scenario: str, overrides: tuple[Override, ...], output: str, name: str) -> dict[str, Any]:
     """Run one variant into ``output`` and return its summary row (never raises for a failed run)."""
-    from .. import pipeline
+    from .. import inputs
+    from .. import run as run_loop
 
     t0 = time.perf_counter()
     row: dict[str, Any] = {"variant": name}
     try:
-        sc = pipeline.load_scenario(scenario, overrides)
-        settings = pipeline.solver_settings(sc, workers=1)  # a Dask worker process cannot start more
-        stats = pipeline.run(sc, settings, pipeline.RunOptions(output=Path(output)))
+        sc = inputs.load_scenario(scenario, overrides)
+        settings = inputs.solver_settings(sc, workers=1)  # a Dask worker process cannot start more
+        stats = run_loop.run(sc, settings, run_loop.RunOptions(output=Path(output)))
         row.update(metrics(output))
         row["state"] = "interrupted" if stats.interrupted else "ran"
         row["wall_time_s"] = stats.wall_time
     except GfoError as err:
-        row.update(state="failed", error=_one_line(err), wall_time_s=time.perf_counter() - t0)
+        row.update(state="failed", error=one_line(err), wall_time_s=time.perf_counter() - t0)
     except Exception as err:  # a worker must return a row, whatever happened
-        row.update(state="failed", error=f"internal error: {type(err).__name__}: {_one_line(err)}",
+        row.update(state="failed", error=f"internal error: {type(err).__name__}: {one_line(err)}",
                    wall_time_s=time.perf_counter() - t0)
     return row
-
-
-def _one_line(err: BaseException) -> str:
-    return " ".join(str(err).split()) or type(err).__name__
 
 
 # -- what is already there ---------------------------------------------------------------------------------
@@ -170,12 +169,15 @@ def run_sweep(
         on_start: called with the number of variants to run, before the first is submitted.
         on_row: called with each finished variant's row (progress display).
         on_cluster: called with the dashboard address ("" if none) and the number of workers.
+
+    Ctrl-C or SIGTERM stops the sweep (``SweepOutcome.interrupted``): the finished variants and their rows
+    are kept, a second signal is ignored until the summary is written.
     """
     out = Path(out_dir) if out_dir is not None else spec.default_output
     if out.exists() and not out.is_dir():
         raise GfoError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    from .. import pipeline
+    from .. import inputs
 
     previous = {str(r.get("variant")): r for r in read_csv(out / SUMMARY_CSV)}
     rows: dict[str, dict[str, Any]] = {}
@@ -184,9 +186,9 @@ def run_sweep(
         row = _base_row(v, out)
         path = out / f"{v.name}.h5"
         try:
-            sc = pipeline.load_scenario(spec.scenario, v.overrides)
+            sc = inputs.load_scenario(spec.scenario, v.overrides)
         except GfoError as err:
-            rows[v.name] = row | {"state": "invalid", "results": "", "error": _one_line(err)}
+            rows[v.name] = row | {"state": "invalid", "results": "", "error": one_line(err)}
             continue
         state = existing(path, sc.text)
         if state == "complete":
@@ -211,14 +213,16 @@ def run_sweep(
 
     save()
     outcome = SweepOutcome([], out / SUMMARY_CSV, None)
-    if todo:
-        outcome.dashboard, outcome.workers, outcome.interrupted = _run_on_dask(
-            spec, todo, rows, scheduler, workers, on_start, on_row, on_cluster, save, out
-        )
-    final = ordered()
-    save()
-    outcome.rows = final
-    outcome.summary_parquet = write_parquet(out / SUMMARY_PARQUET, final, columns(spec.keys, final))
+    # SIGINT and SIGTERM stop the variants once (gfocli.interrupts); the summary is then written whole
+    with interruptible():
+        if todo:
+            outcome.dashboard, outcome.workers, outcome.interrupted = _run_on_dask(
+                spec, todo, rows, scheduler, workers, on_start, on_row, on_cluster, save, out
+            )
+        final = ordered()
+        save()
+        outcome.rows = final
+        outcome.summary_parquet = write_parquet(out / SUMMARY_PARQUET, final, columns(spec.keys, final))
     counts: dict[str, int] = {}
     for r in final:
         counts[r["state"]] = counts.get(r["state"], 0) + 1
@@ -259,7 +263,7 @@ def _run_on_dask(
             try:
                 client = dd.Client(scheduler, timeout=CONNECT_TIMEOUT)
             except (OSError, TimeoutError) as err:
-                raise GfoError(f"cannot reach the Dask scheduler at {scheduler}: {_one_line(err)}") from None
+                raise GfoError(f"cannot reach the Dask scheduler at {scheduler}: {one_line(err)}") from None
         try:
             info = client.scheduler_info()
             n_workers = len(info.get("workers", {}))
@@ -287,7 +291,7 @@ def _run_on_dask(
                     result = fut.result()
                 except Exception as err:  # the worker died, or the task could not be run
                     result = {"variant": v.name, "state": "failed",
-                              "error": f"the Dask task failed: {type(err).__name__}: {_one_line(err)}"}
+                              "error": f"the Dask task failed: {type(err).__name__}: {one_line(err)}"}
                 rows[v.name] = _base_row(v, out) | result
                 save()
                 if on_row is not None:
