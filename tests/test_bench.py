@@ -20,7 +20,7 @@ KEYS = {"scenario", "case", "mean_ms", "median_ms", "steps", "violations"}
 def test_table1_cli_writes_every_case(tmp_path: Path) -> None:
     out = tmp_path / "out.json"
     res = CliRunner().invoke(
-        cli, ["bench", "table1", "--steps", "20", "--json", str(out), "--scenario", "n6", "--solver", "newton"]
+        cli, ["bench", "table1", "--steps", "20", "-o", str(out), "--scenario", "n6", "--solver", "newton"]
     )
     assert res.exit_code == 0, res.output
     rows = json.loads(out.read_text())
@@ -88,7 +88,7 @@ def test_bench_run_times_the_whole_run_and_the_kinematics(tmp_path: Path) -> Non
     """``gfo bench run``: a child ``gfo run`` with the problem stored, the kinematics pass, their ratio."""
     out = tmp_path / "run.json"
     res = CliRunner().invoke(
-        cli, ["bench", "run", "--steps", "20", "--json", str(out), "--scenario", "n6", "--solver", "newton",
+        cli, ["bench", "run", "--steps", "20", "-o", str(out), "--scenario", "n6", "--solver", "newton",
               "--repeat", "1"],
     )
     assert res.exit_code == 0, res.output
@@ -125,7 +125,7 @@ def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
     out = tmp_path / "solvers.json"
     res = CliRunner().invoke(cli, [
         "bench", "solvers", "--scenario", "n6", "--steps", "3", "--random", "6", "--random-steps", "3",
-        "--cold-steps", "1", "--infeasible-repeats", "1", "--json", str(out),
+        "--cold-steps", "1", "--infeasible-repeats", "1", "-o", str(out),
     ])
     assert res.exit_code == 0, res.output
     rows = json.loads(out.read_text())
@@ -149,6 +149,22 @@ def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
     assert all(r["core_median_us"] is not None and r["core_median_us"] <= r["median_us"] for r in clarabel)
     assert "median CPU time / clarabel's median" in res.output
     assert "random-infeasible" in res.output and "n6-infeasible" in res.output
+
+
+def test_bench_json_prints_the_rows_and_o_writes_them(tmp_path: Path) -> None:
+    """``--json`` is a flag, as on every command (the rows on stdout); ``-o FILE`` writes them."""
+    out = tmp_path / "rows.json"
+    args = ["bench", "solvers", "--scenario", "none", "--random", "6", "--random-steps", "2", "--cold-steps", "1",
+            "--infeasible-repeats", "0"]
+    res = CliRunner().invoke(cli, [*args, "--json", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.stdout)  # the whole stdout is one JSON document
+    assert rows == json.loads(out.read_text())
+    methods = bench.SOLVER_SETTINGS
+    assert {(r["solver"], r["start"]) for r in rows} == {(m, s) for m in methods for s in ("cold", "warm")}
+    res = CliRunner().invoke(cli, [*args, "--json", str(tmp_path / "old.json")])  # not a file option any more
+    assert res.exit_code == 2 and "unexpected extra argument" in res.output
+    assert not (tmp_path / "old.json").exists()
 
 
 def test_bench_solvers_rejects_bad_sizes() -> None:

@@ -29,7 +29,9 @@ from click.testing import CliRunner
 
 from gfocli import __version__, inputs, step_ranges
 from gfocli import run as run_loop
-from gfocli.cli import cli, default_report_dir, format_run_summary
+from gfocli.cli import cli
+from gfocli.cli.results import default_report_dir
+from gfocli.cli.run import format_run_summary
 from gfocli.model.solve_result import Status
 from gfocli.solvers import SolverSettings
 
@@ -1128,7 +1130,7 @@ def test_export_command(mini, use_builder, tmp_path):
 
 
 def test_eta_waits_for_a_window_of_steps():
-    from gfocli.cli import Eta
+    from gfocli.cli.progress import Eta
 
     eta = Eta(total=1000, window=5.0, min_steps=10, min_seconds=1.0)
     assert eta.update(1, now=0.0) is None  # the first step (model loading, compiling) takes 30 s

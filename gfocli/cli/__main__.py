@@ -1,0 +1,5 @@
+"""``python -m gfocli.cli``: the ``gfo`` command (the tests and ``gfo bench run`` start it this way)."""
+
+from . import main
+
+main()

@@ -1,0 +1,275 @@
+"""``gfo bench``: re-measure the paper's timings on this machine (:mod:`gfocli.bench`): ``table1`` (Table I
+and the flops of Section VII-B), ``run`` (the whole run against its kinematics) and ``solvers``.
+
+Every command prints its rows as a table, or as one JSON document on stdout with ``--json``, and writes
+them as JSON to ``-o FILE`` (docs/cli.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import click
+
+from ..text import write_json
+from .common import METHODS, LazyChoice, echo_json, json_option, verbosity_of
+from .group import GfoGroup
+
+if TYPE_CHECKING:
+    from ..bench import CaseRow, RunRow, SolverRow
+
+#: the case studies of ``--scenario``
+CASE_STUDIES = {"n10": ("n10",), "n6": ("n6",), "both": ("n10", "n6")}
+
+_SCENARIO_DIR = click.option(
+    "--scenario-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
+    help="Folder with bottle-pouring-n10.yaml and -n6.yaml [default: the repository's scenarios/].",
+)
+
+
+@click.group(
+    cls=GfoGroup,
+    epilog="""\b
+Examples:
+  gfo bench table1 --steps 500
+  gfo bench table1 --solver newton --scenario n6 --steps 2000 -o table1.json
+  gfo bench solvers --scenario n10 --random 10,20,40""",
+)
+def bench() -> None:
+    """Re-measure the paper's timings on this machine."""
+
+
+def _output_option(f: Any) -> Any:
+    """``-o/--output FILE``: the rows as JSON to FILE (as well as the table, or ``--json``'s document)."""
+    return click.option(
+        "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="Write the rows as JSON to this file.",
+    )(f)
+
+
+def _emit(ctx: click.Context, rows: Sequence[Any], as_json: bool, output: Path | None, *tables: str) -> None:
+    """The rows to ``output`` (JSON), then on stdout: as JSON with ``as_json``, else the tables (each
+    followed by an empty line but the last) and where the rows went."""
+    if output is not None:
+        write_json(output, list(rows))
+    if as_json:
+        echo_json(list(rows))
+    elif verbosity_of(ctx) >= 1:
+        for i, table in enumerate(tables):
+            if i:
+                click.echo()
+            click.echo(table)
+        if output is not None:
+            click.echo(f"rows: {output}")
+
+
+@bench.command(
+    "table1",
+    short_help="Time per step of every Table I case on the case studies; flops of Q and Qbar.",
+    epilog="""\b
+Examples:
+  gfo bench table1 --steps 500 -o /tmp/table1.json
+  gfo bench table1 --solver newton --scenario n6""",
+)
+@click.option(
+    "--steps", type=click.IntRange(min=1), default=1000, show_default=True, metavar="K",
+    help="Solve the first K steps of each trajectory.",
+)
+@json_option
+@_output_option
+@click.option(
+    "--solver", "method", type=LazyChoice(METHODS), default="gradient-flow", show_default=True,
+    help="gradient-flow: the paper's flow with Dikin steps (eq. 25); newton: the exact solver.",
+)
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts.",
+)
+@_SCENARIO_DIR
+@click.pass_context
+def table1(
+    ctx: click.Context, steps: int, as_json: bool, output: Path | None, method: str, which: str,
+    scenario_dir: Path | None,
+) -> None:
+    """Table I re-measured: mean and median solve time per step of each case, beside the paper.
+
+    Each case study's problems are built once; every case (all constraints, sigma_tau = 0, 0.5, 0.8, no
+    torque constraints, no warm start, the weighted single-hand split with one and with two worker
+    processes) solves the same steps, and only the solves are timed. Also prints the flops of forming Q
+    (eq. 23), Qbar (eq. 28) and gfocli's reduced projector for n = 10, N = 30 (Section VII-B).
+    """
+    from ..bench import format_flops, format_table
+    from ..bench import table1 as measure
+
+    verbosity = verbosity_of(ctx)
+
+    def on_case(row: CaseRow) -> None:
+        if verbosity >= 1:
+            click.echo(
+                f"  {row.scenario} {row.case}: mean {row.mean_ms:.3f} ms, median {row.median_ms:.3f} ms "
+                f"({row.steps} steps)",
+                err=True,
+            )
+
+    rows = measure(steps=steps, method=method, scenarios=CASE_STUDIES[which], scenario_dir=scenario_dir,
+                   on_case=on_case)
+    _emit(ctx, rows, as_json, output, format_table(rows), format_flops())
+
+
+@bench.command(
+    "run",
+    short_help="Whole gfo run of each case study against the bare pinocchio pass over its steps.",
+    epilog="""\b
+Examples:
+  gfo bench run --solver newton
+  gfo bench run --scenario n6 --steps 2000 -o run.json""",
+)
+@click.option(
+    "--steps", type=click.IntRange(min=2), metavar="K", help="The first K steps [default: all, 10001]."
+)
+@json_option
+@_output_option
+@click.option(
+    "--solver", "method", type=LazyChoice(METHODS),
+    help="Solver method of the runs [default: the scenario's, as gfo run].",
+)
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts.",
+)
+@click.option(
+    "--repeat", type=click.IntRange(min=1), default=3, show_default=True,
+    help="Time the kinematics pass and the run this many times each, interleaved; keep the best of each.",
+)
+@_SCENARIO_DIR
+@click.pass_context
+def bench_run(
+    ctx: click.Context, steps: int | None, as_json: bool, output: Path | None, method: str | None,
+    which: str, repeat: int, scenario_dir: Path | None,
+) -> None:
+    """Time the whole run of each case study and the floor of its kinematics, in one benchmark run.
+
+    The run is `gfo run SCENARIO` in a child process (problem stored, results to a temporary file),
+    timed from its start to its exit, start-up included; its own split (start-up, build, solve, write,
+    other) comes from the results file. The floor is a bare pinocchio pass over the same steps in this
+    process: forward kinematics, frame placements, joint Jacobians, the frame Jacobian of every contact
+    and RNEA per step, nothing else. Prints both and their ratio, and the start-up floor: a child process
+    that only imports what every run imports and loads the warm kernel from its cache (`python -m
+    gfocli.startup_floor`); with the kinematics it is the least a run can take.
+    """
+    from ..bench import format_run_table, run_bench
+
+    verbosity = verbosity_of(ctx)
+
+    def on_row(row: RunRow) -> None:
+        if verbosity >= 1 and not as_json:
+            click.echo(
+                f"  {row.scenario}: run {row.run_s:.2f} s, kinematics {row.kinematics_s:.3f} s, ratio "
+                f"{row.ratio:.2f}, start-up floor {row.startup_floor_s:.2f} s ({row.steps} steps)",
+                err=True,
+            )
+
+    rows = run_bench(steps=steps, method=method, scenarios=CASE_STUDIES[which], scenario_dir=scenario_dir,
+                     repeat=repeat, on_row=on_row)
+    _emit(ctx, rows, as_json, output, format_run_table(rows))
+
+
+def _sizes(ctx: click.Context, param: click.Parameter, value: str) -> tuple[int, ...]:
+    """``--random 6,10,20``: even contact counts >= 4; ``none`` (or empty) for no random grasps."""
+    if value.strip().lower() in ("", "none"):
+        return ()
+    try:
+        sizes = tuple(int(v) for v in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated integers, got {value!r}") from None
+    bad = [n for n in sizes if n < 4 or n % 2]
+    if bad:
+        raise click.BadParameter(f"contact counts must be even and >= 4 (two hands), got {bad[0]}")
+    return sizes
+
+
+@bench.command(
+    "solvers",
+    short_help="Per-step time of newton, gradient-flow and clarabel on the same steps, cold and warm.",
+    epilog="""\b
+Examples:
+  gfo bench solvers --scenario n10 --random none
+  gfo bench solvers --scenario none --random 10,20,40,80 --random-steps 30 -o solvers.json""",
+)
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both", "none")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts, both, or none.",
+)
+@click.option(
+    "--random", "sizes", default="6,10,20,40,80", show_default=True, callback=_sizes, metavar="N,N,...",
+    help="Contact counts of the random bottle grasps (N = 3n joints), or none.",
+)
+@click.option(
+    "--steps", type=click.IntRange(min=1), default=200, show_default=True, metavar="K",
+    help="Steps of each case study.",
+)
+@click.option(
+    "--random-steps", type=click.IntRange(min=1), default=50, show_default=True, metavar="K",
+    help="Steps of each random grasp (its load turns 1 mrad per step).",
+)
+@click.option(
+    "--cold-steps", type=click.IntRange(min=1), default=10, show_default=True, metavar="K",
+    help="Cold solves on K of each scenario's steps, evenly spaced (warm solves on every step).",
+)
+@click.option(
+    "--infeasible-repeats", type=click.IntRange(min=0), default=3, show_default=True, metavar="R",
+    help="Solves of the infeasible step per method (0: none).",
+)
+@click.option(
+    "--blas-threads", type=click.IntRange(min=0), default=1, show_default=True, metavar="T",
+    help="Limit BLAS threads while timing (needs threadpoolctl: pip install 'gfocli[bench]'); 0: leave them.",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random grasps.")
+@json_option
+@_output_option
+@_SCENARIO_DIR
+@click.pass_context
+def solvers(
+    ctx: click.Context, which: str, sizes: tuple[int, ...], steps: int, random_steps: int, cold_steps: int,
+    infeasible_repeats: int, blas_threads: int, seed: int, as_json: bool, output: Path | None,
+    scenario_dir: Path | None,
+) -> None:
+    """Newton, the paper's gradient flow (Dikin) and Clarabel (the SOCP form of eq. 18) on the same steps.
+
+    At each step every method solves in turn (one process), cold (a fresh solve) and warm (its own
+    sequence solver with its own warm start); process CPU time and wall time around each solve. Prints
+    the rows, each method's median over Clarabel's (same start), and the log-log slope of warm Newton
+    time against n over the random grasps. Also times an infeasible step (a load scaled up) cold.
+    """
+    from ..bench import format_solver_table, solver_benchmark
+
+    verbosity = verbosity_of(ctx)
+    scenarios = CASE_STUDIES.get(which, ())
+    if not scenarios and not sizes:
+        raise click.UsageError("nothing to measure: --scenario none and --random none")
+    threads = blas_threads or None
+    if threads is not None and verbosity >= 1:
+        try:
+            import threadpoolctl  # noqa: F401
+        except ImportError:
+            click.echo(
+                "gfo: note: threadpoolctl is not installed, BLAS threads are not limited "
+                "(pip install 'gfocli[bench]', or set OPENBLAS_NUM_THREADS)",
+                err=True,
+            )
+
+    def on_rows(rows: list[SolverRow]) -> None:
+        if verbosity >= 1 and not as_json:
+            r = rows[0]
+            click.echo(f"  {r.scenario} n = {r.n}: done", err=True)
+
+    rows = solver_benchmark(
+        scenarios=scenarios, random_sizes=sizes, steps=steps, random_steps=random_steps, cold_steps=cold_steps,
+        infeasible_repeats=infeasible_repeats, seed=seed, blas_threads=threads, scenario_dir=scenario_dir,
+        on_rows=on_rows,
+    )
+    _emit(ctx, rows, as_json, output, format_solver_table(rows))
+
+
+__all__ = ["bench", "bench_run", "solvers", "table1"]
