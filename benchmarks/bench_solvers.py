@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from reference import reference_optimum  # noqa: E402
 
-from gfocli.bench_problems import bottle_grasp as _bottle_grasp  # noqa: E402
+from gfocli.bench.problems import bottle_grasp as _bottle_grasp  # noqa: E402
 from gfocli.model.problem import GraspProblem  # noqa: E402
 from gfocli.solvers import SolverSettings, solve  # noqa: E402
 
@@ -41,7 +41,7 @@ SOLVERS = {
 
 
 def bottle_grasp(rng: np.random.Generator, n: int, N: int = 30, load_angle: float = 0.0) -> GraspProblem:
-    """n contacts on a cylinder, N = 30 joints (:func:`gfocli.bench_problems.bottle_grasp`)."""
+    """n contacts on a cylinder, N = 30 joints (:func:`gfocli.bench.problems.bottle_grasp`)."""
     return _bottle_grasp(rng, n, N, angles=(load_angle,))
 
 

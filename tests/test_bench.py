@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from gfocli import bench
+from gfocli.bench import case_studies, flops, solvers, table1
+from gfocli.bench import run as bench_run
 from gfocli.cli import cli
 from gfocli.solvers import SolverSettings
 
@@ -24,7 +25,7 @@ def test_table1_cli_writes_every_case(tmp_path: Path) -> None:
     )
     assert res.exit_code == 0, res.output
     rows = json.loads(out.read_text())
-    assert [r["case"] for r in rows] == list(bench.CASES)
+    assert [r["case"] for r in rows] == list(table1.CASES)
     for r in rows:
         assert KEYS <= set(r)
         assert r["scenario"] == "n6"
@@ -47,7 +48,7 @@ def test_table1_cli_writes_every_case(tmp_path: Path) -> None:
 
 def test_case_settings() -> None:
     base = SolverSettings(method="gradient-flow", step_rule="dikin", sigma_tau=0.3, warm_start=False)
-    s = {case: bench.case_settings(base, case) for case in bench.CASES}
+    s = {case: table1.case_settings(base, case) for case in table1.CASES}
     assert s["all"].sigma_tau is None and s["all"].warm_start and s["all"].split is None
     assert s["sigma0"].sigma_tau == 0.0 and s["sigma0.8"].sigma_tau == 0.8
     assert s["sigma0.5"].resolve_violations
@@ -56,32 +57,32 @@ def test_case_settings() -> None:
     assert (s["split-2workers"].split, s["split-2workers"].workers) == ("weighted", 2)
     assert all(v.method == "gradient-flow" and v.step_rule == "dikin" for v in s.values())
     with pytest.raises(ValueError, match="unknown case"):
-        bench.case_settings(base, "sigma")
+        table1.case_settings(base, "sigma")
 
 
 def test_flop_counts() -> None:
-    f = bench.flop_counts(n=10, N=30, m=3)
+    f = flops.flop_counts(n=10, N=30, m=3)
     p, q = 66, 90  # A is (6 + 2N) x (nm + 2N)
     expected_Q = p * q + 2 * p * p * q + p**3 / 3 + 2 * p * p * q + 2 * q * q * p + q * q
     assert f["Q"]["total"] == pytest.approx(expected_Q)
     assert f["Qbar-constant-G"]["total"] < f["Qbar"]["total"] < f["Q"]["total"]
     assert f["FlowProjector"]["total"] < 0.1 * f["Q"]["total"]
-    text = bench.format_flops()
+    text = flops.format_flops()
     assert "3.02" in text and "3.01" in text
 
 
 def test_ratios_follow_the_all_row() -> None:
     rows = [
-        bench.CaseRow("n10", case, mean, mean, 5, 0, 0, 0, None, 1.0, 1.0, float("nan"),
-                      bench.PAPER_MS["n10"].get(case), None, case in bench.PAPER_APPROX_RATIO, "x")
+        table1.CaseRow("n10", case, mean, mean, 5, 0, 0, 0, None, 1.0, 1.0, float("nan"),
+                       table1.PAPER_MS["n10"].get(case), None, case in table1.PAPER_APPROX_RATIO, "x")
         for case, mean in (("all", 2.0), ("sigma0", 1.0), ("split", 3.0))
     ]
-    out = {r.case: r for r in bench.with_ratios(rows)}
+    out = {r.case: r for r in table1.with_ratios(rows)}
     assert out["sigma0"].ratio == pytest.approx(0.5)
     assert out["sigma0"].paper_ratio == pytest.approx(18.1 / 23.7)
     assert out["split"].ratio == pytest.approx(1.5)
     assert out["split"].paper_ratio == 0.5
-    assert "0.500~" in bench.format_table(list(out.values()))
+    assert "0.500~" in table1.format_table(list(out.values()))
 
 
 def test_bench_run_times_the_whole_run_and_the_kinematics(tmp_path: Path) -> None:
@@ -110,8 +111,20 @@ def test_bench_run_times_the_whole_run_and_the_kinematics(tmp_path: Path) -> Non
 
 
 def test_kinematics_pass_counts_steps() -> None:
-    seconds, steps = bench.kinematics_pass(bench.default_scenario_dir() / "bottle-pouring-n6.yaml", steps=5, repeat=2)
+    path = case_studies.default_scenario_dir() / "bottle-pouring-n6.yaml"
+    seconds, steps = bench_run.kinematics_pass(path, steps=5, repeat=2)
     assert steps == 5 and seconds > 0
+
+
+def test_the_programs_bench_run_starts_are_there() -> None:
+    """``python -m gfocli.cli`` and ``python -m gfocli.bench.startup_floor``, by module path."""
+    import importlib.util
+
+    assert bench_run.GFO == "gfocli.cli" and bench_run.STARTUP_FLOOR == "gfocli.bench.startup_floor"
+    assert importlib.util.find_spec(bench_run.GFO + ".__main__") is not None
+    assert importlib.util.find_spec(bench_run.STARTUP_FLOOR) is not None
+    assert bench_run.startup_floor() > 0
+    assert bench_run.STARTUP_FLOOR in bench_run.format_run_table([])
 
 
 # -- gfo bench solvers -------------------------------------------------------------------------------------
@@ -130,8 +143,8 @@ def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     rows = json.loads(out.read_text())
     assert {(r["scenario"], r["solver"], r["start"]) for r in rows} == {
-        *((sc, m, s) for sc in ("n6", "random") for m in bench.SOLVER_SETTINGS for s in ("cold", "warm")),
-        *((f"{sc}-infeasible", m, "cold") for sc in ("n6", "random") for m in bench.SOLVER_SETTINGS),
+        *((sc, m, s) for sc in ("n6", "random") for m in solvers.SOLVER_SETTINGS for s in ("cold", "warm")),
+        *((f"{sc}-infeasible", m, "cold") for sc in ("n6", "random") for m in solvers.SOLVER_SETTINGS),
     }
     for r in rows:
         assert SOLVER_ROW_KEYS <= set(r), r
@@ -160,7 +173,7 @@ def test_bench_json_prints_the_rows_and_o_writes_them(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     rows = json.loads(res.stdout)  # the whole stdout is one JSON document
     assert rows == json.loads(out.read_text())
-    methods = bench.SOLVER_SETTINGS
+    methods = solvers.SOLVER_SETTINGS
     assert {(r["solver"], r["start"]) for r in rows} == {(m, s) for m in methods for s in ("cold", "warm")}
     res = CliRunner().invoke(cli, [*args, "--json", str(tmp_path / "old.json")])  # not a file option any more
     assert res.exit_code == 2 and "unexpected extra argument" in res.output
@@ -175,14 +188,14 @@ def test_bench_solvers_rejects_bad_sizes() -> None:
 
 
 def test_time_solvers_interleaves_and_gaps_are_to_the_best() -> None:
-    from gfocli.bench_problems import bottle_sequence
+    from gfocli.bench.problems import bottle_sequence
 
     problems = bottle_sequence(6, 4, seed=1)
-    methods = {"newton": bench.SOLVER_SETTINGS["newton"], "clarabel": bench.SOLVER_SETTINGS["clarabel"]}
-    timed = bench.time_solvers(problems, methods, cold=[0, 3])
+    methods = {"newton": solvers.SOLVER_SETTINGS["newton"], "clarabel": solvers.SOLVER_SETTINGS["clarabel"]}
+    timed = solvers.time_solvers(problems, methods, cold=[0, 3])
     assert sorted(timed[("newton", "cold")].results) == [0, 3]
     assert sorted(timed[("clarabel", "warm")].results) == [1, 2, 3]  # the first warm step is cold: left out
-    rows = bench._rows("random", problems[0], timed, {})
+    rows = solvers._rows("random", problems[0], timed, {})
     for r in rows:
         assert r.optimal == r.steps and r.max_rel_cost_gap is not None and r.max_rel_cost_gap < 1e-8
     # some row reaches the best cost at every step, so the smallest gap is 0
@@ -190,20 +203,20 @@ def test_time_solvers_interleaves_and_gaps_are_to_the_best() -> None:
 
 
 def test_time_slope_and_ratios() -> None:
-    def row(n: int, solver: str, median: float, start: str = "warm") -> bench.SolverRow:
-        return bench.SolverRow("random", n, 3 * n, 6 * n, solver, start, median, median, median, median, median,
+    def row(n: int, solver: str, median: float, start: str = "warm") -> solvers.SolverRow:
+        return solvers.SolverRow("random", n, 3 * n, 6 * n, solver, start, median, median, median, median, median,
                                median, 5, 5, 0, 0.0, 1.0, core_median_us=median / 2 if solver == "clarabel" else None)
 
     rows = [row(n, "newton", 3.0 * n**1.5) for n in (10, 20, 40)] + [row(n, "clarabel", 30.0 * n) for n in (10, 20, 40)]
-    assert bench.time_slope(rows) == pytest.approx(1.5)
-    assert bench.time_slope(rows, solver="clarabel") == pytest.approx(1.0)
-    assert math.isnan(bench.time_slope(rows[:1]))
-    ratios = {(n, s): (a, b) for _, n, s, _, a, b in bench.solver_ratios(rows)}
+    assert solvers.time_slope(rows) == pytest.approx(1.5)
+    assert solvers.time_slope(rows, solver="clarabel") == pytest.approx(1.0)
+    assert math.isnan(solvers.time_slope(rows[:1]))
+    ratios = {(n, s): (a, b) for _, n, s, _, a, b in solvers.solver_ratios(rows)}
     assert ratios[(10, "newton")] == pytest.approx((3.0 * 10**1.5 / 300, 3.0 * 10**1.5 / 150))
-    assert "log-log slope" in bench.format_solver_table(rows)
+    assert "log-log slope" in solvers.format_solver_table(rows)
 
 
 def test_cold_indices() -> None:
-    assert bench.cold_indices(5, 10) == [0, 1, 2, 3, 4]
-    assert bench.cold_indices(200, 10)[0] == 0 and bench.cold_indices(200, 10)[-1] == 199
-    assert len(bench.cold_indices(200, 10)) == 10
+    assert solvers.cold_indices(5, 10) == [0, 1, 2, 3, 4]
+    assert solvers.cold_indices(200, 10)[0] == 0 and solvers.cold_indices(200, 10)[-1] == 199
+    assert len(solvers.cold_indices(200, 10)) == 10

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gfocli.analysis.feasibility import feasibility_margin
-from gfocli.bench_problems import bottle_grasp, bottle_sequence, overloaded
+from gfocli.bench.problems import bottle_grasp, bottle_sequence, overloaded
 
 
 @pytest.mark.parametrize("n", [6, 20])

@@ -18,7 +18,9 @@ from .common import METHODS, LazyChoice, echo_json, json_option, verbosity_of
 from .group import GfoGroup
 
 if TYPE_CHECKING:
-    from ..bench import CaseRow, RunRow, SolverRow
+    from ..bench.run import RunRow
+    from ..bench.solvers import SolverRow
+    from ..bench.table1 import CaseRow
 
 #: the case studies of ``--scenario``
 CASE_STUDIES = {"n10": ("n10",), "n6": ("n6",), "both": ("n10", "n6")}
@@ -99,8 +101,9 @@ def table1(
     processes) solves the same steps, and only the solves are timed. Also prints the flops of forming Q
     (eq. 23), Qbar (eq. 28) and gfocli's reduced projector for n = 10, N = 30 (Section VII-B).
     """
-    from ..bench import format_flops, format_table
-    from ..bench import table1 as measure
+    from ..bench.flops import format_flops
+    from ..bench.table1 import format_table
+    from ..bench.table1 import table1 as measure
 
     verbosity = verbosity_of(ctx)
 
@@ -156,9 +159,9 @@ def bench_run(
     process: forward kinematics, frame placements, joint Jacobians, the frame Jacobian of every contact
     and RNEA per step, nothing else. Prints both and their ratio, and the start-up floor: a child process
     that only imports what every run imports and loads the warm kernel from its cache (`python -m
-    gfocli.startup_floor`); with the kinematics it is the least a run can take.
+    gfocli.bench.startup_floor`); with the kinematics it is the least a run can take.
     """
-    from ..bench import format_run_table, run_bench
+    from ..bench.run import format_run_table, run_bench
 
     verbosity = verbosity_of(ctx)
 
@@ -242,7 +245,7 @@ def solvers(
     the rows, each method's median over Clarabel's (same start), and the log-log slope of warm Newton
     time against n over the random grasps. Also times an infeasible step (a load scaled up) cold.
     """
-    from ..bench import format_solver_table, solver_benchmark
+    from ..bench.solvers import format_solver_table, solver_benchmark
 
     verbosity = verbosity_of(ctx)
     scenarios = CASE_STUDIES.get(which, ())

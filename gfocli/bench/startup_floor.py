@@ -1,4 +1,4 @@
-"""The start-up no ``gfo run`` can do without, as a program: ``python -m gfocli.startup_floor``.
+"""The start-up no ``gfo run`` can do without, as a program: ``python -m gfocli.bench.startup_floor``.
 
 It imports the libraries every run uses (numpy, pinocchio, h5py, PyYAML, click, numba) and loads the
 warm-step kernel from numba's disk cache (one call, with no history, that returns at once), then exits.
@@ -22,7 +22,7 @@ def load() -> None:
     import pinocchio  # noqa: F401
     import yaml  # noqa: F401
 
-    from .solvers import kernels
+    from ..solvers import kernels
 
     def frozen(a: np.ndarray) -> np.ndarray:  # the types of a problem's arrays (C-contiguous, read-only)
         a = np.ascontiguousarray(a)

@@ -14,10 +14,10 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from .analysis.feasibility import feasibility_margin
-from .model.contacts import ContactSet
-from .model.grasp import grasp_matrix
-from .model.problem import GraspProblem, Weights
+from ..analysis.feasibility import feasibility_margin
+from ..model.contacts import ContactSet
+from ..model.grasp import grasp_matrix
+from ..model.problem import GraspProblem, Weights
 
 Array = NDArray[np.float64]
 
