@@ -28,6 +28,7 @@ from . import inputs
 from .interrupts import deferred, interruptible
 from .model.solve_result import SolveResult, Status
 from .step_ranges import time_ranges
+from .text import one_line
 
 if TYPE_CHECKING:
     from .inputs import Builder
@@ -304,7 +305,6 @@ def run(
 def _write_failed(writer: Any, total: int, err: OSError) -> Exception:
     """The one-line error of a results file that could not be written: how many steps it keeps."""
     from .exceptions import ResultsFileError
-    from .text import one_line
 
     saved = writer.abandon()
     why = err.strerror or one_line(err)
@@ -318,8 +318,6 @@ def _close_quietly(writer: Any) -> None:
         writer.close(complete=False)
     except Exception:  # the original error matters more than a failed close
         pass
-
-
 
 
 __all__ = ["RunOptions", "RunStats", "StepCallback", "default_output", "run"]
