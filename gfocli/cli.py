@@ -1235,8 +1235,8 @@ def export(ctx: click.Context, results: Path, fmt: str, output: Path | None, for
     Parquet needs pyarrow: pip install 'gfocli[parquet]'.
     """
     from .results import open_results
-    from .tables import default_export_path
-    from .tables import export as _export
+    from .results.export import default_export_path
+    from .results.export import export as _export
 
     cfg = _config(ctx)
     out = output if output is not None else default_export_path(results, fmt)

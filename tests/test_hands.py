@@ -1,4 +1,4 @@
-"""Any number of hands: the hand rules of gfocli/hands.py, and the shipped three-hand scenario
+"""Any number of hands: the hand rules of gfocli/analysis/hands.py, and the shipped three-hand scenario
 (``scenarios/tri-allegro-ball.yaml``) end to end: builder, ``gfo run`` with both solvers and the split
 over three worker processes, the independent cvxpy reference, ``gfo report`` and bad input."""
 

@@ -14,17 +14,17 @@ import numpy as np
 import pytest
 
 import gfocli
+from gfocli.analysis.hands import joint_hands, load_sharing
 from gfocli.exceptions import ResultsFileError
 from gfocli.model.contacts import ContactSet
 from gfocli.model.grasp import grasp_matrix
 from gfocli.model.problem import GraspProblem, Weights
 from gfocli.model.solve_result import SolveResult, Status
 from gfocli.results import (
+    LAYOUT_VERSION,
     PROBLEM_DATASETS,
     REQUIRED_DATASETS,
     ResultsWriter,
-    joint_hands,
-    load_sharing,
     open_results,
 )
 
@@ -138,6 +138,7 @@ SHAPES = {
     "contact/model": (2,),
     "contact/mu": (2,),
     "contact/mu_t": (2,),
+    "hand/name": (2,),
     "contact/wrench": (10, 2, 3),
     "joint/name": (5,),
     "joint/hand": (5,),
@@ -187,6 +188,7 @@ def test_layout_shapes_dtypes_units(run_file: Path) -> None:
         assert attrs["solver"] == "test"
         assert attrs["steps_total"] == 10 and attrs["steps_done"] == 10 and bool(attrs["complete"])
         assert attrs["gfocli_version"] == gfocli.__version__
+        assert attrs["layout_version"] == LAYOUT_VERSION == 1
         assert attrs["created_utc"].endswith("Z")
 
 
@@ -254,16 +256,16 @@ def test_deflated_chunks_read_back_with_any_flush_pattern(
 
     import h5py
 
-    import gfocli.results as results_module
+    from gfocli.results import chunks
 
     if compressor == "zlib":
-        monkeypatch.setattr(results_module, "_isal_compress", None)
+        monkeypatch.setattr(chunks, "_isal_compress", None)
     else:
         isal_zlib = pytest.importorskip("isal.isal_zlib", reason="ISA-L has no wheel for this platform")
-        assert results_module._isal_compress is isal_zlib.compress
+        assert chunks._isal_compress is isal_zlib.compress
     data = np.arange(1000.0).tobytes()
-    assert zlib.decompress(results_module._zlib_compress(data, 1)) == data
-    assert zlib.decompress(results_module._zlib_compress(data, 6)) == data  # above ISA-L's levels: zlib
+    assert zlib.decompress(chunks.zlib_compress(data, 1)) == data
+    assert zlib.decompress(chunks.zlib_compress(data, 6)) == data  # above ISA-L's levels: zlib
     path = tmp_path / "chunks.h5"
     steps = 23
     w = synthetic_writer(path, steps, flush_every_steps=6, flush_every_seconds=1e9)
@@ -304,15 +306,28 @@ def test_partial_close(tmp_path: Path) -> None:
         assert r.time.shape == (3,) and r.wrench.shape == (3, 2, 3) and r.residual.shape == (3, 10)
 
 
-def test_context_manager_on_exception(tmp_path: Path) -> None:
+@pytest.mark.parametrize("stop", [KeyboardInterrupt, SystemExit(130)], ids=["KeyboardInterrupt", "SystemExit"])
+def test_context_manager_on_exception(tmp_path: Path, stop: BaseException) -> None:
+    """What SIGINT raises, and what an application's SIGTERM handler raises (``gfo run``'s: SystemExit(130)
+    or KeyboardInterrupt), leave a readable partial file with every completed step."""
     path = tmp_path / "interrupted.h5"
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(type(stop) if isinstance(stop, BaseException) else stop):
         with synthetic_writer(path, 10, flush_every_steps=100) as w:
             for k in range(5):
                 w.write_step(k, 0.01 * k, *synthetic_step(k))
-            raise KeyboardInterrupt
+            raise stop
     with open_results(path) as r:
         assert r.partial and r.steps_done == 5
+        check_rows(path, 5)
+
+
+def test_writer_installs_no_signal_handler(tmp_path: Path) -> None:
+    """A library object leaves the signal policy to the application (gfocli.cli, gfocli.pipeline)."""
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    with synthetic_writer(tmp_path / "quiet.h5", 1) as w:
+        assert {s: signal.getsignal(s) for s in before} == before
+        w.write_step(0, 0.0, *synthetic_step(0))
+    assert {s: signal.getsignal(s) for s in before} == before
 
 
 def test_flush_by_steps_and_order(tmp_path: Path) -> None:
@@ -575,11 +590,13 @@ def test_error_missing_dataset(run_file: Path) -> None:
 # -- interrupted processes -----------------------------------------------------------------------------------
 CHILD = textwrap.dedent(
     """
-    import sys, time
+    import signal, sys, time
     sys.path.insert(0, {tests!r})
     from pathlib import Path
     from test_results import synthetic_step, synthetic_writer
 
+    if {sigterm_exits}:  # the application's policy (gfo run's): SIGTERM leaves by an exception
+        signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(130))
     with synthetic_writer(Path({path!r}), {steps}, flush_every_steps=5, flush_every_seconds=1e9) as w:
         for k in range({steps}):
             w.write_step(k, 0.01 * k, *synthetic_step(k))
@@ -595,7 +612,8 @@ def run_child(
     """Start a writer in a subprocess, send ``sig`` once it has written ``kill_after + 1`` steps; return the
     file, the steps written and the steps flushed at that moment."""
     path = tmp_path / f"child_{sig}.h5"
-    code = CHILD.format(tests=str(Path(__file__).parent), path=str(path), pause=pause, steps=steps)
+    code = CHILD.format(tests=str(Path(__file__).parent), path=str(path), pause=pause, steps=steps,
+                        sigterm_exits=sig == signal.SIGTERM)
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env=env)
     assert proc.stdout is not None
@@ -623,6 +641,8 @@ def check_rows(path: Path, steps: int) -> None:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_keeps_every_completed_step(tmp_path: Path, sig: int) -> None:
+    """SIGINT (KeyboardInterrupt), and SIGTERM where the application turns it into SystemExit, as gfo
+    does: the with block closes the file with every completed step."""
     path, written, _ = run_child(tmp_path, sig, kill_after=12)
     # the signal lands during the sleep after step 12, or at the latest during step 13's write
     with open_results(path) as r:
@@ -733,29 +753,37 @@ def test_three_hands_one_column_each(tmp_path: Path) -> None:
         assert list(r.read("hand/name")) == ["zeta", "alpha", "mid.hand"]
 
 
-def test_file_of_the_old_layout_still_opens() -> None:
-    """A file written before hands had names (tests/data/README.md): right/left columns, ``both``-style
-    5-byte joint labels, no ``hand/name``."""
-    from gfocli.report.summary import summarise
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (None, r"old\.h5: no 'layout_version' attribute: written by a development version of gfocli before "
+               r"layout 1"),
+        (np.int64(LAYOUT_VERSION + 1), r"old\.h5: layout_version = 2 is newer than this gfocli reads \(1\); update"),
+        ("one", r"old\.h5: corrupt: layout_version = 'one', expected an integer >= 1"),
+        (np.int64(0), r"old\.h5: corrupt: layout_version = 0, expected an integer >= 1"),
+    ],
+    ids=["missing", "newer", "string", "zero"],
+)
+def test_layout_version_is_checked(run_file: Path, value, message: str) -> None:
+    """A file without ``layout_version`` (the development layouts before it: right/left hands, ``both``,
+    ``solver/time``, no dimension scales) or of a newer layout is refused with one line."""
+    old = run_file.with_name("old.h5")
+    run_file.rename(old)
+    with h5py.File(old, "a") as f:
+        if value is None:
+            del f.attrs["layout_version"]
+        else:
+            f.attrs["layout_version"] = value
+    with pytest.raises(ResultsFileError, match=message) as info:
+        open_results(old)
+    assert "\n" not in str(info.value)
 
-    path = REPO / "tests" / "data" / "results-v0-right-left.h5"
-    with open_results(path) as r:
-        assert "hand/name" not in r._file
-        assert r.hands == ("right", "left")
-        assert r.load_sharing.shape == (4, 2)
-        np.testing.assert_allclose(r.load_sharing.sum(axis=1), 1.0, rtol=1e-12)
-        masks = r.joint_hand_masks
-        assert masks.sum(axis=1).tolist() == [15, 15]
-        assert all(n.startswith("right") for n in np.asarray(r.joint_names)[masks[0]])
-        s = summarise(r)
-        assert set(s.load_sharing) == {"right", "left"} and set(s.min_residual_per_hand) == {"right", "left"}
-        assert s.load_sharing["right"].median == pytest.approx(float(np.median(r.load_sharing[:, 0])))
-        p = r.problem(3)
-        assert p.N == 30 and np.linalg.norm(p.G @ r.c[3] - p.h_e) < 1e-8 * np.linalg.norm(p.h_e)
-    old = np.array(["both", "right", "left", ""])
-    from gfocli.analysis.hands import masks_from_labels
 
-    assert masks_from_labels(old, ("right", "left")).tolist() == [[1, 1, 0, 0], [1, 0, 1, 0]]
+def test_a_file_without_hand_names_is_refused(run_file: Path) -> None:
+    with h5py.File(run_file, "a") as f:
+        del f["hand/name"]
+    with pytest.raises(ResultsFileError, match=r"missing datasets: hand/name"):
+        open_results(run_file)
 
 
 @pytest.mark.parametrize(

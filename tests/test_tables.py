@@ -18,9 +18,10 @@ import pytest
 from test_results import INFEASIBLE_STEP, JOINTS, synthetic_step, write_mixed, write_synthetic
 
 import gfocli
-from gfocli.exceptions import GfoError
-from gfocli.results import ResultsWriter, _Spec
-from gfocli.tables import export, step_columns
+from gfocli.exceptions import GfoError, ResultsFileError
+from gfocli.results import ResultsWriter
+from gfocli.results.export import export, step_columns
+from gfocli.results.layout import Spec
 
 xr = pytest.importorskip("xarray", reason="the dev extra installs xarray (gfocli[data])")
 REPO = Path(gfocli.__file__).resolve().parent.parent
@@ -127,10 +128,10 @@ class _WriterWithQ(ResultsWriter):
 
     def _make_specs(self, n, nm, N):
         return super()._make_specs(n, nm, N) | {
-            "robot/tau_ff": _Spec((N,), np.float64, "N m", description="feed-forward torque", dims=("joint",)),
-            "object/rotation": _Spec((3, 3), np.float64, "-", description="object rotation"),
-            "extra/matrix": _Spec((2, 4), np.float64, "-", description="something new"),
-            "robot/q": _Spec((7,), np.float64, "rad", description="configuration", dims=("joint",)),
+            "robot/tau_ff": Spec((N,), np.float64, "N m", description="feed-forward torque", dims=("joint",)),
+            "object/rotation": Spec((3, 3), np.float64, "-", description="object rotation"),
+            "extra/matrix": Spec((2, 4), np.float64, "-", description="something new"),
+            "robot/q": Spec((7,), np.float64, "rad", description="configuration", dims=("joint",)),
         }
 
 
@@ -157,8 +158,8 @@ def test_new_per_step_datasets_appear_everywhere(tmp_path: Path) -> None:
     assert len(df) == 3 * 9 and set(df.xyz.dropna()) == {"x", "y", "z"}
 
 
-def _legacy_copy(src: Path, dst: Path) -> None:
-    """The file as the layout before the dimension scales wrote it: no scales, solve time at solver/time."""
+def _copy_without_scales(src: Path, dst: Path) -> None:
+    """The file as the development layouts before the dimension scales wrote it: no scales."""
     with h5py.File(src, "r") as f, h5py.File(dst, "w") as g:
         for k, v in f.attrs.items():
             g.attrs[k] = v
@@ -167,8 +168,7 @@ def _legacy_copy(src: Path, dst: Path) -> None:
             scale = obj.attrs.get("CLASS") == b"DIMENSION_SCALE"
             if not isinstance(obj, h5py.Dataset) or (scale and name != "time"):
                 return
-            new = "solver/time" if name == "solver/solve_time" else name
-            ds = g.create_dataset(new, data=obj[()])
+            ds = g.create_dataset(name, data=obj[()])
             for k, v in obj.attrs.items():
                 if k not in ("DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME"):
                     ds.attrs[k] = v
@@ -178,19 +178,23 @@ def _legacy_copy(src: Path, dst: Path) -> None:
             g["problem"].attrs[k] = v
 
 
-def test_files_of_the_earlier_layout_still_read(run_file: Path, tmp_path: Path) -> None:
+def test_a_file_without_dimension_scales_is_refused(run_file: Path, tmp_path: Path) -> None:
+    """Every axis of a results file is a named dimension: the labelled views of a file without its scales
+    say so in one line instead of guessing names, and the files of the layouts before the scales (which
+    have no ``layout_version``) are refused when opened."""
     old = tmp_path / "old.h5"
-    _legacy_copy(run_file, old)
-    with gfocli.open_results(run_file) as new:
-        solve_time, torque = new.solve_time, new.torque
+    _copy_without_scales(run_file, old)
     with gfocli.open_results(old) as r:
-        np.testing.assert_array_equal(r.solve_time, solve_time)
-        ds = r.to_xarray()
-        headers = [c.header for c in step_columns(r)]
-    np.testing.assert_array_equal(ds["solver_solve_time"].values, solve_time)
-    np.testing.assert_array_equal(ds["joint_torque"].values, torque)
-    assert ds["joint_residual"].dims == ("time", "constraint") and ds["constraint"].values[0] == "r_j0:lower"
-    assert "solver_solve_time [s]" in headers and "time [s]" in headers
+        np.testing.assert_array_equal(r.torque, gfocli.open_results(run_file).torque)  # the arrays still read
+        no_scale = r"old\.h5: corrupt: \S+ has no dimension scale on axis 0 \(every axis of a results file is a named"
+        with pytest.raises(ResultsFileError, match=no_scale):
+            r.to_xarray()
+        with pytest.raises(ResultsFileError, match=no_scale):
+            step_columns(r)
+    with h5py.File(old, "a") as f:
+        del f.attrs["layout_version"]
+    with pytest.raises(ResultsFileError, match=r"old\.h5: no 'layout_version' attribute"):
+        gfocli.open_results(old)
 
 
 def test_export_csv_round_trip(run_file: Path, tmp_path: Path) -> None:
@@ -256,15 +260,3 @@ def test_python_api_page_example_runs(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "joint_torque" in out.stdout
-
-
-def test_the_shipped_file_of_the_first_layout(tmp_path: Path) -> None:
-    """tests/data/results-v0-right-left.h5 (gfocli 0.1.0: no scales, right/left, solver/time)."""
-    with gfocli.open_results(REPO / "tests" / "data" / "results-v0-right-left.h5") as r:
-        ds = r.to_xarray()
-        solve_time, steps = r.solve_time, r.steps_done
-        path, rows, _ = export(r, tmp_path / "v0.csv")
-    assert ds["load_sharing"].dims == ("time", "hands") and list(ds["hands"].values) == ["right", "left"]
-    np.testing.assert_array_equal(ds["solver_solve_time"].values, solve_time)
-    assert ds.sizes["time"] == steps == rows
-    assert "solver_solve_time [s]" in path.read_text().splitlines()[0]

@@ -16,13 +16,6 @@ from ..model.contacts import ContactSet
 
 Array = NDArray[np.float64]
 
-#: the hands of results files written before hands had names (their ``load_sharing`` columns), and the
-#: usual names of a two-hand grasp
-LEGACY_HANDS = ("right", "left")
-HANDS = LEGACY_HANDS  # the former name
-
-#: ``joint/hand`` label of a joint of several hands in files written before hands had names
-LEGACY_BOTH = "both"
 #: separator of the hands of a joint of several hands in ``joint/hand`` (``"a+b"``)
 JOINT_HAND_SEPARATOR = "+"
 
@@ -58,9 +51,7 @@ def joint_hands(
     return joint_hands_from_rows(J, hand_rows(contacts, hands), hands_by_name(joint_names, J.shape[1], hands))
 
 
-def hands_by_name(
-    joint_names: tuple[str, ...], N: int, hands: Sequence[str] = LEGACY_HANDS
-) -> NDArray[np.bool_]:
+def hands_by_name(joint_names: tuple[str, ...], N: int, hands: Sequence[str]) -> NDArray[np.bool_]:
     """Hands (M, N) by joint name: the hand whose name the joint's name starts with (case-insensitive;
     the longest such name when several do, so ``h1`` does not claim ``h10_j0``)."""
     out = np.zeros((len(hands), N), dtype=bool)
@@ -94,14 +85,10 @@ def joint_hand_labels(masks: NDArray[np.bool_], hands: Sequence[str]) -> list[st
 
 
 def masks_from_labels(labels: Sequence[str], hands: Sequence[str]) -> NDArray[np.bool_]:
-    """Joint-to-hand masks (M, N) from ``joint/hand`` labels (the inverse of :func:`joint_hand_labels`;
-    the old ``both`` is every hand)."""
+    """Joint-to-hand masks (M, N) from ``joint/hand`` labels (the inverse of :func:`joint_hand_labels`)."""
     index = {h: i for i, h in enumerate(hands)}
     out = np.zeros((len(hands), len(labels)), dtype=bool)
     for j, label in enumerate(labels):
-        if label == LEGACY_BOTH and LEGACY_BOTH not in index:
-            out[:, j] = True
-            continue
         for part in label.split(JOINT_HAND_SEPARATOR) if label else ():
             if part in index:
                 out[index[part], j] = True

@@ -1,0 +1,424 @@
+"""The results file's reader: :func:`open_results` and :class:`ResultsFile` (layout: ``docs/results.md``).
+
+A file is checked when it is opened (:mod:`gfocli.results.validate`); per-step arrays are truncated to
+``steps_done``.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..analysis.hands import hands_by_name, masks_from_labels
+from ..exceptions import GfoError, ResultsFileError
+from ..model.contacts import ContactSet
+from ..model.problem import GraspProblem, Weights
+from ..text import one_line
+from .layout import GEOMETRY_DATASETS, HAND_DATASET, PROBLEM_DATASETS, STEP_DATASETS, WEIGHT_NAMES
+from .probe import hdf5_problem
+from .tables import LabelledData
+from .validate import check_file, constant_limits, py_value
+
+Array = NDArray[np.float64]
+
+
+class ResultsFile(LabelledData):
+    """A results file opened for reading; per-step arrays are truncated to ``steps_done``.
+
+    Open it with :func:`open_results`. Arrays are read on first access and cached; the problem data
+    (G, J, ...) are read one step at a time by :meth:`problem`. The labelled views ``to_xarray()`` and
+    ``to_dataframe()`` come from :class:`gfocli.results.tables.LabelledData`.
+    """
+
+    def __init__(self, path: str | Path):
+        import h5py
+
+        self.path = Path(path)
+        where = str(self.path)
+        if not self.path.exists():
+            raise ResultsFileError(f"{where}: no such file")
+        if self.path.is_dir():
+            raise ResultsFileError(f"{where}: is a directory, not a results file")
+        why = hdf5_problem(self.path)  # before any SWMR open, which never returns on a truncated file
+        if why is not None:
+            raise ResultsFileError(f"{where}: {why}")
+        try:
+            self._file = h5py.File(self.path, "r")
+        except OSError as err:
+            if "truncated" in str(err):
+                raise ResultsFileError(f"{where}: not a complete HDF5 file ({one_line(err)})") from err
+            # a file whose writer was killed keeps its SWMR-writer flag: open it as a SWMR reader
+            try:
+                self._file = h5py.File(self.path, "r", swmr=True)
+            except OSError:
+                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({one_line(err)})") from err
+        try:
+            check_file(self._file, where)
+        except (RuntimeError, OSError) as err:  # HDF5 itself cannot follow what the file points to
+            self._file.close()
+            raise ResultsFileError(f"{where}: corrupt: HDF5 cannot read it ({one_line(err)})") from err
+        except BaseException:
+            self._file.close()
+            raise
+
+    # -- file ----------------------------------------------------------------------------------------
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> ResultsFile:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "complete" if self.complete else "partial"
+        return f"ResultsFile({str(self.path)!r}, {self.steps_done}/{self.steps_total} steps, {state})"
+
+    # -- attributes ----------------------------------------------------------------------------------
+    @cached_property
+    def attrs(self) -> dict[str, Any]:
+        """Root attributes as Python values."""
+        return {k: py_value(v) for k, v in self._file.attrs.items()}
+
+    @property
+    def gfocli_version(self) -> str:
+        return str(self.attrs["gfocli_version"])
+
+    @property
+    def scenario_yaml(self) -> str:
+        return str(self.attrs["scenario_yaml"])
+
+    @property
+    def created_utc(self) -> str:
+        return str(self.attrs["created_utc"])
+
+    @property
+    def solver(self) -> str:
+        return str(self.attrs["solver"])
+
+    @property
+    def steps_total(self) -> int:
+        return int(self.attrs["steps_total"])
+
+    @property
+    def steps_done(self) -> int:
+        return int(self.attrs["steps_done"])
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.attrs["complete"])
+
+    @property
+    def partial(self) -> bool:
+        """True when the run did not finish (interrupted or killed): fewer steps than planned."""
+        return not self.complete
+
+    @property
+    def has_problem(self) -> bool:
+        """Whether G, J, tau_e, h_e were stored (``store_problem=True``)."""
+        return all(d in self._file for d in PROBLEM_DATASETS)
+
+    @property
+    def has_geometry(self) -> bool:
+        """Whether the per-step world geometry was stored (``GEOMETRY_DATASETS``, ``robot/joint_name``)."""
+        return all(d in self._file for d in (*GEOMETRY_DATASETS, "robot/joint_name"))
+
+    @property
+    def scenario_path(self) -> str:
+        """The scenario file the run read (absolute), or ``""`` (a file written without one)."""
+        return str(self.attrs.get("scenario_path", ""))
+
+    @cached_property
+    def scenario_name(self) -> str:
+        """The scenario's ``name:`` key, or ``""``."""
+        try:
+            import yaml
+
+            data = yaml.safe_load(self.scenario_yaml)
+        except Exception:  # a report must not fail on a scenario it does not need to understand
+            return ""
+        return str(data.get("name", "")) if isinstance(data, dict) else ""
+
+    # -- data ----------------------------------------------------------------------------------------
+    def read(self, name: str) -> NDArray[Any]:
+        """Any dataset by its path; per-step datasets truncated to ``steps_done``."""
+        if name not in self._file:
+            raise ResultsFileError(f"{self.path}: no dataset {name!r}")
+        ds = self._file[name]
+        if ds.dtype.kind == "O" or _is_string(ds):
+            return np.array(ds.asstr()[()], dtype=object)
+        if self.is_per_step(name):
+            return ds[: self.steps_done]
+        return ds[()]
+
+    def units(self, name: str) -> str:
+        return str(py_value(self._file[name].attrs.get("units", "")))
+
+    def dataset_attrs(self, name: str) -> dict[str, Any]:
+        """A dataset's attributes as stored (``units``, ``description``, the dimension-scale attributes...)."""
+        return dict(self._file[name].attrs.items())
+
+    def dataset_names(self) -> list[str]:
+        """Every dataset of the file by path (``joint/torque``), coordinates included, in file order."""
+        import h5py
+
+        names: list[str] = []
+        self._file.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
+        return names
+
+    def is_per_step(self, name: str) -> bool:
+        """Whether dataset ``name`` has one row per time step (its first axis is a ``time`` dimension)."""
+        if constant_limits(self._file, name):
+            return False
+        if name in STEP_DATASETS or name in PROBLEM_DATASETS or name in GEOMETRY_DATASETS:
+            return True
+        ds = self._file[name]
+        return ds.ndim >= 1 and self.dims(name)[0] == "time"
+
+    def dims(self, name: str) -> tuple[str, ...]:
+        """Dimension names of a dataset, from its HDF5 dimension scales (a coordinate's is its own name).
+        Every axis of a results file has one: a dataset without raises ResultsFileError."""
+        ds = self._file[name]
+        base = name.rpartition("/")[2]
+        out = []
+        for axis in range(ds.ndim):
+            scales = ds.dims[axis]
+            scale_name = scales[len(scales) - 1].name if len(scales) else None
+            if scale_name:  # None: a scale that was deleted (a corrupt file)
+                out.append(scale_name.rpartition("/")[2])
+            elif ds.attrs.get("CLASS") == b"DIMENSION_SCALE":
+                out.append(base)
+            else:
+                raise ResultsFileError(
+                    f"{self.path}: corrupt: {name} has no dimension scale on axis {axis} (every axis of a "
+                    "results file is a named dimension)"
+                )
+        return tuple(out)
+
+    def _cached(self, name: str) -> NDArray[Any]:
+        cache = self.__dict__.setdefault("_arrays", {})
+        if name not in cache:
+            a = self.read(name)
+            a.setflags(write=False)
+            cache[name] = a
+        return cache[name]
+
+    @property
+    def contact_names(self) -> tuple[str, ...]:
+        return tuple(self._cached("contact/name"))
+
+    @property
+    def contact_hands(self) -> tuple[str, ...]:
+        return tuple(self._cached("contact/hand"))
+
+    @property
+    def contact_models(self) -> tuple[str, ...]:
+        return tuple(self._cached("contact/model"))
+
+    @property
+    def mu(self) -> Array:
+        return self._cached("contact/mu")
+
+    @property
+    def mu_t(self) -> Array:
+        return self._cached("contact/mu_t")
+
+    @cached_property
+    def contacts(self) -> ContactSet:
+        """The run's contact set, rebuilt."""
+        try:
+            return ContactSet(
+                models=self.contact_models, mu=self.mu, mu_t=self.mu_t, names=self.contact_names,
+                hands=self.contact_hands,
+            )
+        except GfoError as err:
+            raise ResultsFileError(f"{self.path}: invalid contact data: {err}") from err
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(self._cached("joint/name"))
+
+    @property
+    def joint_hands(self) -> tuple[str, ...]:
+        """Hand of each joint as stored: a hand name, several joined by ``+`` or ``""`` (see
+        ``docs/results.md``)."""
+        return tuple(self._cached("joint/hand"))
+
+    @cached_property
+    def hands(self) -> tuple[str, ...]:
+        """The hands, in the column order of :attr:`load_sharing`."""
+        return tuple(str(h) for h in self.read(HAND_DATASET))
+
+    @cached_property
+    def joint_hand_masks(self) -> NDArray[np.bool_]:
+        """Joints of each hand (M, N) over :attr:`hands` from ``joint/hand`` (a joint of several hands
+        counts for each); a joint with no recorded hand falls back to its name (``right...``)."""
+        masks = masks_from_labels(self.joint_hands, self.hands)
+        free = ~masks.any(axis=0)
+        if free.any():
+            by_name = hands_by_name(self.joint_names, len(self.joint_names), self.hands)
+            masks[:, free] = by_name[:, free]
+        return masks
+
+    @property
+    def time(self) -> Array:
+        """(T,) [s]"""
+        return self._cached("time")
+
+    @property
+    def wrench(self) -> Array:
+        """Contact wrenches (T, n, m) [N, N m]."""
+        return self._cached("contact/wrench")
+
+    @property
+    def c(self) -> Array:
+        """Stacked contact wrenches c (T, nm) [N, N m], without the padding of PCWF contacts."""
+        T, n, m = self.wrench.shape
+        w = self.wrench.reshape(T, n * m)
+        idx = [i * m + j for i, mi in enumerate(self.contacts.m) for j in range(int(mi))]
+        return w[:, idx]
+
+    @property
+    def drift(self) -> Array:
+        """Contact drift on the object since step 0 (T, n, 2): position [m], normal [rad]; NaN where it was
+        not computed."""
+        return self._cached("contact/drift")
+
+    @property
+    def torque(self) -> Array:
+        """Joint torques (T, N) [N m]."""
+        return self._cached("joint/torque")
+
+    @property
+    def residual(self) -> Array:
+        """Residual torques (T, 2N) [N m]."""
+        return self._cached("joint/residual")
+
+    @property
+    def tau_lower(self) -> Array:
+        """Lower torque limits (T, N) [N m] (a stored (N,) vector is broadcast)."""
+        return self._limits("joint/tau_lower")
+
+    @property
+    def tau_upper(self) -> Array:
+        """Upper torque limits (T, N) [N m]."""
+        return self._limits("joint/tau_upper")
+
+    def _limits(self, name: str) -> Array:
+        a = self._file[name]
+        if a.ndim == 1:
+            return np.broadcast_to(a[()], (self.steps_done, a.shape[0]))
+        return self._cached(name)
+
+    @property
+    def active(self) -> NDArray[np.bool_]:
+        """Active torque constraints (T, 2N)."""
+        return self._cached("problem/active")
+
+    @property
+    def status(self) -> NDArray[np.int32]:
+        """Status codes (T,); see :class:`gfocli.model.solve_result.Status`."""
+        return self._cached("solver/status")
+
+    @property
+    def status_codes(self) -> dict[str, int]:
+        """``{label: code}`` as stored with ``solver/status``."""
+        ds = self._file["solver/status"]
+        names = [str(py_value(x)) for x in ds.attrs["names"]]
+        return dict(zip(names, (int(c) for c in ds.attrs["codes"]), strict=True))
+
+    @property
+    def objective(self) -> Array:
+        return self._cached("solver/objective")
+
+    @property
+    def iterations(self) -> NDArray[np.int64]:
+        return self._cached("solver/iterations")
+
+    @property
+    def iterations_initial(self) -> NDArray[np.int64]:
+        return self._cached("solver/iterations_initial")
+
+    @property
+    def solve_time(self) -> Array:
+        """Wall time of each step's solve (T,) [s]."""
+        return self._cached("solver/solve_time")
+
+    @property
+    def kkt_residual(self) -> Array:
+        return self._cached("solver/kkt_residual")
+
+    @property
+    def active_constraints(self) -> NDArray[np.int64]:
+        return self._cached("solver/active_constraints")
+
+    @property
+    def lambda_min(self) -> Array:
+        return self._cached("solver/lambda_min")
+
+    @property
+    def load_sharing(self) -> Array:
+        """Load-sharing coefficients (T, M) of the hands [-], columns as :attr:`hands`."""
+        return self._cached("load_sharing")
+
+    @cached_property
+    def weights(self) -> Weights:
+        """The cost weights (of the first step; see ``problem.attrs['weights_constant']``)."""
+        a = self._file["problem"].attrs
+        vals: dict[str, Any] = {}
+        for k in WEIGHT_NAMES:
+            v = np.asarray(a[k], dtype=np.float64) if k in a else np.array(np.nan)
+            if np.any(np.isnan(v)):
+                raise ResultsFileError(f"{self.path}: no weights stored (no step was written)")
+            # stored at full size; a uniform weight reads back as the scalar it usually was
+            vals[k] = float(v.flat[0]) if v.size and np.all(v == v.flat[0]) else v
+        return Weights(**vals)
+
+    def problem(self, k: int) -> GraspProblem:
+        """The grasp problem of step ``k``, rebuilt from the stored data, ready to be re-solved."""
+        if not self.has_problem:
+            raise ResultsFileError(
+                f"{self.path}: the problem data were not stored (run written with store_problem=False)"
+            )
+        if not 0 <= k < self.steps_done:
+            raise ResultsFileError(
+                f"{self.path}: no step {k} (the file holds steps 0..{self.steps_done - 1})"
+            )
+        f = self._file
+        lower, upper = f["joint/tau_lower"], f["joint/tau_upper"]
+        try:
+            return GraspProblem(
+                contacts=self.contacts,
+                G=f["problem/grasp_matrix"][k],
+                J=f["problem/jacobian"][k],
+                h_e=f["problem/wrench"][k],
+                tau_e=f["problem/tau_external"][k],
+                tau_L=lower[k] if lower.ndim == 2 else lower[()],
+                tau_H=upper[k] if upper.ndim == 2 else upper[()],
+                weights=self.weights,
+                active=f["problem/active"][k],
+                joint_names=self.joint_names,
+            )
+        except GfoError as err:
+            raise ResultsFileError(f"{self.path}: step {k}: stored problem is invalid: {err}") from err
+
+
+def _is_string(ds: Any) -> bool:
+    import h5py
+
+    return h5py.check_string_dtype(ds.dtype) is not None
+
+
+def open_results(path: str | Path) -> ResultsFile:
+    """Open a results file for reading (a context manager). Raises ResultsFileError with a one-line
+    message when the file is missing, not HDF5, not a gfocli file of a layout this gfocli reads or lacks
+    required datasets."""
+    return ResultsFile(path)
+
+
+__all__ = ["ResultsFile", "open_results"]

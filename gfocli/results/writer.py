@@ -1,0 +1,662 @@
+"""The results file's writer: one row per time step, written in blocks (layout: ``docs/results.md``).
+
+The writer keeps completed steps in memory and writes them in blocks; between two flushes it makes no
+HDF5 call at all, so a process killed at any moment outside a flush leaves the file exactly as it was at
+the last flush: readable, with ``steps_done`` telling how many rows are valid.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import time as _time
+from collections.abc import Iterable
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import __version__
+from ..analysis.drift import DriftTracker
+from ..analysis.hands import (
+    contact_hand_names,
+    hand_rows,
+    hands_by_name,
+    joint_hand_labels,
+    joint_hands_from_rows,
+    load_sharing,
+)
+from ..exceptions import ResultsFileError
+from ..model.contacts import ContactSet
+from ..model.geometry import StepGeometry, force_world
+from ..model.problem import GraspProblem, Weights
+from ..model.solve_result import SolveResult, Status
+from ..text import one_line
+from .chunks import CHUNK_BYTES, GZIP_LEVEL, Block, deflate, probe_space, reserve, trim
+from .layout import (
+    DATASETS,
+    DIMENSIONS,
+    HAND_DATASET,
+    LAYOUT_VERSION,
+    ROOT_DIMENSIONS,
+    STATIC_UNITS,
+    TIMING_ATTRIBUTES,
+    WEIGHT_NAMES,
+    Spec,
+    coordinates,
+    step_specs,
+)
+from .lock import OutputLock, check_output
+
+Array = NDArray[np.float64]
+
+# The file is written in HDF5's single-writer/multiple-reader (SWMR) mode from the first step on: SWMR
+# orders the metadata writes so that the file on disk is consistent at every moment (a concurrent reader,
+# or the reader after a kill -9, sees the state of the last flush) and it never reuses the space of a chunk
+# that the on-disk metadata may still point to. Without it, a kill during a flush was seen to leave chunk
+# addresses past the end of the file. SWMR needs the 1.10 file format.
+_LIBVER = "latest"
+
+
+def _utc_now() -> str:
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _str_array(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
+    import h5py
+
+    return np.array(list(values), dtype=h5py.string_dtype())
+
+
+#: a step as :meth:`ResultsWriter.write_step` keeps it until its block is filled: time, problem, result,
+#: geometry, drift
+_Step = tuple[float, GraspProblem, SolveResult, StepGeometry | None, Array | None]
+
+
+class ResultsWriter:
+    """Writes a run's results file step by step (layout: ``docs/results.md``).
+
+    Args:
+        path: file to write; parent directories are created. An earlier gfocli results file there is
+            replaced (``replaced`` is then True); any other file is refused (ResultsFileError), and so is
+            a file another writer holds (lock on ``<path>.lock``, held until :meth:`close`). The file is
+            written in place, so partial output is visible while the run goes on.
+        scenario_text: the full scenario YAML, stored as the root attribute ``scenario_yaml``.
+        solver_name: root attribute ``solver``.
+        contacts: the n contacts of the run (fixed over the run).
+        joint_names: names of the N actuated joints.
+        steps_total: number of time steps the run will write, T.
+        store_problem: also store G, J, tau_e, h_e per step (gzip-compressed), so that any step can be
+            re-solved from the file alone.
+        flush_every_steps: write buffered rows and flush the file at least every this many steps.
+        flush_every_seconds: ... and at least this often [s] (checked at each ``write_step``).
+        inputs: files of the run (scenario, trajectory, wrench table, URDF) that must not be overwritten.
+        robot_joint_names: the robot's independent joints; given (and with ``store_problem``), the world
+            geometry of every step is stored too (``GEOMETRY_DATASETS``, ``robot/joint_name``) and
+            :meth:`write_step` needs its ``geometry``.
+        scenario_path: the scenario file, stored as the root attribute ``scenario_path`` (absolute), so
+            that a reader can resolve the scenario's relative paths (``gfo view`` loads the robot).
+        drift_tracker: computes ``contact/drift`` of the steps written without ``drift=``, a block at a
+            time (:meth:`DriftTracker.update_block`); without it such steps get NaN.
+
+    Use it as a context manager: leaving the block normally closes the file as complete (when every step
+    was written); leaving it by an exception (KeyboardInterrupt from SIGINT, the ``SystemExit`` or
+    KeyboardInterrupt an application's SIGTERM handler raises) closes it as partial with every completed
+    step. The writer installs no signal handler: turning SIGTERM into an exception is the application's
+    choice (``gfo run`` does). A process killed outright (SIGKILL, or SIGTERM without a handler) leaves
+    the steps of the last flush.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        scenario_text: str,
+        solver_name: str,
+        contacts: ContactSet,
+        joint_names: tuple[str, ...] | list[str],
+        steps_total: int,
+        store_problem: bool = True,
+        flush_every_steps: int = 1000,
+        flush_every_seconds: float = 5.0,
+        inputs: Iterable[str | Path] = (),
+        robot_joint_names: tuple[str, ...] | list[str] | None = None,
+        scenario_path: str | Path | None = None,
+        drift_tracker: DriftTracker | None = None,
+    ):
+        import h5py
+
+        if steps_total < 0:
+            raise ValueError(f"steps_total must be >= 0, got {steps_total}")
+        if flush_every_steps < 1:
+            raise ValueError(f"flush_every_steps must be >= 1, got {flush_every_steps}")
+        self.path = Path(path)
+        self.contacts = contacts
+        self.joint_names = tuple(joint_names)
+        self.steps_total = int(steps_total)
+        self.store_problem = bool(store_problem)
+        self.flush_every_steps = int(flush_every_steps)
+        self.flush_every_seconds = float(flush_every_seconds)
+        self.robot_joint_names = (
+            tuple(robot_joint_names) if robot_joint_names is not None and self.store_problem else None
+        )
+        self._scenario_path = None if scenario_path is None else str(Path(scenario_path).resolve())
+
+        n, nm, N = contacts.n, contacts.nm, len(self.joint_names)
+        self._m = int(contacts.m.max()) if n else 3
+        self.hands = contact_hand_names(contacts)
+        self._specs = self._make_specs(n, nm, N)
+        # where each entry of c goes in a (n, m_max) row: PCWF contacts leave their 4th slot at 0
+        self._wrench_index = np.concatenate(
+            [i * self._m + np.arange(int(mi)) for i, mi in enumerate(contacts.m)]
+        ).astype(np.int64) if n else np.zeros(0, dtype=np.int64)
+        self._by_name = hands_by_name(self.joint_names, N, self.hands)
+        self._hand_rows = hand_rows(contacts, self.hands)
+        self._joint_hands = np.zeros((len(self.hands), N), dtype=bool)  # union over steps, stored as joint/hand
+        self._joint_hands_written: NDArray[np.bool_] | None = None
+        self._weights: Weights | None = None
+        self._weights_constant = True
+        self._static_dims: dict[str, tuple[str, ...]] = {}
+
+        # Compressed datasets are deflated in a worker thread (zlib runs without the GIL) while the next
+        # steps are computed: every half flush period a block of steps is handed over, and the previous
+        # block is written when the next is handed over, so that a step is still on disk within
+        # flush_every_steps steps (and flush_every_seconds) of its write_step.
+        self._deflate_off_thread = self.flush_every_steps >= 2 and any(s.compress for s in self._specs.values())
+        split = 2 if self._deflate_off_thread else 1
+        self._block_steps = self.flush_every_steps // split
+        self._block_seconds = self.flush_every_seconds / split
+        rows = self._block_steps
+        self._buf: dict[str, NDArray[Any]] = {
+            name: np.full((rows, *s.row), s.fill, dtype=s.dtype) for name, s in self._specs.items()
+        }
+        # only the real entries of each contact are ever written: the padding of PCWF contacts stays 0
+        self._buf["contact/wrench"][:] = 0.0
+        self._steps: list[_Step] = []
+        self._drift_tracker = drift_tracker
+        self._c_shape = (nm,)
+        self._count = 0  # steps received
+        self._submitted = 0  # steps handed to a flush block (the buffer holds steps _submitted.._count-1)
+        self._flushed = 0  # steps on disk
+        self._pending: Block | None = None  # a block being deflated, not yet on disk
+        self._open_chunks: dict[str, tuple[int, NDArray[Any]]] = {}  # compressed chunks partly filled
+        self._executor: Any = None
+        self._closed = False
+        self._last_flush = _time.monotonic()
+
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise ResultsFileError(f"{self.path}: cannot create its folder: {err.strerror or err}") from err
+        self._lock = OutputLock(self.path)  # held until close
+        try:
+            self.replaced = self._check_target(inputs)
+            probe_space(self.path, (1 << 16) + 2048 * len(self._specs), existed=self.replaced)
+            self._file = h5py.File(self.path, "w", libver=_LIBVER, rdcc_nbytes=64 << 20)
+        except OSError as err:
+            self._lock.release()
+            raise ResultsFileError(f"{self.path}: cannot create results file: {one_line(err)}") from err
+        except BaseException:
+            self._lock.release()
+            raise
+        try:
+            self._layout(h5py, scenario_text, solver_name)
+        except BaseException as err:
+            try:
+                self._file.close()
+            finally:
+                self._lock.release()
+            if isinstance(err, OSError | RuntimeError):  # h5py's errors of a failed write
+                raise ResultsFileError(f"{self.path}: cannot create results file: {one_line(err)}") from err
+            raise
+
+    def _check_target(self, inputs: Iterable[str | Path]) -> bool:
+        return check_output(self.path, inputs)
+
+    def _layout(self, h5py: Any, scenario_text: str, solver_name: str) -> None:
+        """Attributes, static data, pre-allocated per-step datasets; then SWMR mode."""
+        contacts = self.contacts
+        n, N = contacts.n, len(self.joint_names)
+        f = self._file
+        self._datasets: dict[str, Any] = {}
+        f.attrs["gfocli_version"] = __version__
+        f.attrs["layout_version"] = np.int64(LAYOUT_VERSION)
+        f.attrs["scenario_yaml"] = scenario_text
+        f.attrs["created_utc"] = _utc_now()
+        f.attrs["solver"] = solver_name
+        f.attrs["steps_total"] = np.int64(self.steps_total)
+        f.attrs["steps_done"] = np.int64(0)
+        f.attrs["complete"] = False
+        f.attrs["store_problem"] = self.store_problem
+        for name in TIMING_ATTRIBUTES:  # created now: SWMR lets a run only modify them later
+            f.attrs[name] = np.float64(np.nan)
+        if self._scenario_path is not None:
+            f.attrs["scenario_path"] = self._scenario_path
+        self._static("contact/name", _str_array(contacts.names))
+        self._static("contact/hand", _str_array(contacts.hands))
+        self._static("contact/model", _str_array(contacts.models))
+        self._static("contact/mu", np.asarray(contacts.mu, dtype=np.float64))
+        self._static("contact/mu_t", np.asarray(contacts.mu_t, dtype=np.float64))
+        self._static("joint/name", _str_array(self.joint_names))
+        if self.robot_joint_names is not None:
+            self._static("robot/joint_name", _str_array(self.robot_joint_names))
+        self._static(HAND_DATASET, _str_array(self.hands))
+        # fixed-length strings: rewritten during the run, in place; long enough for every hand at once
+        self._hand_label_bytes = max(5, len("+".join(self.hands).encode()))
+        self._hand_dtype = hand_dtype = h5py.string_dtype("utf-8", self._hand_label_bytes)
+        self._static("joint/hand", np.array([b""] * N, dtype=hand_dtype))
+        for name, s in self._specs.items():
+            # one chunk per block of steps, so that a chunk is written once in a run flushed by steps
+            chunk_rows = max(1, min(self._block_steps, CHUNK_BYTES // max(1, int(np.prod(s.row)) * 8)))
+            ds = f.create_dataset(
+                name, shape=(self.steps_total, *s.row), maxshape=(None, *s.row), dtype=s.dtype,
+                chunks=(chunk_rows, *s.row), fillvalue=s.fill,
+                **({"compression": "gzip", "compression_opts": GZIP_LEVEL, "shuffle": s.shuffle}
+                   if s.compress else {}),
+            )
+            ds.attrs["units"] = s.units
+            if s.description:
+                ds.attrs["description"] = s.description
+            if s.units_by is not None:
+                ds.attrs[f"units_by_{s.units_by[0]}"] = _str_array(list(s.units_by[1]))
+            self._datasets[name] = ds
+        st = f["solver/status"]
+        codes = Status.codes()
+        st.attrs["names"] = _str_array(list(codes))
+        st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
+        f["load_sharing"].attrs["hands"] = _str_array(list(self.hands))
+        # weights: known at the first step; stored at their full sizes, so that they are written in place
+        self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
+        for name, shape in self._weight_shapes.items():
+            f["problem"].attrs[name] = np.full(shape, np.nan)
+        f["problem"].attrs["weights_constant"] = True
+        self._dimension_scales()
+        # From here on only data and fixed-size attribute values are written (what SWMR allows).
+        f.swmr_mode = True
+        f.flush()
+
+    # -- layout --------------------------------------------------------------------------------------
+    def _make_specs(self, n: int, nm: int, N: int) -> dict[str, Spec]:
+        """The per-step datasets (:func:`gfocli.results.layout.step_specs`); a subclass may add some."""
+        nq = len(self.robot_joint_names) if self.robot_joint_names is not None else None
+        return step_specs(self.contacts, self._m, N, len(self.hands), store_problem=self.store_problem, nq=nq)
+
+    def _static(self, name: str, data: NDArray[Any]) -> None:
+        """A dataset without time axis, with its units and description of the layout; a 1-D one runs along
+        the layout's dimension (``contact/mu`` along ``contact``), else along its group's."""
+        ds = self._file.create_dataset(name, data=data)
+        units, description = STATIC_UNITS[name]
+        ds.attrs["units"] = units
+        ds.attrs["description"] = description
+        group = name.rpartition("/")[0]
+        if ds.ndim == 1 and group:
+            self._static_dims[name] = DATASETS[name].dims if name in DATASETS else (group,)
+
+    def _coordinates(self) -> dict[str, tuple[NDArray[Any], str, str]]:
+        """Values, units and description of each named dimension's coordinate."""
+        labels = coordinates(self.contacts, self.joint_names, self.hands, self._m, self.robot_joint_names)
+        return {dim: (_str_array(values), units, description) for dim, (values, units, description) in labels.items()}
+
+    def _dimension_scales(self) -> None:
+        """HDF5 dimension scales on every axis of every dataset (netCDF-4 conventions): each group that
+        holds per-step data gets its own ``time`` coordinate (a copy of ``/time``, written at each flush) and
+        a coordinate dataset for every other dimension it uses (``joint/joint``: the joint names)."""
+        f = self._file
+        coords = self._coordinates()
+        scales: dict[str, Any] = {}
+        self._time_copies: list[str] = []
+        T = self.steps_total
+
+        def scale(group: str, dim: str, size: int) -> Any:
+            if dim in ROOT_DIMENSIONS:
+                group = ""
+            path = f"{group}/{dim}" if group else dim
+            if path in scales:
+                return scales[path]
+            if dim == "time":
+                if path != "time":
+                    src = f["time"]
+                    ds = f.create_dataset(
+                        path, shape=(T,), maxshape=(None,), dtype=np.float64, chunks=src.chunks, fillvalue=np.nan
+                    )
+                    ds.attrs["units"] = "s"
+                    ds.attrs["description"] = "time of the step (a copy of /time)"
+                    self._time_copies.append(path)
+            else:
+                values, units, description = coords.get(dim, (np.arange(size, dtype=np.int64), "-", "index"))
+                ds = f.create_dataset(path, data=values)
+                ds.attrs["units"] = units
+                ds.attrs["description"] = description
+            ds = f[path]
+            ds.make_scale(dim)
+            scales[path] = ds
+            return ds
+
+        def fits(group: str, dim: str, size: int) -> bool:
+            """A dimension of that name can label an axis of that size (else the axis gets a generic name)."""
+            if dim in ROOT_DIMENSIONS:
+                group = ""
+            path = f"{group}/{dim}" if group else dim
+            if path in scales:
+                return scales[path].shape[0] == size
+            if path in f:  # a data variable of that name: not a coordinate
+                return False
+            return dim not in coords or len(coords[dim][0]) == size
+
+        targets: list[tuple[str, tuple[str, ...]]] = list(self._static_dims.items())
+        for name, spec in self._specs.items():
+            group, _, base = name.rpartition("/")
+            named = spec.dims or DIMENSIONS.get(name, ())
+            if len(named) != len(spec.row):
+                named = ("",) * len(spec.row)
+            rest = tuple(
+                dim if dim and fits(group, dim, size) and named.index(dim) == i else f"{base}_{i + 1}"
+                for i, (dim, size) in enumerate(zip(named, spec.row, strict=True))
+            )
+            targets.append((name, ("time", *rest)))
+        for name, dims in targets:
+            ds = f[name]
+            group = name.rpartition("/")[0]
+            for axis, dim in enumerate(dims):
+                if name == "time":
+                    break  # the root time coordinate itself
+                if dim != "time" and not fits(group, dim, ds.shape[axis]):
+                    dim = f"{name.rpartition('/')[2]}_{axis}"
+                ds.dims[axis].attach_scale(scale(group, dim, ds.shape[axis]))
+        f["time"].make_scale("time")
+
+    # -- writing -------------------------------------------------------------------------------------
+    @property
+    def steps_written(self) -> int:
+        """Steps received by :meth:`write_step` so far."""
+        return self._count
+
+    @property
+    def steps_flushed(self) -> int:
+        """Steps on disk (the file's ``steps_done``)."""
+        return self._flushed
+
+    def write_step(
+        self, k: int, time: float, problem: GraspProblem, result: SolveResult,
+        geometry: StepGeometry | None = None, drift: Array | None = None,
+    ) -> None:
+        """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s], with its world ``geometry``
+        when the file stores it (``robot_joint_names`` given); ``drift``: the contacts' drift on the
+        object (n, 2) [m, rad] (:mod:`gfocli.analysis.drift`); when not given, the ``drift_tracker``'s (computed
+        from G), else NaN.
+
+        The step is kept as it is (its arrays are not copied: they must not change afterwards) and put
+        into the buffers with the other steps of its block when the block is handed over, all at once:
+        a step costs the interpreter a few attribute reads, not two dozen small copies.
+        """
+        if self._closed:
+            raise ValueError(f"{self.path}: results file is closed")
+        if k != self._count:
+            raise ValueError(f"steps must be written in order: expected step {self._count}, got {k}")
+        if k >= self.steps_total:
+            raise ValueError(f"step {k} is beyond steps_total = {self.steps_total}")
+        if self.robot_joint_names is not None and geometry is None:
+            raise ValueError(f"{self.path}: step {k}: this file stores the geometry; pass geometry=")
+        if result.c.shape != self._c_shape:
+            raise ValueError(f"{self.path}: step {k}: wrenches of shape {result.c.shape}, expected {self._c_shape}")
+        self._steps.append((time, problem, result, geometry, drift))
+        weights = problem.weights
+        if self._weights is None:
+            self._store_weights(weights)
+        elif self._weights_constant and weights is not self._weights:
+            self._weights_constant = _same_weights(weights, self._weights)
+        self._count += 1
+        now = _time.monotonic()
+        if self._count - self._submitted >= self._block_steps or now - self._last_flush >= self._block_seconds:
+            self._write_pending()  # the previous block: deflated while these steps were computed
+            self._submit()
+        elif self._pending is not None and now - self._pending.submitted >= self._block_seconds:
+            self._write_pending()
+
+    def _fill(self) -> None:
+        """Put the steps received since the last block into the buffers, vectorised over the steps.
+
+        Should a step not fit (an array of another shape), the steps since the last block are dropped
+        (they are not counted, so no file ever claims rows that were not filled) and the error raised."""
+        steps, self._steps = self._steps, []
+        if not steps:
+            return
+        try:
+            self._fill_rows(steps)
+        except BaseException:
+            self._count = self._submitted
+            raise
+
+    def _fill_rows(self, steps: list[_Step]) -> None:
+        B = len(steps)
+        b = self._buf
+        times, problems, results, geometries, drifts = zip(*steps, strict=True)
+        infeasible = np.fromiter((r.status == Status.INFEASIBLE for r in results), dtype=bool, count=B)
+        b["time"][:B] = times
+        # contact/drift: as given with the step, else the tracker's (from G), else NaN
+        untracked = np.array([d is None for d in drifts])
+        tracker = self._drift_tracker if untracked.any() else None
+        G = _rows([p.G for p in problems]) if self.store_problem or tracker is not None else None
+        drift = b["contact/drift"]
+        if not untracked.all():
+            drift[:B][~untracked] = _rows([d for d in drifts if d is not None])
+        if tracker is not None:
+            assert G is not None
+            every = bool(untracked.all())  # the run's case: no copy of G
+            drift[:B][untracked] = tracker.update_block(
+                np.asarray(times, dtype=float)[untracked], G if every else G[untracked], self.contacts.offsets
+            )
+        else:
+            drift[:B][untracked] = np.nan
+        c = _rows([r.c for r in results])
+        tau = _rows([r.tau for r in results])
+        tau_R = _rows([r.tau_R for r in results])
+        if infeasible.any():
+            c[infeasible] = np.nan
+            tau[infeasible] = np.nan
+            tau_R[infeasible] = np.nan
+        b["contact/wrench"][:B].reshape(B, -1)[:, self._wrench_index] = c
+        b["joint/torque"][:B] = tau
+        b["joint/residual"][:B] = tau_R
+        b["joint/tau_lower"][:B] = _rows([p.tau_L for p in problems])
+        b["joint/tau_upper"][:B] = _rows([p.tau_H for p in problems])
+        J = _rows([p.J for p in problems])
+        if self.store_problem:
+            b["problem/grasp_matrix"][:B] = G
+            b["problem/jacobian"][:B] = J
+            b["problem/tau_external"][:B] = _rows([p.tau_e for p in problems])
+            b["problem/wrench"][:B] = _rows([p.h_e for p in problems])
+        if self.robot_joint_names is not None:
+            frames = _rows([g.contact_frame for g in geometries])
+            b["robot/q"][:B] = _rows([g.q for g in geometries])
+            b["contact/position_world"][:B] = _rows([g.contact_position for g in geometries])
+            b["contact/frame_world"][:B] = frames
+            b["contact/force_world"][:B] = force_world(frames, b["contact/wrench"][:B])
+            b["object/position"][:B] = _rows([g.object_position for g in geometries])
+            b["object/rotation"][:B] = _rows([g.object_rotation for g in geometries])
+        b["problem/active"][:B] = _rows([p.active for p in problems])
+        b["solver/status"][:B] = [int(r.status) for r in results]
+        b["solver/objective"][:B] = [r.objective for r in results]
+        b["solver/iterations"][:B] = [r.iterations for r in results]
+        b["solver/iterations_initial"][:B] = [r.iterations_initial for r in results]
+        b["solver/solve_time"][:B] = [r.solve_time for r in results]
+        b["solver/kkt_residual"][:B] = [r.kkt_residual for r in results]
+        b["solver/active_constraints"][:B] = [r.n_active for r in results]
+        b["solver/lambda_min"][:B] = [r.lambda_min for r in results]
+        hands = joint_hands_from_rows(J, self._hand_rows, self._by_name)  # (B, M, N)
+        self._joint_hands |= hands.any(axis=0)
+        b["load_sharing"][:B] = load_sharing(tau_R, hands)
+
+    def _store_weights(self, weights: Weights) -> None:
+        self._weights = weights
+        attrs = self._file["problem"].attrs
+        for name, shape in self._weight_shapes.items():
+            value = np.asarray(getattr(weights, name), dtype=np.float64)
+            try:
+                attrs.modify(name, np.broadcast_to(value, shape))
+            except ValueError as err:
+                raise ValueError(f"weight {name} of shape {value.shape} does not fit {shape}") from err
+
+    def flush(self) -> None:
+        """Write the buffered steps, update ``steps_done`` and flush the file to the OS."""
+        if self._closed:
+            return
+        self._write_pending()
+        self._submit()
+        self._write_pending()
+
+    def _submit(self) -> None:
+        """Hand the buffered steps over as a block: the rows of the uncompressed datasets are copied, the
+        chunks of the compressed ones assembled (with the rows of a chunk that an earlier block began)
+        and deflated in the worker thread. Written to the file by :meth:`_write_pending`."""
+        assert self._pending is None
+        self._fill()
+        a, z = self._submitted, self._count
+        self._last_flush = _time.monotonic()
+        block = Block(a, z, self._last_flush, self._joint_hands.copy(), self._weights_constant)
+        for name, spec in self._specs.items():
+            buf = self._buf[name]
+            if not spec.compress:
+                block.rows[name] = buf[: z - a].copy()
+                continue
+            C = self._datasets[name].chunks[0]
+            for c in range(a // C, (z - 1) // C + 1) if z > a else ():
+                lo, hi = max(a, c * C), min(z, (c + 1) * C)
+                chunk_open = self._open_chunks.pop(name, None)
+                if chunk_open is not None and chunk_open[0] == c:
+                    chunk = chunk_open[1]  # the block that began it is on disk: no one reads it now
+                else:
+                    chunk = np.full((C, *spec.row), spec.fill, dtype=spec.dtype)
+                chunk[lo - c * C : hi - c * C] = buf[lo - a : hi - a]
+                block.chunks.append((name, (c * C,) + (0,) * len(spec.row), chunk))
+                if hi < (c + 1) * C:
+                    self._open_chunks[name] = (c, chunk)
+        self._submitted = z
+        if block.chunks:
+            if self._executor is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gfo-deflate")
+            block.future = self._executor.submit(
+                deflate, [(c, self._specs[name].shuffle) for name, _, c in block.chunks], GZIP_LEVEL
+            )
+        self._pending = block
+        if not self._deflate_off_thread:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        """Put the pending block on disk (waiting for its deflation), then ``steps_done``."""
+        block = self._pending
+        if block is None:
+            return
+        self._pending = None
+        f = self._file
+        deflated = block.future.result() if block.future is not None else []
+        self._reserve_space(block, deflated)
+        for name, rows in block.rows.items():
+            if block.stop > block.start:
+                self._datasets[name][block.start : block.stop] = rows
+        for (name, offset, _), data in zip(block.chunks, deflated, strict=True):
+            self._datasets[name].id.write_direct_chunk(offset, data)
+        if block.stop > block.start:
+            for name in self._time_copies:
+                f[name][block.start : block.stop] = block.rows["time"]
+        written = self._joint_hands_written
+        if written is None or not np.array_equal(block.joint_hands, written):
+            labels = [lab.encode() for lab in joint_hand_labels(block.joint_hands, self.hands)]
+            f["joint/hand"][:] = np.array(labels, dtype=self._hand_dtype)
+            self._joint_hands_written = block.joint_hands
+        if not block.weights_constant:
+            f["problem"].attrs.modify("weights_constant", False)
+        # data first, then the count: a kill between the two flushes leaves the previous count
+        f.flush()
+        f.attrs.modify("steps_done", np.int64(block.stop))
+        f.flush()
+        self._flushed = block.stop
+
+    def record_timing(self, timing: dict[str, float]) -> None:
+        """Store the run's time split (:data:`TIMING_ATTRIBUTES`, [s]; ``real_time_factor`` [-]) as root
+        attributes; on disk at the next flush or at :meth:`close`."""
+        if self._closed:
+            raise ValueError(f"{self.path}: results file is closed")
+        unknown = sorted(set(timing) - set(TIMING_ATTRIBUTES))
+        if unknown:
+            raise ValueError(f"unknown timing attributes {unknown}; expected some of {TIMING_ATTRIBUTES}")
+        for name, value in timing.items():
+            self._file.attrs.modify(name, np.float64(value))
+
+    def _reserve_space(self, block: Block, deflated: list[bytes]) -> None:
+        """Reserve the disk space of a block before HDF5 writes any of it (OSError when there is none:
+        full disk, file-size limit). A write that fails inside HDF5 leaves a file it cannot read back; a
+        refused reservation leaves the file as it was at the last flush. The block's size is known: its
+        uncompressed rows (whole chunks, bounded) and its deflated chunks, plus the metadata."""
+        # chunk indexes, attributes, superblock: at most 12 KiB a flush was measured (n = 10, every 50
+        # steps, problem stored); reserved with a margin of several times that
+        need = (1 << 15) + 1024 * len(self._datasets)
+        for name in block.rows:
+            ds = self._datasets[name]
+            C = int(ds.chunks[0])
+            touched = (block.stop - 1) // C - block.start // C + 1 if block.stop > block.start else 0
+            need += touched * int(np.prod(ds.chunks)) * ds.dtype.itemsize
+        need += sum(len(d) for d in deflated)
+        reserve(self.path, int(self._file.id.get_filesize()), need)
+
+    def abandon(self) -> int:
+        """After a failed write: close without writing the buffered steps. The file keeps the steps of
+        the last flush (``steps_done``), marked partial; returns their number."""
+        if not self._closed:
+            self._closed = True
+            self._pending = None
+            try:
+                if self._executor is not None:
+                    self._executor.shutdown(wait=True, cancel_futures=True)
+                self._file.close()
+                trim(self.path)
+            finally:
+                self._lock.release()
+        return self._flushed
+
+    def close(self, complete: bool = True) -> None:
+        """Flush and close. The file is marked complete only if ``complete`` and every step was written."""
+        if self._closed:
+            return
+        try:
+            self.flush()
+            self._file.attrs.modify("complete", bool(complete) and self._count == self.steps_total)
+        finally:
+            self._closed = True
+            try:
+                if self._executor is not None:
+                    self._executor.shutdown(wait=True)
+                self._file.close()
+                trim(self.path)
+            finally:
+                self._lock.release()
+
+    # -- context manager -----------------------------------------------------------------------------
+    def __enter__(self) -> ResultsWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close(complete=exc_type is None)
+
+
+def _rows(arrays: Any) -> NDArray[Any]:
+    """Equal-shape arrays stacked along a new first axis: ``np.array`` of the list, which copies in one C
+    loop (``np.stack`` is three times slower on the 500 small rows of a block)."""
+    return np.array(arrays)
+
+
+def _same_weights(a: Weights, b: Weights) -> bool:
+    for k in WEIGHT_NAMES:
+        x, y = getattr(a, k), getattr(b, k)
+        if x is y or (isinstance(x, float) and isinstance(y, float) and x == y):
+            continue
+        if not np.array_equal(np.asarray(x), np.asarray(y)):
+            return False
+    return True
+
+
