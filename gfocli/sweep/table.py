@@ -131,12 +131,10 @@ def _text(v: Any) -> str:
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]], cols: Sequence[str]) -> Path:
     """Write the rows (missing cells empty, NaN empty) atomically (a temporary file, then a rename)."""
+    from ..results.export import write_csv as write_table
+
     tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for row in rows:
-            w.writerow([_text(row.get(c)) for c in cols])
+    write_table(tmp, cols, ([_text(row.get(c)) for c in cols] for row in rows))
     tmp.replace(path)
     return path
 
