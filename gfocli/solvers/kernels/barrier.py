@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .jit import kernel
+from .jit import inline_kernel, kernel
 
 
 @kernel
@@ -31,7 +31,7 @@ def fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0):
                 kblk[off + a * a_C + b] = act_sign[k] * J[row, act_joint[k]]
 
 
-@kernel
+@inline_kernel
 def coords(c, lay, p):
     """Pauli coordinates ``p (n, 4)`` of the cone blocks F_i(c_i) (eqs. 7-8)."""
     pidx, pscale = lay.pidx, lay.pscale
@@ -41,7 +41,7 @@ def coords(c, lay, p):
             p[i, s] = pscale[i, s] * c[k] if k >= 0 else 0.0
 
 
-@kernel
+@inline_kernel
 def residuals(c, r0, kblk, lay, t):
     """Active torque residuals ``t = K^T c + r0`` (eq. 10), cluster by cluster."""
     cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = lay.cl_ptr, lay.cl_rows, lay.con_ptr, lay.cl_cons, lay.kb_ptr
@@ -57,7 +57,7 @@ def residuals(c, r0, kblk, lay, t):
                 t[cl_cons[k_lo + b]] += kblk[off + a * a_C + b] * ca
 
 
-@kernel
+@inline_kernel
 def k_times(v, kblk, lay, out):
     """``out += K v`` for a vector v over the active constraints."""
     cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = lay.cl_ptr, lay.cl_rows, lay.con_ptr, lay.cl_cons, lay.kb_ptr
@@ -73,7 +73,7 @@ def k_times(v, kblk, lay, out):
             out[cl_rows[r_lo + a]] += acc
 
 
-@kernel
+@inline_kernel
 def interior(p, t):
     """Whether P > 0: every cone strictly (z > |u|) and every active residual > 0 (eq. 11)."""
     for i in range(p.shape[0]):
@@ -86,7 +86,7 @@ def interior(p, t):
     return True
 
 
-@kernel
+@inline_kernel
 def lambda_min(p, t):
     """Smallest eigenvalue of P: ``min(z_i - |u_i|, t_k)`` (mixed units, N and N m)."""
     lam = np.inf
@@ -97,7 +97,7 @@ def lambda_min(p, t):
     return lam
 
 
-@kernel
+@inline_kernel
 def value(p, t, lay):
     """``Phi = sum 2 w_pf z + 2 w_b z / det + sum w_pt t + wr / t`` (eqs. 18-20); inf outside."""
     w_pf, w_b, w_pt, wr = lay.w_pf, lay.w_b, lay.w_pt, lay.wr

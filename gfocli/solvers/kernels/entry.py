@@ -20,7 +20,7 @@ from .codes import (
     STRUCTURE_CHANGED,
 )
 from .flow import flow
-from .jit import kernel
+from .jit import inline_kernel, kernel
 from .layout import (
     OPT_CHECK_EVERY,
     OPT_DIKIN,
@@ -60,7 +60,7 @@ def phase_one_packed(c, G, h_e, J, tau_e, tau_L, tau_H, ints, floats, s_cap, rto
     return phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, unpack(ints, floats), s_cap, rtol, max_newton)
 
 
-@kernel
+@inline_kernel
 def _structure_applies(lay, J, tau_L, tau_H, active):
     """Whether the packed structure is this step's: the same limits and active set, and J zero in the
     ``outside`` runs of ``J.ravel()``."""
@@ -79,7 +79,7 @@ def _structure_applies(lay, J, tau_L, tau_H, active):
     return True
 
 
-@kernel
+@inline_kernel
 def _pinv_serves(G, G0):
     """Whether the pseudo-inverse of ``G0`` serves ``G`` (within 1e-9 relative)."""
     g_max = 0.0
@@ -161,7 +161,7 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
     return used, status, iters, phi, kkt, lambda_min(p, t)
 
 
-@kernel
+@inline_kernel
 def torques(c, J, tau_e, tau_L, tau_H, lay, tau_out, tauR_out):
     """``tau = J^T c + tau_e`` over J's column pattern, and ``tau_R = [tau - tau_L; tau_H - tau]``."""
     jcol_ptr, jcol_rows = lay.jcol_ptr, lay.jcol_rows

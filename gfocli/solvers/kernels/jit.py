@@ -75,3 +75,5 @@ except AttributeError:  # another numba's internals: its own per-file stamps (ed
 
 #: the decorator of every kernel
 kernel = njit(cache=True, error_model="numpy")
+#: the decorator of the small helpers of the loops, inlined into their callers by numba
+inline_kernel = njit(cache=True, error_model="numpy", inline="always")

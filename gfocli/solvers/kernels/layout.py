@@ -42,7 +42,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from .jit import kernel
+from .jit import inline_kernel
 
 INT_FIELDS = ("pidx", "act_joint", "cl_ptr", "cl_rows", "con_ptr", "cl_cons", "kb_ptr", "hb_ptr", "ct_cluster",
               "ct_local", "jcol_ptr", "jcol_rows", "active", "outside")
@@ -73,17 +73,17 @@ def pack(fields: Mapping[str, NDArray[np.generic]]) -> tuple[NDArray[np.int64], 
     return ints, floats
 
 
-@kernel
+@inline_kernel
 def _ints(ints, k):
     return ints[ints[INT_OFFSETS + k]:ints[INT_OFFSETS + k + 1]]
 
 
-@kernel
+@inline_kernel
 def _floats(ints, floats, k):
     return floats[ints[FLOAT_OFFSETS + k]:ints[FLOAT_OFFSETS + k + 1]]
 
 
-@kernel
+@inline_kernel
 def unpack(ints, floats):
     """The :class:`Layout` of packed ``ints`` / ``floats`` (views, no copy)."""
     n = ints[0]
@@ -97,7 +97,7 @@ def unpack(ints, floats):
     )
 
 
-@kernel
+@inline_kernel
 def float_count(ints):
     """The length of the ``floats`` that go with ``ints``."""
     return ints[FLOAT_OFFSETS + len(FLOAT_FIELDS)]
@@ -145,7 +145,7 @@ def warm_config(opts: NDArray[np.float64], predictor: bool, floats: NDArray[np.f
     return np.concatenate([opts, [float(predictor)], floats, G0.ravel(), G0_pinv.ravel()])
 
 
-@kernel
+@inline_kernel
 def split_warm_config(cfg, ints, nm):
     """``(opts, predictor, floats, G0, G0^+)`` of a :func:`warm_config` array (views)."""
     nf = float_count(ints)

@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 
-from .jit import kernel
+from .jit import inline_kernel, kernel
 
 
-@kernel
+@inline_kernel
 def cholesky(hbuf, off, m):
     """In-place lower Cholesky factor of the m x m block at ``hbuf[off:]``; False if not PD."""
     for j in range(m):
@@ -30,7 +30,7 @@ def cholesky(hbuf, off, m):
     return True
 
 
-@kernel
+@inline_kernel
 def cho_solve(hbuf, off, m, x):
     """Solve ``L L^T y = x`` in place for the factor at ``hbuf[off:]``."""
     for i in range(m):
@@ -45,7 +45,7 @@ def cho_solve(hbuf, off, m, x):
         x[i] = s / hbuf[off + i * m + i]
 
 
-@kernel
+@inline_kernel
 def largest_cluster(lay):
     """Rows of the largest cluster (the length of a gather buffer)."""
     cl_ptr = lay.cl_ptr
@@ -55,7 +55,7 @@ def largest_cluster(lay):
     return m
 
 
-@kernel
+@inline_kernel
 def block_solve(v, lay, hbuf, out):
     """``out = H^-1 v`` for the factored cluster blocks of H (block diagonal: each cluster's rows of v
     gathered, solved with its factor, scattered back); ``out`` may be ``v``."""
@@ -71,7 +71,7 @@ def block_solve(v, lay, hbuf, out):
             out[cl_rows[lo + a]] = col[a]
 
 
-@kernel
+@inline_kernel
 def factor_all(lay, hbuf):
     """Factor every cluster block of ``hbuf`` in place; False when one is not positive definite."""
     cl_ptr, hb_ptr = lay.cl_ptr, lay.hb_ptr
@@ -245,7 +245,7 @@ def small_solve(A, b):
 
 
 # ---------------------------------------------------------------------------------------- the balance
-@kernel
+@inline_kernel
 def add_pinv(x, G, G_pinv, b):
     """``x += G^+ (b - G x)``."""
     nm = x.size
@@ -262,13 +262,13 @@ def add_pinv(x, G, G_pinv, b):
         x[j] += acc
 
 
-@kernel
+@inline_kernel
 def project_balance(d, G, G_pinv):
     """``d -= G^+ G d``: a direction exactly on ``G d = 0`` (to rounding)."""
     add_pinv(d, G, G_pinv, np.zeros(6))
 
 
-@kernel
+@inline_kernel
 def rebalance(c, G, G_pinv, h_e):
     """``c += G^+ (h_e - G c)``: the nearest point on the balance ``G c = h_e`` (eq. 1)."""
     add_pinv(c, G, G_pinv, h_e)

@@ -7,13 +7,13 @@ import math
 
 import numpy as np
 
-from .jit import kernel
+from .jit import inline_kernel, kernel
 
 #: the fraction of the distance to the boundary a step may take
 BOUNDARY_FRACTION = 0.99
 
 
-@kernel
+@inline_kernel
 def step_to_boundary(z, dz, u1, u2, u3, du1, du2, du3):
     """Largest a with ``z(a) > |u(a)|`` on ``[0, a)`` for one block (closed form; inf if never left)."""
     d = z * z - (u1 * u1 + u2 * u2 + u3 * u3)
@@ -41,7 +41,7 @@ def step_to_boundary(z, dz, u1, u2, u3, du1, du2, du3):
     return best
 
 
-@kernel
+@inline_kernel
 def alpha_max(p, dp, t, dt, shift, dshift):
     """Largest a keeping ``P(c + a dc) - (shift + a dshift) I > 0``."""
     a = np.inf
@@ -55,7 +55,7 @@ def alpha_max(p, dp, t, dt, shift, dshift):
     return a
 
 
-@kernel
+@inline_kernel
 def line_value(a, p, dp, t, dt, lay):
     """Phi at ``c + a dc``; inf outside P > 0."""
     w_pf, w_b, w_pt, wr = lay.w_pf, lay.w_b, lay.w_pt, lay.wr
@@ -77,7 +77,7 @@ def line_value(a, p, dp, t, dt, lay):
     return phi
 
 
-@kernel
+@inline_kernel
 def line_slope(a, p, dp, t, dt, lay, want_curv):
     """``phi'(a)`` and (if ``want_curv``) ``phi''(a)`` along the line, in closed form per block (at an
     interior point: ``a`` below the distance to the boundary)."""
