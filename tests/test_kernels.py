@@ -44,29 +44,31 @@ class Packed:
         n, n_act = problem.n, st.act_joint.size
         self.kblk = np.empty(max(int(st.kb_ptr[-1]), 1))
         self.r0 = np.empty(n_act)
-        barrier.fill_blocks(problem.J, problem.tau_e, problem.tau_L, problem.tau_H, st.layout, self.kblk, self.r0)
+        barrier.fill_blocks(problem.J, problem.tau_e, problem.tau_L, problem.tau_H, st.layout.limits,
+                            st.layout.clusters, self.kblk, self.r0)
         self.p = np.empty((n, 4))
         self.t = np.empty(n_act)
         self.set_point(c)
 
     def set_point(self, c: np.ndarray) -> None:
         st = self.st
-        barrier.coords(c, st.layout, self.p)
-        barrier.residuals(c, self.r0, self.kblk, st.layout, self.t)
+        barrier.coords(c, st.layout.cones, self.p)
+        barrier.residuals(c, self.r0, self.kblk, st.layout.clusters, self.t)
 
     def direction(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         st = self.st
         dp = np.empty_like(self.p)
         dt = np.zeros_like(self.t)
-        barrier.coords(d, st.layout, dp)
-        barrier.residuals(d, dt, self.kblk, st.layout, dt)
+        barrier.coords(d, st.layout.cones, dp)
+        barrier.residuals(d, dt, self.kblk, st.layout.clusters, dt)
         return dp, dt
 
     def blocks(self, mode: int) -> np.ndarray:
         """The cluster blocks (mode 0: Hessian of Phi, 1: P-metric), scattered into a dense matrix."""
         st = self.st
         hbuf = np.empty(max(int(st.hb_ptr[-1]), 1))
-        barrier.assemble(mode, self.p, self.t, 0.0, st.layout, self.kblk, hbuf)
+        lay = st.layout
+        barrier.assemble(mode, self.p, self.t, 0.0, lay.cones, lay.limits, self.kblk, lay.clusters, hbuf)
         nm = st.inv_metric.size
         H = np.zeros((nm, nm))
         for C in range(st.n_clusters):
@@ -83,10 +85,11 @@ def test_evaluation_matches_the_dense_cost(k: int) -> None:
     p_dense, t_dense = cost.split(c)
     np.testing.assert_allclose(pk.p, p_dense, rtol=1e-14, atol=1e-14)
     np.testing.assert_allclose(pk.t, t_dense, rtol=1e-12, atol=1e-14)
-    phi = barrier.value(pk.p, pk.t, st.layout)
+    phi = barrier.value(pk.p, pk.t, st.layout.cones, st.layout.limits)
     assert phi == pytest.approx(cost.value(c), rel=1e-13)
     g = np.empty(problem.nm)
-    barrier.gradient(pk.p, pk.t, st.layout, pk.kblk, np.empty(pk.t.size), g)
+    barrier.gradient(pk.p, pk.t, st.layout.cones, st.layout.limits, pk.kblk, st.layout.clusters,
+                     np.empty(pk.t.size), g)
     g_dense = cost.gradient(c)
     np.testing.assert_allclose(g, g_dense, rtol=1e-11, atol=1e-12 * np.abs(g_dense).max())
     # the Hessian is exactly block diagonal by cluster: the dense one has nothing outside the blocks
@@ -94,7 +97,7 @@ def test_evaluation_matches_the_dense_cost(k: int) -> None:
         H = pk.blocks(mode)
         np.testing.assert_allclose(H, dense, rtol=1e-11, atol=1e-11 * np.abs(dense).max())
     assert barrier.lambda_min(pk.p, pk.t) == pytest.approx(cost.lambda_min(c), rel=1e-12)
-    assert flow.x_norm(pk.p, pk.t, st.layout) == pytest.approx(x_norm(cost, c), rel=1e-12)
+    assert flow.x_norm(pk.p, pk.t, st.layout.cones, st.layout.limits) == pytest.approx(x_norm(cost, c), rel=1e-12)
 
 
 @pytest.mark.parametrize("k", range(len(CASES)))
@@ -109,8 +112,9 @@ def test_line_function_matches_the_dense_one(k: int) -> None:
     a_max = line.alpha_max(pk.p, dp, pk.t, dt, 0.0, 0.0)
     assert a_max == pytest.approx(dense.alpha_max(), rel=1e-10)
     for a in (0.0, 0.3 * min(a_max, 1.0), 0.9 * min(a_max, 1.0)):
-        assert line.line_value(a, pk.p, dp, pk.t, dt, st.layout) == pytest.approx(dense.value(a), rel=1e-12)
-        s1, s2 = line.line_slope(a, pk.p, dp, pk.t, dt, st.layout, True)
+        value = line.line_value(a, pk.p, dp, pk.t, dt, st.layout.cones, st.layout.limits)
+        assert value == pytest.approx(dense.value(a), rel=1e-12)
+        s1, s2 = line.line_slope(a, pk.p, dp, pk.t, dt, st.layout.cones, st.layout.limits, True)
         assert s1 == pytest.approx(dense.slope(a), rel=1e-9, abs=1e-9 * abs(dense.slope(0.0)))
         assert s2 == pytest.approx(dense.curvature(a), rel=1e-9)
     assert flow.p_metric_norm(pk.p, dp, pk.t, dt) == pytest.approx(cost.p_metric_norm(c, d), rel=1e-12)
@@ -124,14 +128,15 @@ def test_flow_projection_and_kkt_match_the_dense_ones(k: int) -> None:
     nm = problem.nm
     hbuf0 = np.empty(max(int(st.hb_ptr[-1]), 1))
     X0 = np.empty((nm, 6))
-    S0 = flow.flow_metric(problem.G, st.layout, pk.kblk, hbuf0, X0)
+    S0 = flow.flow_metric(problem.G, st.layout.inv_metric, pk.kblk, st.layout.clusters, hbuf0, X0)
     r = -cost.gradient(c)
     d = np.empty(nm)
-    flow.flow_project(r, problem.G, S0, st.layout, hbuf0, X0, d)
+    flow.flow_project(r, problem.G, S0, st.layout.clusters, hbuf0, X0, d)
     dense = FlowProjector(problem, cost)(r)
     np.testing.assert_allclose(d, dense, rtol=1e-8, atol=1e-10 * np.abs(dense).max())
     assert np.abs(problem.G @ d).max() <= 1e-10 * np.abs(d).max()
-    kkt = flow.pmetric_kkt(pk.p, pk.t, -r, cost.value(c), problem.G, st.layout, pk.kblk,
+    kkt = flow.pmetric_kkt(pk.p, pk.t, -r, cost.value(c), problem.G, st.layout.cones, st.layout.limits, pk.kblk,
+                           st.layout.clusters,
                            np.empty(max(int(st.hb_ptr[-1]), 1)), np.empty((nm, 7)))
     assert kkt == pytest.approx(kkt_residual(cost, c), rel=1e-8)
 

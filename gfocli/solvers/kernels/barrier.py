@@ -8,14 +8,14 @@ import math
 
 import numpy as np
 
-from .jit import inline_kernel, kernel
+from .jit import kernel
 
 
 @kernel
-def fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0):
+def fill_blocks(J, tau_e, tau_L, tau_H, lim, cl, kblk, r0):
     """``K_C`` blocks of every cluster from J, and ``r0`` of every active constraint (eqs. 9-10)."""
-    act_joint, act_sign = lay.act_joint, lay.act_sign
-    cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = lay.cl_ptr, lay.cl_rows, lay.con_ptr, lay.cl_cons, lay.kb_ptr
+    act_joint, act_sign = lim.act_joint, lim.act_sign
+    cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = cl.cl_ptr, cl.cl_rows, cl.con_ptr, cl.cl_cons, cl.kb_ptr
     for k in range(act_joint.size):
         j = act_joint[k]
         r0[k] = tau_e[j] - tau_L[j] if act_sign[k] > 0 else tau_H[j] - tau_e[j]
@@ -31,20 +31,20 @@ def fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0):
                 kblk[off + a * a_C + b] = act_sign[k] * J[row, act_joint[k]]
 
 
-@inline_kernel
-def coords(c, lay, p):
+@kernel
+def coords(c, cones, p):
     """Pauli coordinates ``p (n, 4)`` of the cone blocks F_i(c_i) (eqs. 7-8)."""
-    pidx, pscale = lay.pidx, lay.pscale
+    pidx, pscale = cones.pidx, cones.pscale
     for i in range(pidx.shape[0]):
         for s in range(4):
             k = pidx[i, s]
             p[i, s] = pscale[i, s] * c[k] if k >= 0 else 0.0
 
 
-@inline_kernel
-def residuals(c, r0, kblk, lay, t):
+@kernel
+def residuals(c, r0, kblk, cl, t):
     """Active torque residuals ``t = K^T c + r0`` (eq. 10), cluster by cluster."""
-    cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = lay.cl_ptr, lay.cl_rows, lay.con_ptr, lay.cl_cons, lay.kb_ptr
+    cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = cl.cl_ptr, cl.cl_rows, cl.con_ptr, cl.cl_cons, cl.kb_ptr
     t[:] = r0
     for C in range(cl_ptr.size - 1):
         r_lo, r_hi = cl_ptr[C], cl_ptr[C + 1]
@@ -57,10 +57,10 @@ def residuals(c, r0, kblk, lay, t):
                 t[cl_cons[k_lo + b]] += kblk[off + a * a_C + b] * ca
 
 
-@inline_kernel
-def k_times(v, kblk, lay, out):
+@kernel
+def k_times(v, kblk, cl, out):
     """``out += K v`` for a vector v over the active constraints."""
-    cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = lay.cl_ptr, lay.cl_rows, lay.con_ptr, lay.cl_cons, lay.kb_ptr
+    cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = cl.cl_ptr, cl.cl_rows, cl.con_ptr, cl.cl_cons, cl.kb_ptr
     for C in range(cl_ptr.size - 1):
         r_lo, r_hi = cl_ptr[C], cl_ptr[C + 1]
         k_lo, k_hi = con_ptr[C], con_ptr[C + 1]
@@ -73,7 +73,7 @@ def k_times(v, kblk, lay, out):
             out[cl_rows[r_lo + a]] += acc
 
 
-@inline_kernel
+@kernel
 def interior(p, t):
     """Whether P > 0: every cone strictly (z > |u|) and every active residual > 0 (eq. 11)."""
     for i in range(p.shape[0]):
@@ -86,7 +86,7 @@ def interior(p, t):
     return True
 
 
-@inline_kernel
+@kernel
 def lambda_min(p, t):
     """Smallest eigenvalue of P: ``min(z_i - |u_i|, t_k)`` (mixed units, N and N m)."""
     lam = np.inf
@@ -97,10 +97,10 @@ def lambda_min(p, t):
     return lam
 
 
-@inline_kernel
-def value(p, t, lay):
+@kernel
+def value(p, t, cones, lim):
     """``Phi = sum 2 w_pf z + 2 w_b z / det + sum w_pt t + wr / t`` (eqs. 18-20); inf outside."""
-    w_pf, w_b, w_pt, wr = lay.w_pf, lay.w_b, lay.w_pt, lay.wr
+    w_pf, w_b, w_pt, wr = cones.w_pf, cones.w_b, lim.w_pt, lim.wr
     phi = 0.0
     for i in range(p.shape[0]):
         z = p[i, 0]
@@ -116,10 +116,10 @@ def value(p, t, lay):
 
 
 @kernel
-def gradient(p, t, lay, kblk, coef, g):
+def gradient(p, t, cones, lim, kblk, cl, coef, g):
     """``grad_c Phi`` (nm,) at an interior point; ``coef`` (n_act,) is workspace (``w_pt - wr / t^2`` on
     return)."""
-    pidx, pscale, w_pf, w_b, w_pt, wr = lay.pidx, lay.pscale, lay.w_pf, lay.w_b, lay.w_pt, lay.wr
+    pidx, pscale, w_pf, w_b, w_pt, wr = cones.pidx, cones.pscale, cones.w_pf, cones.w_b, lim.w_pt, lim.wr
     g[:] = 0.0
     for i in range(p.shape[0]):
         z = p[i, 0]
@@ -135,11 +135,11 @@ def gradient(p, t, lay, kblk, coef, g):
                 g[k] += pscale[i, sl] * gu * p[i, sl]
     for k in range(t.size):
         coef[k] = w_pt[k] - wr[k] / (t[k] * t[k])
-    k_times(coef, kblk, lay, g)
+    k_times(coef, kblk, cl, g)
 
 
 @kernel
-def assemble(mode, p, t, shift, lay, kblk, hbuf):
+def assemble(mode, p, t, shift, cones, lim, kblk, cl, hbuf):
     """Cluster Hessian blocks into ``hbuf`` at an interior point (of ``P - shift I``).
 
     mode 0: the Hessian of Phi: per cone block (Pauli coordinates, ``w = w_b``) ``H_zz = 4 w z (z^2 +
@@ -148,9 +148,9 @@ def assemble(mode, p, t, shift, lay, kblk, hbuf):
     mode 1: the P-metric (Hessian of ``-log det P``) at ``P - shift I``: ``4 v v^T / d^2 - diag(2, -2,
     -2, -2) / d`` with ``v = (z - shift, -u)``, and ``K diag(1 / (t - shift)^2) K^T``.
     """
-    pscale, w_b, wr = lay.pscale, lay.w_b, lay.wr
-    ct_cluster, ct_local = lay.ct_cluster, lay.ct_local
-    cl_ptr, con_ptr, cl_cons, kb_ptr, hb_ptr = lay.cl_ptr, lay.con_ptr, lay.cl_cons, lay.kb_ptr, lay.hb_ptr
+    pscale, w_b, wr = cones.pscale, cones.w_b, lim.wr
+    ct_cluster, ct_local = cl.ct_cluster, cl.ct_local
+    cl_ptr, con_ptr, cl_cons, kb_ptr, hb_ptr = cl.cl_ptr, cl.con_ptr, cl.cl_cons, cl.kb_ptr, cl.hb_ptr
     hbuf[:] = 0.0
     Hp = np.empty((4, 4))
     for i in range(p.shape[0]):

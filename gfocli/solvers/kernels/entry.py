@@ -20,7 +20,7 @@ from .codes import (
     STRUCTURE_CHANGED,
 )
 from .flow import flow
-from .jit import inline_kernel, kernel
+from .jit import kernel
 from .layout import (
     OPT_CHECK_EVERY,
     OPT_DIKIN,
@@ -60,11 +60,11 @@ def phase_one_packed(c, G, h_e, J, tau_e, tau_L, tau_H, ints, floats, s_cap, rto
     return phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, unpack(ints, floats), s_cap, rtol, max_newton)
 
 
-@inline_kernel
-def _structure_applies(lay, J, tau_L, tau_H, active):
+@kernel
+def _structure_applies(pat, J, tau_L, tau_H, active):
     """Whether the packed structure is this step's: the same limits and active set, and J zero in the
     ``outside`` runs of ``J.ravel()``."""
-    st_tau_L, st_tau_H, st_active, outside = lay.tau_L, lay.tau_H, lay.active, lay.outside
+    st_tau_L, st_tau_H, st_active, outside = pat.tau_L, pat.tau_H, pat.active, pat.outside
     for j in range(st_tau_L.size):
         if tau_L[j] != st_tau_L[j] or tau_H[j] != st_tau_H[j]:
             return False
@@ -79,7 +79,7 @@ def _structure_applies(lay, J, tau_L, tau_H, active):
     return True
 
 
-@inline_kernel
+@kernel
 def _pinv_serves(G, G0):
     """Whether the pseudo-inverse of ``G0`` serves ``G`` (within 1e-9 relative)."""
     g_max = 0.0
@@ -105,6 +105,7 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
     feasible, status, iterations, Phi, kkt, lambda_min).
     """
     lay = unpack(ints, floats)
+    cones, lim, cl, pat = lay.cones, lay.limits, lay.clusters, lay.pattern
     tol, rounding_tol = opts[OPT_TOL], opts[OPT_ROUNDING_TOL]
     max_iter = int(opts[OPT_MAX_ITER])
     N = tau_e.size
@@ -112,18 +113,18 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
     c_out = out[:nm_]
     tau_out = out[nm_:nm_ + N]
     tauR_out = out[nm_ + N:]
-    if not _structure_applies(lay, J, tau_L, tau_H, active):
+    if not _structure_applies(pat, J, tau_L, tau_H, active):
         return STRUCTURE_CHANGED, NUMERICAL, 0, np.nan, np.inf, np.nan
     if not _pinv_serves(G, G0):
         return STALE_PINV, NUMERICAL, 0, np.nan, np.inf, np.nan
-    n, n_act = lay.pidx.shape[0], lay.act_joint.size
-    nk = max(lay.kb_ptr[-1], 1)
+    n, n_act = cones.pidx.shape[0], lim.act_joint.size
+    nk = max(cl.kb_ptr[-1], 1)
     buf = np.empty(nk + 2 * n_act + 4 * n)
     kblk = buf[:nk]
     r0 = buf[nk:nk + n_act]
     t = buf[nk + n_act:nk + 2 * n_act]
     p = buf[nk + 2 * n_act:].reshape((n, 4))
-    fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0)
+    fill_blocks(J, tau_e, tau_L, tau_H, lim, cl, kblk, r0)
     used = NO_CANDIDATE
     for k in range(cands.shape[0]):
         ok = True
@@ -134,8 +135,8 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
         if not ok:
             continue
         rebalance(c_out, G, G_pinv, h_e)
-        coords(c_out, lay, p)
-        residuals(c_out, r0, kblk, lay, t)
+        coords(c_out, cones, p)
+        residuals(c_out, r0, kblk, cl, t)
         if interior(p, t):
             used = k
             break
@@ -155,16 +156,16 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
             iters += more
             if status == CONVERGED:
                 status = FINISHED
-    torques(c_out, J, tau_e, tau_L, tau_H, lay, tau_out, tauR_out)
-    coords(c_out, lay, p)
-    residuals(c_out, r0, kblk, lay, t)
+    torques(c_out, J, tau_e, tau_L, tau_H, pat, tau_out, tauR_out)
+    coords(c_out, cones, p)
+    residuals(c_out, r0, kblk, cl, t)
     return used, status, iters, phi, kkt, lambda_min(p, t)
 
 
-@inline_kernel
-def torques(c, J, tau_e, tau_L, tau_H, lay, tau_out, tauR_out):
+@kernel
+def torques(c, J, tau_e, tau_L, tau_H, pat, tau_out, tauR_out):
     """``tau = J^T c + tau_e`` over J's column pattern, and ``tau_R = [tau - tau_L; tau_H - tau]``."""
-    jcol_ptr, jcol_rows = lay.jcol_ptr, lay.jcol_rows
+    jcol_ptr, jcol_rows = pat.jcol_ptr, pat.jcol_rows
     N = tau_e.size
     for j in range(N):
         acc = tau_e[j]

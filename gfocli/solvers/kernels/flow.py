@@ -25,11 +25,10 @@ from .line import exact_step
 
 
 @kernel
-def flow_metric(G, lay, kblk, hbuf, X0):
+def flow_metric(G, inv_metric, kblk, cl, hbuf, X0):
     """Factor ``H0 = M_G^-1 + K K^T`` by cluster and its Schur complement ``S0 = G H0^-1 G^T``: the
     constant metric of the flow (eq. 23 in c, :mod:`gfocli.solvers.projection`). Returns S0 (6, 6)."""
-    inv_metric, cl_ptr, cl_rows, con_ptr, kb_ptr, hb_ptr = (lay.inv_metric, lay.cl_ptr, lay.cl_rows, lay.con_ptr,
-                                                            lay.kb_ptr, lay.hb_ptr)
+    cl_ptr, cl_rows, con_ptr, kb_ptr, hb_ptr = cl.cl_ptr, cl.cl_rows, cl.con_ptr, cl.kb_ptr, cl.hb_ptr
     hbuf[:] = 0.0
     for C in range(cl_ptr.size - 1):
         lo, hi = cl_ptr[C], cl_ptr[C + 1]
@@ -45,10 +44,10 @@ def flow_metric(G, lay, kblk, hbuf, X0):
                     acc += kblk[koff + r * a_C + b] * kblk[koff + q * a_C + b]
                 hbuf[off + r * m + q] += acc
     S = np.zeros((6, 6))
-    if not factor_all(lay, hbuf):
+    if not factor_all(cl, hbuf):
         S[0, 0] = np.nan
         return S
-    col = np.empty(max(64, largest_cluster(lay)))
+    col = np.empty(max(64, largest_cluster(cl)))
     for C in range(cl_ptr.size - 1):
         lo, hi = cl_ptr[C], cl_ptr[C + 1]
         m = hi - lo
@@ -67,11 +66,11 @@ def flow_metric(G, lay, kblk, hbuf, X0):
 
 
 @kernel
-def flow_project(r, G, S0, lay, hbuf, X0, out):
+def flow_project(r, G, S0, cl, hbuf, X0, out):
     """``out = Pi r``, ``Pi = H0^-1 - H0^-1 G^T S0^-1 G H0^-1`` (the c-part of eq. 23's Q)."""
-    cl_ptr, cl_rows = lay.cl_ptr, lay.cl_rows
+    cl_ptr, cl_rows = cl.cl_ptr, cl.cl_rows
     w = np.zeros(6)
-    block_solve(r, lay, hbuf, out)
+    block_solve(r, cl, hbuf, out)
     for C in range(cl_ptr.size - 1):
         for a in range(cl_ptr[C + 1] - cl_ptr[C]):
             row = cl_rows[cl_ptr[C] + a]
@@ -88,27 +87,27 @@ def flow_project(r, G, S0, lay, hbuf, X0, out):
 
 
 @kernel
-def pmetric_kkt(p, t, g, phi, G, lay, kblk, hbuf, X):
+def pmetric_kkt(p, t, g, phi, G, cones, lim, kblk, cl, hbuf, X):
     """The flow's stopping measure: the projected gradient in the P-metric relative to Phi.
 
     With ``Hp`` the Hessian of ``-log det P(c)`` (cluster blocks), ``nu`` the Hp^-1-weighted least-squares
     multiplier and ``w = g - G^T nu``: ``sqrt(w^T Hp^-1 w) / |Phi|``.
     """
-    cl_ptr, cl_rows = lay.cl_ptr, lay.cl_rows
+    cl_ptr, cl_rows = cl.cl_ptr, cl.cl_rows
     nm = g.size
-    assemble(1, p, t, 0.0, lay, kblk, hbuf)
-    if not factor_all(lay, hbuf):
+    assemble(1, p, t, 0.0, cones, lim, kblk, cl, hbuf)
+    if not factor_all(cl, hbuf):
         return np.inf
     zero = np.zeros(6)
     w = np.empty(nm)
     tmp = np.empty(nm)
-    delta = schur_step(G, g, zero, lay, hbuf, X, tmp, np.empty((6, 6)))  # delta = -nu
+    delta = schur_step(G, g, zero, cl, hbuf, X, tmp, np.empty((6, 6)))  # delta = -nu
     for j in range(nm):
         acc = g[j]
         for r in range(6):
             acc += G[r, j] * delta[r]
         w[j] = acc
-    block_solve(w, lay, hbuf, tmp)  # tmp = Hp^-1 w
+    block_solve(w, cl, hbuf, tmp)  # tmp = Hp^-1 w
     q = 0.0
     for C in range(cl_ptr.size - 1):
         for a in range(cl_ptr[C + 1] - cl_ptr[C]):
@@ -138,9 +137,9 @@ def p_metric_norm(p, dp, t, dt):
 
 
 @kernel
-def x_norm(p, t, lay):
+def x_norm(p, t, cones, lim):
     """``||X(P)||_P`` with ``X = P^-1 W_b P^-1 - W_p`` (the paper's Dikin normaliser, eq. 25)."""
-    w_pf, w_b, w_pt, wr = lay.w_pf, lay.w_b, lay.w_pt, lay.wr
+    w_pf, w_b, w_pt, wr = cones.w_pf, cones.w_b, lim.w_pt, lim.wr
     acc = 0.0
     for i in range(p.shape[0]):
         r = math.sqrt(p[i, 1] ** 2 + p[i, 2] ** 2 + p[i, 3] ** 2)
@@ -165,57 +164,58 @@ def flow(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, dikin, paper_normaliser
 
     Returns (status, iterations, Phi, kkt).
     """
-    n = lay.pidx.shape[0]
+    cones, lim, cl = lay.cones, lay.limits, lay.clusters
+    n = cones.pidx.shape[0]
     nm = c.size
-    n_act = lay.act_joint.size
+    n_act = lim.act_joint.size
     p = np.empty((n, 4))
     dp = np.empty((n, 4))
     t = np.empty(n_act)
     dt = np.empty(n_act)
     r0 = np.empty(n_act)
     coef = np.empty(n_act)
-    kblk = np.empty(max(lay.kb_ptr[-1], 1))
-    hbuf0 = np.empty(max(lay.hb_ptr[-1], 1))
-    hbuf = np.empty(max(lay.hb_ptr[-1], 1))
+    kblk = np.empty(max(cl.kb_ptr[-1], 1))
+    hbuf0 = np.empty(max(cl.hb_ptr[-1], 1))
+    hbuf = np.empty(max(cl.hb_ptr[-1], 1))
     X0 = np.empty((nm, 6))
     X = np.empty((nm, 7))
     g = np.empty(nm)
     r = np.empty(nm)
     d = np.empty(nm)
     c_new = np.empty(nm)
-    fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0)
-    S0 = flow_metric(G, lay, kblk, hbuf0, X0)
+    fill_blocks(J, tau_e, tau_L, tau_H, lim, cl, kblk, r0)
+    S0 = flow_metric(G, lay.inv_metric, kblk, cl, hbuf0, X0)
     if not math.isfinite(S0[0, 0]):
         return NUMERICAL, 0, np.nan, np.inf
-    coords(c, lay, p)
-    residuals(c, r0, kblk, lay, t)
-    phi = value(p, t, lay)
+    coords(c, cones, p)
+    residuals(c, r0, kblk, cl, t)
+    phi = value(p, t, cones, lim)
     if not math.isfinite(phi):
         return NUMERICAL, 0, phi, np.inf
     kkt = np.inf
     for k in range(max_iter + 1):
-        gradient(p, t, lay, kblk, coef, g)
+        gradient(p, t, cones, lim, kblk, cl, coef, g)
         for j in range(nm):
             r[j] = -g[j]
-        flow_project(r, G, S0, lay, hbuf0, X0, d)
+        flow_project(r, G, S0, cl, hbuf0, X0, d)
         project_balance(d, G, G_pinv)
         slope = 0.0
         for j in range(nm):
             slope += g[j] * d[j]
         floor = not slope < -1e-15 * max(abs(phi), 1.0)
         if k % check_every == 0 or k == max_iter or floor:
-            kkt = pmetric_kkt(p, t, g, phi, G, lay, kblk, hbuf, X)
+            kkt = pmetric_kkt(p, t, g, phi, G, cones, lim, kblk, cl, hbuf, X)
             if kkt <= tol:
                 return CONVERGED, k, phi, kkt
             if floor:
                 return (CONVERGED if kkt <= max(tol, rounding_tol) else NO_DESCENT), k, phi, kkt
         if k == max_iter:
             break
-        coords(d, lay, dp)
+        coords(d, cones, dp)
         dt[:] = 0.0
-        residuals(d, dt, kblk, lay, dt)
+        residuals(d, dt, kblk, cl, dt)
         if dikin:
-            nx = x_norm(p, t, lay) if paper_normaliser else p_metric_norm(p, dp, t, dt)
+            nx = x_norm(p, t, cones, lim) if paper_normaliser else p_metric_norm(p, dp, t, dt)
             for j in range(nm):
                 d[j] /= nx
             for i in range(n):
@@ -223,16 +223,16 @@ def flow(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, dikin, paper_normaliser
                     dp[i, sl] /= nx
             for kk in range(n_act):
                 dt[kk] /= nx
-            a = exact_step(1.0, p, dp, t, dt, lay)
+            a = exact_step(1.0, p, dp, t, dt, cones, lim)
         else:
-            a = exact_step(np.inf, p, dp, t, dt, lay)
+            a = exact_step(np.inf, p, dp, t, dt, cones, lim)
         for j in range(nm):
             c_new[j] = c[j] + a * d[j]
-        phi_new = _rebalanced_value(c_new, G, h_e, G_pinv, lay, r0, kblk, p, t)
+        phi_new = _rebalanced_value(c_new, G, h_e, G_pinv, cones, lim, cl, r0, kblk, p, t)
         if a <= 0.0 or not phi_new <= phi:
-            coords(c, lay, p)
-            residuals(c, r0, kblk, lay, t)
-            kkt = pmetric_kkt(p, t, g, phi, G, lay, kblk, hbuf, X)
+            coords(c, cones, p)
+            residuals(c, r0, kblk, cl, t)
+            kkt = pmetric_kkt(p, t, g, phi, G, cones, lim, kblk, cl, hbuf, X)
             return (CONVERGED if kkt <= max(tol, rounding_tol) else NO_DESCENT), k, phi, kkt
         c[:] = c_new
         phi = phi_new
@@ -240,15 +240,15 @@ def flow(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, dikin, paper_normaliser
 
 
 @kernel
-def _rebalanced_value(c_new, G, h_e, G_pinv, lay, r0, kblk, p, t):
+def _rebalanced_value(c_new, G, h_e, G_pinv, cones, lim, cl, r0, kblk, p, t):
     """Move ``c_new`` back onto ``G c = h_e`` when that keeps it interior; leave p, t at the point; Phi."""
     c_bal = c_new.copy()
     rebalance(c_bal, G, G_pinv, h_e)
-    coords(c_bal, lay, p)
-    residuals(c_bal, r0, kblk, lay, t)
+    coords(c_bal, cones, p)
+    residuals(c_bal, r0, kblk, cl, t)
     if interior(p, t):
         c_new[:] = c_bal
     else:
-        coords(c_new, lay, p)
-        residuals(c_new, r0, kblk, lay, t)
-    return value(p, t, lay)
+        coords(c_new, cones, p)
+        residuals(c_new, r0, kblk, cl, t)
+    return value(p, t, cones, lim)

@@ -56,13 +56,14 @@ class _PackageStamp:
 
 
 def _install() -> None:
-    """Put the package-stamped variants of numba's file-backed locators first (once)."""
+    """Put the package-stamped variants of numba's file-backed locators first, in numba's own order (a
+    ``NUMBA_CACHE_DIR`` first, then the package's ``__pycache__``, then the user-wide cache), once."""
     classes = caching.CacheImpl._locator_classes
     if any(issubclass(c, _PackageStamp) for c in classes):
         return
     ours = [
         type(f"Package{base.__name__}", (_PackageStamp, base), {"__module__": __name__})
-        for base in (caching.InTreeCacheLocator, caching.UserWideCacheLocator)
+        for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator)
     ]
     classes[:0] = ours
 
@@ -75,5 +76,3 @@ except AttributeError:  # another numba's internals: its own per-file stamps (ed
 
 #: the decorator of every kernel
 kernel = njit(cache=True, error_model="numpy")
-#: the decorator of the small helpers of the loops, inlined into their callers by numba
-inline_kernel = njit(cache=True, error_model="numpy", inline="always")

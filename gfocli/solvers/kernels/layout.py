@@ -8,7 +8,9 @@ field lists below, and nothing recomputes where a field starts:
     ints = [n | start of each int field, end | start of each float field, end | the int fields ...]
     floats = [the float fields ...]
 
-Inside the kernels the structure is one :class:`Layout` named tuple (``lay.cl_ptr``, ``lay.pidx``...).
+Inside the kernels the structure is one :class:`Layout` named tuple of named tuples by concept:
+``lay.cones`` (:class:`Cones`), ``lay.limits`` (:class:`Limits`, the active torque constraints),
+``lay.clusters`` (:class:`Clusters`), ``lay.pattern`` (:class:`Pattern`) and ``lay.inv_metric``.
 
 Fields (``n`` contacts, ``n_act`` active torque constraints, ``nc`` clusters, ``nm`` entries of c, ``N``
 joints):
@@ -42,7 +44,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from .jit import inline_kernel
+from .jit import kernel
 
 INT_FIELDS = ("pidx", "act_joint", "cl_ptr", "cl_rows", "con_ptr", "cl_cons", "kb_ptr", "hb_ptr", "ct_cluster",
               "ct_local", "jcol_ptr", "jcol_rows", "active", "outside")
@@ -52,12 +54,14 @@ INT_OFFSETS = 1
 FLOAT_OFFSETS = INT_OFFSETS + len(INT_FIELDS) + 1
 HEAD = FLOAT_OFFSETS + len(FLOAT_FIELDS) + 1
 
-#: the structure inside the kernels
-Layout = namedtuple("Layout", (
-    "pidx", "pscale", "w_pf", "w_b", "act_joint", "act_sign", "w_pt", "wr", "inv_metric", "cl_ptr", "cl_rows",
-    "con_ptr", "cl_cons", "kb_ptr", "hb_ptr", "ct_cluster", "ct_local", "jcol_ptr", "jcol_rows", "active",
-    "tau_L", "tau_H", "outside",
-))
+#: the structure inside the kernels, by concept (small tuples: numba passes a tuple as its members, so a
+#: helper gets only what it uses)
+Cones = namedtuple("Cones", ("pidx", "pscale", "w_pf", "w_b"))
+Limits = namedtuple("Limits", ("act_joint", "act_sign", "w_pt", "wr"))
+Clusters = namedtuple("Clusters", ("cl_ptr", "cl_rows", "con_ptr", "cl_cons", "kb_ptr", "hb_ptr", "ct_cluster",
+                                   "ct_local"))
+Pattern = namedtuple("Pattern", ("jcol_ptr", "jcol_rows", "active", "tau_L", "tau_H", "outside"))
+Layout = namedtuple("Layout", ("cones", "limits", "clusters", "pattern", "inv_metric"))
 
 
 def pack(fields: Mapping[str, NDArray[np.generic]]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
@@ -73,31 +77,33 @@ def pack(fields: Mapping[str, NDArray[np.generic]]) -> tuple[NDArray[np.int64], 
     return ints, floats
 
 
-@inline_kernel
+@kernel
 def _ints(ints, k):
     return ints[ints[INT_OFFSETS + k]:ints[INT_OFFSETS + k + 1]]
 
 
-@inline_kernel
+@kernel
 def _floats(ints, floats, k):
     return floats[ints[FLOAT_OFFSETS + k]:ints[FLOAT_OFFSETS + k + 1]]
 
 
-@inline_kernel
+@kernel
 def unpack(ints, floats):
     """The :class:`Layout` of packed ``ints`` / ``floats`` (views, no copy)."""
     n = ints[0]
     return Layout(
-        _ints(ints, 0).reshape((n, 4)), _floats(ints, floats, 0).reshape((n, 4)), _floats(ints, floats, 1),
-        _floats(ints, floats, 2), _ints(ints, 1), _floats(ints, floats, 3), _floats(ints, floats, 4),
-        _floats(ints, floats, 5), _floats(ints, floats, 6), _ints(ints, 2), _ints(ints, 3), _ints(ints, 4),
-        _ints(ints, 5), _ints(ints, 6), _ints(ints, 7), _ints(ints, 8), _ints(ints, 9).reshape((n, 4)),
-        _ints(ints, 10), _ints(ints, 11), _ints(ints, 12), _floats(ints, floats, 7), _floats(ints, floats, 8),
-        _ints(ints, 13),
+        Cones(_ints(ints, 0).reshape((n, 4)), _floats(ints, floats, 0).reshape((n, 4)), _floats(ints, floats, 1),
+              _floats(ints, floats, 2)),
+        Limits(_ints(ints, 1), _floats(ints, floats, 3), _floats(ints, floats, 4), _floats(ints, floats, 5)),
+        Clusters(_ints(ints, 2), _ints(ints, 3), _ints(ints, 4), _ints(ints, 5), _ints(ints, 6), _ints(ints, 7),
+                 _ints(ints, 8), _ints(ints, 9).reshape((n, 4))),
+        Pattern(_ints(ints, 10), _ints(ints, 11), _ints(ints, 12), _floats(ints, floats, 7), _floats(ints, floats, 8),
+                _ints(ints, 13)),
+        _floats(ints, floats, 6),
     )
 
 
-@inline_kernel
+@kernel
 def float_count(ints):
     """The length of the ``floats`` that go with ``ints``."""
     return ints[FLOAT_OFFSETS + len(FLOAT_FIELDS)]
@@ -145,7 +151,7 @@ def warm_config(opts: NDArray[np.float64], predictor: bool, floats: NDArray[np.f
     return np.concatenate([opts, [float(predictor)], floats, G0.ravel(), G0_pinv.ravel()])
 
 
-@inline_kernel
+@kernel
 def split_warm_config(cfg, ints, nm):
     """``(opts, predictor, floats, G0, G0^+)`` of a :func:`warm_config` array (views)."""
     nf = float_count(ints)

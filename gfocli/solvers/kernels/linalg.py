@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 
-from .jit import inline_kernel, kernel
+from .jit import kernel
 
 
-@inline_kernel
+@kernel
 def cholesky(hbuf, off, m):
     """In-place lower Cholesky factor of the m x m block at ``hbuf[off:]``; False if not PD."""
     for j in range(m):
@@ -30,7 +30,7 @@ def cholesky(hbuf, off, m):
     return True
 
 
-@inline_kernel
+@kernel
 def cho_solve(hbuf, off, m, x):
     """Solve ``L L^T y = x`` in place for the factor at ``hbuf[off:]``."""
     for i in range(m):
@@ -45,22 +45,22 @@ def cho_solve(hbuf, off, m, x):
         x[i] = s / hbuf[off + i * m + i]
 
 
-@inline_kernel
-def largest_cluster(lay):
+@kernel
+def largest_cluster(cl):
     """Rows of the largest cluster (the length of a gather buffer)."""
-    cl_ptr = lay.cl_ptr
+    cl_ptr = cl.cl_ptr
     m = 0
     for C in range(cl_ptr.size - 1):
         m = max(m, cl_ptr[C + 1] - cl_ptr[C])
     return m
 
 
-@inline_kernel
-def block_solve(v, lay, hbuf, out):
+@kernel
+def block_solve(v, cl, hbuf, out):
     """``out = H^-1 v`` for the factored cluster blocks of H (block diagonal: each cluster's rows of v
     gathered, solved with its factor, scattered back); ``out`` may be ``v``."""
-    cl_ptr, cl_rows, hb_ptr = lay.cl_ptr, lay.cl_rows, lay.hb_ptr
-    col = np.empty(max(64, largest_cluster(lay)))
+    cl_ptr, cl_rows, hb_ptr = cl.cl_ptr, cl.cl_rows, cl.hb_ptr
+    col = np.empty(max(64, largest_cluster(cl)))
     for C in range(cl_ptr.size - 1):
         lo, hi = cl_ptr[C], cl_ptr[C + 1]
         m = hi - lo
@@ -71,10 +71,10 @@ def block_solve(v, lay, hbuf, out):
             out[cl_rows[lo + a]] = col[a]
 
 
-@inline_kernel
-def factor_all(lay, hbuf):
+@kernel
+def factor_all(cl, hbuf):
     """Factor every cluster block of ``hbuf`` in place; False when one is not positive definite."""
-    cl_ptr, hb_ptr = lay.cl_ptr, lay.hb_ptr
+    cl_ptr, hb_ptr = cl.cl_ptr, cl.hb_ptr
     for C in range(cl_ptr.size - 1):
         if not cholesky(hbuf, hb_ptr[C], cl_ptr[C + 1] - cl_ptr[C]):
             return False
@@ -135,15 +135,15 @@ def psd_solve6(S, y):
 
 
 @kernel
-def schur_step(G, rhs, r_p, lay, hbuf, X, dc, S_out):
+def schur_step(G, rhs, r_p, cl, hbuf, X, dc, S_out):
     """Solve ``H dc + G^T delta = -rhs``, ``G dc = r_p`` with the factored cluster blocks of H.
 
     ``X`` (nm, 7) is workspace: per cluster ``H_C^-1 [G_C^T | rhs_C]``; ``S_out`` (6, 6) receives the
     Schur complement ``S = G H^-1 G^T``. Both serve :func:`schur_resolve` for another right-hand side.
     Returns delta (6,).
     """
-    cl_ptr, cl_rows, hb_ptr = lay.cl_ptr, lay.cl_rows, lay.hb_ptr
-    buf = np.zeros(42 + max(64, largest_cluster(lay)))
+    cl_ptr, cl_rows, hb_ptr = cl.cl_ptr, cl.cl_rows, cl.hb_ptr
+    buf = np.zeros(42 + max(64, largest_cluster(cl)))
     S = buf[:36].reshape((6, 6))
     y = buf[36:42]
     col = buf[42:]
@@ -167,16 +167,16 @@ def schur_step(G, rhs, r_p, lay, hbuf, X, dc, S_out):
     for r in range(6):
         for q in range(6):
             S_out[r, q] = 0.5 * (S[r, q] + S[q, r])
-    return _schur_finish(y, r_p, S_out, lay, X, dc)
+    return _schur_finish(y, r_p, S_out, cl, X, dc)
 
 
 @kernel
-def schur_resolve(G, rhs, r_p, lay, hbuf, X, S, dc):
+def schur_resolve(G, rhs, r_p, cl, hbuf, X, S, dc):
     """:func:`schur_step` for a new right-hand side with the same factorisation: ``X[:, :6] = H^-1 G^T``
     and ``S`` are those of the last :func:`schur_step`; only ``H^-1 rhs`` is solved."""
-    cl_ptr, cl_rows = lay.cl_ptr, lay.cl_rows
+    cl_ptr, cl_rows = cl.cl_ptr, cl.cl_rows
     y = np.zeros(6)
-    block_solve(rhs, lay, hbuf, dc)  # dc as workspace: H^-1 rhs
+    block_solve(rhs, cl, hbuf, dc)  # dc as workspace: H^-1 rhs
     for C in range(cl_ptr.size - 1):
         lo = cl_ptr[C]
         for a in range(cl_ptr[C + 1] - lo):
@@ -184,13 +184,13 @@ def schur_resolve(G, rhs, r_p, lay, hbuf, X, S, dc):
             X[lo + a, 6] = dc[row]
             for r in range(6):
                 y[r] += G[r, row] * dc[row]
-    return _schur_finish(y, r_p, S, lay, X, dc)
+    return _schur_finish(y, r_p, S, cl, X, dc)
 
 
 @kernel
-def _schur_finish(y, r_p, S, lay, X, dc):
+def _schur_finish(y, r_p, S, cl, X, dc):
     """``delta = S^+ (-y - r_p)``, ``dc = -(X_rhs + X_G delta)``."""
-    cl_ptr, cl_rows = lay.cl_ptr, lay.cl_rows
+    cl_ptr, cl_rows = cl.cl_ptr, cl.cl_rows
     b = np.empty(6)
     for r in range(6):
         b[r] = -y[r] - r_p[r]
@@ -245,7 +245,7 @@ def small_solve(A, b):
 
 
 # ---------------------------------------------------------------------------------------- the balance
-@inline_kernel
+@kernel
 def add_pinv(x, G, G_pinv, b):
     """``x += G^+ (b - G x)``."""
     nm = x.size
@@ -262,13 +262,13 @@ def add_pinv(x, G, G_pinv, b):
         x[j] += acc
 
 
-@inline_kernel
+@kernel
 def project_balance(d, G, G_pinv):
     """``d -= G^+ G d``: a direction exactly on ``G d = 0`` (to rounding)."""
     add_pinv(d, G, G_pinv, np.zeros(6))
 
 
-@inline_kernel
+@kernel
 def rebalance(c, G, G_pinv, h_e):
     """``c += G^+ (h_e - G c)``: the nearest point on the balance ``G c = h_e`` (eq. 1)."""
     add_pinv(c, G, G_pinv, h_e)

@@ -7,13 +7,13 @@ import math
 
 import numpy as np
 
-from .jit import inline_kernel, kernel
+from .jit import kernel
 
 #: the fraction of the distance to the boundary a step may take
 BOUNDARY_FRACTION = 0.99
 
 
-@inline_kernel
+@kernel
 def step_to_boundary(z, dz, u1, u2, u3, du1, du2, du3):
     """Largest a with ``z(a) > |u(a)|`` on ``[0, a)`` for one block (closed form; inf if never left)."""
     d = z * z - (u1 * u1 + u2 * u2 + u3 * u3)
@@ -41,7 +41,7 @@ def step_to_boundary(z, dz, u1, u2, u3, du1, du2, du3):
     return best
 
 
-@inline_kernel
+@kernel
 def alpha_max(p, dp, t, dt, shift, dshift):
     """Largest a keeping ``P(c + a dc) - (shift + a dshift) I > 0``."""
     a = np.inf
@@ -55,10 +55,10 @@ def alpha_max(p, dp, t, dt, shift, dshift):
     return a
 
 
-@inline_kernel
-def line_value(a, p, dp, t, dt, lay):
+@kernel
+def line_value(a, p, dp, t, dt, cones, lim):
     """Phi at ``c + a dc``; inf outside P > 0."""
-    w_pf, w_b, w_pt, wr = lay.w_pf, lay.w_b, lay.w_pt, lay.wr
+    w_pf, w_b, w_pt, wr = cones.w_pf, cones.w_b, lim.w_pt, lim.wr
     phi = 0.0
     for i in range(p.shape[0]):
         z = p[i, 0] + a * dp[i, 0]
@@ -77,11 +77,11 @@ def line_value(a, p, dp, t, dt, lay):
     return phi
 
 
-@inline_kernel
-def line_slope(a, p, dp, t, dt, lay, want_curv):
+@kernel
+def line_slope(a, p, dp, t, dt, cones, lim, want_curv):
     """``phi'(a)`` and (if ``want_curv``) ``phi''(a)`` along the line, in closed form per block (at an
     interior point: ``a`` below the distance to the boundary)."""
-    w_pf, w_b, w_pt, wr = lay.w_pf, lay.w_b, lay.w_pt, lay.wr
+    w_pf, w_b, w_pt, wr = cones.w_pf, cones.w_b, lim.w_pt, lim.wr
     s1 = 0.0
     s2 = 0.0
     for i in range(p.shape[0]):
@@ -106,18 +106,18 @@ def line_slope(a, p, dp, t, dt, lay, want_curv):
 
 
 @kernel
-def minimise_on_interval(a_hi, p, dp, t, dt, lay, rtol):
+def minimise_on_interval(a_hi, p, dp, t, dt, cones, lim, rtol):
     """Minimiser of the convex line function on ``[0, a_hi]``: safeguarded Newton on its slope."""
-    s0, _ = line_slope(0.0, p, dp, t, dt, lay, False)
+    s0, _ = line_slope(0.0, p, dp, t, dt, cones, lim, False)
     if not s0 < 0.0:
         return 0.0
-    s_hi, _ = line_slope(a_hi, p, dp, t, dt, lay, False)
+    s_hi, _ = line_slope(a_hi, p, dp, t, dt, cones, lim, False)
     if s_hi <= 0.0:
         return a_hi
     lo, hi = 0.0, a_hi
     a = a_hi * (-s0) / (s_hi - s0)
     for _ in range(50):
-        s, curv = line_slope(a, p, dp, t, dt, lay, True)
+        s, curv = line_slope(a, p, dp, t, dt, cones, lim, True)
         if abs(s) <= rtol * -s0:
             return a
         if s > 0.0:
@@ -132,14 +132,14 @@ def minimise_on_interval(a_hi, p, dp, t, dt, lay, rtol):
 
 
 @kernel
-def exact_step(cap, p, dp, t, dt, lay):
+def exact_step(cap, p, dp, t, dt, cones, lim):
     """Bounded exact line search: argmin on ``[0, min(cap, 0.99 a_max)]`` (bracket grown if unbounded)."""
     hi = min(cap, BOUNDARY_FRACTION * alpha_max(p, dp, t, dt, 0.0, 0.0))
     if not math.isfinite(hi):
         hi = 1.0
         for _ in range(200):
-            s, _ = line_slope(hi, p, dp, t, dt, lay, False)
+            s, _ = line_slope(hi, p, dp, t, dt, cones, lim, False)
             if s > 0.0:
                 break
             hi *= 2.0
-    return minimise_on_interval(hi, p, dp, t, dt, lay, 1e-3)
+    return minimise_on_interval(hi, p, dp, t, dt, cones, lim, 1e-3)

@@ -30,10 +30,11 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_it
 
     Returns (status, iterations, Phi, lambda / sqrt(|Phi|)).
     """
-    n = lay.pidx.shape[0]
+    cones, lim, cl = lay.cones, lay.limits, lay.clusters
+    n = cones.pidx.shape[0]
     nm = c.size
-    n_act = lay.act_joint.size
-    nk, nh = max(lay.kb_ptr[-1], 1), max(lay.hb_ptr[-1], 1)
+    n_act = lim.act_joint.size
+    nk, nh = max(cl.kb_ptr[-1], 1), max(cl.hb_ptr[-1], 1)
     # every work array a view of one allocation (a call allocates once: the step is short, and a cold
     # allocator is not)
     buf = np.empty(8 * n + 4 * n_act + nk + nh + 9 * nm + 42)
@@ -67,16 +68,16 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_it
     # any part of h_e outside the range of a rank-deficient G)
     r_p = buf[o:o + 6]
     r_p[:] = 0.0
-    fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0)
-    coords(c, lay, p)
-    residuals(c, r0, kblk, lay, t)
-    phi = value(p, t, lay)
+    fill_blocks(J, tau_e, tau_L, tau_H, lim, cl, kblk, r0)
+    coords(c, cones, p)
+    residuals(c, r0, kblk, cl, t)
+    phi = value(p, t, cones, lim)
     if not math.isfinite(phi):
         return NUMERICAL, 0, phi, np.inf
     kkt = np.inf
     blind = 0
     for it in range(max_iter + 1):
-        gradient(p, t, lay, kblk, coef, g)
+        gradient(p, t, cones, lim, kblk, cl, coef, g)
         for j in range(nm):
             acc = 0.0
             for r in range(6):
@@ -87,7 +88,7 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_it
             # first the decrement in the metric of the last factorisation, a KKT residual that reuses it:
             # it equals the Newton decrement up to the relative change of H over the step just taken,
             # and a step that has converged then costs no factorisation
-            delta = schur_resolve(G, g, r_p, lay, hbuf, X, S_last, dc)
+            delta = schur_resolve(G, g, r_p, cl, hbuf, X, S_last, dc)
             lam2 = 0.0
             for j in range(nm):
                 lam2 -= g[j] * dc[j]
@@ -96,10 +97,10 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_it
                 for r in range(6):
                     nu[r] -= delta[r]
         if not kkt <= tol:
-            assemble(0, p, t, 0.0, lay, kblk, hbuf)
-            if not factor_all(lay, hbuf):
+            assemble(0, p, t, 0.0, cones, lim, kblk, cl, hbuf)
+            if not factor_all(cl, hbuf):
                 return NUMERICAL, it, phi, np.inf
-            delta = schur_step(G, g, r_p, lay, hbuf, X, dc, S_last)
+            delta = schur_step(G, g, r_p, cl, hbuf, X, dc, S_last)
             lam2 = 0.0
             for j in range(nm):
                 lam2 -= g[j] * dc[j]
@@ -109,14 +110,14 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_it
         if not math.isfinite(kkt):
             return NUMERICAL, it, phi, kkt
         # the line search needs the slope of Phi itself: g + G^T nu_old = g_shifted + G^T (nu + delta)
-        coords(dc, lay, dp)
+        coords(dc, cones, dp)
         dt[:] = 0.0
-        residuals(dc, dt, kblk, lay, dt)
-        s0, _ = line_slope(0.0, p, dp, t, dt, lay, False)
+        residuals(dc, dt, kblk, cl, dt)
+        s0, _ = line_slope(0.0, p, dp, t, dt, cones, lim, False)
         if kkt <= tol:
             # the step is nearly free here and gains the last digits: take it when it is a full one
             if BOUNDARY_FRACTION * alpha_max(p, dp, t, dt, 0.0, 0.0) > 1.0:
-                f1 = line_value(1.0, p, dp, t, dt, lay)
+                f1 = line_value(1.0, p, dp, t, dt, cones, lim)
                 if f1 <= phi:
                     for j in range(nm):
                         c[j] += dc[j]
@@ -134,7 +135,7 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_it
             blind += 1
         elif s0 < 0.0:
             for _ in range(30):
-                f_a = line_value(a, p, dp, t, dt, lay)
+                f_a = line_value(a, p, dp, t, dt, cones, lim)
                 if f_a <= phi + ARMIJO * a * s0:
                     accepted = f_a < phi  # equal: the decrease is below the rounding of Phi
                     break
@@ -142,16 +143,16 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_it
             if not accepted:
                 # Armijo on values fails where the decrease is at the rounding of Phi: the slope-based
                 # exact search still finds the minimiser
-                a = exact_step(1.0, p, dp, t, dt, lay)
-                accepted = a > 0.0 and line_value(a, p, dp, t, dt, lay) < phi
+                a = exact_step(1.0, p, dp, t, dt, cones, lim)
+                accepted = a > 0.0 and line_value(a, p, dp, t, dt, cones, lim) < phi
         if not accepted:
             status = CONVERGED if kkt <= rounding_tol else NO_DESCENT
             return status, it, phi, kkt
         for j in range(nm):
             c[j] += a * dc[j]
-        coords(c, lay, p)
-        residuals(c, r0, kblk, lay, t)
-        phi = value(p, t, lay)
+        coords(c, cones, p)
+        residuals(c, r0, kblk, cl, t)
+        phi = value(p, t, cones, lim)
         if not math.isfinite(phi):
             return NUMERICAL, it + 1, phi, np.inf
     return MAX_ITER, max_iter, phi, kkt

@@ -35,17 +35,18 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
     ``c`` (in) is any point on the balance (``G^+ h_e``); (out) the last centre; steps keep ``G dc = 0``.
     Returns (verdict, s, iterations).
     """
-    pidx, pscale, ct_cluster, ct_local = lay.pidx, lay.pscale, lay.ct_cluster, lay.ct_local
-    cl_ptr, cl_rows, hb_ptr = lay.cl_ptr, lay.cl_rows, lay.hb_ptr
+    cones, lim, cl = lay.cones, lay.limits, lay.clusters
+    pidx, pscale, ct_cluster, ct_local = cones.pidx, cones.pscale, cl.ct_cluster, cl.ct_local
+    cl_ptr, cl_rows, hb_ptr = cl.cl_ptr, cl.cl_rows, cl.hb_ptr
     n = pidx.shape[0]
     nm = c.size
-    n_act = lay.act_joint.size
+    n_act = lim.act_joint.size
     p = np.empty((n, 4))
     dp = np.empty((n, 4))
     t = np.empty(n_act)
     dt = np.empty(n_act)
     r0 = np.empty(n_act)
-    kblk = np.empty(max(lay.kb_ptr[-1], 1))
+    kblk = np.empty(max(cl.kb_ptr[-1], 1))
     hbuf = np.empty(max(hb_ptr[-1], 1))
     g = np.zeros(nm)
     h = np.zeros(nm)  # d^2 f / dc ds
@@ -54,9 +55,9 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
     Xg = np.empty((nm, 8))
     dc = np.empty(nm)
     col = np.empty(max(64, nm))
-    fill_blocks(J, tau_e, tau_L, tau_H, lay, kblk, r0)
-    coords(c, lay, p)
-    residuals(c, r0, kblk, lay, t)
+    fill_blocks(J, tau_e, tau_L, tau_H, lim, cl, kblk, r0)
+    coords(c, cones, p)
+    residuals(c, r0, kblk, cl, t)
     lam = lambda_min(p, t)
     scale = max(1e-6, s_cap)
     s = min(lam, s_cap) - max(abs(lam), scale)
@@ -111,15 +112,15 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
                 coef2[k] = -1.0 / (r * r)
                 gs += 1.0 / r
                 hss += 1.0 / (r * r)
-            k_times(coef, kblk, lay, g)
-            k_times(coef2, kblk, lay, h)
-            assemble(1, p, t, s, lay, kblk, hbuf)
+            k_times(coef, kblk, cl, g)
+            k_times(coef2, kblk, cl, h)
+            assemble(1, p, t, s, cones, lim, kblk, cl, hbuf)
             for i in range(n):
                 C = ct_cluster[i]
                 m = cl_ptr[C + 1] - cl_ptr[C]
                 lz = ct_local[i, 0]
                 hbuf[hb_ptr[C] + lz * m + lz] += (pscale[i, 0] / (z_cap - p[i, 0])) ** 2
-            if not factor_all(lay, hbuf):
+            if not factor_all(cl, hbuf):
                 return UNDECIDED, s, total
             # Schur complement in (nu, ds): X = H^-1 [G^T | h | g] per cluster
             S = np.zeros((7, 7))
@@ -176,9 +177,9 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
                 decrement = math.sqrt(max(lam2, 0.0))
                 break
             # backtracking on f_t inside the shifted cones
-            coords(dc, lay, dp)
+            coords(dc, cones, dp)
             dt[:] = 0.0
-            residuals(dc, dt, kblk, lay, dt)
+            residuals(dc, dt, kblk, cl, dt)
             a = alpha_max(p, dp, t, dt, s, ds)
             if ds > 0.0:
                 a = min(a, (s_cap - s) / ds)
@@ -223,8 +224,8 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
             for j in range(nm):
                 c[j] += a * dc[j]
             s += a * ds
-            coords(c, lay, p)
-            residuals(c, r0, kblk, lay, t)
+            coords(c, cones, p)
+            residuals(c, r0, kblk, cl, t)
             lam = lambda_min(p, t)
             if lam >= 0.5 * s_cap:
                 return FEASIBLE, min(lam, s_cap), total
