@@ -59,7 +59,7 @@ class Builder(Protocol):
 # -- inputs ----------------------------------------------------------------------------------------------
 def load_scenario(path: str | Path, overrides: Sequence[Any] = ()) -> Scenario:
     """Read and validate a scenario file (raises :class:`~gfocli.exceptions.ScenarioError`), with
-    ``--set KEY=VALUE`` overrides applied before validation (:mod:`gfocli.overrides`)."""
+    ``--set KEY=VALUE`` overrides applied before validation (:mod:`gfocli.scenario.overrides`)."""
     from . import scenario as _scenario
 
     if overrides:

@@ -13,8 +13,7 @@ from click.testing import CliRunner
 
 from gfocli.cli import cli
 from gfocli.exceptions import ScenarioError
-from gfocli.overrides import Override, apply, parse_key, parse_override
-from gfocli.scenario import Scenario
+from gfocli.scenario import Override, Scenario, apply, parse_key, parse_override
 
 REPO = Path(__file__).resolve().parents[1]
 N6 = REPO / "scenarios" / "bottle-pouring-n6.yaml"

@@ -23,7 +23,7 @@ from typing import Any
 import yaml
 
 from ..exceptions import GfoError
-from ..overrides import Override, format_value
+from ..scenario import Override, format_value
 from .spec import SweepSpec, Variant
 from .table import SUMMARY_CSV, SUMMARY_PARQUET, columns, metrics, read_csv, write_csv, write_parquet
 

@@ -25,7 +25,8 @@ from typing import Any
 import yaml
 
 from ..exceptions import ScenarioError
-from ..overrides import Override, _plain, format_value, parse_key
+from ..scenario.overrides import Override, format_value, parse_key
+from ..scenario.yamltree import Cursor, parse, plain
 
 #: longest readable variant name [characters]; longer names fall back to an index
 MAX_NAME = 100
@@ -75,8 +76,6 @@ class SweepSpec:
 
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file (a ScenarioError with file, key and line when it is wrong)."""
-    from ..scenario import _At, _LineLoader
-
     p = Path(path)
     file = str(p)
     try:
@@ -84,24 +83,23 @@ def load_sweep(path: str | Path) -> SweepSpec:
     except OSError as err:
         raise ScenarioError(file, "", f"cannot read the sweep file: {err.strerror or err}") from err
     try:
-        data = yaml.load(text, Loader=_LineLoader)  # noqa: S506 -- a SafeLoader subclass
-    except yaml.MarkedYAMLError as err:
-        mark = err.problem_mark or err.context_mark
-        line = text.splitlines()[mark.line] if mark and mark.line < len(text.splitlines()) else ""
-        hint = ("; in a flow mapping {...} quote a key path with [ or * in it ('contacts[*].mu': ...)"
-                if "[*" in line or "[\"" in line else "")
-        raise ScenarioError(file, "", f"invalid YAML: {err.problem or 'invalid YAML'}{hint}",
-                            mark.line + 1 if mark else None) from None
-    except yaml.YAMLError as err:
-        raise ScenarioError(file, "", f"invalid YAML: {' '.join(str(err).split())}") from None
-    root = _At(file, "", data, 1, {})
+        data = parse(text, file)
+    except ScenarioError as err:
+        # a key path with [ or * in it is a flow sequence in a flow mapping: say so
+        lines = text.splitlines()
+        line = lines[err.line - 1] if err.line is not None and err.line <= len(lines) else ""
+        if "[*" not in line and "[\"" not in line:
+            raise
+        hint = "; in a flow mapping {...} quote a key path with [ or * in it ('contacts[*].mu': ...)"
+        raise ScenarioError(err.file, err.key, err.message + hint, err.line) from None
+    root = Cursor(file, "", data, 1, {})
     if data is None:
         raise root.error("the sweep file is empty")
     root.mapping(SWEEP_KEYS, required=("scenario",))
     base = p.parent if p.parent != Path("") else Path(".")
     scenario = root.get("scenario").path(base)
 
-    def overrides_of(at: Any, section: str) -> list[Override]:
+    def overrides_of(at: Cursor, section: str) -> list[Override]:
         if at.value is None:
             return []
         if not isinstance(at.value, dict):
@@ -109,7 +107,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
         out = []
         for key, item in at.items():
             _check_key(item, str(key))
-            out.append(Override(str(key), _plain(item.value), f"{p.name}: {section}: {key}={format_value(item.value)}"))
+            out.append(Override(str(key), plain(item.value), f"{p.name}: {section}: {key}={format_value(item.value)}"))
         return out
 
     common = overrides_of(root.get("set"), "set")
@@ -128,7 +126,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
                 raise item.error("expected a non-empty list of values")
             if str(key) in keys:
                 raise item.error("the key is swept twice (in grid and zip)")
-            lists[str(key)] = [_plain(v) for v in item.value]
+            lists[str(key)] = [plain(v) for v in item.value]
             keys.append(str(key))
         if not lists:
             continue
@@ -156,7 +154,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
             values = {}
             for key, sub in item.items():
                 _check_key(sub, str(key))
-                values[str(key)] = _plain(sub.value)
+                values[str(key)] = plain(sub.value)
                 if str(key) not in keys:
                     keys.append(str(key))
             combos.append(values)
@@ -177,7 +175,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     return SweepSpec(p, scenario, tuple(common), tuple(keys), tuple(variants))
 
 
-def _check_key(at: Any, key: str) -> None:
+def _check_key(at: Cursor, key: str) -> None:
     try:
         parse_key(key)
     except ScenarioError as err:

@@ -13,27 +13,26 @@ Missing mappings and keys are created (the validator then rejects unknown ones);
 A key of a rule mapping (``torque_limits.joints``, ``trajectory.q``: regex -> value, later rules win) is
 set as the *last* rule, so that it wins over the file's rules for the joints it matches.
 
-The overridden tree is validated like a file (:func:`load_with_overrides`): an error names the override
-and the line of the key in the file where there is one. The scenario's ``text`` (stored in results files
-as ``scenario_yaml``) is the effective scenario: the overridden tree as YAML, with a header naming the
-base file and the overrides.
+The overridden tree is validated like a file (:meth:`gfocli.scenario.Scenario.from_text`): an error
+names the override (:func:`blame`) and the line of the key in the file where there is one. The scenario's
+``text`` (stored in results files as ``scenario_yaml``) is the effective scenario (:func:`effective_text`):
+the overridden tree as YAML, with a header naming the base file and the overrides.
 """
 
 from __future__ import annotations
 
 import copy
 import re
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import yaml
 
-from .exceptions import ScenarioError
-
-if TYPE_CHECKING:
-    from .scenario import Scenario
+from ..exceptions import ScenarioError
+from ..text import child_key, did_you_mean
+from .yamltree import Dumper, Loader, nearest_line, plain
 
 #: mappings whose keys are ordered rules (regex -> value, later ones win)
 RULE_MAPPINGS = ("torque_limits.joints", "trajectory.q")
@@ -62,16 +61,14 @@ class Override:
 
 def format_value(value: Any) -> str:
     """A value as one line of YAML flow text (``0.6``, ``[-0.2, 0.3]``, ``newton``)."""
-    text = yaml.safe_dump(_plain(value), default_flow_style=True, width=10**6).strip()
+    text = yaml.safe_dump(plain(value), default_flow_style=True, width=10**6).strip()
     return text[:-4].strip() if text.endswith("\n...") or text.endswith(" ...") else text.removesuffix("...")
 
 
 def parse_value(text: str, where: str = "--set") -> Any:
     """A YAML value written on the command line (``1e-6`` is a number, as in scenario files)."""
-    from .scenario import _LineLoader
-
     try:
-        return _plain(yaml.load(text, Loader=_LineLoader))  # noqa: S506 -- a SafeLoader subclass
+        return plain(yaml.load(text, Loader=Loader))  # noqa: S506 -- a SafeLoader subclass
     except yaml.YAMLError as err:
         problem = getattr(err, "problem", None) or "invalid YAML"
         raise ScenarioError(where, "", f"invalid YAML value {text!r}: {problem}") from None
@@ -153,23 +150,6 @@ def _bracket(key: str, i: int, where: str) -> tuple[int, tuple[str, Any]]:
 
 
 # -- applying ----------------------------------------------------------------------------------------------
-def _plain(node: Any) -> Any:
-    """The tree as plain dicts and lists (what yaml.safe_dump can write); the sweep files use it too."""
-    if isinstance(node, dict):
-        return {k: _plain(v) for k, v in node.items()}
-    if isinstance(node, list):
-        return [_plain(v) for v in node]
-    return node
-
-
-def _child_key(parent: str, token: str | int) -> str:
-    if isinstance(token, int):
-        return f"{parent}[{token}]"
-    if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", token):
-        return f"{parent}.{token}" if parent else token
-    return f"{parent}[{token!r}]"
-
-
 def apply(tree: Any, override: Override) -> list[str]:
     """Set ``override`` in ``tree`` (a YAML mapping, changed in place); returns the concrete key paths set
     (``contacts[0].mu``, ...). Raises ScenarioError naming the override where the path cannot be followed."""
@@ -204,9 +184,9 @@ def _set(node: Any, path: str, tokens: list[tuple[str, Any]], ov: Override, done
         for i in targets:
             if last:
                 node[i] = copy.deepcopy(ov.value)
-                done.append(_child_key(path, i))
+                done.append(child_key(path, i))
             else:
-                _set(node[i], _child_key(path, i), tokens[1:], ov, done)
+                _set(node[i], child_key(path, i), tokens[1:], ov, done)
         return
     if not isinstance(node, dict):
         raise ScenarioError(ov.label, path, f"is a {type(node).__name__} value, not a mapping or list: "
@@ -220,7 +200,7 @@ def _set(node: Any, path: str, tokens: list[tuple[str, Any]], ov: Override, done
     else:
         keys = [arg]
     for k in keys:
-        child = _child_key(path, str(k))
+        child = child_key(path, str(k))
         if last:
             if path in RULE_MAPPINGS and kind != "all":
                 node.pop(k, None)  # re-inserted last: the override wins over earlier rules
@@ -229,90 +209,43 @@ def _set(node: Any, path: str, tokens: list[tuple[str, Any]], ov: Override, done
         else:
             if k not in node or node[k] is None:
                 if tokens[1][0] != "name":
-                    import difflib
-
-                    close = difflib.get_close_matches(str(k), [str(x) for x in node], n=1, cutoff=0.5)
-                    hint = f"; did you mean {close[0]!r}?" if close else ""
-                    raise ScenarioError(ov.label, child, f"no key {k!r} to select items of{hint}")
+                    raise ScenarioError(ov.label, child, f"no key {k!r} to select items of{did_you_mean(k, node)}")
                 node[k] = {}
             _set(node[k], child, tokens[1:], ov, done)
 
 
-# -- loading -----------------------------------------------------------------------------------------------
-def _locations(node: Any, path: str, out: dict[str, int]) -> dict[str, int]:
-    """Line of every key path of a tree loaded by the scenario's line-keeping YAML loader."""
-    if isinstance(node, dict):
-        lines = getattr(node, "lines", {})
-        for k, v in node.items():
-            key = _child_key(path, str(k))
-            if k in lines:
-                out[key] = lines[k]
-            _locations(v, key, out)
-    elif isinstance(node, list):
-        lines = getattr(node, "lines", [])
-        for i, v in enumerate(node):
-            key = _child_key(path, i)
-            if i < len(lines):
-                out[key] = lines[i]
-            _locations(v, key, out)
-    return out
-
-
-def _line(locations: dict[str, int], key: str) -> int | None:
-    while key:
-        if key in locations:
-            return locations[key]
-        cut = max(key.rfind("."), key.rfind("["))
-        key = key[:cut] if cut > 0 else ""
-    return None
+def apply_all(tree: dict[Any, Any], overrides: Sequence[Override], file: str,
+              file_lines: Mapping[str, int]) -> dict[str, Override]:
+    """Apply the overrides in order to a plain tree (changed in place); returns the override that last set each
+    concrete key path. An override that cannot be followed is a ScenarioError at ``file``, at the line of its
+    key path in the file (``file_lines``: :func:`~gfocli.scenario.yamltree.key_lines`), naming it."""
+    set_by: dict[str, Override] = {}
+    for ov in overrides:
+        try:
+            for key in apply(tree, ov):
+                set_by[key] = ov
+        except ScenarioError as err:
+            line = nearest_line(file_lines, err.key) if err.key else None
+            raise ScenarioError(file, err.key, f"{err.message} ({ov.label})", line) from None
+    return set_by
 
 
 def effective_text(base: str | Path, tree: Any, overrides: Sequence[Override]) -> str:
     """The effective scenario as YAML: a header naming the base file and the overrides, then the tree."""
     head = [f"# effective scenario: {base} with"]
     head += [f"#   {ov.label}" for ov in overrides]
-    body = yaml.safe_dump(_plain(tree), sort_keys=False, default_flow_style=None, width=110)
+    body = yaml.dump(plain(tree), Dumper=Dumper, sort_keys=False, default_flow_style=None, width=110)
     return "\n".join(head) + "\n" + body
 
 
-def load_with_overrides(text: str, path: Path, overrides: Iterable[Override | str]) -> Scenario:
-    """Validate scenario text with overrides applied to its YAML tree (see the module docstring)."""
-    from . import scenario as _scenario
-
-    ovs = [parse_override(o) if isinstance(o, str) else o for o in overrides]
-    file = str(path)
-    try:
-        tree = yaml.load(text, Loader=_scenario._LineLoader)  # noqa: S506 -- a SafeLoader subclass
-    except yaml.YAMLError:
-        return _scenario._parse(text, path)  # raises the file's own YAML error
-    if not isinstance(tree, dict):
-        return _scenario._parse(text, path)
-    locations = _locations(tree, "", {})
-    base_tree = copy.deepcopy(_plain(tree))
-    set_by: dict[str, Override] = {}
-    for ov in ovs:
-        try:
-            for key in apply(base_tree, ov):
-                set_by[key] = ov
-        except ScenarioError as err:
-            line = _line(locations, err.key) if err.key else None
-            raise ScenarioError(file, err.key, f"{err.message} ({ov.label})", line) from None
-    new_text = effective_text(path, base_tree, ovs)
-    try:
-        sc = _scenario._parse(new_text, path)
-    except ScenarioError as err:
-        if err.file != file:  # an error inside another file (a trajectory CSV): as it is
-            raise
-        culprit = _culprit(set_by, err.key)
-        line = _line(locations, err.key)
-        message = err.message if culprit is None else f"{err.message} ({culprit.label})"
-        raise ScenarioError(file, err.key, message, line) from None
-    locs = dict(sc.locations)
-    for key in locs:
-        line = _line(locations, key)
-        if line is not None:
-            locs[key] = line
-    return replace(sc, locations=locs)
+def blame(err: ScenarioError, file: str, set_by: dict[str, Override]) -> ScenarioError:
+    """A validation error of the overridden tree, naming the override that set its key or a parent or child
+    of it (``set_by``: from :func:`apply_all`) when one did; an error naming another file as it is."""
+    if err.file != file:
+        return err
+    culprit = _culprit(set_by, err.key)
+    message = err.message if culprit is None else f"{err.message} ({culprit.label})"
+    return ScenarioError(file, err.key, message, err.line)
 
 
 def _culprit(set_by: dict[str, Override], key: str) -> Override | None:
@@ -324,5 +257,5 @@ def _culprit(set_by: dict[str, Override], key: str) -> Override | None:
     return None
 
 
-__all__ = ["Override", "RULE_MAPPINGS", "apply", "effective_text", "format_value", "load_with_overrides",
-           "parse_key", "parse_override", "parse_value"]
+__all__ = ["RULE_MAPPINGS", "Override", "apply", "apply_all", "blame", "effective_text", "format_value", "parse_key",
+           "parse_override", "parse_value"]
