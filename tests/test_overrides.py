@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
+from test_scenario import BASE_YAML, _line_of, write_tiny_hand
 
 from gfocli.cli import cli
 from gfocli.exceptions import ScenarioError
@@ -100,6 +101,58 @@ def test_bad_override_is_a_one_line_error_naming_it(override, at, key, part):
     assert line is None or line > 1
     assert err.file == str(N6) and err.key == key and err.line == line
     assert part in str(err)
+
+
+def test_overridden_scenario_keeps_the_lines_of_the_file():
+    """Every key path keeps its line in the file, an overridden one too; a key an override created has the
+    line of its nearest parent in the file (none under the root: the file has no line for it)."""
+    base = Scenario.load(N6)
+    sc = load("contacts[*].mu=0.6", "object.mass={t: [0, 1], value: [0.3, 0.5]}", "solver.tol=1e-6", "steps=300")
+    assert set(sc.locations) - set(base.locations) == {"solver.tol"}
+    assert all(sc.locations[k] == base.locations[k] for k in sc.locations if k in base.locations)
+    assert sc.line("contacts[4].mu") == base.line("contacts[4].mu") == 37
+    assert sc.line("object.mass.t") == base.line("object.mass.t") == 20
+    assert sc.line("solver.tol") == base.line("solver") == 58
+    assert sc.line("steps") is None and sc.error("steps", "x").line is None
+
+
+@pytest.mark.parametrize(
+    "value, key, marker",
+    [
+        ("{frame: a_tip, mu: -1, normal: {point: [0, 0, 0]}}", "contacts[0].mu", "    mu: 0.6"),
+        ("{frame: a_tip, mu: 0.5, normal: {axis: w}}", "contacts[0].normal.axis", "    normal: {point"),
+        ("{frame: a_tip, mu: 0.5, normal: {point: [0, 0, 0]}, muu: 1}", "contacts[0].muu", "  - name: a"),
+    ],
+)
+def test_error_under_a_replaced_subtree_is_at_the_files_line_of_its_key(tmp_path, value, key, marker):
+    """A subtree replaced by an override has no lines of its own: an error in it is at the line of its key
+    path in the file (contacts[0].mu is on its own line there), else at the nearest parent's."""
+    path = write_tiny_hand(tmp_path)
+    with pytest.raises(ScenarioError) as info:
+        Scenario.load(path, [f"contacts[0]={value}"])
+    err = info.value
+    assert (err.file, err.key, err.line) == (str(path), key, _line_of(BASE_YAML, marker))
+    assert str(err).endswith(f"(--set contacts[0]={value})")
+
+
+def test_overrides_change_a_copy_without_aliases(tmp_path):
+    """A YAML alias is a copy: an override through the anchor's place does not change the alias's."""
+    text = BASE_YAML.replace("normal: {point: [0, 0, 0]}", "normal: &n {point: [0, 0, 0]}", 1)
+    text = text.replace("    normal: {point: [0, 0, 0]}", "    normal: *n", 1)
+    path = write_tiny_hand(tmp_path, text)
+    sc = Scenario.load(path, ["contacts[0].normal.point=[0, 0, 0.7]"])
+    np.testing.assert_array_equal(sc.contacts[0].normal.vector, [0, 0, 0.7])
+    np.testing.assert_array_equal(sc.contacts[1].normal.vector, [0, 0, 0])
+
+
+def test_strings_that_read_as_numbers_stay_strings():
+    """The value validated is the one the user wrote ('1e-6' quoted is a string, as in a file), and the
+    effective text quotes it so that it reads back the same."""
+    sc = load("name='1e-6'")
+    assert sc.name == "1e-6" and "name: '1e-6'" in sc.text.splitlines()
+    assert Scenario.from_text(sc.text, N6).name == "1e-6"
+    with pytest.raises(ScenarioError, match="name: expected a non-empty string, got a number"):
+        load("name=1e-6")
 
 
 def test_run_stores_the_effective_scenario_and_errors_exit_2(tmp_path):

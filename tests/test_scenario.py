@@ -531,11 +531,12 @@ def test_absurd_numbers_are_refused_at_load(tmp_path, old, new, key, marker, par
     expect_one_line_error(tmp_path, [(old, new)], key, marker, part)
 
 
-def test_deep_nesting_is_a_scenario_error(tmp_path):
+@pytest.mark.parametrize("overrides", [(), ("steps=1",)])
+def test_deep_nesting_is_a_scenario_error(tmp_path, overrides):
     path = tmp_path / "deep.yaml"
     path.write_text("name: x\nrobot: " + "[" * 5000 + "]" * 5000 + "\n")
     with pytest.raises(ScenarioError, match="nested too deeply"):
-        Scenario.load(path)
+        Scenario.load(path, overrides)
 
 
 def test_csv_values_out_of_range(tmp_path):
