@@ -24,7 +24,7 @@ import yaml
 
 from ..exceptions import GfoError
 from ..interrupts import interruptible
-from ..overrides import Override, format_value
+from ..scenario import Override, format_value
 from ..text import one_line
 from .spec import SweepSpec, Variant
 from .table import SUMMARY_CSV, SUMMARY_PARQUET, columns, metrics, read_csv, write_csv, write_parquet
