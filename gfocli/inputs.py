@@ -43,14 +43,9 @@ class Builder(Protocol):
 def load_scenario(path: str | Path, overrides: Sequence[Any] = ()) -> Scenario:
     """Read and validate a scenario file (raises :class:`~gfocli.exceptions.ScenarioError`), with
     ``--set KEY=VALUE`` overrides applied before validation (:mod:`gfocli.scenario.overrides`)."""
-    from . import scenario as _scenario
+    from .scenario import Scenario
 
-    if overrides:
-        return _scenario.Scenario.load(path, overrides)
-    loader = getattr(_scenario, "load_scenario", None)
-    if loader is not None:
-        return loader(path)
-    return _scenario.Scenario.load(path)
+    return Scenario.load(path, overrides)
 
 
 def make_builder(scenario: Scenario) -> Builder:

@@ -25,6 +25,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import RobotModelError
+from ..model.grasp import skew
 
 Array = NDArray[np.float64]
 
@@ -73,10 +74,6 @@ def _likely_master(dependent: str, master: str, movable: Sequence[str]) -> list[
     if ending:
         return [max(ending, key=lambda m: (len(os.path.commonprefix([m, dependent])), -len(m)))]
     return difflib.get_close_matches(master, list(movable), n=1, cutoff=0.5)
-
-
-def _skew(v: Array) -> Array:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def example_robot_data_dir() -> Path:
@@ -489,7 +486,7 @@ class KinematicState:
             return J[:3].copy()
         R = self._data().oMf[self.robot.frame_id(frame)].rotation
         r = R @ np.asarray(offset_local, dtype=float)
-        return J[:3] - _skew(r) @ J[3:]
+        return J[:3] - skew(r) @ J[3:]
 
     def angular_jacobian(self, frame: str) -> Array:
         """(3, n_ind): world-frame angular velocity [rad/s] per unit independent joint rate."""

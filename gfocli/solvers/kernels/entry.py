@@ -178,11 +178,11 @@ def torques(c, J, tau_e, tau_L, tau_H, pat, tau_out, tauR_out):
 
 
 @kernel
-def warm_step(cfg, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
+def warm_step(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
     """One step of a sequence from its own history, in one call with few arguments (a call's cost grows
     with their number; this is the whole of a warm step, so it counts).
 
-    - ``cfg``: the settings, the structure's floats and the cached pseudo-inverse
+    - ``config``: the settings, the structure's floats and the cached pseudo-inverse
       (:func:`.layout.warm_config`); ``ints``: the packed structure's ints;
     - ``state = [nu (6) | h | c_{j-1} (nm) | c_{j-2} (nm)]``, ``h`` (0, 1, 2) past optima: the
       candidates are the prediction ``2 c_{j-1} - c_{j-2}`` (with the predictor and h = 2), then
@@ -193,7 +193,7 @@ def warm_step(cfg, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
     Returns :func:`solve_packed`'s tuple (:data:`NO_CANDIDATE` also when the history is empty).
     """
     nm = G.shape[1]
-    opts, predictor, floats, G0, G_pinv = split_warm_config(cfg, ints, nm)
+    opts, predictor, floats, G0, G_pinv = split_warm_config(config, ints, nm)
     h = int(state[STATE_HISTORY])
     if h == 0 or state.size != STATE_HEAD + 2 * nm:
         return NO_CANDIDATE, NUMERICAL, 0, np.nan, np.inf, np.nan

@@ -152,12 +152,12 @@ def warm_config(opts: NDArray[np.float64], predictor: bool, floats: NDArray[np.f
 
 
 @kernel
-def split_warm_config(cfg, ints, nm):
+def split_warm_config(config, ints, nm):
     """``(opts, predictor, floats, G0, G0^+)`` of a :func:`warm_config` array (views)."""
     nf = float_count(ints)
     o = CFG_HEAD + nf
-    return (cfg[:N_OPTS], cfg[CFG_PREDICTOR] != 0.0, cfg[CFG_HEAD:o], cfg[o:o + 6 * nm].reshape((6, nm)),
-            cfg[o + 6 * nm:o + 12 * nm].reshape((nm, 6)))
+    return (config[:N_OPTS], config[CFG_PREDICTOR] != 0.0, config[CFG_HEAD:o], config[o:o + 6 * nm].reshape((6, nm)),
+            config[o + 6 * nm:o + 12 * nm].reshape((nm, 6)))
 
 
 # ----------------------------------------------------------------------------------- a sequence's state
