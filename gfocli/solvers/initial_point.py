@@ -268,8 +268,8 @@ def phase_one(
     c = np.array(c_start, dtype=float)
     ints, floats = st.packed
     verdict, s, iters = kernels.phase_one_packed(
-        c, problem.G, problem.h_e, problem.J, problem.tau_e, problem.tau_L, problem.tau_H, ints, floats,
-        float(s_cap), float(rtol), int(max_newton),
+        c, problem.G, problem.h_e, workspace.G_pinv(problem.G), problem.J, problem.tau_e, problem.tau_L,
+        problem.tau_H, ints, floats, float(s_cap), float(rtol), int(max_newton),
     )
     if verdict == kernels.FEASIBLE and s > 0:
         return InitialPoint(c, float(s), int(iters), "phase-one", Limiting())

@@ -55,9 +55,9 @@ def flow_packed(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, ints, floats, dikin, 
 
 
 @kernel
-def phase_one_packed(c, G, h_e, J, tau_e, tau_L, tau_H, ints, floats, s_cap, rtol, max_newton):
+def phase_one_packed(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, ints, floats, s_cap, rtol, max_newton):
     """:func:`.phase_one.phase_one` on the packed structure."""
-    return phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, unpack(ints, floats), s_cap, rtol, max_newton)
+    return phase_one(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, unpack(ints, floats), s_cap, rtol, max_newton)
 
 
 @kernel

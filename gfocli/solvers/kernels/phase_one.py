@@ -11,28 +11,32 @@ import numpy as np
 from .barrier import assemble, coords, fill_blocks, k_times, lambda_min, residuals
 from .codes import FEASIBLE, INFEASIBLE, UNDECIDED
 from .jit import kernel
-from .linalg import cho_solve, factor_all, small_solve
+from .linalg import cho_solve, factor_all, rebalance, small_solve
 from .line import BOUNDARY_FRACTION, alpha_max
 from .newton import ARMIJO
 
 
 @kernel
-def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
+def phase_one(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
     """Phase I: maximise s subject to ``P(c) - s I > 0``, ``G c = h_e``, ``s < s_cap`` (Section V's
     problem, ``max lambda_min(P)``, solved exactly) by a barrier method on the same kernels.
 
     Centres ``f_t(c, s) = -t s - sum log det(F_i - s I) - sum log(t_k - s) - log(s_cap - s)`` by Newton
     (the (c, s) Hessian is the P-metric at the shifted point, cluster block diagonal plus a border in s;
-    the balance and s are eliminated by a 7 x 7 Schur complement), then raises t. At a centre ``s`` is
-    within ``nu_b / t`` of the optimum ``s*`` (``nu_b`` the barrier's parameter), so:
+    the balance and s are eliminated by a 7 x 7 Schur complement), then
+    raises t. At a centre ``s`` is within ``nu_b / t`` of the optimum ``s*`` (``nu_b`` the barrier's
+    parameter; a point with Newton decrement lambda adds a term in lambda), so:
 
     - ``s > 0`` and ``s >= nu_b / t`` (or ``s >= s_cap / 2``): a strictly feasible, well centred c:
       FEASIBLE;
-    - ``s + nu_b / t <= 0``: no strictly feasible c exists; refined until ``nu_b / t <= rtol max(1,
-      |s|)``, s is the margin: INFEASIBLE;
-    - otherwise after ``max_newton`` Newton steps: UNDECIDED (the caller asks the conic solver).
+    - at a centred point, ``s + nu_b / t <= 0``: no strictly feasible c exists; refined until ``nu_b / t <=
+      rtol max(1, |s|)``, s is the margin: INFEASIBLE;
+    - otherwise (no centre reached: a line search that failed, ``max_newton`` Newton steps, a value
+      that is not finite): UNDECIDED (the caller asks the conic solver).
 
-    ``c`` (in) is any point on the balance (``G^+ h_e``); (out) the last centre; steps keep ``G dc = 0``.
+    ``c`` (in) is any point on the balance (``G^+ h_e``); (out) the last centre; steps keep ``G dc = 0``
+    and every accepted point is moved back onto ``G c = h_e`` by ``G_pinv`` (the pseudo-inverse of a G
+    within 1e-9 of this one).
     Returns (verdict, s, iterations).
     """
     cones, lim, cl = lay.cones, lay.limits, lay.clusters
@@ -122,9 +126,9 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
                 hbuf[hb_ptr[C] + lz * m + lz] += (pscale[i, 0] / (z_cap - p[i, 0])) ** 2
             if not factor_all(cl, hbuf):
                 return UNDECIDED, s, total
-            # Schur complement in (nu, ds): X = H^-1 [G^T | h | g] per cluster
+            # the balance multiplier nu and ds by the Schur complement of the c block: X = H^-1 [G^T | h | g]
+            # per cluster
             S = np.zeros((7, 7))
-            rhs = np.zeros(7)
             Sg = np.zeros(6)
             Shg = 0.0
             for C in range(cl_ptr.size - 1):
@@ -148,18 +152,24 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
                         else:
                             Shg += vr * Xg[lo + a, 7]
             # unknowns x = (nu (6), ds): dc = -X_g - X_G nu - X_h ds
-            # G dc = r_p:        -S_GG nu - S_Gh ds = r_p + Sg
-            # h.dc + hss ds = -gs: -S_hG nu + (hss - S_hh) ds = -gs + Shg
+            # G dc = 0 (the point is on the balance):  -S_GG nu - S_Gh ds = Sg
+            # h.dc + hss ds = -gs:                      -S_hG nu + (hss - S_hh) ds = -gs + Shg
+            # symmetric indefinite 7 x 7, LU (least squares where G has rank < 6). Eliminating ds first
+            # (a 6 x 6 PSD complement) is exact in theory but not in floating point: near the centre the
+            # s-curvature left after c, hss - S_hh, is tiny, the rank-one term it divides swamps the rest,
+            # and the margin came out 2e-4 (relative) short.
             A = np.empty((7, 7))
+            rhs = np.empty(7)
             for r in range(7):
                 for q in range(7):
-                    A[r, q] = -S[r, q]
+                    A[r, q] = -0.5 * (S[r, q] + S[q, r])
             A[6, 6] += hss
             for r in range(6):
-                rhs[r] = Sg[r]  # steps on G dc = 0 (the start is on the balance)
+                rhs[r] = Sg[r]
             rhs[6] = -gs + Shg
-            # symmetric indefinite 7 x 7 (singular when G has rank < 6): LU, else least squares
             sol = small_solve(A, rhs)
+            if not np.all(np.isfinite(sol)):
+                return UNDECIDED, min(lambda_min(p, t), s_cap), total
             ds = sol[6]
             lam2 = 0.0
             for C in range(cl_ptr.size - 1):
@@ -224,6 +234,7 @@ def phase_one(c, G, h_e, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_newton):
             for j in range(nm):
                 c[j] += a * dc[j]
             s += a * ds
+            rebalance(c, G, G_pinv, h_e)  # the step keeps G c = h_e to rounding; this keeps it there for good
             coords(c, cones, p)
             residuals(c, r0, kblk, cl, t)
             lam = lambda_min(p, t)
