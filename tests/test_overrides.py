@@ -81,6 +81,14 @@ def test_rule_key_is_set_last_and_wins():
     assert all((r.lower, r.upper) == (-0.1, 0.1) for r in sc.torque_limits.joints)
 
 
+
+def test_rule_key_makes_the_rule_mapping_a_file_does_not_have():
+    """``torque_limits.joints["j"]=x`` on a scenario whose limits are only a default: the rule mapping is made."""
+    sc = Scenario.load(REPO / "scenarios" / "tri-allegro-ball.yaml", ['torque_limits.joints["h3_joint_7.0"]=0.2'])
+    rules = sc.torque_limits.joints
+    assert [(r.pattern, r.lower, r.upper) for r in rules] == [("h3_joint_7.0", -0.2, 0.2)]
+    assert sc.torque_limits.default == (-0.1, 0.1)  # the default stays for the other joints
+
 @pytest.mark.parametrize(
     "override, at, key, part",
     [

@@ -357,3 +357,32 @@ def test_interrupted_sweep_keeps_finished_variants_and_resumes(tmp_path):
 
     text = inputs.load_scenario(N6, load_sweep(path).variants[1].overrides).text
     assert existing(out / "steps=10001.h5", text) in ("missing", "partial", "complete")
+
+
+def test_a_failed_variant_keeps_its_completed_steps(tmp_path, monkeypatch):
+    """A run that fails mid-way (here the solver raising at step 7) is a failed row that counts the steps it
+    completed, and its partial file keeps them (issue 18)."""
+    from gfocli.solvers.sequence import SequenceSolver
+    from gfocli.sweep import runner
+
+    path = sweep_file(tmp_path, steps=20, mus=(1.0,), masses=(0.3,))
+    variant = load_sweep(path).variants[0]
+    solve = SequenceSolver.solve
+    calls = {"n": 0}
+
+    def failing(self, problem):
+        calls["n"] += 1
+        if calls["n"] > 7:
+            raise RuntimeError("a solver that broke")
+        return solve(self, problem)
+
+    monkeypatch.setattr(SequenceSolver, "solve", failing)
+    output = tmp_path / "v.h5"
+    row = runner.run_variant(str(N6), variant.overrides, str(output), variant.name)
+    assert row["state"] == "failed"
+    assert row["error"] == "internal error: RuntimeError: a solver that broke"
+    assert row["steps"] >= 5 and row["steps_total"] == 20  # the flushed part of the 7 completed steps
+    assert row["wall_time_s"] > 0
+    with open_results(output) as r:
+        assert r.steps_done == row["steps"] and not r.complete
+        assert np.all(np.asarray(r.status)[: r.steps_done] == int(Status.OPTIMAL))

@@ -208,7 +208,9 @@ def _set(node: Any, path: str, tokens: list[tuple[str, Any]], ov: Override, done
             done.append(child)
         else:
             if k not in node or node[k] is None:
-                if tokens[1][0] != "name":
+                # a missing mapping is made for a plain key (a.b=1) and for a rule mapping's [name]
+                # (torque_limits.joints["j"]=0.2 where the file has no joints: rules yet)
+                if tokens[1][0] != "name" and not (tokens[1][0] == "item" and child in RULE_MAPPINGS):
                     raise ScenarioError(ov.label, child, f"no key {k!r} to select items of{did_you_mean(k, node)}")
                 node[k] = {}
             _set(node[k], child, tokens[1:], ov, done)

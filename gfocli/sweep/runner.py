@@ -5,7 +5,8 @@ Each variant is one ``gfo run`` (:func:`gfocli.run.run`, in a worker) into ``DIR
 anything is submitted, every variant's scenario is validated here: an invalid one is a row with its error.
 A complete results file of the same effective scenario is skipped (the sweep is resumable); a file of a
 different variant, or a file that is not a gfocli results file, is never overwritten (the variant is a
-failed row saying so); a partial file of the same variant (an interrupted run) is run again.
+failed row saying so); a partial file of the same variant (an interrupted run) is run again. A variant
+whose run fails keeps its completed steps in its partial file, and its row counts them (``steps``).
 ``DIR/summary.csv`` is rewritten after every finished variant, so an interrupted sweep keeps every row.
 """
 
@@ -81,19 +82,34 @@ def run_variant(scenario: str, overrides: tuple[Override, ...], output: str, nam
 
     t0 = time.perf_counter()
     row: dict[str, Any] = {"variant": name}
+    text = None
     try:
         sc = inputs.load_scenario(scenario, overrides)
+        text = sc.text
         settings = inputs.solver_settings(sc, workers=1)  # a Dask worker process cannot start more
         stats = run_loop.run(sc, settings, run_loop.RunOptions(output=Path(output)))
         row.update(metrics(output))
         row["state"] = "interrupted" if stats.interrupted else "ran"
         row["wall_time_s"] = stats.wall_time
     except GfoError as err:
+        row.update(_completed_steps(output, text))
         row.update(state="failed", error=one_line(err), wall_time_s=time.perf_counter() - t0)
     except Exception as err:  # a worker must return a row, whatever happened
+        row.update(_completed_steps(output, text))
         row.update(state="failed", error=f"internal error: {type(err).__name__}: {one_line(err)}",
                    wall_time_s=time.perf_counter() - t0)
     return row
+
+
+def _completed_steps(output: str, scenario_text: str | None) -> dict[str, Any]:
+    """The metric columns of the partial file a failed run of this variant left (its completed steps are
+    kept there, ``complete`` false), or nothing when it left none of its own."""
+    if scenario_text is None or existing(Path(output), scenario_text) != "partial":
+        return {}
+    try:
+        return metrics(output)
+    except Exception:  # the file is kept; its numbers are not worth a second failure
+        return {}
 
 
 # -- what is already there ---------------------------------------------------------------------------------
