@@ -271,13 +271,6 @@ BAD_CASES = [
         "hand: mid dle",
         "expected letters, digits",
     ),
-    (
-        "  - name: a\n    frame: a_tip",
-        "  - name: a\n    hand: both\n    frame: a_tip",
-        "contacts[0].hand",
-        "hand: both",
-        "reserved",
-    ),
     ("  tol: 1.0e-8", "  toll: 1.0e-8", "solver.toll", "toll:", "'tol'"),
     ("  tol: 1.0e-8", "  tol: -1.0", "solver.tol", "tol: -1.0", "expected a finite number > 0"),
     ("  tol: 1.0e-8", '  tol: 1.0e-8\n  warm_start: "false"', "solver.warm_start", "warm_start:",

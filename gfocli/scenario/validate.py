@@ -319,8 +319,6 @@ def _hand_name(at: Cursor) -> str:
         raise at.error(
             f"hand name {name!r}: expected letters, digits, '_', '.' or '-' (not starting with '.' or '-')"
         )
-    if name == "both":
-        raise at.error("hand name 'both' is reserved (old results files label joints of two hands 'both')")
     return name
 
 
