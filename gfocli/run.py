@@ -221,6 +221,8 @@ def run(
                     robot_joint_names=geometry_joints,
                     scenario_path=getattr(scenario, "path", None),
                     drift_tracker=drifts,
+                    friction_reserve=[c.friction_reserve for c in scenario.contacts],
+                    true_friction=([c.mu for c in scenario.contacts], [c.mu_t for c in scenario.contacts]),
                 )
             write += time.perf_counter() - t0
             if on_start is not None:

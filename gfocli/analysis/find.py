@@ -2,7 +2,9 @@
 
 For a uniform scale ``s`` of
 
-- ``mu``: every contact's friction coefficient ``mu_i`` (the torsional ``mu_t`` of SFC contacts is kept),
+- ``mu``: every contact's friction coefficient ``mu_i`` (the torsional ``mu_t`` of SFC contacts is kept;
+  with a ``friction_reserve`` s the problems hold ``mu_i / s``, so the coefficients it reports are the
+  true ones that keep the reserve),
 - ``torque``: every torque limit (``s tau_L, s tau_H``),
 - ``mass``: the object's mass schedule (h_e is affine in it, ``h_e(s) = h_e(1) + (s - 1) dh``: the
   gravity and linear-inertia terms scale, ``I_c``'s terms do not; the robot's own ``tau_e`` does not),
@@ -63,6 +65,7 @@ class ScaleResult:
         values: the scaled quantity at ``scale``, per contact (mu) or joint (upper torque limit) or the
             mass at the first step [kg].
         steps: steps checked; solves: margin problems solved; time: wall time [s].
+        reserves: the distinct friction reserves of the contacts, held during the search (``(1.0,)``: none).
     """
 
     kind: str
@@ -77,6 +80,7 @@ class ScaleResult:
     steps: int
     solves: int
     time: float
+    reserves: tuple[float, ...] = (1.0,)
 
     def to_json(self) -> dict[str, Any]:
         def f(x: float | None) -> float | None:
@@ -86,6 +90,7 @@ class ScaleResult:
             "find": self.kind, "status": self.status, "scale": f(self.scale), "bound": f(self.bound),
             "tol": self.tol, "step": self.step, "t": f(self.t), "binding": list(self.binding),
             "values": {k: f(v) for k, v in self.values.items()}, "steps": self.steps, "solves": self.solves,
+            "friction_reserve": list(self.reserves),
         }
 
 
@@ -254,7 +259,8 @@ def find_scale(
     if problems and math.isfinite(scale):
         p0 = problems[0]
         if kind == "mu":
-            values = {n: float(mu * scale) for n, mu in zip(p0.contacts.names, p0.contacts.mu, strict=True)}
+            # the true coefficients needed: the problems hold mu / friction_reserve, so the reserve is kept
+            values = {c.name: float(c.mu * scale) for c in scenario.contacts}
         elif kind == "torque":
             names = p0.joint_names or tuple(builder.joint_names) or tuple(f"joint {j}" for j in range(p0.N))
             values = {n: float(h * scale) for n, h in zip(names, p0.tau_H, strict=True) if np.isfinite(h)}
@@ -264,6 +270,7 @@ def find_scale(
         kind=kind, status=status, scale=scale, bound=bound, tol=tol, step=decider,
         t=None if decider is None else float(times[decider]), binding=binding, values=values, steps=total,
         solves=solves, time=time.perf_counter() - t_start,
+        reserves=tuple(sorted({float(c.friction_reserve) for c in scenario.contacts})),
     )
 
 
@@ -287,6 +294,10 @@ def format_scale(name: str, r: ScaleResult) -> str:
         distinct = sorted(set(round(v, 12) for v in r.values.values()))
         text = (f"mu = {distinct[0]:.4g} at every contact" if len(distinct) == 1
                 else ", ".join(f"{k} {v:.4g}" for k, v in r.values.items()))
+        if r.reserves != (1.0,):
+            held = (f"the friction reserve {r.reserves[0]:g}" if len(r.reserves) == 1
+                    else "each contact's friction reserve")
+            text += f", with {held} held (the forces keep inside mu / reserve)"
         lines.append(f"  that is {text}")
     elif r.kind == "torque":
         distinct = sorted(set(round(v, 12) for v in r.values.values()))

@@ -90,8 +90,8 @@ class ProblemBuilder:
         contacts = scenario.contacts
         self.contact_set = ContactSet(
             models=tuple(c.model for c in contacts),
-            mu=np.array([c.mu for c in contacts]),
-            mu_t=np.array([c.mu_t for c in contacts]),
+            mu=np.array([c.design_mu for c in contacts]),  # the cones the forces must keep inside
+            mu_t=np.array([c.design_mu_t for c in contacts]),
             names=tuple(c.name for c in contacts),
             hands=tuple(c.hand for c in contacts),
         )

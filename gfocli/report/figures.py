@@ -324,6 +324,10 @@ def plot_friction_use(runs: Sequence[Run]) -> Any | None:
             ax.plot(r.time[s], u[s], color=_color(i), ls=_STYLES[hands.index(hand) % len(_STYLES)], lw=1.0,
                     label=name)
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        for s_i in sorted(set(float(x) for x in r.friction_reserve) - {1.0}):  # what the forces were kept under
+            ax.axhline(1.0 / s_i, color="0.4", lw=0.8, ls=":")
+            ax.annotate(f"reserve {s_i:g}: 1/{s_i:g}", (0.0, 1.0 / s_i), xycoords=("axes fraction", "data"),
+                        xytext=(2, 2), textcoords="offset points", fontsize="x-small", color="0.3")
         ax.set_ylabel("friction use [-]")
         ax.set_title(f"{_run_label(label, r)}" if len(runs) > 1 else
                      "Friction use ||c_t|| / (mu c_z) per contact (1 = on the cone, dashed)", fontsize="medium")

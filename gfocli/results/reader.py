@@ -228,6 +228,14 @@ class ResultsFile(LabelledData):
     def mu_t(self) -> Array:
         return self._cached("contact/mu_t")
 
+    @property
+    def friction_reserve(self) -> Array:
+        """Each contact's friction reserve s (n,): the forces were optimised inside the cones of ``mu / s``;
+        ``mu`` and the friction use are the true ones. Ones for a file that has none."""
+        if "contact/friction_reserve" not in self._file:
+            return np.ones(len(self.contact_names))
+        return self._cached("contact/friction_reserve")
+
     @cached_property
     def contacts(self) -> ContactSet:
         """The run's contact set, rebuilt."""

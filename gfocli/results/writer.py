@@ -99,6 +99,9 @@ class ResultsWriter:
             that a reader can resolve the scenario's relative paths (``gfo view`` loads the robot).
         drift_tracker: computes ``contact/drift`` of the steps written without ``drift=``, a block at a
             time (:meth:`DriftTracker.update_block`); without it such steps get NaN.
+        friction_reserve: each contact's reserve s (n,) when ``contacts`` are the design cones (``mu / s``):
+            the file stores the true ``mu`` and ``mu_t`` (``true_friction``: (mu, mu_t), as given) and s,
+            so that friction use is reported against the true cones. None: no reserve (s = 1).
 
     Use it as a context manager: leaving the block normally closes the file as complete (when every step
     was written); leaving it by an exception (KeyboardInterrupt from SIGINT, the ``SystemExit`` or
@@ -124,6 +127,8 @@ class ResultsWriter:
         robot_joint_names: tuple[str, ...] | list[str] | None = None,
         scenario_path: str | Path | None = None,
         drift_tracker: DriftTracker | None = None,
+        friction_reserve: Iterable[float] | None = None,
+        true_friction: tuple[Iterable[float], Iterable[float]] | None = None,
     ):
         import h5py
 
@@ -133,6 +138,13 @@ class ResultsWriter:
             raise ValueError(f"flush_every_steps must be >= 1, got {flush_every_steps}")
         self.path = Path(path)
         self.contacts = contacts
+        n = contacts.n
+        self._reserve = np.ones(n) if friction_reserve is None else np.asarray(tuple(friction_reserve), float)
+        if true_friction is None:
+            true_friction = (contacts.mu * self._reserve, contacts.mu_t * self._reserve)
+        self._mu, self._mu_t = (np.asarray(tuple(a), dtype=np.float64) for a in true_friction)
+        if not (self._reserve.shape == self._mu.shape == self._mu_t.shape == (n,)):
+            raise ValueError(f"friction_reserve and true_friction need one value per contact ({n})")
         self.joint_names = tuple(joint_names)
         self.steps_total = int(steps_total)
         self.store_problem = bool(store_problem)
@@ -236,8 +248,9 @@ class ResultsWriter:
         self._static("contact/name", _str_array(contacts.names))
         self._static("contact/hand", _str_array(contacts.hands))
         self._static("contact/model", _str_array(contacts.models))
-        self._static("contact/mu", np.asarray(contacts.mu, dtype=np.float64))
-        self._static("contact/mu_t", np.asarray(contacts.mu_t, dtype=np.float64))
+        self._static("contact/mu", self._mu)  # the true coefficients: friction use is reported against them
+        self._static("contact/mu_t", np.where(np.asarray(contacts.models) == "sfc", self._mu_t, 1.0))
+        self._static("contact/friction_reserve", self._reserve)
         self._static("joint/name", _str_array(self.joint_names))
         if self.robot_joint_names is not None:
             self._static("robot/joint_name", _str_array(self.robot_joint_names))

@@ -120,6 +120,8 @@ class ContactSpec:
         offset: contact point in the robot frame (3,) [m].
         normal: the inward normal.
         key: its key path in the scenario (``contacts[2]``).
+        friction_reserve: s >= 1: the forces are optimised inside the cone of ``mu / s`` (and ``mu_t / s``),
+            so they keep at least ``1 - 1/s`` of the contact's friction in reserve (1: none).
     """
 
     name: str
@@ -131,6 +133,17 @@ class ContactSpec:
     offset: Array
     normal: NormalSpec
     key: str
+    friction_reserve: float = 1.0
+
+    @property
+    def design_mu(self) -> float:
+        """The friction coefficient the forces are optimised with, ``mu / friction_reserve``."""
+        return self.mu / self.friction_reserve
+
+    @property
+    def design_mu_t(self) -> float:
+        """The torsional coefficient the forces are optimised with, ``mu_t / friction_reserve``."""
+        return self.mu_t / self.friction_reserve
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ WRENCH_COLUMNS = ("t", "fx", "fy", "fz", "mx", "my", "mz")
 # -- the root ------------------------------------------------------------------------------------------------
 TOP_KEYS = (
     "name", "description", "robot", "object", "contacts", "hand_joints", "torque_limits", "wrench",
-    "trajectory", "dt", "steps", "solver", "weights",
+    "trajectory", "dt", "steps", "solver", "weights", "friction_reserve",
 )
 
 
@@ -63,7 +63,8 @@ def scenario_fields(root: Cursor, base: Path) -> dict[str, Any]:
     if root.value is None:
         raise root.error("the scenario is empty")
     root.mapping(TOP_KEYS, required=("name", "robot", "object", "contacts", "trajectory"))
-    contacts = _contacts(root.get("contacts"))
+    reserve = _friction_reserve(root.get("friction_reserve")) if root.has("friction_reserve") else 1.0
+    contacts = _contacts(root.get("contacts"), reserve)
     hand_joints = _hand_joints(root.get("hand_joints"), contacts) if root.has("hand_joints") else None
     dt = root.get("dt").number(positive=True) if root.has("dt") else None
     steps = root.get("steps").integer(minimum=1) if root.has("steps") else None
@@ -262,10 +263,19 @@ def _normal(at: Cursor) -> NormalSpec:
     return NormalSpec(kind, _unit(sub, "normal"))
 
 
-CONTACT_KEYS = ("name", "hand", "frame", "model", "mu", "mu_t", "offset", "normal")
+CONTACT_KEYS = ("name", "hand", "frame", "model", "mu", "mu_t", "offset", "normal", "friction_reserve")
 
 
-def _contacts(at: Cursor) -> tuple[ContactSpec, ...]:
+def _friction_reserve(at: Cursor) -> float:
+    """``friction_reserve: s``, a number >= 1 (the forces keep ``1 - 1/s`` of the friction in reserve)."""
+    s = at.number()
+    if not s >= 1.0:
+        raise at.error(f"must be >= 1 (the forces are optimised with mu / friction_reserve; 1 keeps no "
+                       f"reserve, 1.5 keeps a third of the friction), got {s:g}")
+    return s
+
+
+def _contacts(at: Cursor, default_reserve: float = 1.0) -> tuple[ContactSpec, ...]:
     items = at.sequence()
     if not items:
         raise at.error("expected at least one contact")
@@ -298,6 +308,8 @@ def _contacts(at: Cursor) -> tuple[ContactSpec, ...]:
             offset=item.get("offset").array((3,)) if item.has("offset") else np.zeros(3),
             normal=_normal(item.get("normal")),
             key=item.key,
+            friction_reserve=_friction_reserve(item.get("friction_reserve")) if item.has("friction_reserve")
+            else default_reserve,
         ))
     # c = [c_1; ...; c_M] (the paper's order): a hand's contacts together; reordering silently would
     # shift per-contact weights and names
