@@ -12,7 +12,7 @@ import pytest
 from click.testing import CliRunner
 from reference import reference_optimum
 
-from gfocli.analysis.hands import hand_names, hands_by_name, joint_hand_labels, load_sharing, masks_from_labels
+from gfocli.analysis.hands import hand_names, hands_by_name, joint_hand_labels, masks_from_labels, torque_margin_shares
 from gfocli.build.builder import ProblemBuilder
 from gfocli.build.robot import RobotModel
 from gfocli.cli import cli
@@ -45,8 +45,8 @@ def test_hand_rules() -> None:
     assert masks_from_labels(labels, ("a", "b", "c")).tolist() == masks.tolist()
     # delta_h / sum(delta): residuals [tau - tau_L; tau_H - tau] of 3 joints, one per hand
     residual = np.array([0.2, 0.5, 0.3, 0.4, 0.1, 0.9])  # per joint min: 0.2, 0.1, 0.3
-    np.testing.assert_allclose(load_sharing(residual, np.eye(3, dtype=bool)), [2 / 6, 1 / 6, 3 / 6])
-    assert np.all(np.isnan(load_sharing(np.full(6, np.nan), np.eye(3, dtype=bool))))
+    np.testing.assert_allclose(torque_margin_shares(residual, np.eye(3, dtype=bool)), [2 / 6, 1 / 6, 3 / 6])
+    assert np.all(np.isnan(torque_margin_shares(np.full(6, np.nan), np.eye(3, dtype=bool))))
 
 
 # -- the shipped three-hand scenario ---------------------------------------------------------------------
@@ -95,9 +95,9 @@ def test_tri_allegro_has_three_hands_with_their_own_joints(builder: ProblemBuild
 def _check_against_reference(path: Path, steps: list[int]) -> None:
     """Balance, strict feasibility and the optimum of the independent cvxpy formulation."""
     with open_results(path) as r:
-        assert r.hands == HANDS and r.load_sharing.shape == (r.steps_done, 3)
-        np.testing.assert_allclose(r.load_sharing.sum(axis=1), 1.0, rtol=1e-12)
-        assert np.all(r.load_sharing > 0.1)
+        assert r.hands == HANDS and r.torque_margin_share.shape == (r.steps_done, 3)
+        np.testing.assert_allclose(r.torque_margin_share.sum(axis=1), 1.0, rtol=1e-12)
+        assert np.all(r.torque_margin_share > 0.1)
         for k in steps:
             p = r.problem(k)
             c = r.c[k]
@@ -116,7 +116,7 @@ def test_tri_allegro_runs_to_all_optimal_with_newton(tmp_path: Path) -> None:
     with open_results(out) as r:
         assert r.steps_done == r.steps_total == 126
         assert np.all(r.status == Status.OPTIMAL)
-        ls = r.load_sharing
+        ls = r.torque_margin_share
         # delta_h / sum(delta) from the residuals, each hand's joints by name; the off-centre weight
         # turning with the ball changes the shares
         N = len(r.joint_names)
@@ -124,14 +124,24 @@ def test_tri_allegro_runs_to_all_optimal_with_newton(tmp_path: Path) -> None:
         delta = np.stack([per_joint[:, [n.startswith(h) for n in r.joint_names]].min(axis=1) for h in HANDS], axis=1)
         np.testing.assert_allclose(ls, delta / delta.sum(axis=1, keepdims=True), rtol=1e-12)
         assert np.all(np.ptp(ls, axis=0)[[0, 2]] > 0.03)
+        # the load each hand carries: G_h c_h from the stored G and c, summing to h_e; shares sum to 1
+        W, share = r.hand_wrench, r.load_share
+        for k in (0, 63, 125):
+            p = r.problem(k)
+            for h, hand in enumerate(HANDS):
+                mine = np.array([x == hand for x in p.contacts.hands])
+                np.testing.assert_allclose(W[k, h], p.G[:, p.contacts.c_mask(mine)] @ r.c[k][p.contacts.c_mask(mine)],
+                                           rtol=0, atol=1e-12 * np.abs(p.h_e).max())
+            np.testing.assert_allclose(W[k].sum(axis=0), p.h_e, rtol=0, atol=1e-9 * np.abs(p.h_e).max())
+        np.testing.assert_allclose(share.sum(axis=1), 1.0, rtol=1e-12)
     _check_against_reference(out, [0, 63, 125])
     report = tmp_path / "report"
     res = invoke("report", out, "--out", report)
     assert res.exit_code == 0, res.output
     for hand in HANDS:
-        assert f"load sharing, {hand} hand" in res.stdout
+        assert f"load share, {hand} hand" in res.stdout and f"torque-margin share (35), {hand} hand" in res.stdout
         assert f"{hand} " in res.stdout.split("per hand:")[1].splitlines()[0]
-    assert (report / "load_sharing.png").stat().st_size > 10_000
+    assert (report / "load_share.png").stat().st_size > 10_000
     assert "h3 hand" in (report / "report.html").read_text()
 
 

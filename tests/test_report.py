@@ -71,9 +71,11 @@ def test_summary_numbers(tmp_path: Path) -> None:
     assert s.solve_time_ms.p90 == pytest.approx(np.percentile(ref["time_ms"], 90))
     assert s.solve_time_ms.max == pytest.approx(10.0)
     assert s.iterations.max == 19 and s.iterations_initial.max == 50
-    ls = s.load_sharing
+    ls = s.torque_margin_share
     assert ls["right"].min + ls["left"].max == pytest.approx(1.0)
     assert 0 < ls["left"].min < ls["right"].min < 1
+    assert s.load_share["right"].median + s.load_share["left"].median == pytest.approx(1.0)
+    assert s.hand_force["right"].max > 0
     assert s.to_dict()["partial"] is False
 
 
@@ -114,7 +116,8 @@ def test_format_summary(tmp_path: Path) -> None:
         "contact wrench norm [N]",
         "joint torque norm [N m]",
         "min residual torque [N m]",
-        "load sharing, right hand",
+        "load share, right hand",
+        "torque-margin share (35), right hand",
         "solve time per step [ms]",
         "p90",
         "iterations",
@@ -277,7 +280,7 @@ def _only(monkeypatch: pytest.MonkeyPatch, *names: str) -> None:
     monkeypatch.setattr(figures, "FIGURES", {n: FIGURES[n] for n in names})
 
 
-def test_one_hand_has_no_load_sharing_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_one_hand_has_no_load_share_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from test_results import JOINTS, SCENARIO
 
     from gfocli.model.contacts import ContactSet
@@ -290,12 +293,13 @@ def test_one_hand_has_no_load_sharing_figure(tmp_path: Path, monkeypatch: pytest
                        steps_total=5) as w:
         for k in range(5):
             w.write_step(k, 0.01 * k, *synthetic_step(k))
-    _only(monkeypatch, "min_residual", "load_sharing")
+    _only(monkeypatch, "min_residual", "load_share")
     out = make_report([path], tmp_path / "rep")
     assert [p.name for p in out.figures] == ["min_residual.png"]
-    assert out.notes == ["One hand: no load sharing to show."] and "One hand: no load sharing" in out.html.read_text()
-    assert out.summaries[0].load_sharing == {}
-    assert "load sharing" not in format_summary(out.summaries[0])
+    assert out.notes == ["One hand: no load to share."] and "One hand: no load to share" in out.html.read_text()
+    assert out.summaries[0].load_share == {} and out.summaries[0].torque_margin_share == {}
+    text = format_summary(out.summaries[0])
+    assert "load share" not in text and "torque-margin" not in text
 
 
 def test_active_constraints_figure_only_when_the_count_changes(tmp_path: Path) -> None:
@@ -306,7 +310,7 @@ def test_active_constraints_figure_only_when_the_count_changes(tmp_path: Path) -
         assert plot_active_constraints([("run", r)]) is None
         assert skipped_note("active_constraints", [("run", r)]).startswith(
             "Active torque constraints constant over every step (run: 10)")
-        assert "active torque constraints        10 at every step" in format_summary(summarise(r))
+        assert re.search(r"active torque constraints +10 at every step", format_summary(summarise(r)))
     _edit(path, "solver/active_constraints", np.arange(10))
     with open_results(path) as r:
         fig = plot_active_constraints([("run", r)])

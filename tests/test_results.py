@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import gfocli
-from gfocli.analysis.hands import joint_hands, load_sharing
+from gfocli.analysis.hands import joint_hands, torque_margin_shares
 from gfocli.exceptions import ResultsFileError
 from gfocli.model.contacts import ContactSet
 from gfocli.model.grasp import grasp_matrix
@@ -138,6 +138,7 @@ SHAPES = {
     "contact/model": (2,),
     "contact/mu": (2,),
     "contact/mu_t": (2,),
+    "contact/friction_reserve": (2,),
     "hand/name": (2,),
     "contact/wrench": (10, 2, 3),
     "joint/name": (5,),
@@ -159,7 +160,9 @@ SHAPES = {
     "solver/kkt_residual": (10,),
     "solver/active_constraints": (10,),
     "solver/lambda_min": (10,),
-    "load_sharing": (10, 2),
+    "hand/torque_margin_share": (10, 2),
+    "hand/wrench": (10, 2, 6),
+    "hand/load_share": (10, 2),
 }
 
 
@@ -207,7 +210,8 @@ def test_values_round_trip(run_file: Path) -> None:
             if k == INFEASIBLE_STEP:
                 assert r.status[k] == Status.INFEASIBLE
                 assert np.all(np.isnan(r.c[k])) and np.all(np.isnan(r.torque[k]))
-                assert np.all(np.isnan(r.load_sharing[k]))
+                assert np.all(np.isnan(r.torque_margin_share[k]))
+                assert np.all(np.isnan(r.hand_wrench[k])) and np.all(np.isnan(r.load_share[k]))
                 continue
             np.testing.assert_array_equal(r.c[k], result.c)
             np.testing.assert_array_equal(r.wrench[k].ravel(), result.c)
@@ -222,7 +226,14 @@ def test_values_round_trip(run_file: Path) -> None:
             tau = problem.torque(result.c)
             per_joint = np.minimum(tau - problem.tau_L, problem.tau_H - tau)
             d_r, d_l = per_joint[:2].min(), per_joint[2:].min()
-            np.testing.assert_allclose(r.load_sharing[k], [d_r / (d_r + d_l), d_l / (d_r + d_l)])
+            np.testing.assert_allclose(r.torque_margin_share[k], [d_r / (d_r + d_l), d_l / (d_r + d_l)])
+            # the wrench each hand applies, G_h c_h, and the share of the load's force it carries
+            right = np.array([True, False])
+            cols = [problem.contacts.c_mask(m) for m in (right, ~right)]
+            W = [problem.G[:, on] @ result.c[on] for on in cols]
+            np.testing.assert_allclose(r.hand_wrench[k], W, rtol=0, atol=1e-12)
+            f = W[0][:3] + W[1][:3]
+            np.testing.assert_allclose(r.load_share[k], [W[0][:3] @ f / (f @ f), W[1][:3] @ f / (f @ f)], rtol=1e-12)
             # balance: the stored wrenches satisfy G c = h_e
             np.testing.assert_allclose(problem.G @ r.c[k], problem.h_e, atol=1e-12)
 
@@ -390,7 +401,7 @@ def test_helpers() -> None:
     assert hands.tolist() == [[True, True, False, False, False], [False, False, True, True, True]]
     # a hand without limited joints gives NaN coefficients
     only_right = np.array([[True] * 5, [False] * 5])
-    assert np.all(np.isnan(load_sharing(result.tau_R, only_right)))
+    assert np.all(np.isnan(torque_margin_shares(result.tau_R, only_right)))
 
 
 def test_overwrite_existing(tmp_path: Path) -> None:
@@ -746,8 +757,8 @@ def test_three_hands_one_column_each(tmp_path: Path) -> None:
     delta = np.array([min(per_joint[0], per_joint[3]), min(per_joint[1], per_joint[3]), per_joint[2]])
     with open_results(path) as r:
         assert r.hands == ("zeta", "alpha", "mid.hand")
-        assert r.load_sharing.shape == (1, 3)
-        np.testing.assert_allclose(r.load_sharing[0], delta / delta.sum(), rtol=1e-12)
+        assert r.torque_margin_share.shape == (1, 3)
+        np.testing.assert_allclose(r.torque_margin_share[0], delta / delta.sum(), rtol=1e-12)
         assert r.joint_hands == ("zeta", "alpha", "mid.hand", "zeta+alpha")
         assert r.joint_hand_masks.tolist() == [[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 0]]
         assert list(r.read("hand/name")) == ["zeta", "alpha", "mid.hand"]
@@ -792,7 +803,7 @@ def test_a_file_without_hand_names_is_refused(run_file: Path) -> None:
         ("contact/mu", np.array(["x", "y"], dtype=h5py.string_dtype()), r"contact/mu has shape \[2\] and type object"),
         ("joint/torque", np.zeros((10, 3)),
          r"joint/torque .* expected numbers of shape \(T, N\) with n = 2 contacts, N = 5"),
-        ("load_sharing", np.zeros(10), r"load_sharing has shape \[10\]"),
+        ("hand/load_share", np.zeros(10), r"hand/load_share has shape \[10\]"),
         ("solver/iterations", np.zeros(10), r"solver/iterations .* expected integers"),
         ("joint/tau_upper", np.zeros((10, 4)), r"joint/tau_upper .* expected numbers of shape \(T, 5\)"),
     ],

@@ -58,9 +58,12 @@ def test_netcdf_readers_get_named_dims_and_coordinates(run_file: Path) -> None:
     assert problem["jacobian"].dims == ("time", "wrench_entry", "joint")
     assert list(problem["wrench"].attrs["units_by_wrench_axis"]) == ["N", "N", "N", "N m", "N m", "N m"]
     root = xr.open_dataset(run_file, engine="h5netcdf")
-    assert root["load_sharing"].dims == ("time", "hands") and list(root["hands"].values) == ["right", "left"]
+    assert list(root["hands"].values) == ["right", "left"]
     hand = xr.open_dataset(run_file, group="hand", engine="h5netcdf")
     assert hand["name"].dims == ("hands",) and list(hand["name"].values) == ["right", "left"]
+    assert hand["load_share"].dims == ("time", "hands") and hand["torque_margin_share"].dims == ("time", "hands")
+    assert hand["wrench"].dims == ("time", "hands", "wrench_axis")
+    assert list(hand["wrench"].attrs["units_by_wrench_axis"]) == ["N", "N", "N", "N m", "N m", "N m"]
     with h5py.File(run_file, "r") as f:
         units = []
         f.visititems(lambda name, obj: units.append((name, obj.attrs.get("units"))) if isinstance(obj, h5py.Dataset)
@@ -209,7 +212,8 @@ def test_export_csv_round_trip(run_file: Path, tmp_path: Path) -> None:
     assert len(body) == 10 and len(header) == columns
     assert header[:3] == ["step", "time [s]", "status"]
     for name in ("joint_torque:l_j0 [N m]", "joint_residual:r_j0:upper [N m]", "contact_wrench:left_thumb:z [N]",
-                 "solver_solve_time [s]", "load_sharing:right [-]"):
+                 "solver_solve_time [s]", "hand_torque_margin_share:right [-]",
+                 "hand_load_share:left [-]", "hand_wrench:right:force_z [N]", "hand_wrench:left:moment_x [N m]"):
         assert name in header, name
     col = header.index("joint_torque:l_j0 [N m]")
     assert [float(row[col]) for row in body if row[2] != "infeasible"] == [

@@ -1,4 +1,5 @@
-"""Which contacts and joints belong to which hand, and the load-sharing coefficients (eqs. 34-35).
+"""Which contacts and joints belong to which hand, the wrench and share of the load each hand carries, and
+the paper's load-sharing coefficients (eqs. 34-35, its torque-margin share).
 
 A grasp has M >= 1 hands, named by the contacts' ``hand`` and ordered as they first appear among the
 contacts (the paper's ``c = [c_1; ...; c_M]``). Shared by the single-hand split (it splits the problem by
@@ -95,8 +96,37 @@ def masks_from_labels(labels: Sequence[str], hands: Sequence[str]) -> NDArray[np
     return out
 
 
-def load_sharing(residual: Array, hands: NDArray[np.bool_]) -> Array:
-    """Load-sharing coefficients ``delta_h / (delta_1 + ... + delta_M)`` (M,) [-], Section VI-D, eq. (35).
+def hand_wrenches(G: Array, c: Array, hand_rows: Array) -> Array:
+    """The wrench each hand applies to the object, ``G_h c_h`` (world frame, about the object's reference
+    point; [N, N, N, N m, N m, N m]): (M, 6) of one step's G (6, nm) and c (nm,), or (B, M, 6) of a block
+    (B, 6, nm), (B, nm). ``hand_rows`` (M, nm) is 1 on each hand's rows of c. The hands' wrenches sum to
+    ``G c = h_e`` (eq. 1); NaN where c is (an infeasible step)."""
+    # G_h c_h = G (rows_h * c): for each hand, the columns of its contacts only
+    return np.einsum("...ij,hj,...j->...hi", G, hand_rows, c)
+
+
+def hand_load_shares(wrenches: Array) -> Array:
+    """The share of the load each hand carries, (M,) or (B, M) of :func:`hand_wrenches`' (..., M, 6) [-].
+
+    The projection of hand h's force on the total force the hands apply (the load, ``f = sum_h f_h``,
+    the force part of h_e), over the total's squared norm: ``f_h . f / |f|^2``. The shares sum to 1; a
+    hand that pushes against the others has a negative share and they more than 1 between them. NaN
+    when the hands apply no net force (|f| below 1e-12 of the largest hand force: no load to share).
+    """
+    f = wrenches[..., :3]
+    total = f.sum(axis=-2)  # (..., 3)
+    norm2 = np.einsum("...i,...i->...", total, total)
+    largest = np.max(np.einsum("...hi,...hi->...h", f, f), axis=-1, initial=0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.einsum("...hi,...i->...h", f, total) / norm2[..., None]
+    out[~(norm2 > 1e-24 * largest)] = np.nan
+    return out
+
+
+def torque_margin_shares(residual: Array, hands: NDArray[np.bool_]) -> Array:
+    """The paper's load-sharing coefficients ``delta_h / (delta_1 + ... + delta_M)`` (M,) [-], Section VI-D,
+    eq. (35): the **torque-margin share** of each hand (how its smallest residual torque compares with the
+    others'), not the load it carries (that is :func:`hand_load_shares`).
 
     Args:
         residual: residual torques ``[tau - tau_L; tau_H - tau]`` (2N,) [N m], infinite where a joint is

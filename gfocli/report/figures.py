@@ -3,7 +3,7 @@
 Each figure answers one question: does the grasp hold (status marks, minimum residual per hand), how close
 to the limits (torque use per joint, friction use per contact, the cones), how is the load shared, how fast
 (solve time against the real-time budget). Every plot against time marks the steps that are infeasible or
-stopped at the iteration cap. A figure with nothing to show (one hand: no load sharing; a constant number
+stopped at the iteration cap. A figure with nothing to show (one hand: no load to share; a constant number
 of active constraints) is left out and said in one line of the report instead.
 
 Figures are built on matplotlib's object API with the Agg canvas: no global backend or pyplot state is
@@ -497,32 +497,41 @@ def plot_active_constraints(runs: Sequence[Run]) -> Any | None:
     return fig
 
 
-# -- Fig. 12: load sharing -----------------------------------------------------------------------------------
+# -- the load each hand carries, and Fig. 12 (the torque-margin share) ----------------------------------------
 def shares_load(r: ResultsFile) -> bool:
-    """Whether the run has load-sharing coefficients to draw: two hands or more, some finite value."""
-    return len(r.hands) > 1 and bool(np.isfinite(r.load_sharing).any())
+    """Whether the run has a load to share between hands: two hands or more, some finite share."""
+    return len(r.hands) > 1 and bool(np.isfinite(r.load_share).any() or np.isfinite(r.torque_margin_share).any())
 
 
-def plot_load_sharing(runs: Sequence[Run]) -> Any | None:
-    """Normalised load-sharing coefficients of the hands over time (Fig. 12); left out for one hand."""
+def plot_load_share(runs: Sequence[Run]) -> Any | None:
+    """Per hand over time: the share of the load it carries (top), the force it applies (middle) and the
+    paper's load-sharing coefficient (35), its share of the torque margin (bottom); left out for one hand."""
     drawn = [(i, label, r) for i, (label, r) in enumerate(runs) if shares_load(r)]
     if not drawn:
         return None
-    fig, axes = _figure()
-    ax = axes[0, 0]
+    fig, axes = _figure(3, 1, height=7.0, sharex=True)
     for i, label, r in drawn:
         s = _every(r.steps_done)
-        for h, hand in enumerate(r.hands[: r.load_sharing.shape[1]]):
+        force = np.linalg.norm(r.hand_wrench[:, :, :3], axis=-1)
+        for h, hand in enumerate(r.hands[: r.load_share.shape[1]]):
             if len(runs) == 1:
                 color, ls, name = _color(h), "-", f"{hand} hand"
             else:
                 color, ls, name = _color(i), _STYLES[h % len(_STYLES)], f"{_run_label(label, r)}, {hand} hand"
-            ax.plot(r.time[s], r.load_sharing[s, h], color=color, ls=ls, label=name)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("load-sharing coefficient [-]")
-    ax.set_title("Load sharing: delta_h / (delta_1 + ... + delta_M)")
-    ax.grid(True, alpha=0.3)
-    mark_steps(ax, [(label, r) for _, label, r in drawn])
+            axes[0, 0].plot(r.time[s], r.load_share[s, h], color=color, ls=ls, label=name)
+            axes[1, 0].plot(r.time[s], force[s, h], color=color, ls=ls)
+            axes[2, 0].plot(r.time[s], r.torque_margin_share[s, h], color=color, ls=ls)
+    titles = (
+        ("load share [-]", "Share of the load each hand carries: f_h . f / |f|^2 (sums to 1)"),
+        ("hand force [N]", "Force each hand applies to the object, |f_h| (G_h c_h)"),
+        ("torque-margin share [-]", "Torque-margin share delta_h / (delta_1 + ... + delta_M), eq. (35), Fig. 12"),
+    )
+    for ax, (ylabel, title) in zip(axes[:, 0], titles, strict=True):
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        mark_steps(ax, [(label, r) for _, label, r in drawn])
+    axes[-1, 0].set_xlabel("time [s]")
     _legend(fig, ncols=4)
     return fig
 
@@ -575,10 +584,13 @@ FIGURES: dict[str, FigureSpec] = {
         "How many torque limits the solver enforces at each step; with the dynamic selection (sigma_tau) "
         "it follows the torque use, and each change can come with a jump of the forces.",
     ),
-    "load_sharing": FigureSpec(
-        plot_load_sharing, "Normalised load-sharing coefficients of the hands (Fig. 12)",
-        "Each hand's share of the torque margin (eq. 35); near 1/M for M hands the load is balanced, and a "
-        "hand whose share falls towards 0 is the one close to its limits.",
+    "load_share": FigureSpec(
+        plot_load_share, "The load each hand carries, and its torque-margin share (Fig. 12)",
+        "Top: the share of the load (the total force the hands apply) each hand carries, from the stored "
+        "forces; a hand can carry more than 1 while another pushes against it. Middle: the force each hand "
+        "applies. Bottom: the paper's load-sharing coefficient (35), each hand's share of the torque margin: "
+        "near 1/M the hands are equally far from their limits, towards 0 a hand is close to its limits. The "
+        "two shares answer different questions and need not agree.",
     ),
 }
 
@@ -603,8 +615,8 @@ def skipped_note(name: str, runs: Sequence[Run]) -> str:
             f"{label}: {int(r.active_constraints[0]) if r.steps_done else 0}" for label, r in runs
         )
         return f"Active torque constraints constant over every step ({counts}); no figure."
-    if name == "load_sharing":
-        return "One hand: no load sharing to show."
+    if name == "load_share":
+        return "One hand: no load to share."
     return f"No data for the {name.replace('_', ' ')} figure."
 
 

@@ -60,7 +60,9 @@ class Summary:
     violation_steps: int  # steps with a residual < 0
     violation_joints: int  # joints with a residual < 0 at some step
     violating_joints: tuple[str, ...]
-    load_sharing: dict[str, Stats]  # [-]
+    load_share: dict[str, Stats]  # [-], the share of the load each hand carries
+    hand_force: dict[str, Stats]  # [N], |f_h| of each hand
+    torque_margin_share: dict[str, Stats]  # [-], the paper's coefficient (35)
     solve_time_ms: Stats  # [ms]
     iterations: Stats
     iterations_initial: Stats
@@ -118,7 +120,9 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
     bad_joints = np.flatnonzero(per_joint.any(axis=0))
     masks = hand_joint_masks(results)
     per_hand = {h: _min(residual[:, np.concatenate([m, m])]) for h, m in masks.items()}
-    ls = results.load_sharing
+    several = len(results.hands) > 1
+    shares, margin_shares = results.load_share, results.torque_margin_share
+    hand_force = np.linalg.norm(results.hand_wrench[:, :, :3], axis=-1)
     sfc = any(m == "sfc" for m in results.contact_models)
     return Summary(
         label=label if label is not None else results.path.stem,
@@ -138,14 +142,17 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
         violation_steps=int(np.count_nonzero(violated.any(axis=1))),
         violation_joints=int(bad_joints.size),
         violating_joints=tuple(results.joint_names[j] for j in bad_joints),
-        load_sharing={h: Stats.of(ls[:, i]) for i, h in enumerate(results.hands)} if len(results.hands) > 1 else {},
+        load_share={h: Stats.of(shares[:, i]) for i, h in enumerate(results.hands)} if several else {},
+        hand_force={h: Stats.of(hand_force[:, i]) for i, h in enumerate(results.hands)} if several else {},
+        torque_margin_share={h: Stats.of(margin_shares[:, i]) for i, h in enumerate(results.hands)} if several
+        else {},
         solve_time_ms=Stats.of(results.solve_time * 1e3),
         iterations=Stats.of(results.iterations),
         iterations_initial=Stats.of(results.iterations_initial),
         active_constraints=Stats.of(results.active_constraints),
         units={
             "wrench_norm": "N, N m" if sfc else "N", "torque_norm": "N m", "min_residual": "N m",
-            "load_sharing": "-", "solve_time_ms": "ms",
+            "load_share": "-", "hand_force": "N", "torque_margin_share": "-", "solve_time_ms": "ms",
         },
     )
 
@@ -184,7 +191,9 @@ def summary_rows(s: Summary) -> list[tuple[str, str]]:
         ("joint torque norm [N m]", mmm(s.torque_norm)),
         ("min residual torque [N m]", f"{_g(s.min_residual)} (per hand: {hands})"),
         ("limit violations (residual < 0)", viol),
-        *[(f"load sharing, {h} hand [-]", mmm(st)) for h, st in s.load_sharing.items()],
+        *[(f"load share, {h} hand [-]", f"{mmm(st)}  (force [N]: median {_g(s.hand_force[h].median)}, max "
+           f"{_g(s.hand_force[h].max)})") for h, st in s.load_share.items()],
+        *[(f"torque-margin share (35), {h} hand [-]", mmm(st)) for h, st in s.torque_margin_share.items()],
         (
             "solve time per step [ms]",
             f"median {_g(s.solve_time_ms.median)}  p90 {_g(s.solve_time_ms.p90)}  max {_g(s.solve_time_ms.max)}",

@@ -20,7 +20,7 @@ from ..model.contacts import ContactSet
 #: a change would make a reader of the previous version misread the file
 LAYOUT_VERSION = 1
 
-#: the hands' names (M,), in the column order of ``load_sharing``
+#: the hands' names (M,), in the column order of the ``hand/`` datasets
 HAND_DATASET = "hand/name"
 
 #: root attributes every results file has
@@ -54,7 +54,9 @@ STEP_DATASETS = (
     "solver/kkt_residual",
     "solver/active_constraints",
     "solver/lambda_min",
-    "load_sharing",
+    "hand/torque_margin_share",
+    "hand/wrench",
+    "hand/load_share",
 )
 
 #: per-step datasets written only with ``store_problem=True``: enough to re-solve any step
@@ -69,8 +71,8 @@ GEOMETRY_DATASETS = (
 
 #: static datasets (no time axis) every results file has
 STATIC_DATASETS = (
-    "contact/name", "contact/hand", "contact/model", "contact/mu", "contact/mu_t", "joint/name", "joint/hand",
-    HAND_DATASET,
+    "contact/name", "contact/hand", "contact/model", "contact/mu", "contact/mu_t", "contact/friction_reserve",
+    "joint/name", "joint/hand", HAND_DATASET,
 )
 
 REQUIRED_DATASETS = STATIC_DATASETS + STEP_DATASETS
@@ -126,7 +128,9 @@ DATASETS: dict[str, Dataset] = {
     "solver/kkt_residual": _step("f"),
     "solver/active_constraints": _step("i"),
     "solver/lambda_min": _step("f"),
-    "load_sharing": _step("f", "hands"),
+    "hand/torque_margin_share": _step("f", "hands"),
+    "hand/wrench": _step("f", "hands", "wrench_axis"),
+    "hand/load_share": _step("f", "hands"),
     # world-frame data of the 3D view (when the writer stores them)
     "robot/q": _step("f", "configuration"),
     "contact/position_world": _step("f", "contact", "xyz"),
@@ -169,7 +173,7 @@ STATIC_UNITS: dict[str, tuple[str, str]] = {
     "contact/friction_reserve": ("-", "friction reserve s: the forces were optimised with mu / s and mu_t / s"),
     "joint/name": ("-", "actuated joint names"),
     "robot/joint_name": ("-", "independent joints of robot/q"),
-    HAND_DATASET: ("-", "the hands, in the column order of load_sharing"),
+    HAND_DATASET: ("-", "the hands, in the column order of the hand/ datasets"),
     "joint/hand": ("-", "hand of each joint: a hand name, hands joined by '+' (a joint of several hands) or ''"),
 }
 
@@ -274,8 +278,18 @@ def step_specs(
         "solver/lambda_min": Spec(
             (), f8, "N", description="smallest eigenvalue of P (its cone blocks in N, its torque blocks in N m)"
         ),
-        "load_sharing": Spec(
-            (M,), f8, "-", description="delta_h / (delta_1 + ... + delta_M) per hand, columns as hand/name"
+        "hand/torque_margin_share": Spec(
+            (M,), f8, "-", description="the paper's load-sharing coefficient (35): each hand's share of the "
+            "torque margin, delta_h / (delta_1 + ... + delta_M), columns as hand/name"
+        ),
+        "hand/wrench": Spec(
+            (M, 6), f8, "N", description="the wrench each hand applies to the object, G_h c_h (world frame, "
+            "about the object reference point); the hands' wrenches sum to h_e",
+            units_by=("wrench_axis", ("N", "N", "N", "N m", "N m", "N m")),
+        ),
+        "hand/load_share": Spec(
+            (M,), f8, "-", description="the share of the load each hand carries, f_h . f / |f|^2 with f the "
+            "total force of the hands (sums to 1)"
         ),
     }
     return specs
@@ -296,7 +310,7 @@ def coordinates(
             [f"{j}:lower" for j in joints] + [f"{j}:upper" for j in joints], "-",
             "torque constraints [lower; upper] of the joints, as in joint/residual and problem/active",
         ),
-        "hands": (list(hands), "-", "the hands, in the column order of load_sharing"),
+        "hands": (list(hands), "-", "the hands, in the column order of the hand/ datasets"),
         "wrench_axis": (list(WRENCH_AXES), "-", "components of the object wrench h_e"),
         "xyz": (["x", "y", "z"], "-", "world axes (rows of a rotation matrix)"),
         **({"configuration": (list(robot_joints), "-", "independent joints of robot/q")}

@@ -259,7 +259,7 @@ class ResultsFile(LabelledData):
 
     @cached_property
     def hands(self) -> tuple[str, ...]:
-        """The hands, in the column order of :attr:`load_sharing`."""
+        """The hands, in the column order of :attr:`load_share`, :attr:`hand_wrench`, :attr:`torque_margin_share`."""
         return tuple(str(h) for h in self.read(HAND_DATASET))
 
     @cached_property
@@ -370,9 +370,20 @@ class ResultsFile(LabelledData):
         return self._cached("solver/lambda_min")
 
     @property
-    def load_sharing(self) -> Array:
-        """Load-sharing coefficients (T, M) of the hands [-], columns as :attr:`hands`."""
-        return self._cached("load_sharing")
+    def torque_margin_share(self) -> Array:
+        """The paper's load-sharing coefficients (35), each hand's share of the torque margin (T, M) [-],
+        columns as :attr:`hands`."""
+        return self._cached("hand/torque_margin_share")
+
+    @property
+    def hand_wrench(self) -> Array:
+        """The wrench each hand applies to the object, ``G_h c_h`` (T, M, 6) [N, N m], world frame."""
+        return self._cached("hand/wrench")
+
+    @property
+    def load_share(self) -> Array:
+        """The share of the load each hand carries (T, M) [-] (sums to 1 over the hands)."""
+        return self._cached("hand/load_share")
 
     @cached_property
     def weights(self) -> Weights:

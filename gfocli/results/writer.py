@@ -21,11 +21,13 @@ from .. import __version__
 from ..analysis.drift import DriftTracker
 from ..analysis.hands import (
     contact_hand_names,
+    hand_load_shares,
     hand_rows,
+    hand_wrenches,
     hands_by_name,
     joint_hand_labels,
     joint_hands_from_rows,
-    load_sharing,
+    torque_margin_shares,
 )
 from ..exceptions import ResultsFileError
 from ..model.contacts import ContactSet
@@ -278,7 +280,8 @@ class ResultsWriter:
         codes = Status.codes()
         st.attrs["names"] = _str_array(list(codes))
         st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
-        f["load_sharing"].attrs["hands"] = _str_array(list(self.hands))
+        for name in ("hand/torque_margin_share", "hand/load_share", "hand/wrench"):
+            f[name].attrs["hands"] = _str_array(list(self.hands))
         # weights: known at the first step; stored at their full sizes, so that they are written in place
         self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
         for name, shape in self._weight_shapes.items():
@@ -450,7 +453,7 @@ class ResultsWriter:
         # contact/drift: as given with the step, else the tracker's (from G), else NaN
         untracked = np.array([d is None for d in drifts])
         tracker = self._drift_tracker if untracked.any() else None
-        G = _rows([p.G for p in problems]) if self.store_problem or tracker is not None else None
+        G = _rows([p.G for p in problems])  # the hands' wrenches need it; the drift tracker and the file too
         drift = b["contact/drift"]
         if not untracked.all():
             drift[:B][~untracked] = _rows([d for d in drifts if d is not None])
@@ -499,7 +502,10 @@ class ResultsWriter:
         b["solver/lambda_min"][:B] = [r.lambda_min for r in results]
         hands = joint_hands_from_rows(J, self._hand_rows, self._by_name)  # (B, M, N)
         self._joint_hands |= hands.any(axis=0)
-        b["load_sharing"][:B] = load_sharing(tau_R, hands)
+        b["hand/torque_margin_share"][:B] = torque_margin_shares(tau_R, hands)  # eq. (35)
+        wrenches = hand_wrenches(G, c, self._hand_rows)  # (B, M, 6); NaN on infeasible steps
+        b["hand/wrench"][:B] = wrenches
+        b["hand/load_share"][:B] = hand_load_shares(wrenches)
 
     def _store_weights(self, weights: Weights) -> None:
         self._weights = weights
