@@ -215,3 +215,73 @@ def test_split_of_a_one_hand_grasp_is_refused_before_any_file(tmp_path: Path) ->
     assert lines == ["gfo: error: the single-hand split needs two or more hands; this grasp has one ('right'): "
                      "solve it without --split"]
     assert not out.exists()
+
+
+# -- the load each hand carries (issue 19) ----------------------------------------------------------------------
+def _pinching_hands(centres, directions, mass: float, com, half_gap: float = 0.03, mu: float = 1.0):
+    """Hands that each pinch the object between two fingertips at ``centre +- half_gap direction`` (all in the
+    plane z = 0, inward normals along -+direction), an object of ``mass`` with its centre of mass at ``com``
+    (weight along -z), every joint unlimited: the problem and its contact set."""
+    from problems import GRAVITY, frame_from_normal
+
+    from gfocli.model.contacts import ContactSet
+    from gfocli.model.grasp import grasp_matrix
+    from gfocli.model.problem import GraspProblem
+
+    positions, rotations, hands, names = [], [], [], []
+    for h, (centre, d) in enumerate(zip(np.asarray(centres, float), np.asarray(directions, float), strict=True)):
+        for side in (1.0, -1.0):
+            positions.append(centre + side * half_gap * d)
+            rotations.append(frame_from_normal(-side * d))
+            hands.append(f"hand{h}")
+            names.append(f"hand{h}_{'a' if side > 0 else 'b'}")
+    n = len(names)
+    cs = ContactSet(("pcwf",) * n, [mu] * n, [1.0] * n, names=tuple(names), hands=tuple(hands))
+    G = grasp_matrix(cs, np.array(positions), np.array(rotations))
+    weight = np.array([0.0, 0.0, -mass * GRAVITY])
+    h_e = -np.concatenate([weight, np.cross(np.asarray(com, float), weight)])  # what the contacts must apply
+    J = np.zeros((cs.nm, n))
+    for i in range(n):
+        J[cs.offsets[i] + 2, i] = 0.05
+    inf = np.full(n, np.inf)
+    return GraspProblem(cs, G, J, h_e, tau_e=np.zeros(n), tau_L=-inf, tau_H=inf), cs
+
+
+def test_load_shares_follow_statics_for_an_off_centre_load():
+    """Two hands pinching at x = -a and x = +a, every fingertip at z = 0: the moment about y is carried by
+    the hands' vertical forces alone, so statics fixes them; with the centre of mass at x = 2a/3 the right
+    hand carries 5/6 of the weight and the left 1/6, whatever the squeeze."""
+    from gfocli.analysis.hands import hand_load_shares, hand_rows, hand_wrenches
+    from gfocli.solvers import SolverSettings, solve
+
+    a = 0.1
+    problem, cs = _pinching_hands([[-a, 0, 0], [a, 0, 0]], [[0, 1, 0], [0, 1, 0]], 1.5, [2 * a / 3, 0.02, 0])
+    result = solve(problem, SolverSettings(method="newton"))
+    assert result.status == Status.OPTIMAL
+    W = hand_wrenches(problem.G, result.c, hand_rows(cs))
+    np.testing.assert_allclose(W.sum(axis=0), problem.h_e, rtol=0, atol=1e-9)
+    share = hand_load_shares(W)
+    np.testing.assert_allclose(share, [1 / 6, 5 / 6], rtol=0, atol=1e-9)
+    # blocks of steps: the same numbers, step by step
+    Wb = hand_wrenches(np.stack([problem.G] * 3), np.stack([result.c] * 3), hand_rows(cs))
+    np.testing.assert_allclose(hand_load_shares(Wb), np.stack([share] * 3), rtol=0, atol=1e-15)
+
+
+def test_three_hands_share_a_centred_load_equally_and_a_hand_can_push():
+    """Three hands at 120 degrees around a centred load: one third each (the optimum is unique and the grasp
+    symmetric). A hand that pushes down on the others has a negative share; the shares still sum to 1."""
+    from gfocli.analysis.hands import hand_load_shares, hand_rows, hand_wrenches
+    from gfocli.solvers import SolverSettings, solve
+
+    angles = np.deg2rad([90.0, 210.0, 330.0])
+    centres = 0.08 * np.column_stack([np.cos(angles), np.sin(angles), np.zeros(3)])
+    tangents = np.column_stack([-np.sin(angles), np.cos(angles), np.zeros(3)])
+    problem, cs = _pinching_hands(centres, tangents, 0.9, [0, 0, 0])
+    result = solve(problem, SolverSettings(method="newton"))
+    assert result.status == Status.OPTIMAL
+    share = hand_load_shares(hand_wrenches(problem.G, result.c, hand_rows(cs)))
+    np.testing.assert_allclose(share, [1 / 3] * 3, rtol=0, atol=1e-8)
+    pushed = np.array([[[0, 0, -2.0, 0, 0, 0], [0, 0, 5.0, 0, 0, 0], [1.0, 0, 0, 0, 0, 0]]])
+    # f = (1, 0, 3), |f|^2 = 10: the first hand pushes down against the second
+    np.testing.assert_allclose(hand_load_shares(pushed), [[-0.6, 1.5, 0.1]], rtol=1e-12)
+    assert np.all(np.isnan(hand_load_shares(np.zeros((2, 6)))))  # no net force: nothing to share
