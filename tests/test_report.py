@@ -21,6 +21,7 @@ from test_results import (
 )
 
 from gfocli.exceptions import GfoError, ResultsFileError
+from gfocli.model.solve_result import Status
 from gfocli.report import ReportOutput, format_summary, make_report, summarise
 from gfocli.report.figures import FIGURES
 from gfocli.results import open_results
@@ -351,3 +352,55 @@ def test_joints_grouped_by_hand_and_finger(tmp_path: Path) -> None:
     assert order == [0, 1, 2, 3, 4]  # right hand first (r_j0, r_j1), then left (l_j0, l_j1, left_wrist)
     assert [g[0] for g in groups] == ["right", "right", "left", "left", "left"]
     assert groups[2] == groups[3] == ("left", "l") and groups[4] == ("left", "wrist")
+
+
+TRI = Path(__file__).resolve().parents[1] / "scenarios" / "tri-allegro-ball.yaml"
+
+
+def _tri_run(tmp_path: Path, limit: float, steps: int) -> Path:
+    from click.testing import CliRunner
+
+    from gfocli.cli import cli
+
+    out = tmp_path / f"tri-{limit}.h5"
+    res = CliRunner().invoke(cli, ["-q", "run", str(TRI), "--set", "contacts[*].mu=0.2", "--set",
+                                   f"torque_limits.default={limit}", "--set", f"steps={steps}", "-o", str(out)])
+    assert res.exit_code == 1, res.output  # some step infeasible
+    return out
+
+
+def test_infeasible_steps_keep_their_margin_and_binding_set_and_the_summary_groups_them(tmp_path: Path) -> None:
+    """Issue 19: each infeasible step stores phase I's margin (Clarabel's, to 1e-6 max(1, |margin|)) and its binding set; the
+    summary groups consecutive infeasible steps into intervals with their worst margin and what binds."""
+    from gfocli.analysis.feasibility import feasibility_margin
+
+    path = _tri_run(tmp_path, 0.1, 60)
+    with open_results(path) as r:
+        bad = np.flatnonzero(r.status == Status.INFEASIBLE)
+        assert bad.size and bad[0] == 0 and np.all(np.diff(bad) == 1)  # one run of steps, from the start
+        for k in bad[[0, bad.size // 2, -1]]:
+            assert r.lambda_min[k] < 0 and r.binding(k) != "nothing"
+            m = feasibility_margin(r.problem(int(k)))
+            assert r.lambda_min[k] == pytest.approx(m.margin, rel=0, abs=1e-6 * max(1.0, abs(m.margin)))  # phase I: rtol
+            assert r.binding(k) == m.limiting.describe(r.contact_names, r.joint_names, len(r.joint_names))
+        assert not r.binding_contacts[r.status == Status.OPTIMAL].any()
+        s = summarise(r)
+        assert len(s.unsolved) == 1
+        (interval,) = s.unsolved
+        assert (interval.first, interval.last, interval.status) == (0, int(bad[-1]), "infeasible")
+        assert interval.margin == pytest.approx(float(np.min(r.lambda_min[bad])))
+        assert interval.binding == r.binding(interval.worst)
+    text = format_summary(s)
+    assert re.search(rf"infeasible steps +{bad.size} steps in 1 interval: t = 0-", text)
+    assert "verdict" not in text and "contact wrench norm" in text
+
+
+def test_an_all_infeasible_run_says_so_in_one_sentence(tmp_path: Path) -> None:
+    path = _tri_run(tmp_path, 0.005, 12)
+    out = make_report([path], tmp_path / "rep")
+    text = format_summary(out.summaries[0])
+    assert "every step of 12 is infeasible: no contact forces balance the load" in text
+    assert "nan" not in text and "contact wrench norm" not in text and "load share" not in text
+    assert [p.name for p in out.figures] == ["solve_time.png"]
+    assert any(n.startswith("No step has forces") for n in out.notes)
+    assert "every step of 12 is infeasible" in out.html.read_text()

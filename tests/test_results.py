@@ -19,7 +19,7 @@ from gfocli.exceptions import ResultsFileError
 from gfocli.model.contacts import ContactSet
 from gfocli.model.grasp import grasp_matrix
 from gfocli.model.problem import GraspProblem, Weights
-from gfocli.model.solve_result import SolveResult, Status
+from gfocli.model.solve_result import Limiting, SolveResult, Status
 from gfocli.results import (
     LAYOUT_VERSION,
     PROBLEM_DATASETS,
@@ -98,6 +98,7 @@ def synthetic_step(k: int) -> tuple[GraspProblem, SolveResult]:
             solve_time=2e-3,
             n_active=10,
             solver="test",
+            limiting=Limiting(contacts=(1,), constraints=(2, 8)),  # left_thumb, joint 2 lower, joint 3 upper
         )
     else:
         result = SolveResult(
@@ -163,6 +164,8 @@ SHAPES = {
     "hand/torque_margin_share": (10, 2),
     "hand/wrench": (10, 2, 6),
     "hand/load_share": (10, 2),
+    "contact/binding": (10, 2),
+    "joint/binding": (10, 10),
 }
 
 
@@ -177,7 +180,7 @@ def test_layout_shapes_dtypes_units(run_file: Path) -> None:
                 continue
             if name in ("solver/status", "solver/iterations", "solver/iterations_initial", "solver/active_constraints"):
                 assert ds.dtype.kind == "i", name
-            elif name == "problem/active":
+            elif name in ("problem/active", "contact/binding", "joint/binding"):
                 assert ds.dtype == np.bool_
             else:
                 assert ds.dtype == np.float64, name
@@ -212,9 +215,12 @@ def test_values_round_trip(run_file: Path) -> None:
                 assert np.all(np.isnan(r.c[k])) and np.all(np.isnan(r.torque[k]))
                 assert np.all(np.isnan(r.torque_margin_share[k]))
                 assert np.all(np.isnan(r.hand_wrench[k])) and np.all(np.isnan(r.load_share[k]))
+                assert r.binding(k) == f"contact left_thumb, joint {JOINTS[2]} (lower limit), joint {JOINTS[3]} (upper limit)"
+                assert r.binding_contacts[k].tolist() == [False, True]
                 continue
             np.testing.assert_array_equal(r.c[k], result.c)
             np.testing.assert_array_equal(r.wrench[k].ravel(), result.c)
+            assert r.binding(k) == "nothing" and not r.binding_constraints[k].any()
             np.testing.assert_allclose(r.torque[k], problem.J.T @ result.c + problem.tau_e, atol=1e-15)
             np.testing.assert_allclose(r.residual[k], problem.residuals(result.c), atol=1e-15)
             assert r.status[k] == result.status

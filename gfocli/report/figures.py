@@ -544,6 +544,8 @@ class FigureSpec:
     draw: Callable[[Sequence[Run]], Any | None]
     caption: str
     about: str
+    #: drawn from the forces (or torques) of solved steps: left out, with a note, when no step has any
+    needs_forces: bool = True
 
 
 #: figure file stem -> spec, in the report's order
@@ -578,11 +580,13 @@ FIGURES: dict[str, FigureSpec] = {
         plot_solve_time, "Solve time per step against the real-time budget (Fig. 7)",
         "The fraction of steps solved within a given time; a controller at the run's rate needs the curve "
         "to reach 1 left of the dashed budget dt, and the legend gives the share of steps within it.",
+        needs_forces=False,
     ),
     "active_constraints": FigureSpec(
         plot_active_constraints, "Number of active torque constraints (Fig. 8)",
         "How many torque limits the solver enforces at each step; with the dynamic selection (sigma_tau) "
         "it follows the torque use, and each change can come with a jump of the forces.",
+        needs_forces=False,
     ),
     "load_share": FigureSpec(
         plot_load_share, "The load each hand carries, and its torque-margin share (Fig. 12)",
@@ -627,7 +631,13 @@ def make_figures(runs: Sequence[Run], out_dir: Path, fmt: str = "png") -> tuple[
         raise GfoError(f"unknown figure format {fmt!r}; expected one of {', '.join(FORMATS)}")
     out_dir.mkdir(parents=True, exist_ok=True)
     written, notes = [], []
+    forces = any(bool(np.isfinite(r.c).any()) for _, r in runs)
+    if not forces:
+        left_out = ", ".join(n.replace("_", " ") for n, spec in FIGURES.items() if spec.needs_forces)
+        notes.append(f"No step has forces (every step is infeasible or failed): no figure of the forces ({left_out}).")
     for name, spec in FIGURES.items():
+        if spec.needs_forces and not forces:
+            continue
         fig = spec.draw(runs)
         if fig is None:
             notes.append(skipped_note(name, runs))

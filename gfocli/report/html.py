@@ -82,9 +82,9 @@ def render(
         )
     )
     parts.append("<h2>Summary</h2>")
-    rows = [summary_rows(s) for s in summaries]
-    parts.append(_table(["quantity", *labels], [[k, *(r[i][1] for r in rows)] for i, (k, _) in
-                                                 enumerate(rows[0])]))
+    rows = [dict(summary_rows(s)) for s in summaries]  # runs can have different rows (infeasible steps, hands)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    parts.append(_table(["quantity", *labels], [[k, *(r.get(k, "-") for r in rows)] for k in keys]))
     parts.append("<h2>Figures</h2>")
     if notes:
         parts.append('<ul class="notes">' + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")

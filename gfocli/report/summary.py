@@ -35,6 +35,51 @@ class Stats:
 
 
 @dataclass(frozen=True)
+class Interval:
+    """Consecutive steps that are not solved with the same status (``infeasible``, ``numerical-error``):
+    steps ``first..last`` (times ``t0..t1`` [s]), the worst feasibility margin over them (``margin``, the
+    phase-I lambda_min [N]; NaN when none was computed) at ``worst``, and what binds there."""
+
+    status: str
+    first: int
+    last: int
+    t0: float
+    t1: float
+    margin: float
+    worst: int
+    binding: str
+
+    @property
+    def steps(self) -> int:
+        return self.last - self.first + 1
+
+    def describe(self) -> str:
+        span = (f"t = {self.t0:.4g} s (step {self.first})" if self.first == self.last
+                else f"t = {self.t0:.4g}-{self.t1:.4g} s (steps {self.first}-{self.last})")
+        margin = "" if not np.isfinite(self.margin) else f", worst margin {self.margin:.4g} N at step {self.worst}"
+        return f"{span}{margin}, binding: {self.binding}"
+
+
+def unsolved_intervals(results: ResultsFile, status: Status) -> tuple[Interval, ...]:
+    """The runs of consecutive steps of ``status``, each with its worst margin and what binds there."""
+    at = np.flatnonzero(np.asarray(results.status) == int(status))
+    if at.size == 0:
+        return ()
+    breaks = np.flatnonzero(np.diff(at) > 1)
+    starts, ends = np.concatenate([[0], breaks + 1]), np.concatenate([breaks, [at.size - 1]])
+    margin = np.asarray(results.lambda_min, dtype=np.float64)
+    time = np.asarray(results.time, dtype=np.float64)
+    out = []
+    for a, b in zip(starts, ends, strict=True):
+        steps = at[a: b + 1]
+        m = margin[steps]
+        worst = int(steps[np.nanargmin(m)]) if np.isfinite(m).any() else int(steps[0])
+        out.append(Interval(status.label, int(steps[0]), int(steps[-1]), float(time[steps[0]]),
+                            float(time[steps[-1]]), float(margin[worst]), worst, results.binding(worst)))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class Summary:
     """Summary of one results file.
 
@@ -68,6 +113,14 @@ class Summary:
     iterations_initial: Stats
     active_constraints: Stats
     units: dict[str, str] = field(default_factory=dict)
+    #: the runs of consecutive infeasible (then numerical-error) steps, with their margins and binding sets
+    unsolved: tuple[Interval, ...] = ()
+
+    @property
+    def solved_steps(self) -> int:
+        """Steps with forces (optimal or at the iteration cap)."""
+        return self.status_counts.get(Status.OPTIMAL.label, 0) + self.status_counts.get(
+            Status.MAX_ITERATIONS.label, 0)
 
     @property
     def partial(self) -> bool:
@@ -154,6 +207,7 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
             "wrench_norm": "N, N m" if sfc else "N", "torque_norm": "N m", "min_residual": "N m",
             "load_share": "-", "hand_force": "N", "torque_margin_share": "-", "solve_time_ms": "ms",
         },
+        unsolved=unsolved_intervals(results, Status.INFEASIBLE) + unsolved_intervals(results, Status.NUMERICAL_ERROR),
     )
 
 
@@ -184,9 +238,13 @@ def summary_rows(s: Summary) -> list[tuple[str, str]]:
     def mmm(st: Stats) -> str:
         return f"min {_g(st.min)}  median {_g(st.median)}  max {_g(st.max)}"
 
+    unsolved = _unsolved_rows(s)
+    if s.steps_done and s.solved_steps == 0:  # nothing to take statistics of: say so, not rows of nan
+        return [("steps", state_line(s)), ("status", status), *unsolved, *_solver_rows(s)]
     return [
         ("steps", state_line(s)),
         ("status", status),
+        *unsolved,
         (f"contact wrench norm [{u['wrench_norm']}]", mmm(s.wrench_norm)),
         ("joint torque norm [N m]", mmm(s.torque_norm)),
         ("min residual torque [N m]", f"{_g(s.min_residual)} (per hand: {hands})"),
@@ -194,6 +252,12 @@ def summary_rows(s: Summary) -> list[tuple[str, str]]:
         *[(f"load share, {h} hand [-]", f"{mmm(st)}  (force [N]: median {_g(s.hand_force[h].median)}, max "
            f"{_g(s.hand_force[h].max)})") for h, st in s.load_share.items()],
         *[(f"torque-margin share (35), {h} hand [-]", mmm(st)) for h, st in s.torque_margin_share.items()],
+        *_solver_rows(s),
+    ]
+
+
+def _solver_rows(s: Summary) -> list[tuple[str, str]]:
+    return [
         (
             "solve time per step [ms]",
             f"median {_g(s.solve_time_ms.median)}  p90 {_g(s.solve_time_ms.p90)}  max {_g(s.solve_time_ms.max)}",
@@ -210,6 +274,35 @@ def summary_rows(s: Summary) -> list[tuple[str, str]]:
             f"max {_i(s.active_constraints.max)}",
         ),
     ]
+
+
+#: intervals listed in the summary before "(+k more)"
+SHOWN_INTERVALS = 5
+
+
+def _unsolved_rows(s: Summary) -> list[tuple[str, str]]:
+    """One row per status of unsolved steps: its intervals, each with its worst margin and binding set; for
+    a run with no solved step, first one sentence that says so."""
+    rows: list[tuple[str, str]] = []
+    if s.steps_done and s.solved_steps == 0:
+        worst = min((i for i in s.unsolved if np.isfinite(i.margin)), key=lambda i: i.margin, default=None)
+        if s.status_counts.get(Status.INFEASIBLE.label, 0) == s.steps_done:
+            sentence = (f"every step of {s.steps_done} is infeasible: no contact forces balance the load inside "
+                        "the friction cones and the torque limits")
+        else:
+            sentence = f"no step of {s.steps_done} has forces ({', '.join(i.status for i in s.unsolved[:1])}...)"
+        if worst is not None:
+            sentence += f" (worst margin {worst.margin:.4g} N at step {worst.worst}; binding there: {worst.binding})"
+        rows.append(("verdict", sentence))
+    for label in dict.fromkeys(i.status for i in s.unsolved):
+        mine = [i for i in s.unsolved if i.status == label]
+        steps = sum(i.steps for i in mine)
+        head = f"{steps} steps in {len(mine)} interval{'s' if len(mine) > 1 else ''}"
+        parts = [i.describe() for i in mine[:SHOWN_INTERVALS]]
+        if len(mine) > SHOWN_INTERVALS:
+            parts.append(f"(+{len(mine) - SHOWN_INTERVALS} more)")
+        rows.append((f"{label} steps", head + ": " + "; ".join(parts)))
+    return rows
 
 
 def format_summary(summary: Summary) -> str:

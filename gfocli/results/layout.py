@@ -57,6 +57,8 @@ STEP_DATASETS = (
     "hand/torque_margin_share",
     "hand/wrench",
     "hand/load_share",
+    "contact/binding",
+    "joint/binding",
 )
 
 #: per-step datasets written only with ``store_problem=True``: enough to re-solve any step
@@ -130,6 +132,8 @@ DATASETS: dict[str, Dataset] = {
     "solver/lambda_min": _step("f"),
     "hand/torque_margin_share": _step("f", "hands"),
     "hand/wrench": _step("f", "hands", "wrench_axis"),
+    "contact/binding": _step("b", "contact"),
+    "joint/binding": _step("b", "constraint"),
     "hand/load_share": _step("f", "hands"),
     # world-frame data of the 3D view (when the writer stores them)
     "robot/q": _step("f", "configuration"),
@@ -286,6 +290,14 @@ def step_specs(
             (M, 6), f8, "N", description="the wrench each hand applies to the object, G_h c_h (world frame, "
             "about the object reference point); the hands' wrenches sum to h_e",
             units_by=("wrench_axis", ("N", "N", "N", "N m", "N m", "N m")),
+        ),
+        "contact/binding": Spec(
+            (n,), b, "-", description="contacts whose friction cone binds the step's feasibility margin "
+            "(an infeasible step: phase I's verdict; false on a solved step)"
+        ),
+        "joint/binding": Spec(
+            (2 * N,), b, "-", description="torque constraints [lower; upper] that bind the step's feasibility "
+            "margin (an infeasible step: phase I's verdict; false on a solved step)"
         ),
         "hand/load_share": Spec(
             (M,), f8, "-", description="the share of the load each hand carries, f_h . f / |f|^2 with f the "

@@ -17,6 +17,7 @@ from ..analysis.hands import hands_by_name, masks_from_labels
 from ..exceptions import GfoError, ResultsFileError
 from ..model.contacts import ContactSet
 from ..model.problem import GraspProblem, Weights
+from ..model.solve_result import Limiting
 from ..text import one_line
 from .layout import GEOMETRY_DATASETS, HAND_DATASET, PROBLEM_DATASETS, STEP_DATASETS, WEIGHT_NAMES
 from .probe import hdf5_problem
@@ -322,6 +323,22 @@ class ResultsFile(LabelledData):
         if a.ndim == 1:
             return np.broadcast_to(a[()], (self.steps_done, a.shape[0]))
         return self._cached(name)
+
+    @property
+    def binding_contacts(self) -> NDArray[np.bool_]:
+        """(T, n): the contacts whose cone binds each step's feasibility margin (infeasible steps)."""
+        return self._cached("contact/binding")
+
+    @property
+    def binding_constraints(self) -> NDArray[np.bool_]:
+        """(T, 2N): the torque constraints [lower; upper] that bind each step's margin (infeasible steps)."""
+        return self._cached("joint/binding")
+
+    def binding(self, k: int) -> str:
+        """What binds step k, named (``contact h1_index, joint j0 (lower limit)``; ``nothing``)."""
+        lim = Limiting(tuple(int(i) for i in np.flatnonzero(self.binding_contacts[k])),
+                       tuple(int(j) for j in np.flatnonzero(self.binding_constraints[k])))
+        return lim.describe(self.contact_names, self.joint_names, len(self.joint_names))
 
     @property
     def active(self) -> NDArray[np.bool_]:

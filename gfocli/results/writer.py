@@ -506,6 +506,14 @@ class ResultsWriter:
         wrenches = hand_wrenches(G, c, self._hand_rows)  # (B, M, 6); NaN on infeasible steps
         b["hand/wrench"][:B] = wrenches
         b["hand/load_share"][:B] = hand_load_shares(wrenches)
+        binding_c, binding_j = b["contact/binding"][:B], b["joint/binding"][:B]
+        binding_c[:] = False
+        binding_j[:] = False
+        for k, r in enumerate(results):  # what binds an infeasible step (empty on a solved one)
+            if r.limiting.contacts:
+                binding_c[k, list(r.limiting.contacts)] = True
+            if r.limiting.constraints:
+                binding_j[k, list(r.limiting.constraints)] = True
 
     def _store_weights(self, weights: Weights) -> None:
         self._weights = weights
