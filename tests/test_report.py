@@ -370,8 +370,8 @@ def _tri_run(tmp_path: Path, limit: float, steps: int) -> Path:
 
 
 def test_infeasible_steps_keep_their_margin_and_binding_set_and_the_summary_groups_them(tmp_path: Path) -> None:
-    """Issue 19: each infeasible step stores phase I's margin (Clarabel's, to 1e-6 max(1, |margin|)) and its binding set; the
-    summary groups consecutive infeasible steps into intervals with their worst margin and what binds."""
+    """Issue 19: each infeasible step stores phase I's margin (Clarabel's, to 1e-6 max(1, |margin|)) and its
+    binding set; the summary groups consecutive infeasible steps into intervals with their worst margin and what binds."""
     from gfocli.analysis.feasibility import feasibility_margin
 
     path = _tri_run(tmp_path, 0.1, 60)
@@ -381,7 +381,8 @@ def test_infeasible_steps_keep_their_margin_and_binding_set_and_the_summary_grou
         for k in bad[[0, bad.size // 2, -1]]:
             assert r.lambda_min[k] < 0 and r.binding(k) != "nothing"
             m = feasibility_margin(r.problem(int(k)))
-            assert r.lambda_min[k] == pytest.approx(m.margin, rel=0, abs=1e-6 * max(1.0, abs(m.margin)))  # phase I: rtol
+            tol = 1e-6 * max(1.0, abs(m.margin))  # phase I's rtol
+            assert r.lambda_min[k] == pytest.approx(m.margin, rel=0, abs=tol)
             assert r.binding(k) == m.limiting.describe(r.contact_names, r.joint_names, len(r.joint_names))
         assert not r.binding_contacts[r.status == Status.OPTIMAL].any()
         s = summarise(r)

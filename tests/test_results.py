@@ -215,7 +215,8 @@ def test_values_round_trip(run_file: Path) -> None:
                 assert np.all(np.isnan(r.c[k])) and np.all(np.isnan(r.torque[k]))
                 assert np.all(np.isnan(r.torque_margin_share[k]))
                 assert np.all(np.isnan(r.hand_wrench[k])) and np.all(np.isnan(r.load_share[k]))
-                assert r.binding(k) == f"contact left_thumb, joint {JOINTS[2]} (lower limit), joint {JOINTS[3]} (upper limit)"
+                expected = f"contact left_thumb, joint {JOINTS[2]} (lower limit), joint {JOINTS[3]} (upper limit)"
+                assert r.binding(k) == expected
                 assert r.binding_contacts[k].tolist() == [False, True]
                 continue
             np.testing.assert_array_equal(r.c[k], result.c)
