@@ -282,6 +282,43 @@ def test_gfo_error_with_debug_raises(tmp_path):
     assert isinstance(result.exception, ScenarioError)
 
 
+# -- a closed output pipe (``gfo report X.h5 | head -1``) --------------------------------------------------
+def _with_closed(stream: str, *args: str) -> tuple[int, str]:
+    """``gfo ARGS`` in a subprocess whose stdout (or stderr) pipe is closed before it writes anything, so that
+    its first write meets the closed pipe (deterministic, unlike a real ``| head -1``); its return code and
+    what it wrote on the other stream."""
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "gfocli.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=REPO, env=env)
+    closed, other = (proc.stdout, proc.stderr) if stream == "stdout" else (proc.stderr, proc.stdout)
+    closed.close()
+    said = other.read().decode()
+    return proc.wait(timeout=120), said
+
+
+def test_a_closed_stdout_pipe_is_a_quiet_exit_141(mini, use_builder, tmp_path):
+    use_builder(steps=3)
+    out = tmp_path / "r.h5"
+    assert invoke("run", mini, "-o", out).exit_code == 0
+    for args in (["report", str(out), "--out", str(tmp_path / "rep")], ["--help"], ["check", "--help"]):
+        rc, stderr = _with_closed("stdout", *args)
+        assert (rc, stderr) == (141, ""), args  # no "internal error: BrokenPipeError", no "Exception ignored"
+    rc, stdout = _with_closed("stderr", "report", str(out), "--out", str(tmp_path / "rep"))
+    assert rc == 0 and "report:" in stdout  # nothing went to stderr: nothing closed was written to
+    # an error line that cannot be written: the exit code still says what happened
+    assert _with_closed("stderr", "report", str(tmp_path / "none.h5")) == (2, "")
+
+
+def test_a_broken_pipe_inside_a_command_exits_141(mini, monkeypatch):
+    def closed(scenario):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(inputs, "make_builder", closed)
+    for args in (["run", mini], ["--debug", "run", mini]):
+        result = invoke(*args)
+        assert result.exit_code == 141 and result.stderr == "", args
+
+
 # -- the run loop ----------------------------------------------------------------------------------------
 def test_run_loop_interrupt_keeps_completed_steps(mini, tmp_path):
     """A KeyboardInterrupt inside the loop (what SIGINT/SIGTERM raise) closes the file as partial."""

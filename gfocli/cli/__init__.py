@@ -3,7 +3,8 @@
 
 Exit codes: 0 success; 1 some step infeasible or not converged (``run``) or not feasible (``check``);
 2 bad input (any :class:`~gfocli.exceptions.GfoError`, click's usage errors, an output that cannot be
-written); 3 internal error; 130 interrupted (Ctrl-C, SIGTERM). Errors are one line on stderr; ``--debug``
+written); 3 internal error; 130 interrupted (Ctrl-C, SIGTERM); 141 the reader of stdout or stderr went
+away (``gfo report X.h5 | head -1``: a quiet exit, as of any Unix tool). Errors are one line on stderr; ``--debug``
 shows the traceback.
 
 Conventions every command follows (``docs/cli.md``), so that a new command gets them by being added to
@@ -31,11 +32,12 @@ from .common import (
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_OK,
+    EXIT_OUTPUT_CLOSED,
     EXIT_STEPS_FAILED,
     GlobalOptions,
     done_and_closed,
 )
-from .group import GfoGroup
+from .group import GfoGroup, silence_closed_output
 
 
 def _version(ctx: click.Context, value: bool) -> None:
@@ -86,19 +88,35 @@ def main() -> None:
     ``os._exit`` once stdout and stderr are flushed: the interpreter's teardown of numba, llvmlite and
     pinocchio costs about 0.2 s and does nothing a finished run needs. Any other command, an error, or an
     interruption exits the normal way.
+
+    What is still buffered for stdout is flushed here, not by the interpreter's exit: when the reader went
+    away (``gfo report X.h5 | head -1``) the exit is quiet, with :data:`EXIT_OUTPUT_CLOSED` (141).
     """
     try:
         cli(prog_name="gfo")
     except SystemExit as done:
+        if not _flushed():
+            silence_closed_output()
+            raise SystemExit(EXIT_OUTPUT_CLOSED) from None
         if not done_and_closed() or not isinstance(done.code, int | None):
             raise
-        code = done.code or 0
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except (OSError, ValueError):  # a closed pipe: nothing left to say
-                pass
-        os._exit(code)
+        os._exit(done.code or 0)
 
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STEPS_FAILED", "cli", "main"]
+def _flushed() -> bool:
+    """stdout and stderr flushed; False when one is a closed pipe."""
+    closed = False
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except BrokenPipeError:
+            closed = True
+        except (OSError, ValueError):  # a stream closed by the program: nothing left to say
+            pass
+    return not closed
+
+
+__all__ = [
+    "EXIT_BAD_INPUT", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_OUTPUT_CLOSED", "EXIT_STEPS_FAILED",
+    "cli", "main",
+]

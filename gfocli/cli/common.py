@@ -20,6 +20,9 @@ EXIT_OK = 0
 EXIT_STEPS_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
+#: the reader of stdout (or stderr) went away (``gfo report X.h5 | head -1``): a quiet exit with 128 + SIGPIPE,
+#: the status a shell reports for a Unix tool that a closed pipe stopped
+EXIT_OUTPUT_CLOSED = 141
 
 
 # -- the global options -------------------------------------------------------------------------------------
@@ -136,7 +139,7 @@ def done_and_closed() -> bool:
 
 
 __all__ = [
-    "EXIT_BAD_INPUT", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STEPS_FAILED", "INITIAL_POINTS",
-    "METHODS", "SCENARIO", "STEP_RULES", "GlobalOptions", "LazyChoice", "done_and_closed", "echo_json",
-    "global_options", "json_option", "mark_done_and_closed", "set_option", "verbosity_of",
+    "EXIT_BAD_INPUT", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_OUTPUT_CLOSED", "EXIT_STEPS_FAILED",
+    "INITIAL_POINTS", "METHODS", "SCENARIO", "STEP_RULES", "GlobalOptions", "LazyChoice", "done_and_closed",
+    "echo_json", "global_options", "json_option", "mark_done_and_closed", "set_option", "verbosity_of",
 ]

@@ -6,6 +6,8 @@ Python warnings are held back until the command is through, SIGINT and SIGTERM i
 from __future__ import annotations
 
 import errno
+import os
+import sys
 import warnings
 from typing import Any
 
@@ -19,6 +21,7 @@ from .common import (
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_OK,
+    EXIT_OUTPUT_CLOSED,
     EXIT_STEPS_FAILED,
     GlobalOptions,
     global_options,
@@ -54,20 +57,47 @@ def _global_options() -> list[click.Option]:
     ]
 
 
+def silence_closed_output() -> None:
+    """After a write to a closed pipe (``gfo report X.h5 | head -1``): what stdout and stderr still hold is
+    flushed where it can be, then both are pointed at /dev/null, so that nothing more is written and the
+    interpreter's own flush at exit does not fail again ("Exception ignored ... BrokenPipeError"): the
+    standard recipe of the Python documentation (``signal``, "Note on SIGPIPE"). Streams that are no
+    files (click's test runner) are left as they are."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                os.dup2(devnull, stream.fileno())
+            except (AttributeError, OSError, ValueError):
+                pass
+    finally:
+        os.close(devnull)
+
+
+def _say(text: str) -> None:
+    """One line on stderr; when stderr is a closed pipe, nothing (the exit code still says it)."""
+    try:
+        click.echo(text, err=True)
+    except BrokenPipeError:
+        silence_closed_output()
+
+
 def _show_warnings(caught: list[warnings.WarningMessage]) -> None:
     seen: set[str] = set()
     for w in caught:
         text = f"gfo: warning: {w.category.__name__}: {one_line(w.message)}"  # type: ignore[arg-type]
         if text not in seen:
             seen.add(text)
-            click.echo(text, err=True)
+            _say(text)
 
 
 def _internal(err: BaseException) -> None:
-    click.echo(
-        f"gfo: internal error: {type(err).__name__}: {one_line(err)}; run with --debug for the traceback",
-        err=True,
-    )
+    _say(f"gfo: internal error: {type(err).__name__}: {one_line(err)}; run with --debug for the traceback")
 
 
 class GfoGroup(click.Group):
@@ -81,6 +111,13 @@ class GfoGroup(click.Group):
         have = {opt for p in cmd.params for opt in getattr(p, "opts", ())}
         cmd.params.extend(o for o in _global_options() if not have.intersection(o.opts))
         super().add_command(cmd, name)
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        try:  # ``gfo --help | head -1``: the help is written while the arguments are parsed
+            return super().parse_args(ctx, args)
+        except BrokenPipeError:
+            silence_closed_output()
+            ctx.exit(EXIT_OUTPUT_CLOSED)
 
     def invoke(self, ctx: click.Context) -> Any:
         # Python warnings (numpy, scipy, h5py) are held back: after a bad input the error line says
@@ -105,13 +142,17 @@ class GfoGroup(click.Group):
         except GfoError as err:
             if global_options(ctx).debug or ctx.params.get("debug"):
                 raise
-            click.echo(f"gfo: error: {one_line(err)}", err=True)
+            _say(f"gfo: error: {one_line(err)}")
             ctx.exit(EXIT_BAD_INPUT)
+        except BrokenPipeError:
+            # the reader of stdout or stderr went away (``| head``): a quiet exit, as of any Unix tool
+            silence_closed_output()
+            ctx.exit(EXIT_OUTPUT_CLOSED)
         except OSError as err:
             if global_options(ctx).debug or ctx.params.get("debug"):
                 raise
             if err.errno in _PATH_ERRNOS and err.filename:  # a path the user gave or can fix
-                click.echo(f"gfo: error: {err.filename}: {err.strerror or one_line(err)}", err=True)
+                _say(f"gfo: error: {err.filename}: {err.strerror or one_line(err)}")
                 ctx.exit(EXIT_BAD_INPUT)
             _internal(err)
             ctx.exit(EXIT_INTERNAL)
@@ -119,7 +160,7 @@ class GfoGroup(click.Group):
             ignore_interrupts()
             if global_options(ctx).debug or ctx.params.get("debug"):
                 raise
-            click.echo("gfo: interrupted", err=True)
+            _say("gfo: interrupted")
             ctx.exit(EXIT_INTERRUPTED)
         except Exception as err:
             if global_options(ctx).debug or ctx.params.get("debug"):
@@ -128,4 +169,4 @@ class GfoGroup(click.Group):
             ctx.exit(EXIT_INTERNAL)
 
 
-__all__ = ["GfoGroup"]
+__all__ = ["GfoGroup", "silence_closed_output"]
