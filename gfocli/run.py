@@ -221,6 +221,8 @@ def run(
                     robot_joint_names=geometry_joints,
                     scenario_path=getattr(scenario, "path", None),
                     drift_tracker=drifts,
+                    joint_types=getattr(builder, "joint_types", None),
+                    robot_joint_types=getattr(builder, "robot_joint_types", None),
                 )
             write += time.perf_counter() - t0
             if on_start is not None:

@@ -28,7 +28,8 @@ def _inertial(mass: float = 0.02) -> str:
     )
 
 
-def tiny_hand_urdf() -> str:
+def tiny_hand_urdf(prismatic: tuple[str, ...] = ()) -> str:
+    """The tiny hand's URDF; the joints named in ``prismatic`` slide along their axis instead (limits in m)."""
     parts = [
         '<?xml version="1.0"?>',
         '<robot name="tiny_hand">',
@@ -68,7 +69,10 @@ def tiny_hand_urdf() -> str:
                 f'<child link="{f}_tip"/><origin xyz="0 0 0.03"/></joint>'
             )
     parts.append("</robot>")
-    return "\n".join(parts)
+    text = "\n".join(parts)
+    for name in prismatic:
+        text = text.replace(f'<joint name="{name}" type="revolute">', f'<joint name="{name}" type="prismatic">')
+    return text
 
 
 #: the tips at q = 0 are at z = 0.5 + 0.1 + 0.04 + 0.03 = 0.67 m, on a 50 mm circle around the z axis

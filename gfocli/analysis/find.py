@@ -24,12 +24,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..exceptions import GfoError
+from ..units import effort_unit, joint_types_or_default
 
 if TYPE_CHECKING:
     from ..inputs import Builder
@@ -63,6 +64,8 @@ class ScaleResult:
         values: the scaled quantity at ``scale``, per contact (mu) or joint (upper torque limit) or the
             mass at the first step [kg].
         steps: steps checked; solves: margin problems solved; time: wall time [s].
+        units: the unit of each entry of ``values`` (``N m``, ``N`` for a prismatic joint's limit, ``kg``;
+            none for mu).
     """
 
     kind: str
@@ -77,6 +80,7 @@ class ScaleResult:
     steps: int
     solves: int
     time: float
+    units: dict[str, str] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         def f(x: float | None) -> float | None:
@@ -85,7 +89,8 @@ class ScaleResult:
         return {
             "find": self.kind, "status": self.status, "scale": f(self.scale), "bound": f(self.bound),
             "tol": self.tol, "step": self.step, "t": f(self.t), "binding": list(self.binding),
-            "values": {k: f(v) for k, v in self.values.items()}, "steps": self.steps, "solves": self.solves,
+            "values": {k: f(v) for k, v in self.values.items()}, "units": dict(self.units), "steps": self.steps,
+            "solves": self.solves,
         }
 
 
@@ -251,19 +256,24 @@ def find_scale(
             if binding or not math.isfinite(bound):
                 break
     values: dict[str, float] = {}
+    units: dict[str, str] = {}
     if problems and math.isfinite(scale):
         p0 = problems[0]
         if kind == "mu":
             values = {n: float(mu * scale) for n, mu in zip(p0.contacts.names, p0.contacts.mu, strict=True)}
         elif kind == "torque":
             names = p0.joint_names or tuple(builder.joint_names) or tuple(f"joint {j}" for j in range(p0.N))
-            values = {n: float(h * scale) for n, h in zip(names, p0.tau_H, strict=True) if np.isfinite(h)}
+            types = joint_types_or_default(getattr(builder, "joint_types", None), p0.N)
+            for n, h, kind_of in zip(names, p0.tau_H, types, strict=True):
+                if np.isfinite(h):
+                    values[n], units[n] = float(h * scale), effort_unit(kind_of)
         else:
             values = {"mass at t0": float(np.asarray(scenario.object.mass(times[:1])).ravel()[0] * scale)}
+            units = {"mass at t0": "kg"}
     return ScaleResult(
         kind=kind, status=status, scale=scale, bound=bound, tol=tol, step=decider,
         t=None if decider is None else float(times[decider]), binding=binding, values=values, steps=total,
-        solves=solves, time=time.perf_counter() - t_start,
+        solves=solves, time=time.perf_counter() - t_start, units=units,
     )
 
 
@@ -289,12 +299,22 @@ def format_scale(name: str, r: ScaleResult) -> str:
                 else ", ".join(f"{k} {v:.4g}" for k, v in r.values.items()))
         lines.append(f"  that is {text}")
     elif r.kind == "torque":
-        distinct = sorted(set(round(v, 12) for v in r.values.values()))
-        lines.append("  that is upper limits " + ", ".join(f"{v:.4g}" for v in distinct) + " N m")
+        lines.append(f"  that is {upper_limits_text(r.values, r.units)}")
     else:
         lines.append(f"  that is {r.values.get('mass at t0', math.nan):.4g} kg at t0")
     lines.append(f"  {r.solves} margin problems solved in {r.time:.2f} s")
     return "\n".join(lines)
 
 
-__all__ = ["DEFAULT_TOL", "FIND_KINDS", "SCALE_MAX", "SCALE_MIN", "ScaleResult", "find_scale", "format_scale"]
+def upper_limits_text(values: dict[str, float], units: dict[str, str]) -> str:
+    """``upper limits: joint_a 4.9 N m, finger_joint 28.58 N`` (every joint named, with its own unit);
+    ``upper limit 0.4 N m at every joint (16)`` when they all share one value and unit."""
+    cells = [(name, f"{v:.4g}", units.get(name, "N m")) for name, v in values.items()]
+    if len({(v, u) for _, v, u in cells}) == 1 and len(cells) > 1:
+        _, v, u = cells[0]
+        return f"upper limit {v} {u} at every joint ({len(cells)})"
+    return "upper limits: " + ", ".join(f"{name} {v} {u}" for name, v, u in cells)
+
+
+__all__ = ["DEFAULT_TOL", "FIND_KINDS", "SCALE_MAX", "SCALE_MIN", "ScaleResult", "find_scale", "format_scale",
+           "upper_limits_text"]

@@ -71,6 +71,8 @@ class ProblemBuilder:
         joint_names: the N torque-limited hand joints (independent): the first hand's, then the next
             hand's..., each in robot order (hands in order of first appearance among the contacts).
         joint_hands: the hand of each joint (``""`` where a joint serves no contact).
+        joint_types: the type of each joint (``revolute``, ``continuous``, ``prismatic``: its units,
+            :mod:`gfocli.units`).
         h_e: the object wrench at every step (T, 6) [N, N m], object frame.
         object_position, object_rotation: object pose in the world at every step, (T, 3), (T, 3, 3).
     """
@@ -107,6 +109,8 @@ class ProblemBuilder:
         state0 = self.robot.compute(self.trajectory.q[0], self._qd[0], self._qdd[0])
         self._columns, self.joint_names, self.joint_hands = HandJoints(scenario, self.robot).select(state0)
         self.N = len(self.joint_names)
+        types = dict(zip(self.robot.joint_names, self.robot.joint_types, strict=True))
+        self.joint_types = tuple(types[n] for n in self.joint_names)
         self._tau_L, self._tau_H = self._limits()
         self.weights = self._weights()
         self.object_position, self.object_rotation, self.h_e = self._object_and_wrench()
@@ -523,6 +527,11 @@ class ProblemBuilder:
     def robot_joint_names(self) -> tuple[str, ...]:
         """The robot's independent joints, the columns of :attr:`StepGeometry.q`."""
         return self.robot.joint_names
+
+    @property
+    def robot_joint_types(self) -> tuple[str, ...]:
+        """The type of each of :attr:`robot_joint_names`."""
+        return self.robot.joint_types
 
     def geometry(self, k: int) -> StepGeometry:
         """The world geometry of step k (robot q, contact points and frames, object pose).

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from ..exceptions import RobotModelError
 from ..model.grasp import skew
+from ..units import JOINT_TYPES
 
 Array = NDArray[np.float64]
 
@@ -206,6 +207,11 @@ class RobotModel:
         self._effort[~(self._effort > 0)] = np.inf
         self._lower = np.array([urdf_joints[n].lower if n in urdf_joints else -np.inf for n in self.joint_names])
         self._upper = np.array([urdf_joints[n].upper if n in urdf_joints else np.inf for n in self.joint_names])
+        types = {n: _joint_type(model.joints[j].shortname(), urdf_joints.get(n)) for n, j in
+                 zip(self.all_joint_names, joint_ids, strict=True)}
+        #: the URDF type of each independent joint (revolute, continuous, prismatic): its units
+        #: (:mod:`gfocli.units`)
+        self.joint_types = tuple(types[n] for n in self.joint_names)
 
         self._frame_names = tuple(f.name for f in model.frames)
         self._frame_ids: dict[str, int] = {}
@@ -491,6 +497,17 @@ class KinematicState:
     def angular_jacobian(self, frame: str) -> Array:
         """(3, n_ind): world-frame angular velocity [rad/s] per unit independent joint rate."""
         return self._jacobian6(frame)[3:].copy()
+
+
+def _joint_type(shortname: str, urdf: _UrdfJoint | None) -> str:
+    """``revolute``, ``continuous`` or ``prismatic``: the URDF's type, else pinocchio's joint model's."""
+    if urdf is not None and urdf.type in JOINT_TYPES:
+        return urdf.type
+    if "Prismatic" in shortname or shortname.startswith("JointModelP"):
+        return "prismatic"
+    if "Unbounded" in shortname or shortname.startswith("JointModelRUB"):
+        return "continuous"
+    return "revolute"
 
 
 def _resolve_couplings(

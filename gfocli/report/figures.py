@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from ..exceptions import GfoError
 from ..model.solve_result import Status
 from ..results import ResultsFile
+from ..units import unit_label
 from .summary import hand_joint_masks, min_residual_per_step
 
 Array = NDArray[np.float64]
@@ -142,7 +143,7 @@ def plot_norms(runs: Sequence[Run]) -> Any:
         top.plot(r.time[s], np.linalg.norm(r.c, axis=1)[s], color=_color(i), label=name)
         bottom.plot(r.time[s], np.linalg.norm(r.torque, axis=1)[s], color=_color(i), label=name)
     top.set_ylabel("||c|| [N, N m]" if sfc else "||c|| [N]")
-    bottom.set_ylabel("||tau|| [N m]")
+    bottom.set_ylabel(f"||tau|| [{unit_label(u for _, r in runs for u in r.effort_units)}]")
     bottom.set_xlabel("time [s]")
     top.set_title("Norm of the contact wrenches and of the joint torques")
     for ax in (top, bottom):
@@ -181,7 +182,7 @@ def plot_min_residual(runs: Sequence[Run]) -> Any:
             ax.plot(r.time[s], series[s], color=color, ls=ls, lw=1.0, label=name)
     ax.axhline(0.0, color="k", lw=0.8, ls="--")
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("min residual torque [N m]")
+    ax.set_ylabel(f"min residual torque [{unit_label(u for _, r in runs for u in r.effort_units)}]")
     ax.set_title("Minimum residual torque per hand (below 0: a torque limit is violated)")
     ax.grid(True, alpha=0.3)
     mark_steps(ax, runs)

@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from ..model.solve_result import Status
 from ..results import ResultsFile
+from ..units import unit_label
 
 Array = NDArray[np.float64]
 
@@ -120,6 +121,7 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
     per_hand = {h: _min(residual[:, np.concatenate([m, m])]) for h, m in masks.items()}
     ls = results.load_sharing
     sfc = any(m == "sfc" for m in results.contact_models)
+    effort = unit_label(results.effort_units)  # N m; N for prismatic joints (N, N m for both)
     return Summary(
         label=label if label is not None else results.path.stem,
         path=str(results.path),
@@ -144,7 +146,7 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
         iterations_initial=Stats.of(results.iterations_initial),
         active_constraints=Stats.of(results.active_constraints),
         units={
-            "wrench_norm": "N, N m" if sfc else "N", "torque_norm": "N m", "min_residual": "N m",
+            "wrench_norm": "N, N m" if sfc else "N", "torque_norm": effort, "min_residual": effort,
             "load_sharing": "-", "solve_time_ms": "ms",
         },
     )
@@ -181,8 +183,8 @@ def summary_rows(s: Summary) -> list[tuple[str, str]]:
         ("steps", state_line(s)),
         ("status", status),
         (f"contact wrench norm [{u['wrench_norm']}]", mmm(s.wrench_norm)),
-        ("joint torque norm [N m]", mmm(s.torque_norm)),
-        ("min residual torque [N m]", f"{_g(s.min_residual)} (per hand: {hands})"),
+        (f"joint torque norm [{u.get('torque_norm', 'N m')}]", mmm(s.torque_norm)),
+        (f"min residual torque [{u.get('min_residual', 'N m')}]", f"{_g(s.min_residual)} (per hand: {hands})"),
         ("limit violations (residual < 0)", viol),
         *[(f"load sharing, {h} hand [-]", mmm(st)) for h, st in s.load_sharing.items()],
         (

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..model.contacts import ContactSet
+from ..units import effort_unit, joint_types_or_default, position_unit
 
 #: the version of the layout this gfocli writes and reads (root attribute ``layout_version``): raised when
 #: a change would make a reader of the previous version misread the file
@@ -103,8 +104,10 @@ DATASETS: dict[str, Dataset] = {
     "contact/mu_t": Dataset("f", ("contact",)),
     "joint/name": Dataset("s", ("joint",)),
     "joint/hand": Dataset("s", ("joint",)),
+    "joint/type": Dataset("s", ("joint",)),
     HAND_DATASET: Dataset("s", ("hands",)),
     "robot/joint_name": Dataset("s", ("configuration",)),
+    "robot/joint_type": Dataset("s", ("configuration",)),
     "time": _step("f"),
     "contact/wrench": _step("f", "contact", "component"),
     "contact/drift": _step("f", "contact", "drift"),
@@ -167,6 +170,8 @@ STATIC_UNITS: dict[str, tuple[str, str]] = {
     "contact/mu_t": ("m", "torsional friction coefficient (1 for pcwf contacts, unused)"),
     "joint/name": ("-", "actuated joint names"),
     "robot/joint_name": ("-", "independent joints of robot/q"),
+    "joint/type": ("-", "type of each actuated joint (revolute, continuous, prismatic): N m and rad, or N and m"),
+    "robot/joint_type": ("-", "type of each joint of robot/q (revolute, continuous, prismatic)"),
     HAND_DATASET: ("-", "the hands, in the column order of load_sharing"),
     "joint/hand": ("-", "hand of each joint: a hand name, hands joined by '+' (a joint of several hands) or ''"),
 }
@@ -199,14 +204,29 @@ class Spec:
         return -1
 
 
+def _per_entry(dim: str, units: Sequence[str], default: str) -> dict[str, Any]:
+    """``units`` and ``units_by`` of a :class:`Spec` whose entries along ``dim`` have the given units: one
+    unit when they share it (``units_by`` only for a mixed axis, so a file of revolute joints is as before)."""
+    if not units:
+        return {"units": default}
+    if len(set(units)) == 1:
+        return {"units": units[0]}
+    return {"units": units[0], "units_by": (dim, tuple(units))}
+
+
 def step_specs(
-    contacts: ContactSet, m: int, N: int, M: int, *, store_problem: bool, nq: int | None
+    contacts: ContactSet, m: int, N: int, M: int, *, store_problem: bool, nq: int | None,
+    joint_types: Sequence[str] | None = None, robot_joint_types: Sequence[str] | None = None,
 ) -> dict[str, Spec]:
     """The per-step datasets of a run, in the order they are created: ``m`` the largest contact-wrench size,
     ``N`` joints, ``M`` hands; the problem data with ``store_problem``, the world geometry when ``nq`` (the
-    robot's independent joints) is given."""
+    robot's independent joints) is given. ``joint_types`` (N) and ``robot_joint_types`` (nq) give the
+    units of each joint's effort and position (:mod:`gfocli.units`; revolute where not given)."""
     n, nm = contacts.n, contacts.nm
     f8, i4, i8, b = np.float64, np.int32, np.int64, np.bool_
+    effort = [effort_unit(t) for t in joint_types_or_default(joint_types, N)]
+    by_joint = _per_entry("joint", effort, "N m")
+    by_constraint = _per_entry("constraint", effort + effort, "N m")
     specs = {
         "time": Spec((), f8, "s", description="time of the step"),
         "contact/wrench": Spec(
@@ -219,10 +239,10 @@ def step_specs(
             description="drift of each contact on the object since step 0: position [m], normal [rad]",
             units_by=("drift", ("m", "rad")),
         ),
-        "joint/tau_lower": Spec((N,), f8, "N m", description="lower torque limit tau_L (-inf: none)"),
-        "joint/tau_upper": Spec((N,), f8, "N m", description="upper torque limit tau_H (inf: none)"),
-        "joint/torque": Spec((N,), f8, "N m", description="tau = J^T c + tau_e, eq. (4)"),
-        "joint/residual": Spec((2 * N,), f8, "N m", description="[tau - tau_L, tau_H - tau], eq. (10)"),
+        "joint/tau_lower": Spec((N,), f8, **by_joint, description="lower torque limit tau_L (-inf: none)"),
+        "joint/tau_upper": Spec((N,), f8, **by_joint, description="upper torque limit tau_H (inf: none)"),
+        "joint/torque": Spec((N,), f8, **by_joint, description="tau = J^T c + tau_e, eq. (4)"),
+        "joint/residual": Spec((2 * N,), f8, **by_constraint, description="[tau - tau_L, tau_H - tau], eq. (10)"),
     }
     if store_problem:
         specs |= {
@@ -236,15 +256,21 @@ def step_specs(
                     "m" if j < 3 else "-" for mi in contacts.m for j in range(int(mi))
                 )),
             ),
-            "problem/tau_external": Spec((N,), f8, "N m", False, "tau_e = M qdd + C qd + g, eq. (4)"),
+            "problem/tau_external": Spec(
+                (N,), f8, **by_joint, compress=False, description="tau_e = M qdd + C qd + g, eq. (4)"
+            ),
             "problem/wrench": Spec(
                 (6,), f8, "N", True, "h_e, the wrench G c must equal, eq. (1)",
                 units_by=("wrench_axis", ("N", "N", "N", "N m", "N m", "N m")),
             ),
         }
     if nq is not None:
+        position = [position_unit(t) for t in joint_types_or_default(robot_joint_types, nq)]
         specs |= {
-            "robot/q": Spec((nq,), f8, "rad", False, "independent joint positions (m for a prismatic joint)"),
+            "robot/q": Spec(
+                (nq,), f8, **_per_entry("configuration", position, "rad"), compress=False,
+                description="independent joint positions (m for a prismatic joint)",
+            ),
             "contact/position_world": Spec((n, 3), f8, "m", True, "contact points, world frame"),
             "contact/frame_world": Spec(
                 (n, 3, 3), f8, "-", True, "contact frames [x y z] (z: inward normal), world frame",

@@ -18,6 +18,7 @@ from ..exceptions import GfoError, ResultsFileError
 from ..model.contacts import ContactSet
 from ..model.problem import GraspProblem, Weights
 from ..text import one_line
+from ..units import JOINT_TYPES, effort_unit, joint_types_or_default
 from .layout import GEOMETRY_DATASETS, HAND_DATASET, PROBLEM_DATASETS, STEP_DATASETS, WEIGHT_NAMES
 from .probe import hdf5_problem
 from .tables import LabelledData
@@ -242,6 +243,25 @@ class ResultsFile(LabelledData):
     @property
     def joint_names(self) -> tuple[str, ...]:
         return tuple(self._cached("joint/name"))
+
+    @cached_property
+    def joint_types(self) -> tuple[str, ...]:
+        """Type of each joint (revolute, continuous, prismatic) from ``joint/type``; revolute for every joint
+        in a file written without it (:mod:`gfocli.units`)."""
+        N = len(self.joint_names)
+        if "joint/type" not in self._file:
+            return joint_types_or_default(None, N)
+        types = tuple(str(t) for t in self.read("joint/type"))
+        if len(types) != N or any(t not in JOINT_TYPES for t in types):
+            raise ResultsFileError(
+                f"{self.path}: joint/type: expected {N} of {', '.join(JOINT_TYPES)}, got {list(types)[:4]}"
+            )
+        return types
+
+    @property
+    def effort_units(self) -> tuple[str, ...]:
+        """The unit of each joint's torque, limits and residuals: ``N m``, or ``N`` for a prismatic joint."""
+        return tuple(effort_unit(t) for t in self.joint_types)
 
     @property
     def joint_hands(self) -> tuple[str, ...]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import time as _time
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -33,6 +33,7 @@ from ..model.geometry import StepGeometry, force_world
 from ..model.problem import GraspProblem, Weights
 from ..model.solve_result import SolveResult, Status
 from ..text import one_line
+from ..units import checked_joint_types
 from .chunks import CHUNK_BYTES, GZIP_LEVEL, Block, deflate, probe_space, reserve, trim
 from .layout import (
     DATASETS,
@@ -99,6 +100,10 @@ class ResultsWriter:
             that a reader can resolve the scenario's relative paths (``gfo view`` loads the robot).
         drift_tracker: computes ``contact/drift`` of the steps written without ``drift=``, a block at a
             time (:meth:`DriftTracker.update_block`); without it such steps get NaN.
+        joint_types, robot_joint_types: the type (revolute, continuous, prismatic) of each actuated joint
+            and of each of ``robot_joint_names``, stored as ``joint/type`` and ``robot/joint_type``; they
+            give the datasets' units (:mod:`gfocli.units`: N and m for a prismatic joint). Not given: not
+            stored, and every joint's units are N m and rad.
 
     Use it as a context manager: leaving the block normally closes the file as complete (when every step
     was written); leaving it by an exception (KeyboardInterrupt from SIGINT, the ``SystemExit`` or
@@ -124,6 +129,8 @@ class ResultsWriter:
         robot_joint_names: tuple[str, ...] | list[str] | None = None,
         scenario_path: str | Path | None = None,
         drift_tracker: DriftTracker | None = None,
+        joint_types: Sequence[str] | None = None,
+        robot_joint_types: Sequence[str] | None = None,
     ):
         import h5py
 
@@ -142,6 +149,11 @@ class ResultsWriter:
             tuple(robot_joint_names) if robot_joint_names is not None and self.store_problem else None
         )
         self._scenario_path = None if scenario_path is None else str(Path(scenario_path).resolve())
+        self.joint_types = checked_joint_types(joint_types, len(self.joint_names), "joint_types")
+        self.robot_joint_types = (
+            None if self.robot_joint_names is None
+            else checked_joint_types(robot_joint_types, len(self.robot_joint_names), "robot_joint_types")
+        )
 
         n, nm, N = contacts.n, contacts.nm, len(self.joint_names)
         self._m = int(contacts.m.max()) if n else 3
@@ -239,8 +251,12 @@ class ResultsWriter:
         self._static("contact/mu", np.asarray(contacts.mu, dtype=np.float64))
         self._static("contact/mu_t", np.asarray(contacts.mu_t, dtype=np.float64))
         self._static("joint/name", _str_array(self.joint_names))
+        if self.joint_types is not None:
+            self._static("joint/type", _str_array(self.joint_types))
         if self.robot_joint_names is not None:
             self._static("robot/joint_name", _str_array(self.robot_joint_names))
+            if self.robot_joint_types is not None:
+                self._static("robot/joint_type", _str_array(self.robot_joint_types))
         self._static(HAND_DATASET, _str_array(self.hands))
         # fixed-length strings: rewritten during the run, in place; long enough for every hand at once
         self._hand_label_bytes = max(5, len("+".join(self.hands).encode()))
@@ -280,7 +296,8 @@ class ResultsWriter:
     def _make_specs(self, n: int, nm: int, N: int) -> dict[str, Spec]:
         """The per-step datasets (:func:`gfocli.results.layout.step_specs`); a subclass may add some."""
         nq = len(self.robot_joint_names) if self.robot_joint_names is not None else None
-        return step_specs(self.contacts, self._m, N, len(self.hands), store_problem=self.store_problem, nq=nq)
+        return step_specs(self.contacts, self._m, N, len(self.hands), store_problem=self.store_problem, nq=nq,
+                          joint_types=self.joint_types, robot_joint_types=self.robot_joint_types)
 
     def _static(self, name: str, data: NDArray[Any]) -> None:
         """A dataset without time axis, with its units and description of the layout; a 1-D one runs along
