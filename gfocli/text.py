@@ -18,6 +18,12 @@ from typing import Any
 PLAIN_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
+def install_hint(extra: str) -> str:
+    """How to install an optional extra, for an installed gfocli and for a clone of its repository:
+    ``pip install 'gfocli[sweep]' (from a clone: pip install -e '.[sweep]')``."""
+    return f"pip install 'gfocli[{extra}]' (from a clone: pip install -e '.[{extra}]')"
+
+
 def one_line(err: BaseException | str) -> str:
     """An error's text on one line (runs of whitespace, newlines included, become one space); the
     exception's type name when it has no text."""
@@ -74,4 +80,4 @@ def write_json(path: str | Path, obj: Any) -> Path:
     return p
 
 
-__all__ = ["PLAIN_KEY", "child_key", "did_you_mean", "json_text", "jsonable", "one_line", "write_json"]
+__all__ = ["PLAIN_KEY", "child_key", "did_you_mean", "install_hint", "json_text", "jsonable", "one_line", "write_json"]

@@ -233,6 +233,65 @@ def test_bad_scenario_found_by_the_builder(tmp_path, old, new, key, marker, part
     expect_one_line_error(tmp_path, [(old, new)], key, marker, part, load=_build)
 
 
+def test_two_point_contacts_rank_error_suggests_soft_fingers(tmp_path):
+    """Two point contacts cannot resist a moment about the line through them (rank 5): the error says
+    what fixes it, soft-finger contacts among it; with them the same two contacts build."""
+    two = BASE_YAML.replace("  - name: c\n    frame: c_tip\n    mu: 0.6\n    normal: {point: [0, 0, 0]}\n", "")
+    with pytest.raises(ScenarioError) as err:
+        ProblemBuilder(Scenario.load(write_tiny_hand(tmp_path, two)))
+    text = str(err.value)
+    assert "rank 5 < 6" in text and "add contacts or move them apart" in text
+    assert "or make them soft fingers (model: sfc and mu_t on a, b" in text
+    soft = two.replace("    mu: 0.6\n", "    mu: 0.6\n    model: sfc\n    mu_t: 0.005\n")
+    b = ProblemBuilder(Scenario.load(write_tiny_hand(tmp_path, soft)))
+    assert grasp_rank(b.problem(0).G) == 6
+
+
+def _add_column(csv_path: Path, name: str, values) -> None:
+    lines = csv_path.read_text().splitlines()
+    out = [lines[0] + f",{name}"] + [f"{row},{v:.12g}" for row, v in zip(lines[1:], values, strict=True)]
+    csv_path.write_text("\n".join(out) + "\n")
+
+
+def test_a_trajectory_column_of_a_mimic_joint_is_checked_and_ignored(tmp_path):
+    """a_j3 follows a_j2 (mimic, multiplier 0.5): a column for it that agrees is ignored; one that does not
+    says which joint it is coupled to, not that it is no joint of the robot."""
+    path = write_tiny_hand(tmp_path)
+    plain = ProblemBuilder(Scenario.load(path))
+    a_j2 = plain.trajectory.q[:, plain.robot.joint_index("a_j2")]
+    _add_column(tmp_path / "traj.csv", "a_j3", 0.5 * a_j2)
+    coupled = ProblemBuilder(Scenario.load(path))
+    np.testing.assert_array_equal(coupled.trajectory.q, plain.trajectory.q)
+    assert "a_j3" not in coupled.trajectory.joint_names
+
+    path = write_tiny_hand(tmp_path)
+    _add_column(tmp_path / "traj.csv", "a_j3", a_j2)  # not half of a_j2
+    with pytest.raises(ScenarioError) as err:
+        ProblemBuilder(Scenario.load(path))
+    text = str(err.value)
+    assert "joint 'a_j3' is coupled to 'a_j2' (mimic: a_j3 = 0.5 a_j2)" in text and "drop the column" in text
+    assert "not a joint of the robot" not in text
+
+
+def test_an_hdf5_trajectory_with_a_mimic_joint(tmp_path):
+    import h5py
+
+    from gfocli.build.trajectory import load_hdf5
+
+    t = 0.01 * np.arange(5)
+    q = np.stack([np.sin(t), 0.5 * np.sin(t) + 0.1], axis=1)
+    path = tmp_path / "traj.h5"
+    with h5py.File(path, "w") as f:
+        f["time"], f["q"], f["joint_names"] = t, q, np.array([b"a_j2", b"a_j3"])
+    couplings = {"a_j3": ("a_j2", 0.5, 0.1)}
+    traj = load_hdf5(path, ["a_j2"], couplings)
+    np.testing.assert_array_equal(traj.q, q[:, :1])
+    with pytest.raises(ScenarioError, match=r"'a_j3' is coupled to 'a_j2' \(mimic: a_j3 = 0.5 a_j2 \+ 0.2\)"):
+        load_hdf5(path, ["a_j2"], {"a_j3": ("a_j2", 0.5, 0.2)})
+    with pytest.raises(ScenarioError, match="'a_j3' is not a joint of the robot"):
+        load_hdf5(path, ["a_j2"])
+
+
 # -- shipped scenarios ------------------------------------------------------------------------------------
 def test_allegro_pinch_loads_and_its_first_step_is_feasible():
     b = ProblemBuilder(Scenario.load(SCENARIOS / "allegro-pinch.yaml"))

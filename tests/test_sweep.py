@@ -316,6 +316,7 @@ def test_missing_extra_names_it(tmp_path, monkeypatch):
     res = invoke("sweep", sweep_file(tmp_path, steps=5, mus=(1.0,), masses=(0.3,)))
     assert res.exit_code == 2
     assert "gfo sweep needs dask.distributed: pip install 'gfocli[sweep]'" in res.stderr
+    assert "(from a clone: pip install -e '.[sweep]')" in res.stderr  # what a clone of the repository needs
     assert not (tmp_path / "mu-mass").exists()
 
 

@@ -139,7 +139,7 @@ class ProblemBuilder:
         joints = self.robot.joint_names
         if spec.file is not None:
             try:
-                traj = load(spec.file, joints)
+                traj = load(spec.file, joints, self.robot.couplings)
             except ScenarioError as err:
                 raise self.scenario.error("trajectory.file", str(err)) from None
         else:
@@ -264,11 +264,15 @@ class ProblemBuilder:
         G = grasp_matrix(self.contact_set, positions, rotations)
         r = grasp_rank(G)
         if r < 6:
+            point = [c.name for c in self.scenario.contacts if c.model != "sfc"]
+            # two point contacts cannot resist a moment about the line through them: soft fingers can
+            soft = (f", or make them soft fingers (model: sfc and mu_t on {', '.join(point)}: a torsional "
+                    "moment about each normal)") if point else ""
             raise self.scenario.error(
                 "contacts",
                 f"the grasp map G has rank {r} < 6 at step 0 (t = {self.times[0]:g} s): contacts "
                 f"{', '.join(self.contact_set.names)} cannot balance every object wrench (no force closure "
-                "is possible); add contacts or move them apart",
+                f"is possible); add contacts or move them apart{soft}",
             )
 
     # ------------------------------------------------------------------ per step

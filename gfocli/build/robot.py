@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from ..exceptions import RobotModelError
 from ..model.grasp import skew
+from ..text import install_hint
 from ..units import JOINT_TYPES
 
 Array = NDArray[np.float64]
@@ -101,8 +102,7 @@ def example_robot_data_dir() -> Path:
             return found
     except PackageNotFoundError as err:
         raise RobotModelError(
-            "this scenario's robot comes from example-robot-data, which is not installed: "
-            "pip install 'gfocli[robots]'"
+            f"this scenario's robot comes from example-robot-data, which is not installed: {install_hint('robots')}"
         ) from err
     raise RobotModelError("cannot find the robots folder of example-robot-data; set EXAMPLE_ROBOT_DATA_MODEL_DIR")
 
@@ -175,6 +175,8 @@ class RobotModel:
         all_index = {n: i for i, n in enumerate(self.all_joint_names)}
 
         resolved = _resolve_couplings(couplings, all_index, path)
+        #: dependent joint -> (the independent joint it follows, multiplier, offset), chains resolved
+        self.couplings: dict[str, tuple[str, float, float]] = dict(resolved)
         self.joint_names = tuple(n for n in self.all_joint_names if n not in resolved)
         ind_index = {n: i for i, n in enumerate(self.joint_names)}
         n_all, n_ind = len(self.all_joint_names), len(self.joint_names)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -196,15 +196,46 @@ def read_csv(path: str | Path) -> tuple[list[str], Array, list[int]]:
     return header, data, lines
 
 
+#: the robot's coupled joints (URDF ``<mimic>``, ``robot.couplings``): dependent joint -> (the independent
+#: joint it follows, multiplier [-], offset [rad or m]), ``q_dep = multiplier q_ind + offset``
+Couplings = Mapping[str, tuple[str, float, float]]
+
+#: how closely a trajectory's column of a coupled joint must follow its coupling to be ignored quietly
+COUPLING_RTOL = COUPLING_ATOL = 1e-4
+
+
+def _check_coupled(
+    path: str, column: str, dep: str, values: Array, master: Array | None, coupling: tuple[str, float, float],
+    derivative: bool, lines: Sequence[int] | None,
+) -> None:
+    """A trajectory's column (key ``column``) for the coupled joint ``dep``: ignored when it follows the
+    coupling (``master``, the independent joint's values, None when not given: nothing to check), else
+    one error saying so."""
+    name, k, offset = coupling
+    if master is None:
+        return
+    expected = k * master + (0.0 if derivative else offset)
+    bad = np.flatnonzero(~np.isclose(values, expected, rtol=COUPLING_RTOL, atol=COUPLING_ATOL))
+    if bad.size:
+        i = int(bad[0])
+        rule = f"{dep} = {k:g} {name}" + (f" + {offset:g}" if offset and not derivative else "")
+        raise ScenarioError(
+            path, column, f"joint {dep!r} is coupled to {name!r} (mimic: {rule}), which the trajectory gives; "
+            f"this column disagrees with it ({values[i]:.6g}, the coupling gives {expected[i]:.6g}): drop the "
+            "column (a coupled joint's column is ignored when it agrees)", _line(lines, i),
+        )
+
+
 def _missing(path: str, key: str, missing: Sequence[str], line: int | None = None) -> ScenarioError:
     shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
     return ScenarioError(path, key, f"no data for robot joint(s) {shown}", line)
 
 
-def load_csv(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
+def load_csv(path: str | Path, joint_names: Sequence[str], couplings: Couplings | None = None) -> Trajectory:
     """A CSV trajectory: column ``t`` [s], one column per joint of ``joint_names``, optional
     ``qd:<joint>``, ``qdd:<joint>`` and object pose columns (:data:`POSITION_COLUMNS`,
-    :data:`QUATERNION_COLUMNS`)."""
+    :data:`QUATERNION_COLUMNS`). A column of a coupled joint (``couplings``) is checked against its
+    coupling and ignored."""
     p = str(path)
     header, data, lines = read_csv(path)
     col = {h: j for j, h in enumerate(header)}
@@ -212,12 +243,17 @@ def load_csv(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
     if "t" not in col:
         raise ScenarioError(p, "t", "missing time column 't'" + did_you_mean("t", header, cutoff=0.6), header_line)
     known = set(joint_names)
+    coupled = dict(couplings or {})
     pose_cols = set(POSITION_COLUMNS + QUATERNION_COLUMNS)
+    dependent: list[str] = []  # columns of coupled joints: checked below, then ignored
     for h in header:
         if h == "t" or h in known or h in pose_cols:
             continue
         base = h.split(":", 1)[1] if h.startswith(("qd:", "qdd:")) else None
         if base is not None and base in known:
+            continue
+        if (base if base is not None else h) in coupled:
+            dependent.append(h)
             continue
         target = base if base is not None else h
         hint = did_you_mean(target, list(known) + ([] if base is not None else sorted(pose_cols)), cutoff=0.6)
@@ -246,6 +282,13 @@ def load_csv(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
             miss = [n.split(":", 1)[1] for n in names if n not in col]
             raise _missing(p, f"{prefix}: columns", miss, header_line)
         derivs[prefix] = block(names, prefix) if present else None
+    index = {j: i for i, j in enumerate(joint_names)}
+    for h in dependent:
+        prefix, _, dep = h.rpartition(":")
+        master_name = coupled[dep][0]
+        source = q if not prefix else derivs[prefix]
+        master = None if source is None or master_name not in index else source[:, index[master_name]]
+        _check_coupled(p, h, dep, block([h], "coupled joint")[:, 0], master, coupled[dep], bool(prefix), lines)
     pos = quat = None
     have_pos = [c in col for c in POSITION_COLUMNS]
     have_quat = [c in col for c in QUATERNION_COLUMNS]
@@ -268,10 +311,11 @@ def _unit_quaternions(path: str, quat: Array, key: str, lines: Sequence[int] | N
     return quat / norms[:, None]
 
 
-def load_hdf5(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
+def load_hdf5(path: str | Path, joint_names: Sequence[str], couplings: Couplings | None = None) -> Trajectory:
     """An HDF5 trajectory: datasets ``time`` (T,), ``q`` (T, n), ``joint_names`` (n,), optional ``qd``,
     ``qdd`` (T, n), ``object_position`` (T, 3), ``object_quaternion`` (T, 4) xyzw. Other datasets are
-    ignored. The columns are reordered to ``joint_names``."""
+    ignored. The columns are reordered to ``joint_names``; a column of a coupled joint (``couplings``) is
+    checked against its coupling and ignored."""
     import h5py
 
     p = str(path)
@@ -309,7 +353,8 @@ def load_hdf5(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
             raise ScenarioError(p, k, f"value out of range at row {int(bad[0][0])}: |value| must be <= "
                                 f"{MAX_MAGNITUDE:g}")
     known = set(joint_names)
-    extra = [n for n in names if n not in known]
+    coupled = dict(couplings or {})
+    extra = [n for n in names if n not in known and n not in coupled]
     if extra:
         raise ScenarioError(p, "joint_names", f"{extra[0]!r} is not a joint of the robot"
                             + did_you_mean(extra[0], joint_names, cutoff=0.6))
@@ -317,6 +362,13 @@ def load_hdf5(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
     if missing:
         raise _missing(p, "joint_names", missing)
     order = [names.index(j) for j in joint_names]
+    for i, dep in enumerate(names):
+        if dep in coupled and dep not in known and coupled[dep][0] in names:
+            j = names.index(coupled[dep][0])
+            for key in ("q", "qd", "qdd"):
+                if key in raw:
+                    _check_coupled(p, f"{key}[:, {i}]", dep, raw[key][:, i], raw[key][:, j], coupled[dep],
+                                   key != "q", None)
     pos = raw.get("object_position")
     quat = raw.get("object_quaternion")
     if (pos is None) != (quat is None):
@@ -332,14 +384,15 @@ def load_hdf5(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
     )
 
 
-def load(path: str | Path, joint_names: Sequence[str]) -> Trajectory:
-    """CSV or HDF5 by file extension (``.h5``, ``.hdf5``, ``.hdf`` are HDF5)."""
+def load(path: str | Path, joint_names: Sequence[str], couplings: Couplings | None = None) -> Trajectory:
+    """CSV or HDF5 by file extension (``.h5``, ``.hdf5``, ``.hdf`` are HDF5); ``couplings`` as in
+    :func:`load_csv`."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(str(p), "", "trajectory file not found")
     if p.suffix.lower() in (".h5", ".hdf5", ".hdf"):
-        return load_hdf5(p, joint_names)
-    return load_csv(p, joint_names)
+        return load_hdf5(p, joint_names, couplings)
+    return load_csv(p, joint_names, couplings)
 
 
 def step_count_of(span: float, dt: float) -> float:

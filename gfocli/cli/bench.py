@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from ..text import write_json
+from ..text import install_hint, write_json
 from .common import METHODS, LazyChoice, echo_json, json_option, verbosity_of
 from .group import GfoGroup
 
@@ -258,7 +258,7 @@ def solvers(
         except ImportError:
             click.echo(
                 "gfo: note: threadpoolctl is not installed, BLAS threads are not limited "
-                "(pip install 'gfocli[bench]', or set OPENBLAS_NUM_THREADS)",
+                f"({install_hint('bench')}, or set OPENBLAS_NUM_THREADS)",
                 err=True,
             )
 

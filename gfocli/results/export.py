@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import GfoError
+from ..text import install_hint
 from .tables import ResultsSource, coordinates, labels, quantities
 
 #: export formats of ``gfo export``
@@ -140,7 +141,7 @@ def _pyarrow() -> Any:
         import pyarrow
         import pyarrow.parquet  # noqa: F401
     except ImportError as err:
-        raise GfoError("--format parquet needs pyarrow: pip install 'gfocli[parquet]'") from err
+        raise GfoError(f"--format parquet needs pyarrow: {install_hint('parquet')}") from err
     return pyarrow
 
 

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import GfoError
+from ..text import install_hint
 
 #: groups left out of the per-step tables by default: the problem matrices (G, J, ...) are nm x N per step
 PROBLEM_GROUP = "problem"
@@ -167,7 +168,7 @@ def _xarray() -> Any:
     try:
         import xarray
     except ImportError as err:
-        raise GfoError("results as xarray need xarray: pip install 'gfocli[data]'") from err
+        raise GfoError(f"results as xarray need xarray: {install_hint('data')}") from err
     return xarray
 
 
@@ -175,7 +176,7 @@ def _pandas() -> Any:
     try:
         import pandas
     except ImportError as err:
-        raise GfoError("results as a DataFrame need pandas: pip install 'gfocli[data]'") from err
+        raise GfoError(f"results as a DataFrame need pandas: {install_hint('data')}") from err
     return pandas
 
 

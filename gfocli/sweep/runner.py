@@ -25,7 +25,7 @@ import yaml
 from ..exceptions import GfoError
 from ..interrupts import interruptible
 from ..scenario import Override, format_value
-from ..text import one_line
+from ..text import install_hint, one_line
 from .spec import SweepSpec, Variant
 from .table import SUMMARY_CSV, SUMMARY_PARQUET, columns, metrics, read_csv, write_csv, write_parquet
 
@@ -69,7 +69,7 @@ def import_distributed() -> Any:
     try:
         import dask.distributed as dd
     except ImportError as err:
-        raise GfoError(f"gfo sweep needs dask.distributed: pip install '{EXTRA}' ({err})") from None
+        raise GfoError(f"gfo sweep needs dask.distributed: {install_hint('sweep')} ({err})") from None
     return dd
 
 
