@@ -305,6 +305,31 @@ def test_unreachable_scheduler_is_exit_2(tmp_path, monkeypatch):
     assert res.exit_code == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in res.stderr
 
 
+def test_skipped_variants_keep_the_wall_time_they_ran_in(tmp_path):
+    """A skipped variant's wall_time_s is the one measured when it ran (docs/sweeps.md), from its results
+    file: also when the earlier summary.csv is gone or has no such row."""
+    path = sweep_file(tmp_path, steps=5, mus=(0.8, 1.0), masses=(0.3,))
+    assert invoke("sweep", path, "--workers", "1").exit_code == 0
+    out = tmp_path / "mu-mass"
+    ran = {r["variant"]: float(r["wall_time_s"]) for r in read_summary(out / "summary.csv")}
+    assert len(ran) == 2 and all(w > 0 for w in ran.values())
+    res = invoke("sweep", path, "--workers", "1")  # with the summary: its values, as they were
+    assert res.exit_code == 0 and "2 variants: 2 skipped" in res.stdout, res.output
+    assert {r["variant"]: float(r["wall_time_s"]) for r in read_summary(out / "summary.csv")} == ran
+
+    recorded = {}
+    for r in ran:  # what each run recorded in its file, just before closing it
+        with open_results(out / f"{r}.h5") as f:
+            recorded[r] = float(f.attrs["time_wall"])
+        assert 0 < recorded[r] <= ran[r] and recorded[r] == pytest.approx(ran[r], abs=0.5)
+    (out / "summary.csv").unlink()
+    res = invoke("sweep", path, "--workers", "1")
+    assert res.exit_code == 0 and "2 variants: 2 skipped" in res.stdout, res.output
+    rows = read_summary(out / "summary.csv")
+    assert {r["state"] for r in rows} == {"skipped"}
+    assert {r["variant"]: float(r["wall_time_s"]) for r in rows} == recorded
+
+
 def test_sweep_help_has_examples():
     res = invoke("sweep", "--help")
     assert res.exit_code == 0 and "gfo sweep sweeps/mu-mass.yaml --scheduler tcp://" in res.output

@@ -12,6 +12,7 @@ failed row saying so); a partial file of the same variant (an interrupted run) i
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 import uuid
@@ -97,6 +98,19 @@ def run_variant(scenario: str, overrides: tuple[Override, ...], output: str, nam
 
 
 # -- what is already there ---------------------------------------------------------------------------------
+def recorded_wall_time(path: Path) -> float | None:
+    """The wall time [s] a results file's run recorded (root attribute ``time_wall``); None when it has
+    none (a file written without the timing, or whose writer was killed)."""
+    from ..results import open_results
+
+    try:
+        with open_results(path) as r:
+            wall = float(r.attrs.get("time_wall", math.nan))
+    except (GfoError, OSError, TypeError, ValueError):
+        return None
+    return wall if math.isfinite(wall) and wall > 0 else None
+
+
 def existing(path: Path, scenario_text: str) -> str:
     """``missing``, ``complete`` (a complete results file of this effective scenario), ``partial`` (an
     incomplete one of this scenario), ``other`` (a results file of another scenario) or ``foreign`` (a file
@@ -194,8 +208,13 @@ def run_sweep(
         if state == "complete":
             old = previous.get(v.name, {})
             done = row | metrics(path) | {"state": "skipped"}
-            if old.get("wall_time_s") is not None:
-                done["wall_time_s"] = old["wall_time_s"]
+            # as measured when it ran: the earlier summary's row, else what the file recorded (time_wall,
+            # taken just before it was closed) when that row is gone
+            wall = old.get("wall_time_s")
+            if wall is None:
+                wall = recorded_wall_time(path)
+            if wall is not None:
+                done["wall_time_s"] = wall
             rows[v.name] = done
         elif state in ("other", "foreign"):
             what = "results of a different scenario" if state == "other" else "not a gfocli results file"
@@ -321,4 +340,7 @@ def dashboard_address_of(client: Any) -> bool:
         return False
 
 
-__all__ = ["EXTRA", "SweepOutcome", "cluster_size", "existing", "import_distributed", "run_sweep", "run_variant"]
+__all__ = [
+    "EXTRA", "SweepOutcome", "cluster_size", "existing", "import_distributed", "recorded_wall_time", "run_sweep",
+    "run_variant",
+]
