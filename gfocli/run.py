@@ -223,6 +223,8 @@ def run(
                     drift_tracker=drifts,
                     friction_reserve=[c.friction_reserve for c in scenario.contacts],
                     true_friction=([c.mu for c in scenario.contacts], [c.mu_t for c in scenario.contacts]),
+                    joint_types=getattr(builder, "joint_types", None),
+                    robot_joint_types=getattr(builder, "robot_joint_types", None),
                 )
             write += time.perf_counter() - t0
             if on_start is not None:

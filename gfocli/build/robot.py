@@ -26,6 +26,8 @@ from numpy.typing import NDArray
 
 from ..exceptions import RobotModelError
 from ..model.grasp import skew
+from ..text import install_hint
+from ..units import JOINT_TYPES
 
 Array = NDArray[np.float64]
 
@@ -100,8 +102,7 @@ def example_robot_data_dir() -> Path:
             return found
     except PackageNotFoundError as err:
         raise RobotModelError(
-            "this scenario's robot comes from example-robot-data, which is not installed: "
-            "pip install 'gfocli[robots]'"
+            f"this scenario's robot comes from example-robot-data, which is not installed: {install_hint('robots')}"
         ) from err
     raise RobotModelError("cannot find the robots folder of example-robot-data; set EXAMPLE_ROBOT_DATA_MODEL_DIR")
 
@@ -174,6 +175,8 @@ class RobotModel:
         all_index = {n: i for i, n in enumerate(self.all_joint_names)}
 
         resolved = _resolve_couplings(couplings, all_index, path)
+        #: dependent joint -> (the independent joint it follows, multiplier, offset), chains resolved
+        self.couplings: dict[str, tuple[str, float, float]] = dict(resolved)
         self.joint_names = tuple(n for n in self.all_joint_names if n not in resolved)
         ind_index = {n: i for i, n in enumerate(self.joint_names)}
         n_all, n_ind = len(self.all_joint_names), len(self.joint_names)
@@ -206,6 +209,11 @@ class RobotModel:
         self._effort[~(self._effort > 0)] = np.inf
         self._lower = np.array([urdf_joints[n].lower if n in urdf_joints else -np.inf for n in self.joint_names])
         self._upper = np.array([urdf_joints[n].upper if n in urdf_joints else np.inf for n in self.joint_names])
+        types = {n: _joint_type(model.joints[j].shortname(), urdf_joints.get(n)) for n, j in
+                 zip(self.all_joint_names, joint_ids, strict=True)}
+        #: the URDF type of each independent joint (revolute, continuous, prismatic): its units
+        #: (:mod:`gfocli.units`)
+        self.joint_types = tuple(types[n] for n in self.joint_names)
 
         self._frame_names = tuple(f.name for f in model.frames)
         self._frame_ids: dict[str, int] = {}
@@ -491,6 +499,17 @@ class KinematicState:
     def angular_jacobian(self, frame: str) -> Array:
         """(3, n_ind): world-frame angular velocity [rad/s] per unit independent joint rate."""
         return self._jacobian6(frame)[3:].copy()
+
+
+def _joint_type(shortname: str, urdf: _UrdfJoint | None) -> str:
+    """``revolute``, ``continuous`` or ``prismatic``: the URDF's type, else pinocchio's joint model's."""
+    if urdf is not None and urdf.type in JOINT_TYPES:
+        return urdf.type
+    if "Prismatic" in shortname or shortname.startswith("JointModelP"):
+        return "prismatic"
+    if "Unbounded" in shortname or shortname.startswith("JointModelRUB"):
+        return "continuous"
+    return "revolute"
 
 
 def _resolve_couplings(

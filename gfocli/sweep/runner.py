@@ -13,6 +13,7 @@ whose run fails keeps its completed steps in its partial file, and its row count
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 import uuid
@@ -26,7 +27,7 @@ import yaml
 from ..exceptions import GfoError
 from ..interrupts import interruptible
 from ..scenario import Override, format_value
-from ..text import one_line
+from ..text import install_hint, one_line
 from .spec import SweepSpec, Variant
 from .table import SUMMARY_CSV, SUMMARY_PARQUET, columns, metrics, read_csv, write_csv, write_parquet
 
@@ -70,7 +71,7 @@ def import_distributed() -> Any:
     try:
         import dask.distributed as dd
     except ImportError as err:
-        raise GfoError(f"gfo sweep needs dask.distributed: pip install '{EXTRA}' ({err})") from None
+        raise GfoError(f"gfo sweep needs dask.distributed: {install_hint('sweep')} ({err})") from None
     return dd
 
 
@@ -113,6 +114,19 @@ def _completed_steps(output: str, scenario_text: str | None) -> dict[str, Any]:
 
 
 # -- what is already there ---------------------------------------------------------------------------------
+def recorded_wall_time(path: Path) -> float | None:
+    """The wall time [s] a results file's run recorded (root attribute ``time_wall``); None when it has
+    none (a file written without the timing, or whose writer was killed)."""
+    from ..results import open_results
+
+    try:
+        with open_results(path) as r:
+            wall = float(r.attrs.get("time_wall", math.nan))
+    except (GfoError, OSError, TypeError, ValueError):
+        return None
+    return wall if math.isfinite(wall) and wall > 0 else None
+
+
 def existing(path: Path, scenario_text: str) -> str:
     """``missing``, ``complete`` (a complete results file of this effective scenario), ``partial`` (an
     incomplete one of this scenario), ``other`` (a results file of another scenario) or ``foreign`` (a file
@@ -210,8 +224,13 @@ def run_sweep(
         if state == "complete":
             old = previous.get(v.name, {})
             done = row | metrics(path) | {"state": "skipped"}
-            if old.get("wall_time_s") is not None:
-                done["wall_time_s"] = old["wall_time_s"]
+            # as measured when it ran: the earlier summary's row, else what the file recorded (time_wall,
+            # taken just before it was closed) when that row is gone
+            wall = old.get("wall_time_s")
+            if wall is None:
+                wall = recorded_wall_time(path)
+            if wall is not None:
+                done["wall_time_s"] = wall
             rows[v.name] = done
         elif state in ("other", "foreign"):
             what = "results of a different scenario" if state == "other" else "not a gfocli results file"
@@ -337,4 +356,7 @@ def dashboard_address_of(client: Any) -> bool:
         return False
 
 
-__all__ = ["EXTRA", "SweepOutcome", "cluster_size", "existing", "import_distributed", "run_sweep", "run_variant"]
+__all__ = [
+    "EXTRA", "SweepOutcome", "cluster_size", "existing", "import_distributed", "recorded_wall_time", "run_sweep",
+    "run_variant",
+]
