@@ -371,7 +371,8 @@ def _tri_run(tmp_path: Path, limit: float, steps: int) -> Path:
 
 def test_infeasible_steps_keep_their_margin_and_binding_set_and_the_summary_groups_them(tmp_path: Path) -> None:
     """Issue 19: each infeasible step stores phase I's margin (Clarabel's, to 1e-6 max(1, |margin|)) and its
-    binding set; the summary groups consecutive infeasible steps into intervals with their worst margin and what binds."""
+    binding set; the summary groups consecutive infeasible steps into intervals with their worst margin and
+    what binds."""
     from gfocli.analysis.feasibility import feasibility_margin
 
     path = _tri_run(tmp_path, 0.1, 60)
