@@ -32,6 +32,7 @@ from .text import one_line
 
 if TYPE_CHECKING:
     from .inputs import Builder
+    from .model.problem import GraspProblem
     from .scenario import Scenario
     from .solvers import SolverSettings
 
@@ -51,6 +52,9 @@ class RunOptions:
         torque_limits: False solves with every torque constraint inactive (friction cones only).
         store_problem: store G, J, tau_e, h_e per step in the results file.
         flush_every_steps, flush_every_seconds: how often the writer puts completed steps on disk.
+        margins: also compute and store each step's exact force and torque margins and what binds them
+            (:func:`gfocli.analysis.feasibility.load_margins`, two conic solves a step, counted in the
+            solve time), as ``gfo check feasibility`` reports them.
         started: ``time.perf_counter()`` when the work began (the CLI's start-up, before its imports and
             the scenario's loading): the run's wall time counts from there. None: from the call of :func:`run`.
     """
@@ -61,6 +65,7 @@ class RunOptions:
     store_problem: bool = True
     flush_every_steps: int = 1000
     flush_every_seconds: float = 5.0
+    margins: bool = False
     started: float | None = None
 
 
@@ -225,10 +230,19 @@ def run(
                     true_friction=([c.mu for c in scenario.contacts], [c.mu_t for c in scenario.contacts]),
                     joint_types=getattr(builder, "joint_types", None),
                     robot_joint_types=getattr(builder, "robot_joint_types", None),
+                    margins=options.margins,
                 )
             write += time.perf_counter() - t0
             if on_start is not None:
                 on_start(total)
+            n_contacts, n_joints = contacts.n, len(joint_names)
+
+            def margins_of(problem: GraspProblem) -> dict[str, Any]:
+                from .analysis.feasibility import load_margins
+                from .analysis.margins import margin_rows
+
+                return margin_rows(load_margins(problem), n_contacts, n_joints)
+
             for k in range(total):
                 t0 = time.perf_counter()
                 problem = builder.problem(k)
@@ -237,12 +251,13 @@ def run(
                     problem = problem.without_torque_limits()
                 t1 = time.perf_counter()
                 result = sequence.solve(problem)
+                margins = margins_of(problem) if options.margins else None
                 t2 = time.perf_counter()
                 build += t1 - t0
                 solve_t += t2 - t1
                 with deferred():  # a step is written whole, and a flush is never cut short
                     try:  # the contacts' drift: by the writer's drift tracker, a block at a time
-                        writer.write_step(k, float(times[k]), problem, result, geometry=geo)
+                        writer.write_step(k, float(times[k]), problem, result, geometry=geo, margins=margins)
                     except OSError as err:  # full disk, file size limit, I/O error
                         raise _write_failed(writer, total, err) from err
                     statuses.append(Status(result.status))

@@ -406,3 +406,52 @@ def test_an_all_infeasible_run_says_so_in_one_sentence(tmp_path: Path) -> None:
     assert [p.name for p in out.figures] == ["solve_time.png"]
     assert any(n.startswith("No step has forces") for n in out.notes)
     assert "every step of 12 is infeasible" in out.html.read_text()
+
+
+def test_run_margins_equal_check_feasibility_and_the_report_draws_them(tmp_path: Path) -> None:
+    """``gfo run --margins`` stores the margins ``gfo check feasibility --json`` prints (to 1e-9) with the same
+    binding sets; the report's margins figure draws them and names what binds at the worst step."""
+    import json
+
+    from click.testing import CliRunner
+
+    from gfocli.cli import cli
+
+    sets = ["--set", "contacts[*].mu=0.2", "--set", "torque_limits.default=0.1", "--set", "steps=50"]
+    out = tmp_path / "m.h5"
+    res = CliRunner().invoke(cli, ["-q", "run", str(TRI), *sets, "--margins", "-o", str(out)])
+    assert res.exit_code == 1, res.output
+    res = CliRunner().invoke(cli, ["check", "feasibility", str(TRI), *sets, "--json"])
+    per_step = json.loads(res.stdout)["per_step"]
+
+    def column(which: str) -> np.ndarray:
+        return np.array([np.nan if s[which]["margin"] is None else s[which]["margin"] for s in per_step])
+
+    with open_results(out) as r:
+        assert r.has_margins and r.steps_done == len(per_step) == 50
+        for which, stored in (("force", r.force_margin), ("torque", r.torque_margin)):
+            np.testing.assert_allclose(stored, column(which), rtol=0, atol=1e-9)
+            assert list(r.margin_status(which)) == [s[which]["status"] for s in per_step]
+            for k in (0, 25, 49):
+                assert set(r.margin_binding(k, which).split(", ")) == set(per_step[k][which]["binding"])
+        # the sign of the margins is the verdict of the run
+        assert np.array_equal(r.force_margin > 0, r.status == Status.OPTIMAL)
+    report = make_report([out], tmp_path / "rep")
+    assert "margins.png" in [p.name for p in report.figures]
+    worst = [n for n in report.notes if "worst force margin" in n]
+    assert len(worst) == 1 and "binding: " in worst[0]
+
+
+def test_margins_figure_without_stored_margins_draws_the_reserve(tmp_path: Path) -> None:
+    from gfocli.report.margins import hand_reserves, plot_margins
+
+    path = write_synthetic(tmp_path / "run.h5")
+    with open_results(path) as r:
+        assert not r.has_margins
+        with pytest.raises(ResultsFileError, match="no margins stored"):
+            _ = r.force_margin
+        friction, torque = hand_reserves(r)
+        assert set(friction) == set(r.hands)
+        ok = np.isfinite(r.c).all(axis=1)
+        assert np.all(friction["right"][ok] <= 1.0) and np.all(friction["right"][ok] >= 0.0)
+        assert plot_margins([("run", r)]) is not None

@@ -111,6 +111,11 @@ Examples:
 @click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Solve the first K steps only.")
 @click.option("--no-store-problem", is_flag=True, help="Do not store G, J, tau_e, h_e and the geometry per step.")
 @click.option(
+    "--margins", is_flag=True,
+    help="Also store each step's exact force margin [N] and torque margin [-] and what binds them (the numbers "
+    "`gfo check feasibility` prints; two conic solves a step); `gfo report` draws them over time.",
+)
+@click.option(
     "--flush-every", type=click.IntRange(min=1), default=1000, show_default=True, metavar="STEPS",
     help="Put completed steps on disk at least every STEPS steps (and every 5 s).",
 )
@@ -138,6 +143,7 @@ def run(
     no_torque_limits: bool,
     steps: int | None,
     no_store_problem: bool,
+    margins: bool,
     flush_every: int,
     as_json: bool,
 ) -> None:
@@ -171,7 +177,7 @@ def run(
     out = output if output is not None else run_loop.default_output(scenario)
     options = run_loop.RunOptions(
         output=out, steps=steps, torque_limits=not no_torque_limits, store_problem=not no_store_problem,
-        flush_every_steps=flush_every, started=process_start(),
+        flush_every_steps=flush_every, margins=margins, started=process_start(),
     )
     progress = Progress(verbosity >= 1, sc.name)
 

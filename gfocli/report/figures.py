@@ -20,114 +20,31 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..exceptions import GfoError
-from ..model.solve_result import Status
 from ..results import ResultsFile
 from ..units import unit_label
+from .margins import margin_notes, plot_margins
+from .plotting import (
+    DPI,
+    FORMATS,
+    MARKED,
+    MAX_COLUMNS,
+    Array,
+    Run,
+    mark_steps,
+)
+from .plotting import STYLES as _STYLES
+from .plotting import color as _color
+from .plotting import every as _every
+from .plotting import figure as _figure
+from .plotting import legend as _legend
+from .plotting import no_data as _no_data
+from .plotting import no_offsets as _no_offsets
+from .plotting import run_label as _run_label
 from .summary import hand_joint_masks, min_residual_per_step
-
-Array = NDArray[np.float64]
-Run = tuple[str, ResultsFile]  # (label, results)
-
-#: most points drawn per line; longer runs are subsampled for drawing only
-MAX_POINTS = 20_000
-#: most time columns of the torque-use heatmap (bins keep their largest value)
-MAX_COLUMNS = 1500
-DPI = 110
-#: file formats of the figures
-FORMATS = ("png", "svg", "pdf")
-
-#: status marks on the time plots: label -> colour
-MARKED = {
-    Status.MAX_ITERATIONS.label: "tab:orange",
-    Status.INFEASIBLE.label: "tab:red",
-    Status.NUMERICAL_ERROR.label: "tab:purple",
-}
-
-
-def _matplotlib() -> tuple[Any, Any]:
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError as err:  # pragma: no cover - matplotlib is a dependency
-        raise GfoError("the report needs matplotlib: pip install matplotlib") from err
-    return Figure, FigureCanvasAgg
-
-
-def _figure(nrows: int = 1, ncols: int = 1, *, width: float = 7.0, height: float = 3.2, **kw: Any):
-    Figure, FigureCanvasAgg = _matplotlib()
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
-    return fig, axes
-
-
-def _no_offsets(fig: Any) -> None:
-    """Plain tick labels: no ``1e-5 + 5.725`` offset text on any axis."""
-    from matplotlib.ticker import ScalarFormatter
-
-    for ax in fig.axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            fmt = axis.get_major_formatter()
-            if isinstance(fmt, ScalarFormatter):
-                fmt.set_useOffset(False)
-
-
-def _save(fig: Any, path: Path) -> Path:
-    """Write one PNG figure (the sweep report's); the run report writes through :func:`make_figures`."""
-    fig.savefig(path, dpi=DPI, format="png")
-    return path
-
-
-def _every(T: int) -> slice:
-    return slice(None, None, max(1, -(-T // MAX_POINTS)))
-
-
-def _color(i: int) -> str:
-    return f"C{i % 10}"
-
-
-_STYLES = ("-", "--", ":", "-.")
-
-
-def _run_label(label: str, r: ResultsFile) -> str:
-    return label if r.complete else f"{label} (partial)"
-
-
-def _no_data(ax: Any) -> None:
-    ax.text(0.5, 0.5, "no data", ha="center", va="center", transform=ax.transAxes, color="0.5")
-
-
-def _legend(fig: Any, ncols: int = 3) -> None:
-    """One legend below the axes (never over the curves), with each label once."""
-    seen: dict[str, Any] = {}
-    for ax in fig.axes:
-        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-            if not lab.startswith("_") and lab not in seen:
-                seen[lab] = h
-    if seen:
-        width = fig.get_figwidth() * 14  # characters of small text across the figure, about
-        fit = max(1, int(width // (max(len(lab) for lab in seen) + 6)))
-        fig.legend(list(seen.values()), list(seen), loc="outside lower center", fontsize="small",
-                   ncols=max(1, min(ncols, len(seen), fit)), frameon=False)
-
-
-def mark_steps(ax: Any, runs: Sequence[Run], top: bool = False) -> None:
-    """Ticks at the bottom (or top) of ``ax`` at the times of the steps that are not optimal."""
-    y = 1.0 if top else 0.0
-    for _, r in runs:
-        status = r.status
-        for label, code in r.status_codes.items():
-            if label not in MARKED:
-                continue
-            ks = np.flatnonzero(status == code)
-            if ks.size == 0:
-                continue
-            ks = ks[_every(ks.size)]
-            ax.plot(r.time[ks], np.full(ks.size, y), ls="none", marker="|", ms=9, mew=1.2, color=MARKED[label],
-                    transform=ax.get_xaxis_transform(), clip_on=False, label=f"step {label}", zorder=5)
+from .uses import cone_coordinates as _cone_coordinates
+from .uses import friction_use, torque_use
 
 
 # -- Fig. 5: norms ----------------------------------------------------------------------------------------
@@ -198,18 +115,6 @@ def _finger(name: str, hand: str) -> str:
         base = base[len(hand):].lstrip("_-")
     base = re.sub(r"[_-]?j?\d+(\.\d+)?$", "", base)  # right_index_j2, h1_joint_3.0
     return base or name
-
-
-def torque_use(r: ResultsFile) -> tuple[Array, list[int]]:
-    """``|tau_j - mid_j| / half_range_j`` (T, N') of the joints with both limits finite, 1 at a limit and
-    above 1 beyond it, and the indices of those joints. Equals ``|tau_j| / limit_j`` for symmetric limits."""
-    N = len(r.joint_names)
-    lo, hi = r.tau_lower, r.tau_upper
-    half = 0.5 * (hi - lo)
-    limited = np.flatnonzero(np.all(np.isfinite(half) & (half > 0), axis=0)) if r.steps_done else np.arange(0)
-    res = r.residual
-    use = 1.0 - np.minimum(res[:, limited], res[:, N + limited]) / half[:, limited]
-    return use, [int(j) for j in limited]
 
 
 def _joint_order(r: ResultsFile, joints: list[int]) -> tuple[list[int], list[tuple[str, str]]]:
@@ -287,27 +192,6 @@ def plot_torque_use(runs: Sequence[Run]) -> Any | None:
 
 
 # -- friction use ----------------------------------------------------------------------------------------------
-def _cone_coordinates(r: ResultsFile, i: int) -> tuple[Array, Array, float]:
-    """(normal force c_z [N], tangential magnitude [N], mu) of contact i.
-
-    For SFC the tangential magnitude includes the torsion, ``mu sqrt(|c_xy|^2/mu^2 + c_t^2/mu_t^2)``, so
-    that the cone is ``tangential < mu c_z`` for both models.
-    """
-    w = r.wrench[:, i, :]
-    mu = float(r.mu[i])
-    tangential = np.hypot(w[:, 0], w[:, 1])
-    if r.contact_models[i] == "sfc":
-        tangential = mu * np.sqrt((tangential / mu) ** 2 + (w[:, 3] / float(r.mu_t[i])) ** 2)
-    return w[:, 2], tangential, mu
-
-
-def friction_use(r: ResultsFile, i: int) -> Array:
-    """``||c_t|| / (mu c_z)`` of contact i per step [-]: 0 along the normal, 1 on the cone."""
-    z, t, mu = _cone_coordinates(r, i)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(z > 0, t / (mu * z), np.where(np.isnan(z), np.nan, np.inf))
-
-
 def plot_friction_use(runs: Sequence[Run]) -> Any | None:
     """Friction use of every contact over time on one axis per run (1 = on the cone)."""
     if not any(r.contact_names for _, r in runs):
@@ -589,6 +473,15 @@ FIGURES: dict[str, FigureSpec] = {
         "it follows the torque use, and each change can come with a jump of the forces.",
         needs_forces=False,
     ),
+    "margins": FigureSpec(
+        plot_margins, "Margins over time: the exact force and torque margins, and the commanded forces' reserve",
+        "With margins stored (gfo run --margins, gfo check feasibility -o): the force margin [N] and the torque "
+        "margin [-] of every step, as gfo check feasibility prints them, the worst step starred; below, the "
+        "reserve the commanded forces keep per hand (1 - friction use of its contact closest to slip, 1 - "
+        "torque use of its joint closest to a limit). Shaded: infeasible steps. What binds at the worst step "
+        "is in the notes.",
+        needs_forces=False,
+    ),
     "load_share": FigureSpec(
         plot_load_share, "The load each hand carries, and its torque-margin share (Fig. 12)",
         "Top: the share of the load (the total force the hands apply) each hand carries, from the stored "
@@ -620,6 +513,8 @@ def skipped_note(name: str, runs: Sequence[Run]) -> str:
             f"{label}: {int(r.active_constraints[0]) if r.steps_done else 0}" for label, r in runs
         )
         return f"Active torque constraints constant over every step ({counts}); no figure."
+    if name == "margins":
+        return "No step has forces and no margins are stored: no margins figure."
     if name == "load_share":
         return "One hand: no load to share."
     return f"No data for the {name.replace('_', ' ')} figure."
@@ -653,4 +548,5 @@ def make_figures(runs: Sequence[Run], out_dir: Path, fmt: str = "png") -> tuple[
         else:
             image, mime = path.read_bytes(), "image/svg+xml" if fmt == "svg" else "image/png"
         written.append(FigureOutput(name, path, image, mime, spec.caption, spec.about))
+    notes += margin_notes(runs)
     return written, notes

@@ -62,7 +62,8 @@ def make_sweep_report(
     import csv
 
     from ..sweep.table import SUMMARY_CSV, UNITS, read_csv
-    from .figures import _figure, _save
+    from .plotting import figure as _figure
+    from .plotting import save as _save
 
     d = Path(sweep_dir)
     summary = d / SUMMARY_CSV

@@ -136,6 +136,14 @@ DATASETS: dict[str, Dataset] = {
     "hand/torque_margin_share": _step("f", "hands"),
     "hand/wrench": _step("f", "hands", "wrench_axis"),
     "contact/binding": _step("b", "contact"),
+    "margin/force": _step("f"),
+    "margin/force_status": _step("i"),
+    "margin/force_binding_contact": _step("b", "contact"),
+    "margin/force_binding_joint": _step("b", "constraint"),
+    "margin/torque": _step("f"),
+    "margin/torque_status": _step("i"),
+    "margin/torque_binding_contact": _step("b", "contact"),
+    "margin/torque_binding_joint": _step("b", "constraint"),
     "joint/binding": _step("b", "constraint"),
     "hand/load_share": _step("f", "hands"),
     # world-frame data of the 3D view (when the writer stores them)
@@ -222,6 +230,35 @@ def _per_entry(dim: str, units: Sequence[str], default: str) -> dict[str, Any]:
     if len(set(units)) == 1:
         return {"units": units[0]}
     return {"units": units[0], "units_by": (dim, tuple(units))}
+
+
+#: per-step datasets of the exact feasibility margins (``gfo run --margins``, ``gfo check feasibility -o``):
+#: the numbers ``gfo check feasibility`` prints (:func:`gfocli.analysis.feasibility.load_margins`)
+MARGIN_DATASETS = (
+    "margin/force", "margin/force_status", "margin/force_binding_contact", "margin/force_binding_joint",
+    "margin/torque", "margin/torque_status", "margin/torque_binding_contact", "margin/torque_binding_joint",
+)
+
+#: the status codes of ``margin/force_status`` and ``margin/torque_status`` (their ``names``/``codes``
+#: attributes): :data:`gfocli.analysis.margins.MARGIN_STATUS`
+
+
+def margin_specs(n: int, N: int) -> dict[str, Spec]:
+    """The per-step datasets of the margins (:data:`MARGIN_DATASETS`) for n contacts and N joints."""
+    f8, i4, b = np.float64, np.int32, np.bool_
+    out: dict[str, Spec] = {}
+    for which, unit, what in (("force", "N", "force margin: how far inside its friction cone the closest contact "
+                               "can be kept, every torque limit held (inf: unbounded, NaN: none)"),
+                              ("torque", "-", "torque margin: the fraction of each torque limit that can be kept "
+                               "in reserve, inside the friction cones (inf: unbounded or no limits, NaN: none)")):
+        out[f"margin/{which}"] = Spec((), f8, unit, description=what)
+        out[f"margin/{which}_status"] = Spec((), i4, "-", description=f"how the {which} margin ended, see the "
+                                             "attributes names/codes")
+        out[f"margin/{which}_binding_contact"] = Spec((n,), b, "-", description=f"contacts binding the {which} "
+                                                      "margin", dims=("contact",))
+        out[f"margin/{which}_binding_joint"] = Spec((2 * N,), b, "-", description=f"torque constraints [lower; "
+                                                    f"upper] binding the {which} margin", dims=("constraint",))
+    return out
 
 
 def step_specs(
@@ -366,5 +403,5 @@ __all__ = [
     "COMPONENTS", "DATASETS", "DIMENSIONS", "GEOMETRY_DATASETS", "HAND_DATASET", "LAYOUT_VERSION",
     "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "ROOT_DIMENSIONS", "SIZE_SYMBOLS",
     "STATIC_DATASETS", "STATIC_UNITS", "STEP_DATASETS", "TIMING_ATTRIBUTES", "WEIGHT_NAMES", "WRENCH_AXES",
-    "Dataset", "Spec", "coordinates", "step_specs",
+    "MARGIN_DATASETS", "Dataset", "Spec", "coordinates", "margin_specs", "step_specs",
 ]

@@ -354,6 +354,40 @@ class ResultsFile(LabelledData):
         """(T, 2N): the torque constraints [lower; upper] that bind each step's margin (infeasible steps)."""
         return self._cached("joint/binding")
 
+    @property
+    def has_margins(self) -> bool:
+        """The file stores each step's exact margins (``gfo run --margins``, ``gfo check feasibility -o``)."""
+        return "margin/force" in self._file
+
+    def _margin(self, name: str) -> Array:
+        if not self.has_margins:
+            raise ResultsFileError(f"{self.path}: no margins stored (run with gfo run --margins, or write them "
+                                   "with gfo check feasibility -o)")
+        return self._cached(name)
+
+    @property
+    def force_margin(self) -> Array:
+        """Each step's force margin [N] (T,), as ``gfo check feasibility``: inf unbounded, NaN none."""
+        return self._margin("margin/force")
+
+    @property
+    def torque_margin(self) -> Array:
+        """Each step's torque margin [-] (T,): the fraction of each torque limit that can be kept."""
+        return self._margin("margin/torque")
+
+    def margin_status(self, which: str) -> tuple[str, ...]:
+        """Each step's status of the ``force`` or ``torque`` margin (``solved``, ``unbounded``, ...)."""
+        from ..analysis.margins import MARGIN_STATUS
+
+        codes = self._margin(f"margin/{which}_status")
+        return tuple(MARGIN_STATUS[c] if 0 <= c < len(MARGIN_STATUS) else "unknown" for c in codes.tolist())
+
+    def margin_binding(self, k: int, which: str) -> str:
+        """What binds step k's ``force`` or ``torque`` margin, named as :meth:`binding`."""
+        lim = Limiting(tuple(int(i) for i in np.flatnonzero(self._margin(f"margin/{which}_binding_contact")[k])),
+                       tuple(int(j) for j in np.flatnonzero(self._margin(f"margin/{which}_binding_joint")[k])))
+        return lim.describe(self.contact_names, self.joint_names, len(self.joint_names))
+
     def binding(self, k: int) -> str:
         """What binds step k, named (``contact h1_index, joint j0 (lower limit)``; ``nothing``)."""
         lim = Limiting(tuple(int(i) for i in np.flatnonzero(self.binding_contacts[k])),

@@ -29,6 +29,7 @@ from ..analysis.hands import (
     joint_hands_from_rows,
     torque_margin_shares,
 )
+from ..analysis.margins import MARGIN_STATUS
 from ..exceptions import ResultsFileError
 from ..model.contacts import ContactSet
 from ..model.geometry import StepGeometry, force_world
@@ -42,12 +43,14 @@ from .layout import (
     DIMENSIONS,
     HAND_DATASET,
     LAYOUT_VERSION,
+    MARGIN_DATASETS,
     ROOT_DIMENSIONS,
     STATIC_UNITS,
     TIMING_ATTRIBUTES,
     WEIGHT_NAMES,
     Spec,
     coordinates,
+    margin_specs,
     step_specs,
 )
 from .lock import OutputLock, check_output
@@ -74,7 +77,7 @@ def _str_array(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
 
 #: a step as :meth:`ResultsWriter.write_step` keeps it until its block is filled: time, problem, result,
 #: geometry, drift
-_Step = tuple[float, GraspProblem, SolveResult, StepGeometry | None, Array | None]
+_Step = tuple[float, GraspProblem, SolveResult, StepGeometry | None, Array | None, dict[str, Any] | None]
 
 
 class ResultsWriter:
@@ -102,6 +105,8 @@ class ResultsWriter:
             that a reader can resolve the scenario's relative paths (``gfo view`` loads the robot).
         drift_tracker: computes ``contact/drift`` of the steps written without ``drift=``, a block at a
             time (:meth:`DriftTracker.update_block`); without it such steps get NaN.
+        margins: also store each step's exact feasibility margins (``MARGIN_DATASETS``): :meth:`write_step`
+            then needs its ``margins`` (:func:`gfocli.analysis.margins.margin_rows`).
         friction_reserve: each contact's reserve s (n,) when ``contacts`` are the design cones (``mu / s``):
             the file stores the true ``mu`` and ``mu_t`` (``true_friction``: (mu, mu_t), as given) and s,
             so that friction use is reported against the true cones. None: no reserve (s = 1).
@@ -134,6 +139,7 @@ class ResultsWriter:
         robot_joint_names: tuple[str, ...] | list[str] | None = None,
         scenario_path: str | Path | None = None,
         drift_tracker: DriftTracker | None = None,
+        margins: bool = False,
         friction_reserve: Iterable[float] | None = None,
         true_friction: tuple[Iterable[float], Iterable[float]] | None = None,
         joint_types: Sequence[str] | None = None,
@@ -147,6 +153,7 @@ class ResultsWriter:
             raise ValueError(f"flush_every_steps must be >= 1, got {flush_every_steps}")
         self.path = Path(path)
         self.contacts = contacts
+        self.margins = bool(margins)
         n = contacts.n
         self._reserve = np.ones(n) if friction_reserve is None else np.asarray(tuple(friction_reserve), float)
         if true_friction is None:
@@ -298,6 +305,9 @@ class ResultsWriter:
         st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
         for name in ("hand/torque_margin_share", "hand/load_share", "hand/wrench"):
             f[name].attrs["hands"] = _str_array(list(self.hands))
+        for name in ("margin/force_status", "margin/torque_status") if self.margins else ():
+            f[name].attrs["names"] = _str_array(list(MARGIN_STATUS))
+            f[name].attrs["codes"] = np.arange(len(MARGIN_STATUS), dtype=np.int32)
         # weights: known at the first step; stored at their full sizes, so that they are written in place
         self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
         for name, shape in self._weight_shapes.items():
@@ -312,8 +322,9 @@ class ResultsWriter:
     def _make_specs(self, n: int, nm: int, N: int) -> dict[str, Spec]:
         """The per-step datasets (:func:`gfocli.results.layout.step_specs`); a subclass may add some."""
         nq = len(self.robot_joint_names) if self.robot_joint_names is not None else None
-        return step_specs(self.contacts, self._m, N, len(self.hands), store_problem=self.store_problem, nq=nq,
-                          joint_types=self.joint_types, robot_joint_types=self.robot_joint_types)
+        specs = step_specs(self.contacts, self._m, N, len(self.hands), store_problem=self.store_problem, nq=nq,
+                           joint_types=self.joint_types, robot_joint_types=self.robot_joint_types)
+        return specs | margin_specs(n, N) if self.margins else specs
 
     def _static(self, name: str, data: NDArray[Any]) -> None:
         """A dataset without time axis, with its units and description of the layout; a 1-D one runs along
@@ -412,7 +423,7 @@ class ResultsWriter:
 
     def write_step(
         self, k: int, time: float, problem: GraspProblem, result: SolveResult,
-        geometry: StepGeometry | None = None, drift: Array | None = None,
+        geometry: StepGeometry | None = None, drift: Array | None = None, margins: dict[str, Any] | None = None,
     ) -> None:
         """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s], with its world ``geometry``
         when the file stores it (``robot_joint_names`` given); ``drift``: the contacts' drift on the
@@ -431,9 +442,11 @@ class ResultsWriter:
             raise ValueError(f"step {k} is beyond steps_total = {self.steps_total}")
         if self.robot_joint_names is not None and geometry is None:
             raise ValueError(f"{self.path}: step {k}: this file stores the geometry; pass geometry=")
+        if self.margins and margins is None:
+            raise ValueError(f"{self.path}: step {k}: this file stores the margins; pass margins=")
         if result.c.shape != self._c_shape:
             raise ValueError(f"{self.path}: step {k}: wrenches of shape {result.c.shape}, expected {self._c_shape}")
-        self._steps.append((time, problem, result, geometry, drift))
+        self._steps.append((time, problem, result, geometry, drift, margins))
         weights = problem.weights
         if self._weights is None:
             self._store_weights(weights)
@@ -464,7 +477,10 @@ class ResultsWriter:
     def _fill_rows(self, steps: list[_Step]) -> None:
         B = len(steps)
         b = self._buf
-        times, problems, results, geometries, drifts = zip(*steps, strict=True)
+        times, problems, results, geometries, drifts, margins = zip(*steps, strict=True)
+        if self.margins:
+            for name in MARGIN_DATASETS:
+                b[name][:B] = _rows([m[name] for m in margins])
         infeasible = np.fromiter((r.status == Status.INFEASIBLE for r in results), dtype=bool, count=B)
         b["time"][:B] = times
         # contact/drift: as given with the step, else the tracker's (from G), else NaN
