@@ -149,6 +149,7 @@ def run(
     on_step: StepCallback | None = None,
     on_start: Callable[[int], None] | None = None,
     builder: Builder | None = None,
+    notice: Callable[[str], None] | None = None,
 ) -> RunStats:
     """Solve every step of ``scenario`` and write the results file as it goes.
 
@@ -162,6 +163,7 @@ def run(
         on_step: called after each saved step with ``(k, t, result)`` (progress display).
         on_start: called once with the number of steps, before the first solve.
         builder: the problem builder; default :func:`gfocli.inputs.make_builder` (``scenario``).
+        notice: called with a line for the user while the kernels compile (:func:`gfocli.solvers.warm_up`).
 
     Returns:
         The run's :class:`RunStats`; ``interrupted`` is set when SIGINT/SIGTERM stopped it, in which case
@@ -184,7 +186,7 @@ def run(
     interrupted = False
     check_output(options.output, inputs.scenario_inputs(scenario))  # before the slow part; again under the lock
     with interruptible():
-        warm_up(settings.method)  # the kernels' compilation (first run) or cache load is start-up, not step 0
+        warm_up(settings.method, notice)  # the kernels' compilation (first run) or cache load is start-up, not step 0
         t0 = time.perf_counter()
         startup = t0 - started
         try:

@@ -1176,3 +1176,24 @@ def test_eta_waits_for_a_window_of_steps():
     left = [eta.update(k, now=30.0 + 0.01 * (k - 2)) for k in range(3, 600)]
     assert all(x is None for x in left[:7])  # fewer than 10 steps in the window
     assert left[-1] == pytest.approx((1000 - 599) * 0.01, rel=1e-6)  # the recent rate, not the mean of 30 s
+
+
+def test_a_slow_warm_up_says_it_is_compiling(monkeypatch):
+    """Issue 22: the first run's compile is announced (and timed), a cache load says nothing."""
+    import time as _time
+
+    from gfocli.solvers import warmup
+
+    lines: list[str] = []
+    monkeypatch.setattr(warmup, "COMPILING_AFTER_S", 0.05)
+    monkeypatch.setattr(warmup, "PROGRESS_EVERY_S", 0.05)
+    monkeypatch.setattr(warmup, "_solve_a_pinch", lambda method: _time.sleep(0.3))
+    warmup.warm_up("newton", lines.append)
+    assert lines[0].startswith("compiling the solver's kernels once")
+    assert any("still compiling" in line for line in lines[1:-1])
+    assert lines[-1].startswith("  compiled in")
+    lines.clear()
+    monkeypatch.setattr(warmup, "COMPILING_AFTER_S", 5.0)
+    monkeypatch.setattr(warmup, "_solve_a_pinch", lambda method: None)
+    warmup.warm_up("newton", lines.append)
+    assert lines == []

@@ -188,7 +188,8 @@ def run(
             click.echo(f"step {k} (t = {t:.4g} s): {Status(result.status).label}{msg}", err=True)
 
     try:  # the run warms the solver up first (start-up, not step 0)
-        stats = run_loop.run(sc, settings, options, on_start=progress.start, on_step=on_step)
+        notice = None if verbosity < 1 else (lambda line: click.echo(f"gfo: {line}", err=True))
+        stats = run_loop.run(sc, settings, options, on_start=progress.start, on_step=on_step, notice=notice)
     finally:
         progress.finish()
     for warning in stats.warnings:

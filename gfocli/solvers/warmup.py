@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import threading
+import time
+from collections.abc import Callable
+
 import numpy as np
 
 from ..model.contacts import ContactSet
@@ -11,13 +15,54 @@ from . import kernels
 from .sequence import SequenceSolver
 from .settings import SolverSettings
 
+#: what the first compile of a run's kernels costs on a 2-core machine, said on the terminal (measured: 45 s of
+#: CPU for Newton, 64 s for the gradient flow, which also compiles Newton's finish; more under load)
+#: a warm-up still running after this long [s] is compiling, not loading from the cache (0.3-1 s)
+COMPILING_AFTER_S = 2.0
+#: while compiling, a progress line this often [s]
+PROGRESS_EVERY_S = 15.0
 
-def warm_up(method: str = "newton") -> None:
+
+def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None) -> None:
     """Compile, or load from numba's on-disk cache, the kernels a run uses, on a two-finger pinch: a cold
     step (phase I, then the optimiser) and a warm one. ``gfo run`` calls it during start-up, so that the
-    first step's solve time is the step's and not the compiler's."""
+    first step's solve time is the step's and not the compiler's.
+
+    ``notice`` (a line for the user) is called when the warm-up takes longer than a cache load, i.e. numba
+    is compiling (the first run on a machine, or after gfocli's kernels changed): once at
+    :data:`COMPILING_AFTER_S`, then every :data:`PROGRESS_EVERY_S` with the time so far, and at the end.
+    """
     if method not in ("newton", "gradient-flow"):
         return
+    if notice is None:
+        _solve_a_pinch(method)
+        return
+    start = time.monotonic()
+    done = threading.Event()
+    said = threading.Event()
+
+    def tell() -> None:
+        if done.wait(COMPILING_AFTER_S):
+            return
+        said.set()
+        notice("compiling the solver's kernels once (about a minute on a 2-core machine); numba caches them, so "
+               "later runs start in about a second")
+        while not done.wait(PROGRESS_EVERY_S):
+            notice(f"  ... still compiling, {time.monotonic() - start:.0f} s")
+
+    ticker = threading.Thread(target=tell, name="gfocli-compile-notice", daemon=True)
+    ticker.start()
+    try:
+        _solve_a_pinch(method)
+    finally:
+        done.set()
+        ticker.join()
+    if said.is_set():
+        notice(f"  compiled in {time.monotonic() - start:.0f} s")
+
+
+def _solve_a_pinch(method: str) -> None:
+    """A cold and a warm step of a two-finger pinch with ``method``: every kernel such a run calls."""
     cs = ContactSet(("pcwf", "pcwf"), np.array([0.5, 0.5]), np.array([0.01, 0.01]))
     x, z = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
     # contact frames with z along the inward normals +x (left finger) and -x (right finger)
