@@ -272,3 +272,23 @@ def project_balance(d, G, G_pinv):
 def rebalance(c, G, G_pinv, h_e):
     """``c += G^+ (h_e - G c)``: the nearest point on the balance ``G c = h_e`` (eq. 1)."""
     add_pinv(c, G, G_pinv, h_e)
+
+
+@kernel
+def rebalance_drift(c, G, G_pinv, h_e, rtol):
+    """:func:`rebalance` only when ``c`` has drifted off the balance by more than ``rtol max(1, |h_e|)``
+    (a point within rounding of it is left as it is, so that a barrier's values are not perturbed at
+    every step); returns whether it moved ``c``."""
+    scale = 1.0
+    for r in range(6):
+        scale = max(scale, abs(h_e[r]))
+    worst = 0.0
+    for r in range(6):
+        acc = h_e[r]
+        for j in range(c.size):
+            acc -= G[r, j] * c[j]
+        worst = max(worst, abs(acc))
+    if worst <= rtol * scale:
+        return False
+    add_pinv(c, G, G_pinv, h_e)
+    return True

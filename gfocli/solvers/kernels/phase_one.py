@@ -11,7 +11,7 @@ import numpy as np
 from .barrier import assemble, coords, fill_blocks, k_times, lambda_min, residuals
 from .codes import FEASIBLE, INFEASIBLE, UNDECIDED
 from .jit import kernel
-from .linalg import cho_solve, factor_all, rebalance, small_solve
+from .linalg import cho_solve, factor_all, rebalance, rebalance_drift, small_solve
 from .line import BOUNDARY_FRACTION, alpha_max
 from .newton import ARMIJO
 
@@ -34,9 +34,9 @@ def phase_one(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_n
     - otherwise (no centre reached: a line search that failed, ``max_newton`` Newton steps, a value
       that is not finite): UNDECIDED (the caller asks the conic solver).
 
-    ``c`` (in) is any point on the balance (``G^+ h_e``); (out) the last centre; steps keep ``G dc = 0``
-    and every accepted point is moved back onto ``G c = h_e`` by ``G_pinv`` (the pseudo-inverse of a G
-    within 1e-9 of this one).
+    ``c`` (in) is a point on the balance (``G^+ h_e``; it is first moved onto it by ``G_pinv``, the
+    pseudo-inverse of a G within 1e-9 of this one); (out) the last centre. Steps keep ``G dc = 0``, and
+    a point that has drifted off ``G c = h_e`` by more than 1e-10 (relative) is moved back onto it.
     Returns (verdict, s, iterations).
     """
     cones, lim, cl = lay.cones, lay.limits, lay.clusters
@@ -60,6 +60,7 @@ def phase_one(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_n
     dc = np.empty(nm)
     col = np.empty(max(64, nm))
     fill_blocks(J, tau_e, tau_L, tau_H, lim, cl, kblk, r0)
+    rebalance(c, G, G_pinv, h_e)  # a start off the balance (by rounding, or a caller's point) would stay off it
     coords(c, cones, p)
     residuals(c, r0, kblk, cl, t)
     lam = lambda_min(p, t)
@@ -234,7 +235,9 @@ def phase_one(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_n
             for j in range(nm):
                 c[j] += a * dc[j]
             s += a * ds
-            rebalance(c, G, G_pinv, h_e)  # the step keeps G c = h_e to rounding; this keeps it there for good
+            # the step keeps G c = h_e to rounding; a drift that builds up over the steps is removed (a point
+            # moved at every step by rounding would make f_t's values noisy where t is large)
+            rebalance_drift(c, G, G_pinv, h_e, 1e-10)
             coords(c, cones, p)
             residuals(c, r0, kblk, cl, t)
             lam = lambda_min(p, t)
