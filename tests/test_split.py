@@ -235,7 +235,7 @@ def test_gfo_run_with_split(tmp_path: Path) -> None:
         assert f.attrs["solver"] == "split-weighted/newton"
         assert f.attrs["steps_done"] == 5
         assert np.all(f["solver/status"][:] == 0)
-        shares = f["load_sharing"][:]
+        shares = f["hand/torque_margin_share"][:]
         np.testing.assert_allclose(shares.sum(axis=1), 1.0)
     res = runner.invoke(cli, ["run", str(SCENARIOS / "bottle-pouring-n6.yaml"), "-o", str(out), "--workers", "2"])
     assert res.exit_code == 2
