@@ -113,7 +113,7 @@ def test_local_cluster_sweep_resume_and_invalid_variant(tmp_path):
         check_variant_file(out / r["results"], mu, mass, 300)
         assert r["results"] == f"mu={mu},mass={mass}.h5"
         assert int(r["status_optimal"]) == 300 and float(r["feasible_fraction"]) == 1.0
-        assert float(r["force_margin_min"]) > 0 and float(r["torque_margin_min"]) > 0
+        assert float(r["cone_distance_min"]) > 0 and float(r["residual_torque_min"]) > 0
         assert 0 < float(r["friction_use_peak"]) < 1 and 0 < float(r["torque_use_peak"]) < 1
         assert float(r["solve_time_p99_ms"]) >= float(r["solve_time_median_ms"]) > 0
         assert float(r["wall_time_s"]) > 0
@@ -121,10 +121,10 @@ def test_local_cluster_sweep_resume_and_invalid_variant(tmp_path):
         with open_results(out / r["results"]) as f:
             w = f.wrench  # (T, 6, 3): PCWF contacts
             tangential, normal = np.hypot(w[..., 0], w[..., 1]), w[..., 2]
-            np.testing.assert_allclose(float(r["force_margin_min"]), np.min(normal - tangential / mu), rtol=1e-9)
+            np.testing.assert_allclose(float(r["cone_distance_min"]), np.min(normal - tangential / mu), rtol=1e-9)
             np.testing.assert_allclose(float(r["friction_use_peak"]), np.max(tangential / (mu * normal)), rtol=1e-9)
             lo, hi, tau = f.tau_lower, f.tau_upper, f.torque
-            np.testing.assert_allclose(float(r["torque_margin_min"]), np.min(np.minimum(tau - lo, hi - tau)),
+            np.testing.assert_allclose(float(r["residual_torque_min"]), np.min(np.minimum(tau - lo, hi - tau)),
                                        rtol=1e-9)
             np.testing.assert_allclose(float(r["torque_use_peak"]), np.max(np.abs(tau) / hi), rtol=1e-9)
     # more friction, more room: the peak friction use drops at every mass
@@ -205,7 +205,7 @@ def test_sweep_report_heatmap_and_links(tmp_path):
     out = tmp_path / "sweep"
     out.mkdir()
     header = ["variant", "state", "contacts[*].mu", "object.mass", "steps", "feasible_fraction",
-              "force_margin_min", "torque_margin_min", "results", "error"]
+              "cone_distance_min", "residual_torque_min", "results", "error"]
     lines = [",".join(header)]
     for mu in (0.6, 1.0):
         for mass in (0.3, 0.4, 0.5):
@@ -228,6 +228,22 @@ def test_sweep_report_heatmap_and_links(tmp_path):
     made = make_sweep_report(out, tmp_path / "one", variant_reports=False)
     assert [f.name for f in made.figures] == ["sweep-lines.png"] and not made.variant_reports
     assert invoke("report", tmp_path).exit_code == 2  # not a sweep folder
+
+
+def test_no_summary_column_is_called_a_margin(tmp_path):
+    """``check feasibility``'s force margin [N] and torque margin [-] are other quantities than the sweep's
+    cone distance and residual torque of the solution; a summary of an older gfocli reads under the new
+    names."""
+    from gfocli.sweep.table import UNITS, columns, read_csv
+
+    cols = columns(["contacts[*].mu"], [{"min_residual_right": 0.1}])
+    assert not [c for c in cols if "margin" in c]
+    assert "cone_distance_min" in cols and "residual_torque_min" in cols
+    assert UNITS["cone_distance_min"] == "N" and UNITS["residual_torque_min"] == "N m"
+    old = tmp_path / "summary.csv"
+    old.write_text("variant,state,steps,force_margin_min,torque_margin_min\na,ran,3,0.4,0.02\n")
+    assert read_csv(old) == [{"variant": "a", "state": "ran", "steps": 3, "cone_distance_min": 0.4,
+                              "residual_torque_min": 0.02}]
 
 
 # -- a scheduler and a worker started as separate processes ------------------------------------------------

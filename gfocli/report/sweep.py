@@ -2,9 +2,11 @@
 
 Figures (PNG, matplotlib's object API as in :mod:`.figures`):
 
-- two numeric swept keys: heatmaps of the feasible fraction and of the minimum force margin over them
-  (with more keys swept, each cell shows the worst variant over the others);
-- one numeric swept key: the feasible fraction and the minimum force and torque margins along it;
+- two numeric swept keys: heatmaps of the feasible fraction and of the minimum cone distance
+  (``cone_distance_min``, c_z - ||u|| of the solution) over them (with more keys swept, each cell shows the
+  worst variant over the others);
+- one numeric swept key: the feasible fraction, the minimum cone distance [N] and the minimum residual
+  torque [N m] along it;
 - otherwise: the feasible fraction of each variant as bars.
 
 ``report.html`` has the figures, the summary table and a link to each variant's own report
@@ -88,15 +90,15 @@ def make_sweep_report(
         xs = sorted({float(r[kx]) for r in done if _is_number(r.get(kx)) and _is_number(r.get(ky))})
         ys = sorted({float(r[ky]) for r in done if _is_number(r.get(kx)) and _is_number(r.get(ky))})
         fig, axes = _figure(1, 2, width=10.0, height=3.8)
-        for ax, col, cmap in ((axes[0, 0], "feasible_fraction", "RdYlGn"), (axes[0, 1], "force_margin_min", "viridis")):
+        for ax, col, cmap in ((axes[0, 0], "feasible_fraction", "RdYlGn"), (axes[0, 1], "cone_distance_min", "viridis")):
             grid = np.full((len(ys), len(xs)), np.nan)
             for r in done:
                 if not (_is_number(r.get(kx)) and _is_number(r.get(ky))):
                     continue
                 i, j = ys.index(float(r[ky])), xs.index(float(r[kx]))
                 v = _value(r, col)
-                if col == "force_margin_min" and _value(r, "feasible_fraction") < 1:
-                    v = math.nan  # a margin over the feasible steps only would flatter the variant
+                if col == "cone_distance_min" and _value(r, "feasible_fraction") < 1:
+                    v = math.nan  # a distance over the feasible steps only would flatter the variant
                 grid[i, j] = v if math.isnan(grid[i, j]) else min(grid[i, j], v)
             kw = {"vmin": 0.0, "vmax": 1.0} if col == "feasible_fraction" else {}
             im = ax.imshow(grid, origin="lower", aspect="auto", cmap=cmap, **kw)
@@ -110,7 +112,8 @@ def make_sweep_report(
                     ax.text(j, i, text, ha="center", va="center", fontsize=8, color="black",
                             bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.7})
             title = {"feasible_fraction": "feasible fraction [-]",
-                     "force_margin_min": f"min force margin [{UNITS['force_margin_min']}] (all steps feasible)"}[col]
+                     "cone_distance_min": f"min cone distance c_z - ||u|| [{UNITS['cone_distance_min']}] "
+                                          "(all steps feasible)"}[col]
             ax.set_title(title, fontsize=10)
             ax.figure.colorbar(im, ax=ax)
         figures.append(_save(fig, out / "sweep-heatmap.png"))
@@ -122,10 +125,12 @@ def make_sweep_report(
         axes[0, 0].plot(x, [_value(r, "feasible_fraction") for _, r in pts], "o-")
         axes[0, 0].set_ylim(-0.05, 1.05)
         axes[0, 0].set_ylabel("feasible fraction [-]")
-        axes[0, 1].plot(x, [_value(r, "force_margin_min") for _, r in pts], "o-", label="force margin [N]")
-        axes[0, 1].plot(x, [_value(r, "torque_margin_min") for _, r in pts], "s-", label="torque margin [N m]")
+        axes[0, 1].plot(x, [_value(r, "cone_distance_min") for _, r in pts], "o-",
+                        label=f"cone distance c_z - ||u|| [{UNITS['cone_distance_min']}]")
+        axes[0, 1].plot(x, [_value(r, "residual_torque_min") for _, r in pts], "s-",
+                        label=f"residual torque [{UNITS['residual_torque_min']}]")
         axes[0, 1].axhline(0.0, color="0.6", lw=0.8)
-        axes[0, 1].set_ylabel("minimum margin over the steps")
+        axes[0, 1].set_ylabel("minimum over the steps (solution)")
         axes[0, 1].legend(fontsize=8)
         for ax in axes[0]:
             ax.set_xlabel(k)
@@ -170,6 +175,7 @@ def _e(x: Any) -> str:
 
 def _render(d: Path, header: list[str], rows: list[dict[str, Any]], figures: list[Path],
             reports: dict[str, Path], out: Path) -> str:
+    from ..sweep.table import RENAMED
     from .html import _STYLE, data_uri
 
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
@@ -179,7 +185,8 @@ def _render(d: Path, header: list[str], rows: list[dict[str, Any]], figures: lis
     for png in figures:
         parts.append(f'<figure><img src="{data_uri(png.read_bytes())}" alt="{_e(png.stem)}"></figure>')
     keys = swept_keys(header)
-    shown = ["state", *keys, "feasible_fraction", "force_margin_min", "torque_margin_min", "friction_use_peak",
+    header = [RENAMED.get(c, c) for c in header]
+    shown = ["state", *keys, "feasible_fraction", "cone_distance_min", "residual_torque_min", "friction_use_peak",
              "torque_use_peak", "solve_time_p99_ms", "wall_time_s", "error"]
     cols = [c for c in shown if c in header]
     parts.append("<h2>Variants</h2><p>Each name links to the variant's own report; every column is in "

@@ -7,9 +7,11 @@ run stopped with an error, ``interrupted``), one column per swept key, ``steps``
 
 - ``feasible_fraction`` [-]: steps with a solution strictly inside every cone and limit (optimal, or at
   the iteration cap), over the planned steps;
-- ``force_margin_min`` [N]: the smallest ``lambda_min(F_i) = c_z - ||u_i||`` over steps and contacts (how far
-  inside its friction cone the closest contact is);
-- ``torque_margin_min`` [N m]: the smallest residual torque over steps and limited joints;
+- ``cone_distance_min`` [N]: the smallest ``lambda_min(F_i) = c_z - ||u_i||`` over steps and contacts: how far
+  inside its friction cone the solution's closest contact is (not ``gfo check feasibility``'s force margin,
+  the largest such distance any balancing wrench could reach);
+- ``residual_torque_min`` [N m]: the smallest residual torque ``min(tau - tau_L, tau_H - tau)`` of the
+  solution over steps and limited joints (not ``check feasibility``'s torque margin, a fraction of each limit);
 - ``min_residual_<hand>`` [N m]: the same per hand (``min_residual_right``, ``min_residual_left``...);
 - ``torque_use_peak`` [-]: the largest ``|tau - mid| / half-range`` over steps and limited joints (1: at a
   limit);
@@ -36,16 +38,20 @@ SUMMARY_PARQUET = "summary.parquet"
 
 STATUS_COLUMNS = tuple(f"status_{s.label.replace('-', '_')}" for s in Status)
 METRIC_COLUMNS = (
-    "steps", "steps_total", *STATUS_COLUMNS, "feasible_fraction", "force_margin_min", "torque_margin_min",
+    "steps", "steps_total", *STATUS_COLUMNS, "feasible_fraction", "cone_distance_min", "residual_torque_min",
     "torque_use_peak", "friction_use_peak", "solve_time_median_ms", "solve_time_p99_ms", "wall_time_s",
 )
-#: the per-hand columns ``min_residual_<hand>`` follow ``torque_margin_min``
+#: the per-hand columns ``min_residual_<hand>`` follow ``residual_torque_min``
 HAND_PREFIX = "min_residual_"
 TAIL_COLUMNS = ("results", "error")
 
+#: columns of older summaries, read under their new names (the same quantities, renamed in issue 19 so that
+#: no column is called a margin unless it is ``gfo check feasibility``'s)
+RENAMED = {"force_margin_min": "cone_distance_min", "torque_margin_min": "residual_torque_min"}
+
 #: units of the metric columns (the figure axes)
 UNITS = {
-    "feasible_fraction": "-", "force_margin_min": "N", "torque_margin_min": "N m", "torque_use_peak": "-",
+    "feasible_fraction": "-", "cone_distance_min": "N", "residual_torque_min": "N m", "torque_use_peak": "-",
     "friction_use_peak": "-", "solve_time_median_ms": "ms",
     "solve_time_p99_ms": "ms", "wall_time_s": "s",
 }
@@ -58,7 +64,7 @@ def columns(keys: Sequence[str], rows: Sequence[dict[str, Any]] = ()) -> list[st
     for row in rows:
         hands += [k for k in row if k.startswith(HAND_PREFIX) and k not in hands]
     metrics = list(METRIC_COLUMNS)
-    at = metrics.index("torque_margin_min") + 1
+    at = metrics.index("residual_torque_min") + 1
     metrics[at:at] = hands
     return ["variant", "state", *keys, *metrics, *TAIL_COLUMNS]
 
@@ -106,8 +112,8 @@ def metrics(path: str | Path) -> dict[str, Any]:
         res_lim = np.where(lim2, res_ok, np.nan) if N else res_ok
         row.update({
             "feasible_fraction": float(np.count_nonzero(ok)) / r.steps_total if r.steps_total else math.nan,
-            "force_margin_min": _min((z - u)[ok]),
-            "torque_margin_min": _min(res_lim),
+            "cone_distance_min": _min((z - u)[ok]),
+            "residual_torque_min": _min(res_lim),
             **{f"{HAND_PREFIX}{hand}": _min(res_lim[:, np.concatenate([m, m])]) if N else math.nan
                for hand, m in masks.items()},
             "torque_use_peak": _max(use[ok]),
@@ -140,11 +146,12 @@ def write_csv(path: Path, rows: Sequence[dict[str, Any]], cols: Sequence[str]) -
 
 
 def read_csv(path: Path) -> list[dict[str, Any]]:
-    """The rows of a summary.csv, numbers parsed (empty cells are None); [] when there is none."""
+    """The rows of a summary.csv, numbers parsed (empty cells are None), columns of :data:`RENAMED` under
+    their new names; [] when there is none."""
     if not path.is_file():
         return []
     with path.open(newline="", encoding="utf-8") as fh:
-        return [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+        return [{RENAMED.get(k, k): _parse(v) for k, v in row.items()} for row in csv.DictReader(fh)]
 
 
 def _parse(v: str | None) -> Any:
@@ -180,5 +187,5 @@ def write_parquet(path: Path, rows: Sequence[dict[str, Any]], cols: Sequence[str
     return path
 
 
-__all__ = ["HAND_PREFIX", "METRIC_COLUMNS", "STATUS_COLUMNS", "SUMMARY_CSV", "SUMMARY_PARQUET", "UNITS", "columns",
+__all__ = ["HAND_PREFIX", "METRIC_COLUMNS", "RENAMED", "STATUS_COLUMNS", "SUMMARY_CSV", "SUMMARY_PARQUET", "UNITS", "columns",
            "metrics", "read_csv", "write_csv", "write_parquet"]
