@@ -90,7 +90,8 @@ def make_sweep_report(
         xs = sorted({float(r[kx]) for r in done if _is_number(r.get(kx)) and _is_number(r.get(ky))})
         ys = sorted({float(r[ky]) for r in done if _is_number(r.get(kx)) and _is_number(r.get(ky))})
         fig, axes = _figure(1, 2, width=10.0, height=3.8)
-        for ax, col, cmap in ((axes[0, 0], "feasible_fraction", "RdYlGn"), (axes[0, 1], "cone_distance_min", "viridis")):
+        panels = ((axes[0, 0], "feasible_fraction", "RdYlGn"), (axes[0, 1], "cone_distance_min", "viridis"))
+        for ax, col, cmap in panels:
             grid = np.full((len(ys), len(xs)), np.nan)
             for r in done:
                 if not (_is_number(r.get(kx)) and _is_number(r.get(ky))):

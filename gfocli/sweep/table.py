@@ -187,5 +187,5 @@ def write_parquet(path: Path, rows: Sequence[dict[str, Any]], cols: Sequence[str
     return path
 
 
-__all__ = ["HAND_PREFIX", "METRIC_COLUMNS", "RENAMED", "STATUS_COLUMNS", "SUMMARY_CSV", "SUMMARY_PARQUET", "UNITS", "columns",
-           "metrics", "read_csv", "write_csv", "write_parquet"]
+__all__ = ["HAND_PREFIX", "METRIC_COLUMNS", "RENAMED", "STATUS_COLUMNS", "SUMMARY_CSV", "SUMMARY_PARQUET", "UNITS",
+           "columns", "metrics", "read_csv", "write_csv", "write_parquet"]
