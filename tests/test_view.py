@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -302,3 +303,174 @@ def test_page_in_a_browser_shows_robot_and_cones_at_two_times(pinch_run: Path, t
     # an infeasible step is framed in red, a solved one is not
     assert _red_border(first) < 0.01 and _red_border(middle) < 0.01
     assert _red_border(last) > 0.9
+
+
+# -- sizes and camera (gfocli/view/sizes.py), without a browser --------------------------------------------
+def _pinch_scene(width: float = 0.06, force: float = 8.0, far_hand: float | None = None):
+    """A synthetic pinch: two fingertips ``width`` apart squeezing a ball at the origin with up to ``force``
+    [N] over 3 frames, a 20 mm box per fingertip as its 'link'; ``far_hand``: a second hand 0.5 m away
+    pushing with that force."""
+    from gfocli.view.robot_visuals import VisualMesh
+    from gfocli.view.scene import ViewScene
+
+    F = 3
+    pos = [[width / 2, 0, 0], [-width / 2, 0, 0]]
+    normal = [[-1.0, 0, 0], [1.0, 0, 0]]
+    hands = ["right", "right"]
+    if far_hand is not None:
+        pos.append([0.0, 0.5, 0.0])
+        normal.append([0.0, -1.0, 0.0])
+        hands.append("left")
+    n = len(pos)
+    position = np.broadcast_to(np.array(pos), (F, n, 3)).copy()
+    nrm = np.broadcast_to(np.array(normal), (F, n, 3)).copy()
+    mag = np.array([force] * 2 + ([far_hand] if far_hand is not None else []))
+    force_w = nrm * (mag[None, :, None] * np.linspace(0.5, 1.0, F)[:, None, None])
+    box = 0.01 * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float32)
+    meshes = [VisualMesh(f"tip{i}", -1, box, np.array([[0, 1, 2]], dtype=np.uint32)) for i in range(n)]
+    placements = np.zeros((F, n, 12), dtype=np.float32)
+    placements[..., :9] = np.eye(3).reshape(-1)
+    placements[..., 9:] = position - 0.01 * nrm  # the tip's centre just outside the contact
+    return ViewScene(
+        title="pinch", subtitle="", times=np.arange(F, dtype=float), steps=np.arange(F), status=["optimal"] * F,
+        meshes=meshes, links=[m.link for m in meshes], placements=placements, mesh_torque_joint=[-1] * n,
+        torque_use=None, contact_names=tuple(f"c{i}" for i in range(n)), contact_models=("pcwf",) * n,
+        mu=np.full(n, 0.5), contact_position=position, contact_normal=nrm, force=force_w,
+        friction_use=np.zeros((F, n)), object_position=np.zeros((F, 3)), object_rotation=np.tile(np.eye(3), (F, 1, 1)),
+        object_shape={"type": "sphere", "radius": width / 2}, contact_hands=tuple(hands),
+    )
+
+
+def _longest_arrows(scene) -> np.ndarray:
+    from gfocli.view.html import scene_data
+
+    scale = np.array(scene_data(scene)["sizes"]["force_scale"])
+    return np.nanmax(np.linalg.norm(scene.force, axis=2), axis=0) * scale  # (n,) [m]
+
+
+def _all_points(scene) -> np.ndarray:
+    """Every vertex of every mesh at every frame, every contact point, the object's centre."""
+    link = {name: i for i, name in enumerate(scene.links)}
+    out = [scene.contact_position.reshape(-1, 3), scene.object_position]
+    for m in scene.meshes:
+        pl = scene.placements[:, link[m.link]].astype(float)
+        R, p = pl[:, :9].reshape(-1, 3, 3), pl[:, 9:]
+        out.append((np.einsum("fij,vj->fvi", R, m.vertices.astype(float)) + p[:, None, :]).reshape(-1, 3))
+    return np.concatenate(out)
+
+
+def _assert_in_view(scene, camera: str = "camera", points: np.ndarray | None = None) -> None:
+    """Every point of the scene (or ``points``) is in front of the page's ``camera`` and inside its field of
+    view (vertical fov; horizontal for a page ASPECT times wider than high), world z up."""
+    import math
+
+    from gfocli.view.html import scene_data
+    from gfocli.view.sizes import ASPECT
+
+    cam = scene_data(scene)[camera]
+    eye, target = np.array(cam["position"]), np.array(cam["target"])
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    v = (_all_points(scene) if points is None else points) - eye
+    depth = v @ forward
+    assert depth.min() > 0.01  # in front of the camera, beyond three.js's near plane
+    t = math.tan(math.radians(cam["fov"] / 2))
+    assert np.max(np.abs(v @ up) / depth) <= t
+    assert np.max(np.abs(v @ right) / depth) <= ASPECT * t
+
+
+def test_a_6cm_pinch_gets_arrows_a_few_cm_long():
+    from gfocli.view.sizes import ARROW_FRACTION, sizes
+
+    scene = _pinch_scene(0.06, force=8.0)
+    sz = sizes(scene)
+    assert sz.hands == ("right",) and sz.hand_size[0] == pytest.approx(0.06)
+    arrows = _longest_arrows(scene)
+    np.testing.assert_allclose(arrows, ARROW_FRACTION * 0.06, rtol=1e-9)  # 36 mm
+    assert np.all((arrows >= 0.3 * 0.06) & (arrows <= 1.0 * 0.06)) and arrows.min() > 0.02  # past a 10 mm tip
+    assert 0.1 * 0.06 <= sz.cone_height[0] <= 0.3 * 0.06
+    _assert_in_view(scene)
+
+
+def test_arrows_are_scaled_per_hand():
+    """A hand that pushes 100 N does not shrink the pinch's arrows: each hand's longest arrow is a fixed
+    fraction of its own size (0.06 m for the pinch, the span of the scene for the single-contact hand)."""
+    from gfocli.view.sizes import ARROW_FRACTION, sizes
+
+    scene = _pinch_scene(0.06, force=8.0, far_hand=100.0)
+    sz = sizes(scene)
+    assert sz.hands == ("right", "left")
+    arrows = _longest_arrows(scene)
+    np.testing.assert_allclose(arrows[:2], ARROW_FRACTION * 0.06, rtol=1e-9)
+    np.testing.assert_allclose(arrows[2], ARROW_FRACTION * sz.hand_size[1], rtol=1e-9)
+    assert 0.06 <= sz.hand_size[1] <= 0.51
+    _assert_in_view(scene)
+
+
+def test_legend_gives_each_hands_scale(monkeypatch: pytest.MonkeyPatch):
+    from gfocli.view import html as page
+
+    monkeypatch.setattr(page, "meshcat_bundle", lambda: "")
+    text = page.render(_pinch_scene(0.06, force=8.0, far_hand=100.0))
+    legend = text.split('<div id="gfo-info">')[1].split("</div>\n</div>")[0]
+    assert "scaled per hand" in legend and "right 4.5 mm/N" in legend and "left " in legend
+    assert "longest 8 N, 100 N" in legend
+
+
+def test_pinch_run_arrows_and_camera(pinch_run: Path):
+    """The Allegro pinch of a 60 mm ball: the longest arrow is 0.6 of the hand's size (the three
+    fingertips' spread), a few cm; the camera frames the whole hand and the ball at every frame."""
+    from gfocli.view.scene import from_results
+    from gfocli.view.sizes import ARROW_FRACTION, sizes
+
+    scene = from_results(pinch_run)
+    sz = sizes(scene)
+    assert 0.04 <= sz.hand_size[0] <= 0.08
+    assert np.nanmax(_longest_arrows(scene)) == pytest.approx(ARROW_FRACTION * sz.hand_size[0], rel=1e-6)
+    assert 0.02 <= np.nanmax(_longest_arrows(scene)) <= 0.06
+    _assert_in_view(scene)
+
+
+@pytest.mark.parametrize("name, lo, hi", [
+    ("tri-allegro-ball.yaml", 0.06, 0.11),  # three hands around a 100 mm ball, two fingertips each
+    ("bottle-pouring-n10.yaml", 0.05, 0.2),  # a dual-arm torso, five fingertips per hand on a bottle
+])
+def test_shipped_scenarios_cones_and_camera(name: str, lo: float, hi: float):
+    from gfocli.view.scene import from_scenario
+    from gfocli.view.sizes import CONE_FRACTION, CONE_MIN_FRACTION, sizes
+
+    scene = from_scenario(SCENARIOS / name)
+    sz = sizes(scene)
+    assert len(sz.hands) >= 2
+    assert np.all((sz.hand_size >= lo) & (sz.hand_size <= hi)), sz.hand_size
+    assert np.all(sz.cone_height >= CONE_MIN_FRACTION * sz.hand_size - 1e-12)
+    assert np.all(sz.cone_height <= CONE_FRACTION * sz.hand_size + 1e-12)
+    assert sz.cone_height.min() >= 0.008  # visible: cones of 8 mm or more on these grasps
+    _assert_in_view(scene)
+    # the "grasp" button's camera: closer, and it still sees every contact point and the object's centre
+    from gfocli.view.html import scene_data
+
+    data = scene_data(scene)
+    distance = {k: np.linalg.norm(np.subtract(data[k]["position"], data[k]["target"]))
+                for k in ("camera", "camera_grasp")}
+    assert distance["camera_grasp"] < 0.7 * distance["camera"]
+    grasp = np.concatenate([scene.contact_position.reshape(-1, 3), scene.object_position])
+    _assert_in_view(scene, "camera_grasp", grasp)
+
+
+def test_force_scale_option_sets_one_scale_for_every_hand(pinch_run: Path, tmp_path: Path):
+    from gfocli.view.html import scene_data
+    from gfocli.view.scene import from_results
+
+    out = tmp_path / "scaled.html"
+    result = invoke("view", pinch_run, "-o", out, "--force-scale", "20")
+    assert result.exit_code == 0, result.output
+    text = out.read_text()
+    assert "force arrow: 20 mm/N" in text
+    scene = replace(from_results(pinch_run), force_scale=0.02)
+    assert scene_data(scene)["sizes"]["force_scale"] == [0.02] * 3
+    bad = invoke("view", PINCH, "--force-scale", "20", "-o", tmp_path / "x.html")
+    assert bad.exit_code == 2 and "--force-scale" in bad.stderr
+    assert invoke("view", pinch_run, "--force-scale", "0", "-o", tmp_path / "y.html").exit_code == 2

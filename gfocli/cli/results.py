@@ -160,10 +160,13 @@ Examples:
 @click.option("--time", "time_", type=float, metavar="T", help="Scenario: the step nearest to time T [s].")
 @click.option("--scenario", "scenario_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Results: load the robot from this scenario file, not from the one stored in the file.")
+@click.option("--force-scale", type=click.FloatRange(min=0.0, min_open=True), metavar="MM_PER_N",
+              help="Results: one arrow length per newton [mm/N] for every hand [default: per hand, the "
+              "longest arrow 0.6 of the hand's grasp size].")
 @click.pass_context
 def view(
     ctx: click.Context, source: Path, output: Path | None, every: int | None, step: int | None,
-    time_: float | None, scenario_file: Path | None,
+    time_: float | None, scenario_file: Path | None, force_scale: float | None,
 ) -> None:
     """Write the grasp of SOURCE in 3D as one self-contained HTML file (no network needed to open it).
 
@@ -177,8 +180,9 @@ def view(
     results = is_results_file(source)
     if results and (step is not None or time_ is not None):
         raise click.UsageError("--step and --time are for a scenario; for a results file use --every")
-    if not results and (every is not None or scenario_file is not None):
-        raise click.UsageError("--every and --scenario are for a results file; for a scenario use --step or --time")
+    if not results and (every is not None or scenario_file is not None or force_scale is not None):
+        raise click.UsageError(
+            "--every, --scenario and --force-scale are for a results file; for a scenario use --step or --time")
     if step is not None and time_ is not None:
         raise click.UsageError("give --step or --time, not both")
     if output is None:
@@ -186,7 +190,8 @@ def view(
         output = source.with_name(f"{source.stem}{tag}-view.html")
     check_output(output, source)
     if results:
-        out = view_results(source, output, every=every, scenario=scenario_file)
+        out = view_results(source, output, every=every, scenario=scenario_file,
+                           force_scale=None if force_scale is None else force_scale / 1000.0)
     else:
         out = view_scenario(source, output, step=step, time=time_)
     if verbosity_of(ctx) >= 1:

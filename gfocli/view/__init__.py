@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from .html import render, write
@@ -13,9 +14,13 @@ from .scene import ViewScene, frame_indices, friction_use, from_results, from_sc
 
 
 def view_results(path: str | Path, output: str | Path, every: int | None = None,
-                 scenario: str | Path | None = None) -> Path:
-    """Write the view of a results file; returns the HTML file."""
-    return write(from_results(path, every, scenario), output)
+                 scenario: str | Path | None = None, force_scale: float | None = None) -> Path:
+    """Write the view of a results file; returns the HTML file. ``force_scale`` [m/N]: one arrow scale for
+    every hand (default: per hand, :mod:`.sizes`)."""
+    scene = from_results(path, every, scenario)
+    if force_scale is not None:
+        scene = replace(scene, force_scale=force_scale)
+    return write(scene, output)
 
 
 def view_scenario(path: str | Path, output: str | Path, step: int | None = None,

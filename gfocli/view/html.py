@@ -8,7 +8,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import math
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -17,10 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import GfoError
-from .scene import ARROW_FRACTION, CONE_FRACTION, ViewScene
-
-#: camera direction from the grasp: away from the robot, turned by AZIMUTH and raised by ELEVATION [deg]
-AZIMUTH, ELEVATION = 20.0, 35.0
+from .scene import ViewScene
+from .sizes import camera, grasp_camera, sizes
 
 COLORS = {
     "robot": [0.62, 0.64, 0.70],
@@ -50,58 +47,10 @@ def meshcat_bundle() -> str:
     return path.read_text(encoding="utf-8")
 
 
-def _span(points: NDArray[np.float64]) -> float:
-    """Largest distance between two contact points (n, 3) [m]."""
-    p = points[np.all(np.isfinite(points), axis=1)]
-    if len(p) < 2:
-        return 0.05
-    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
-    return float(np.clip(d.max(), 0.01, 1.0))
-
-
-def _spacing(points: NDArray[np.float64], span: float) -> float:
-    """Median distance from a contact point to its nearest neighbour [m] (``span`` for one point)."""
-    p = points[np.all(np.isfinite(points), axis=1)]
-    if len(p) < 2:
-        return span
-    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
-    np.fill_diagonal(d, np.inf)
-    return float(np.median(d.min(axis=1)))
-
-
-def _camera(scene: ViewScene, span: float, fov: float) -> dict[str, Any]:
-    """Looking at the contacts from the side away from the robot, a little from above and aside."""
-    pts = scene.contact_position.reshape(-1, 3)
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    target = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.9 * span, 0.03)
-    robot_centre = scene.placements[0, :, 9:].mean(axis=0) if scene.placements.size else np.zeros(3)
-    away = target - robot_centre
-    away[2] = 0.0
-    if np.linalg.norm(away) < 1e-6:
-        away = np.array([1.0, 0.0, 0.0])
-    away /= np.linalg.norm(away)
-    az = math.radians(AZIMUTH)
-    c, s = math.cos(az), math.sin(az)
-    horizontal = np.array([c * away[0] - s * away[1], s * away[0] + c * away[1], 0.0])
-    el = math.radians(ELEVATION)
-    direction = math.cos(el) * horizontal + np.array([0.0, 0.0, math.sin(el)])
-    distance = 1.25 * radius / math.tan(math.radians(fov) / 2)
-    return {"position": (target + distance * direction).tolist(), "target": target.tolist(), "fov": fov}
-
-
 def scene_data(scene: ViewScene) -> dict[str, Any]:
     """The JSON object that :file:`player.js` reads."""
     F, n = scene.contact_position.shape[:2]
-    span = _span(scene.contact_position[0])
-    cone = min(CONE_FRACTION * span, 0.4 * _spacing(scene.contact_position[0], span))
-    fmax = 0.0
-    if scene.force is not None:
-        norms = np.linalg.norm(scene.force, axis=2)
-        finite = norms[np.isfinite(norms)]
-        fmax = float(finite.max()) if finite.size else 0.0
-    force_scale = ARROW_FRACTION * span / fmax if fmax > 0 else 0.0
+    sz = sizes(scene)
     link_index = {name: i for i, name in enumerate(scene.links)}
     meshes = [
         {"link": link_index[m.link], "joint": scene.mesh_torque_joint[i], "vertices": _b64(m.vertices),
@@ -131,10 +80,18 @@ def scene_data(scene: ViewScene) -> dict[str, Any]:
             "shape": scene.object_shape,
         },
         "sizes": {
-            "cone_height": cone, "force_scale": force_scale, "arrow_radius": 0.02 * span,
-            "arrow_head": 0.1 * span, "point": 0.03 * span, "axes": 0.5 * span, "force_max": fmax,
+            "cone_height": sz.per_contact(sz.cone_height), "force_scale": sz.per_contact(sz.force_scale),
+            "arrow_radius": sz.per_contact(0.02 * sz.hand_size), "arrow_head": sz.per_contact(0.1 * sz.hand_size),
+            "point": sz.per_contact(0.03 * sz.hand_size),
+            "axes": 0.5 * float(sz.hand_size.max()) if sz.hand_size.size else 0.05,
+            "hands": [
+                {"name": h, "size": float(sz.hand_size[k]), "force_scale": float(sz.force_scale[k]),
+                 "force_max": float(sz.force_max[k]), "cone_height": float(sz.cone_height[k])}
+                for k, h in enumerate(sz.hands)
+            ],
         },
-        "camera": _camera(scene, span, fov=40.0),
+        "camera": camera(scene),
+        "camera_grasp": grasp_camera(scene),
         "colors": COLORS,
     }
 
@@ -173,6 +130,7 @@ _PAGE = """<!DOCTYPE html>
 <div id="gfo-controls">
   <div class="row">
     <button id="gfo-play">play</button>
+    <button id="gfo-camera" title="frame the grasp or the whole robot (key g)">grasp</button>
     <select id="gfo-speed" title="playback speed"><option value="0.25">0.25x</option>
       <option value="1" selected>1x</option><option value="4">4x</option></select>
     <input id="gfo-slider" type="range" min="0" max="0" step="1" value="0" aria-label="time">
@@ -192,16 +150,29 @@ _PAGE = """<!DOCTYPE html>
 def render(scene: ViewScene) -> str:
     """The page's HTML text."""
     data = scene_data(scene)
-    sizes = data["sizes"]
+    hands = data["sizes"]["hands"]
     swatch = '<span class="swatch" style="background: rgb({})"></span>'
+
+    def per_hand(values: list[float], fmt: str, names: list[str]) -> str:
+        """One value, or ``name value`` per hand when the hands' differ."""
+        if len({f"{v:.3g}" for v in values}) <= 1:
+            return fmt.format(values[0]) if values else ""
+        return ", ".join(f"{html.escape(n or 'hand')} {fmt.format(v)}" for n, v in zip(names, values, strict=True))
+
+    cones = per_hand([1000 * h["cone_height"] for h in hands], "{:.0f} mm", [h["name"] for h in hands])
     legend = [
-        swatch.format(",".join(str(int(255 * c)) for c in COLORS["cone"])) + "friction cone (height "
-        f"{1000 * sizes['cone_height']:.0f} mm, radius mu x height)",
+        swatch.format(",".join(str(int(255 * c)) for c in COLORS["cone"]))
+        + f"friction cone (height {cones}, radius mu x height)",
     ]
-    if scene.force is not None and sizes["force_max"] > 0:
+    pushing = [h for h in hands if h["force_max"] > 0]
+    if scene.force is not None and pushing:
+        mm_per_n = [1000 * h["force_scale"] for h in pushing]
+        scales = per_hand(mm_per_n, "{:.3g} mm/N", [h["name"] for h in pushing])
+        per = " (scaled per hand)" if len({f"{v:.3g}" for v in mm_per_n}) > 1 else ""
+        longest = ", ".join(f"{h['force_max']:.3g} N" for h in pushing)
         legend.append(
-            f'force arrow: {1000 * sizes["force_scale"]:.3g} mm/N (longest {sizes["force_max"]:.3g} N); colour = '
-            'friction use ||c_t||/(mu c_z) 0<span class="bar"></span>1'
+            f"force arrow{per}: {scales} (longest {longest}); "
+            'colour = friction use ||c_t||/(mu c_z) 0<span class="bar"></span>1'
         )
     elif scene.force is not None:
         legend.append("no force arrows: no step shown has forces (infeasible)")

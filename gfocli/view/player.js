@@ -98,9 +98,12 @@
   const Y = new THREE.Vector3(0, 1, 0);
   const points = new THREE.Group(), cones = new THREE.Group(), forces = new THREE.Group();
   const coneGroups = [], pointMeshes = [], arrows = [];
-  const h = D.sizes.cone_height, ra = D.sizes.arrow_radius, hl = D.sizes.arrow_head;
+  // sizes per contact (its hand's scale: gfocli/view/sizes.py)
+  const S = D.sizes, heads = [];
   for (let i = 0; i < n; i++) {
-    const p = new THREE.Mesh(new THREE.SphereGeometry(D.sizes.point, 16, 8),
+    const h = S.cone_height[i], ra = S.arrow_radius[i], hl = S.arrow_head[i];
+    heads.push(hl);
+    const p = new THREE.Mesh(new THREE.SphereGeometry(S.point[i], 16, 8),
       new THREE.MeshPhongMaterial({ color: new THREE.Color().fromArray(D.colors.point) }));
     points.add(p);
     pointMeshes.push(p);
@@ -142,12 +145,26 @@
   const cUse = D.contacts.friction_use ? f32(D.contacts.friction_use) : null;
 
   // -- camera: world z up (meshcat's camera lives in a y-up frame: (x, y, z) -> (x, z, -y)) ---------
+  // D.camera frames the whole robot and the object, D.camera_grasp the contacts (gfocli/view/sizes.py)
   const cam = viewer.camera;
-  const cp = D.camera.position, ct = D.camera.target;
-  cam.fov = D.camera.fov;
-  cam.position.set(cp[0], cp[2], -cp[1]);
-  viewer.controls.target.set(ct[0], ct[2], -ct[1]);
-  viewer.controls.update();
+  function setCamera(c) {
+    const cp = c.position, ct = c.target;
+    cam.fov = c.fov;
+    cam.updateProjectionMatrix();
+    cam.position.set(cp[0], cp[2], -cp[1]);
+    viewer.controls.target.set(ct[0], ct[2], -ct[1]);
+    viewer.controls.update();
+    viewer.set_dirty();
+  }
+  setCamera(D.camera);
+  const cameraButton = document.getElementById("gfo-camera");
+  let onGrasp = false;
+  function toggleCamera() {
+    onGrasp = !onGrasp;
+    setCamera(onGrasp ? D.camera_grasp : D.camera);
+    cameraButton.textContent = onGrasp ? "robot" : "grasp";
+  }
+  cameraButton.addEventListener("click", toggleCamera);
 
   // -- one frame ------------------------------------------------------------------------------------
   const m4 = new THREE.Matrix4(), q = new THREE.Quaternion(), v = new THREE.Vector3(), color = new THREE.Color();
@@ -187,7 +204,7 @@
       const norm = Math.sqrt(fx * fx + fy * fy + fz * fz);
       if (!(norm > 0)) { a.group.visible = false; continue; }
       a.group.visible = true;
-      const len = norm * D.sizes.force_scale;
+      const len = norm * S.force_scale[i], hl = heads[i];
       a.group.position.copy(p);
       a.group.quaternion.setFromUnitVectors(Y, v.set(fx / norm, fy / norm, fz / norm));
       const head = Math.min(hl, 0.5 * len);
@@ -234,6 +251,7 @@
     if (e.key === " ") { e.preventDefault(); playing ? stop() : play(); }
     if (e.key === "ArrowRight") { stop(); setFrame(current + 1); }
     if (e.key === "ArrowLeft") { stop(); setFrame(current - 1); }
+    if (e.key === "g") toggleCamera();
   });
   if (F < 2) { button.disabled = true; slider.disabled = true; }
 
@@ -249,5 +267,6 @@
 
   const start = /frame=(\d+)/.exec(window.location.hash);
   setFrame(start ? parseInt(start[1], 10) : 0);
-  window.gfoView = { setFrame: setFrame, frames: F, viewer: viewer };
+  if (/camera=grasp/.test(window.location.hash)) toggleCamera();
+  window.gfoView = { setFrame: setFrame, frames: F, viewer: viewer, toggleCamera: toggleCamera };
 })();

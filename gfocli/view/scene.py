@@ -1,8 +1,8 @@
 """What ``gfo view`` draws, gathered from a results file or from a scenario's step: per-frame robot link
 placements, contact points, normals, forces, friction and torque use, the object pose and the statuses.
 
-Frames are every ``every``-th step. Sizes follow the grasp: the cone height and the longest force arrow are
-fractions of the largest distance between two contact points (the grasp's span).
+Frames are every ``every``-th step. How big things are drawn and where the camera starts is
+:mod:`.sizes`'s.
 """
 
 from __future__ import annotations
@@ -22,10 +22,6 @@ Array = NDArray[np.float64]
 
 #: default cap on the number of frames when ``--every`` is not given
 MAX_FRAMES = 400
-
-#: fractions of the grasp span: cone height, longest force arrow
-CONE_FRACTION = 0.3
-ARROW_FRACTION = 0.6
 
 
 @dataclass
@@ -53,6 +49,8 @@ class ViewScene:
     object_rotation: Array  # (F, 3, 3)
     object_shape: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    contact_hands: tuple[str, ...] = ()  # (n,) hand of each contact
+    force_scale: float | None = None  # [m/N] for every arrow (``--force-scale``); None: per hand (.sizes)
 
 
 def frame_indices(steps: int, every: int | None) -> NDArray[np.int64]:
@@ -144,6 +142,7 @@ def from_results(path: str | Path, every: int | None = None, scenario_path: str 
         obj_R = rf.read("object/rotation")[idx]
         times = rf.time[idx]
         names, joints = rf.contact_names, rf.joint_names
+        contact_hands = tuple(rf.contacts.hands)
         text = rf.scenario_yaml
         stored_path = rf.scenario_path
         title = rf.scenario_name or rf.path.stem
@@ -170,7 +169,7 @@ def from_results(path: str | Path, every: int | None = None, scenario_path: str 
         placements=placements, mesh_torque_joint=_torque_columns(robot, meshes, joints), torque_use=use_t,
         contact_names=names, contact_models=models, mu=mu, contact_position=pos,
         contact_normal=frames[..., :, 2], force=force, friction_use=use_f, object_position=obj_p,
-        object_rotation=obj_R, object_shape=_object_shape(scenario),
+        object_rotation=obj_R, object_shape=_object_shape(scenario), contact_hands=contact_hands,
     )
 
 
@@ -204,4 +203,5 @@ def from_scenario(path: str | Path, step: int | None = None, time: float | None 
         contact_position=geo.contact_position[None], contact_normal=geo.contact_frame[None, :, :, 2],
         force=None, friction_use=None, object_position=geo.object_position[None],
         object_rotation=geo.object_rotation[None], object_shape=_object_shape(scenario),
+        contact_hands=tuple(cs.hands),
     )
