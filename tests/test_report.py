@@ -351,7 +351,85 @@ def test_joints_grouped_by_hand_and_finger(tmp_path: Path) -> None:
         order, groups = _joint_order(r, [4, 3, 2, 1, 0])
     assert order == [0, 1, 2, 3, 4]  # right hand first (r_j0, r_j1), then left (l_j0, l_j1, left_wrist)
     assert [g[0] for g in groups] == ["right", "right", "left", "left", "left"]
+    # fingers from J: r_j* move right_thumb, l_j* left_thumb, left_wrist no contact
+    assert groups[:2] == [("right", "right_thumb")] * 2 and groups[2] == groups[3] == ("left", "left_thumb")
+    assert groups[4] == ("left", "")
+    # without the problem data, by name
+    with open_results(write_synthetic(tmp_path / "lean.h5", store_problem=False)) as r:
+        order, groups = _joint_order(r, [4, 3, 2, 1, 0])
+    assert order == [0, 1, 2, 3, 4]
     assert groups[2] == groups[3] == ("left", "l") and groups[4] == ("left", "wrist")
+
+
+# TIAGo-style names: the name rule makes every hand joint its own finger and lumps the arms together
+FINGER_JOINTS = ("torso_lift_joint", "arm_1_joint", "hand_index_virtual_1_joint", "hand_thumb_virtual_1_joint",
+                 "hand_index_virtual_2_joint", "hand_thumb_virtual_2_joint", "hand_index_virtual_3_joint",
+                 "arm_1_joint_b", "arm_2_joint_b")
+#: the contacts each joint moves (right_thumb 0, right_index 1, left_tip 2)
+FINGER_MOVES = ((0, 1, 2), (0, 1), (1,), (0,), (1,), (0,), (1,), (2,), (2,))
+
+
+def _finger_file(path: Path, store_problem: bool = True) -> Path:
+    from test_results import SCENARIO
+
+    from gfocli.model.contacts import ContactSet
+    from gfocli.model.grasp import grasp_matrix
+    from gfocli.model.problem import GraspProblem, Weights
+    from gfocli.model.solve_result import SolveResult
+    from gfocli.results import ResultsWriter
+
+    cs = ContactSet(models=("pcwf",) * 3, mu=np.full(3, 0.8), mu_t=np.ones(3),
+                    names=("right_thumb", "right_index", "left_tip"), hands=("right", "right", "left"))
+    positions = np.array([[0.03, 0.0, 0.0], [0.0, 0.03, 0.0], [-0.03, 0.0, 0.0]])
+    rotations = np.array([[[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]],
+                          [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
+                          [[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]])
+    N = len(FINGER_JOINTS)
+    rng = np.random.default_rng(7)
+    with ResultsWriter(path, scenario_text=SCENARIO, solver_name="test", contacts=cs, joint_names=FINGER_JOINTS,
+                       steps_total=4, store_problem=store_problem) as w:
+        for k in range(4):
+            J = np.zeros((9, N))
+            for j, moved in enumerate(FINGER_MOVES):
+                for i in moved:
+                    J[3 * i:3 * i + 3, j] = 0.01 + 0.02 * rng.random(3)
+            c = np.array([0.1, 0.0, 2.0, 0.0, 0.1, 2.0, -0.1, 0.0, 2.0]) * (1 + 0.1 * k)
+            G = grasp_matrix(cs, positions, rotations)
+            problem = GraspProblem(contacts=cs, G=G, J=J, h_e=G @ c, tau_e=np.zeros(N), tau_L=np.full(N, -1.0),
+                                   tau_H=np.full(N, 1.0), weights=Weights(w_pf=1.0, w_pt=1.0, w_bF=1.0, w_bT=0.01),
+                                   joint_names=FINGER_JOINTS)
+            result = SolveResult(status=Status.OPTIMAL, c=c, tau=problem.torque(c), tau_R=problem.residuals(c),
+                                 objective=1.0, kkt_residual=1e-9, lambda_min=0.5, iterations_initial=0,
+                                 iterations=3, solve_time=1e-3, n_active=2 * N, solver="test")
+            w.write_step(k, 0.01 * k, problem, result)
+    return path
+
+
+def test_torque_use_rows_grouped_by_finger_from_the_jacobian(tmp_path: Path) -> None:
+    """Joints moving the same contacts are one finger, whatever their names: the right arm joint, then the
+    thumb's joints, the index's, the left arm's, and the torso (both hands) last; one separator per change."""
+    from gfocli.report.figures import _joint_order, moved_contacts, plot_torque_use
+
+    path = _finger_file(tmp_path / "fingers.h5")
+    with open_results(path) as r:
+        moves = moved_contacts(r)
+        assert moves is not None and [tuple(np.flatnonzero(m)) for m in moves] == list(FINGER_MOVES)
+        order, groups = _joint_order(r, list(range(len(FINGER_JOINTS))))
+        fig = plot_torque_use([("fingers", r)])
+    assert [FINGER_JOINTS[j] for j in order] == [
+        "arm_1_joint", "hand_thumb_virtual_1_joint", "hand_thumb_virtual_2_joint", "hand_index_virtual_1_joint",
+        "hand_index_virtual_2_joint", "hand_index_virtual_3_joint", "arm_1_joint_b", "arm_2_joint_b",
+        "torso_lift_joint"]
+    assert groups[1] == groups[2] == ("right", "right_thumb")
+    assert groups[3] == groups[4] == groups[5] == ("right", "right_index")
+    assert groups[0] == ("right", "right_thumb+right_index") and groups[6] == groups[7] == ("left", "left_tip")
+    separators = [ln for ln in fig.axes[0].get_lines() if len(set(ln.get_ydata())) == 1 and ln.get_xdata()[0] == 0]
+    assert len(separators) == 4  # arm | thumb | index || left arm || torso
+    # without the problem data: the name rule, fooled by these names (a separator between every hand joint)
+    with open_results(_finger_file(tmp_path / "lean.h5", store_problem=False)) as r:
+        assert moved_contacts(r) is None
+        _, by_name = _joint_order(r, list(range(len(FINGER_JOINTS))))
+    assert len(set(by_name)) > len(set(groups))
 
 
 TRI = Path(__file__).resolve().parents[1] / "scenarios" / "tri-allegro-ball.yaml"
