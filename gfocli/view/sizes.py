@@ -3,10 +3,10 @@ can check them without a browser.
 
 **Per hand** (a hand's contacts share one scale; the legend gives each hand's):
 
-- the hand's *grasp size* ``s_h``: the largest distance between two of its contacts, or twice the median
-  distance of its contacts from the object's origin when that is larger (a hand touching a big ball with
-  two neighbouring fingertips, or with a single contact), the latter at most the span of all contacts;
-  clipped to [10 mm, 1 m];
+- the hand's *grasp size* ``s_h``: the largest distance between two of its contacts, or twice the
+  distance of its closest contact from the object's origin when that is larger (a hand touching a big
+  ball with two neighbouring fingertips, or with a single contact), the latter at most the span of all
+  contacts; clipped to [10 mm, 1 m];
 - the longest force arrow of the hand over the frames shown is ``ARROW_FRACTION * s_h`` (36 mm for a
   60 mm pinch): each hand's arrows are readable whatever the other hands carry (``ViewScene.force_scale``,
   ``gfo view --force-scale``, sets one scale for every hand instead);
@@ -39,7 +39,7 @@ Array = NDArray[np.float64]
 #: fractions of a hand's grasp size: longest force arrow, cone height, smallest cone height
 ARROW_FRACTION = 0.6
 CONE_FRACTION = 0.3
-CONE_MIN_FRACTION = 0.1
+CONE_MIN_FRACTION = 0.15
 #: the cone height is at most this times the typical distance between a contact and its nearest neighbour
 CONE_SPACING = 0.4
 #: grasp sizes are clipped to [MIN_SIZE, MAX_SIZE] [m]
@@ -112,7 +112,7 @@ def sizes(scene: ViewScene) -> Sizes:
         spread = _max_distance(points[mine])
         r = np.linalg.norm(points[mine] - centre, axis=1)
         r = r[np.isfinite(r)]
-        reach = 2.0 * float(np.median(r)) if r.size else 0.0
+        reach = 2.0 * float(r.min()) if r.size else 0.0
         if span > 0:
             reach = min(reach, span)
         size[h] = float(np.clip(max(spread, reach), MIN_SIZE, MAX_SIZE))
