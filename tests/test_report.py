@@ -344,11 +344,11 @@ def test_report_folder_that_cannot_be_written(tmp_path: Path) -> None:
 
 
 def test_joints_grouped_by_hand_and_finger(tmp_path: Path) -> None:
-    from gfocli.report.figures import _finger, _joint_order
+    from gfocli.report.fingers import finger_by_name, joint_order
 
-    assert _finger("right_index_j2", "right") == "index" and _finger("h1_joint_3.0", "h1") == "joint"
+    assert finger_by_name("right_index_j2", "right") == "index" and finger_by_name("h1_joint_3.0", "h1") == "joint"
     with open_results(write_synthetic(tmp_path / "run.h5")) as r:
-        order, groups = _joint_order(r, [4, 3, 2, 1, 0])
+        order, groups = joint_order(r, [4, 3, 2, 1, 0])
     assert order == [0, 1, 2, 3, 4]  # right hand first (r_j0, r_j1), then left (l_j0, l_j1, left_wrist)
     assert [g[0] for g in groups] == ["right", "right", "left", "left", "left"]
     # fingers from J: r_j* move right_thumb, l_j* left_thumb, left_wrist no contact
@@ -356,7 +356,7 @@ def test_joints_grouped_by_hand_and_finger(tmp_path: Path) -> None:
     assert groups[4] == ("left", "")
     # without the problem data, by name
     with open_results(write_synthetic(tmp_path / "lean.h5", store_problem=False)) as r:
-        order, groups = _joint_order(r, [4, 3, 2, 1, 0])
+        order, groups = joint_order(r, [4, 3, 2, 1, 0])
     assert order == [0, 1, 2, 3, 4]
     assert groups[2] == groups[3] == ("left", "l") and groups[4] == ("left", "wrist")
 
@@ -408,13 +408,14 @@ def _finger_file(path: Path, store_problem: bool = True) -> Path:
 def test_torque_use_rows_grouped_by_finger_from_the_jacobian(tmp_path: Path) -> None:
     """Joints moving the same contacts are one finger, whatever their names: the right arm joint, then the
     thumb's joints, the index's, the left arm's, and the torso (both hands) last; one separator per change."""
-    from gfocli.report.figures import _joint_order, moved_contacts, plot_torque_use
+    from gfocli.report.figures import plot_torque_use
+    from gfocli.report.fingers import joint_order, moved_contacts
 
     path = _finger_file(tmp_path / "fingers.h5")
     with open_results(path) as r:
         moves = moved_contacts(r)
         assert moves is not None and [tuple(np.flatnonzero(m)) for m in moves] == list(FINGER_MOVES)
-        order, groups = _joint_order(r, list(range(len(FINGER_JOINTS))))
+        order, groups = joint_order(r, list(range(len(FINGER_JOINTS))))
         fig = plot_torque_use([("fingers", r)])
     assert [FINGER_JOINTS[j] for j in order] == [
         "arm_1_joint", "hand_thumb_virtual_1_joint", "hand_thumb_virtual_2_joint", "hand_index_virtual_1_joint",
@@ -428,7 +429,7 @@ def test_torque_use_rows_grouped_by_finger_from_the_jacobian(tmp_path: Path) -> 
     # without the problem data: the name rule, fooled by these names (a separator between every hand joint)
     with open_results(_finger_file(tmp_path / "lean.h5", store_problem=False)) as r:
         assert moved_contacts(r) is None
-        _, by_name = _joint_order(r, list(range(len(FINGER_JOINTS))))
+        _, by_name = joint_order(r, list(range(len(FINGER_JOINTS))))
     assert len(set(by_name)) > len(set(groups))
 
 
