@@ -245,7 +245,7 @@ def _chromium() -> str | None:
     return None
 
 
-def screenshot(page: Path, frame: int, out: Path) -> np.ndarray:
+def screenshot(page: Path, frame: int | str, out: Path) -> np.ndarray:
     """A headless-Chromium screenshot of the page at a slider frame, as (H, W, 3) floats in [0, 1]."""
     import matplotlib.image
 
@@ -303,6 +303,9 @@ def test_page_in_a_browser_shows_robot_and_cones_at_two_times(pinch_run: Path, t
     # an infeasible step is framed in red, a solved one is not
     assert _red_border(first) < 0.01 and _red_border(middle) < 0.01
     assert _red_border(last) > 0.9
+    # the grasp view (the page's "grasp" button) comes closer: the cones fill more of the image
+    grasp = screenshot(page, "40&camera=grasp", tmp_path / "grasp.png")
+    assert _cone_pixels(grasp) > 1.5 * _cone_pixels(middle)
 
 
 # -- sizes and camera (gfocli/view/sizes.py), without a browser --------------------------------------------
