@@ -13,7 +13,6 @@ touched, so reports can be made in threads, on servers, in tests.
 from __future__ import annotations
 
 import io
-import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 from ..exceptions import GfoError
 from ..results import ResultsFile
 from ..units import unit_label
+from .fingers import joint_order
 from .margins import margin_notes, plot_margins
 from .plotting import (
     DPI,
@@ -108,35 +108,6 @@ def plot_min_residual(runs: Sequence[Run]) -> Any:
 
 
 # -- torque use ------------------------------------------------------------------------------------------------
-def _finger(name: str, hand: str) -> str:
-    """``right_index_j2`` of hand ``right`` -> ``index``: the name without the hand and the joint number."""
-    base = name
-    if hand and base.lower().startswith(hand.lower()):
-        base = base[len(hand):].lstrip("_-")
-    base = re.sub(r"[_-]?j?\d+(\.\d+)?$", "", base)  # right_index_j2, h1_joint_3.0
-    return base or name
-
-
-def _joint_order(r: ResultsFile, joints: list[int]) -> tuple[list[int], list[tuple[str, str]]]:
-    """Joints grouped by hand (the hands of the file, then ``both`` and others) and by finger, and the
-    (hand, finger) of each."""
-    labels = r.joint_hands
-    hands = list(r.hands)
-    rank = {h: k for k, h in enumerate(hands)}
-
-    def hand_of(j: int) -> str:
-        lab = labels[j]
-        if lab:
-            return lab
-        name = r.joint_names[j].lower()
-        return next((h for h in hands if name.startswith(h.lower())), "")
-
-    group = {j: (hand_of(j), _finger(r.joint_names[j], hand_of(j))) for j in joints}
-    first: dict[tuple[str, str], int] = {}
-    for j in sorted(joints):  # a finger sits where its first joint is
-        first.setdefault(group[j], j)
-    keys = sorted((rank.get(group[j][0], len(hands)), first[group[j]], j, group[j]) for j in joints)
-    return [k[2] for k in keys], [k[3] for k in keys]
 
 
 def _binned_max(values: Array, columns: int) -> tuple[Array, int]:
@@ -165,7 +136,7 @@ def plot_torque_use(runs: Sequence[Run]) -> Any | None:
     cmap = colormaps["viridis"].with_extremes(over="red", bad="0.85")
     image = None
     for ax, (label, r, use, joints) in zip(axes[:, 0], data, strict=True):
-        order, groups = _joint_order(r, joints)
+        order, groups = joint_order(r, joints)
         cols = [joints.index(j) for j in order]
         binned, _ = _binned_max(use[:, cols], MAX_COLUMNS)
         t = r.time
