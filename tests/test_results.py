@@ -188,7 +188,7 @@ def test_layout_shapes_dtypes_units(run_file: Path) -> None:
         assert attrs["solver"] == "test"
         assert attrs["steps_total"] == 10 and attrs["steps_done"] == 10 and bool(attrs["complete"])
         assert attrs["gfocli_version"] == gfocli.__version__
-        assert attrs["layout_version"] == LAYOUT_VERSION == 1
+        assert attrs["layout_version"] == LAYOUT_VERSION == 2
         assert attrs["created_utc"].endswith("Z")
 
 
@@ -758,7 +758,7 @@ def test_three_hands_one_column_each(tmp_path: Path) -> None:
     [
         (None, r"old\.h5: no 'layout_version' attribute: written by a development version of gfocli before "
                r"layout 1"),
-        (np.int64(LAYOUT_VERSION + 1), r"old\.h5: layout_version = 2 is newer than this gfocli reads \(1\); update"),
+        (np.int64(LAYOUT_VERSION + 1), r"old\.h5: layout_version = 3 is newer than this gfocli reads \(2\); update"),
         ("one", r"old\.h5: corrupt: layout_version = 'one', expected an integer >= 1"),
         (np.int64(0), r"old\.h5: corrupt: layout_version = 0, expected an integer >= 1"),
     ],
@@ -816,6 +816,8 @@ def test_corrupt_time_and_hands(run_file: Path) -> None:
         names = f["hand/name"].asstr()[()]
         del f["hand/name"]
         f["hand/name"] = np.array(["x"] * len(names), dtype=h5py.string_dtype())
+        f["hand/name"].attrs["units"] = "-"
+        f["hand/name"].dims[0].attach_scale(f["hands"])
     with pytest.raises(ResultsFileError, match=r"contact/hand names .* not in hand/name \(x\)"):
         open_results(run_file)
 
@@ -829,3 +831,62 @@ def test_a_deleted_dimension_scale_is_not_an_internal_error(run_file: Path) -> N
             assert r.dims("contact/mu")[0] == "contact"  # the layout's name
     except ResultsFileError as err:
         assert "corrupt" in str(err)
+
+
+# -- checksums (issue 18) ------------------------------------------------------------------------------------
+def test_fletcher32_is_hdf5s(tmp_path: Path) -> None:
+    """The writer's own Fletcher-32 (appended to the chunks it deflates) is HDF5's: the same 4 bytes as
+    HDF5's filter on data of odd and even lengths, all zeros, all 0xff, long runs (the folds)."""
+    from gfocli.results.chunks import fletcher32
+
+    rng = np.random.default_rng(18)
+    arrays = [rng.integers(0, 256, size=k, dtype=np.uint8) for k in (1, 2, 3, 359, 720, 721, 7777, 100001)]
+    arrays += [np.zeros(10, np.uint8), np.full(40001, 255, np.uint8), np.full(1, 255, np.uint8)]
+    with h5py.File(tmp_path / "f.h5", "w") as f:
+        for i, a in enumerate(arrays):
+            f.create_dataset(str(i), data=a, chunks=a.shape, fletcher32=True)
+    with h5py.File(tmp_path / "f.h5", "r") as f:
+        for i, a in enumerate(arrays):
+            _, raw = f[str(i)].id.read_direct_chunk((0,))
+            assert raw[:-4] == a.tobytes()
+            assert raw[-4:] == fletcher32(a.tobytes()), (i, a.size)
+
+
+def test_every_dataset_is_checksummed_and_a_flipped_byte_is_a_read_error(run_file: Path, tmp_path: Path) -> None:
+    """Every dataset of a written file carries Fletcher-32 (deflate first where compressed); plain h5py
+    reads the values back, and a byte flipped in any chunk is a read error (h5py), a ResultsFileError
+    naming the dataset (gfocli), never a value."""
+    import shutil
+
+    with h5py.File(run_file, "r") as f:
+        names: list[str] = []
+        f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+        where = {}
+        for n in names:
+            ds = f[n]
+            plist = ds.id.get_create_plist()
+            filters = [plist.get_filter(i)[0] for i in range(plist.get_nfilters())]
+            assert filters[-1] == h5py.h5z.FILTER_FLETCHER32, n
+            if ds.compression:
+                assert filters.index(h5py.h5z.FILTER_DEFLATE) < filters.index(h5py.h5z.FILTER_FLETCHER32)
+            info = ds.id.get_chunk_info(0)
+            where[n] = (info.byte_offset, info.size)
+            ds[()]  # reads: the checksums verify
+    for n in names:
+        offset, size = where[n]
+        p = tmp_path / "flipped.h5"
+        shutil.copyfile(run_file, p)
+        with open(p, "r+b") as fh:
+            fh.seek(offset + size // 2)
+            b = fh.read(1)
+            fh.seek(offset + size // 2)
+            fh.write(bytes([b[0] ^ 0x24]))
+        with h5py.File(p, "r") as f, pytest.raises(OSError):
+            f[n][()]
+        try:
+            with open_results(p) as r:
+                r.read(n)
+        except ResultsFileError as err:
+            assert n in str(err) and "\n" not in str(err)
+        else:
+            raise AssertionError(f"{n}: a flipped byte read without error")

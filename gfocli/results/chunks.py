@@ -2,7 +2,8 @@
 chunks in the writer's worker thread, and the disk space reserved before HDF5 writes a block.
 
 Compressed datasets are written with ``write_direct_chunk``: the bytes HDF5's filter pipeline would have
-made (shuffle, then deflate), made here off the main thread, so that any HDF5 reader decodes them.
+made (shuffle, then deflate, then the Fletcher-32 checksum), made here off the main thread, so that any
+HDF5 reader decodes and verifies them.
 """
 
 from __future__ import annotations
@@ -51,17 +52,40 @@ class Block:
         self.future: Any = None
 
 
+def fletcher32(data: bytes) -> bytes:
+    """The 4 bytes HDF5's Fletcher-32 filter appends to a chunk (``H5_checksum_fletcher32`` of
+    H5checksum.c, stored little-endian by H5Zfletcher32.c): the data as 16-bit big-endian words (an odd
+    last byte as the high byte of a word), ``sum1`` = the sum of the words and ``sum2`` = the sum of the
+    running ``sum1``, each folded modulo 65535 (HDF5 folds every 360 words; a folded sum is 0 only for
+    all-zero data, else in 1..65535); the value ``(sum2 << 16) | sum1``.
+
+    Vectorised: ``sum2`` = sum over i of (k - i) w_i for the k words w_i, reduced modulo 65535 per term."""
+    b = np.frombuffer(data, dtype=np.uint8)
+    if b.size % 2:
+        b = np.concatenate([b, np.zeros(1, dtype=np.uint8)])
+    w = (b[0::2].astype(np.uint64) << np.uint64(8)) | b[1::2]
+    if not w.any():
+        return bytes(4)
+    k = w.size
+    s1 = int(w.sum(dtype=np.uint64))
+    s2 = int(np.dot(np.arange(k, 0, -1, dtype=np.uint64) % np.uint64(65535), w))
+    s1, s2 = (s1 - 1) % 65535 + 1, (s2 - 1) % 65535 + 1
+    return ((s2 << 16) | s1).to_bytes(4, "little")
+
+
 def deflate(chunks: list[tuple[NDArray[Any], bool]], level: int) -> list[bytes]:
     """The bytes HDF5's filter pipeline of a compressed dataset stores for each chunk: with ``shuffle``
     the shuffle filter (the chunk's bytes regrouped by their place in an element), then the deflate
     filter (a zlib stream, by ISA-L when installed: 14.3 MB for the n = 10 case study's 98 MB of
-    compressed datasets in 0.08 s, against zlib's 13.9 MB in 0.42 s). Runs in the writer's worker thread;
-    both release the GIL."""
+    compressed datasets in 0.08 s, against zlib's 13.9 MB in 0.42 s), then the Fletcher-32 checksum of
+    the deflated bytes (:func:`fletcher32`). Runs in the writer's worker thread; all three release the
+    GIL (numpy's sums for the checksum)."""
     out = []
     for chunk, shuffle in chunks:
         if shuffle:
             chunk = np.ascontiguousarray(chunk.view(np.uint8).reshape(-1, chunk.dtype.itemsize).T)
-        out.append(zlib_compress(chunk.data, level))
+        z = zlib_compress(chunk.data, level)
+        out.append(z + fletcher32(z))
     return out
 
 
@@ -116,4 +140,4 @@ def trim(path: Path) -> None:
         pass
 
 
-__all__ = ["CHUNK_BYTES", "GZIP_LEVEL", "Block", "deflate", "probe_space", "reserve", "trim", "zlib_compress"]
+__all__ = ["CHUNK_BYTES", "GZIP_LEVEL", "Block", "deflate", "fletcher32", "probe_space", "reserve", "trim", "zlib_compress"]

@@ -16,9 +16,31 @@ import numpy as np
 
 from ..model.contacts import ContactSet
 
-#: the version of the layout this gfocli writes and reads (root attribute ``layout_version``): raised when
-#: a change would make a reader of the previous version misread the file
-LAYOUT_VERSION = 1
+#: the version of the layout this gfocli writes (root attribute ``layout_version``): raised when a change
+#: would make a reader of the previous version misread the file. 2: every dataset chunked with HDF5's
+#: Fletcher-32 checksum, names as fixed-length UTF-8 strings (1: variable-length, no checksums)
+LAYOUT_VERSION = 2
+
+#: the oldest layout this gfocli reads (version 1 differs only by its storage: no checksums)
+OLDEST_LAYOUT = 1
+
+#: How each part of a file is protected against corruption (``docs/results.md``, "Checksums"):
+#:
+#: - every dataset, per-step or static, coordinates included, is chunked with HDF5's Fletcher-32 filter
+#:   (after deflate where compressed): a changed byte in its stored data is a read error of that dataset,
+#:   which the reader reports naming it, never a value. The per-step datasets' deflated chunks carry the
+#:   checksum the writer's deflate thread appends (:func:`gfocli.results.chunks.fletcher32`); the others
+#:   get it from HDF5's filter pipeline;
+#: - names (contact, joint, hand names and the coordinates' labels) are fixed-length strings, so that
+#:   their bytes are in the checksummed chunks (variable-length strings keep theirs in the global heap,
+#:   which HDF5 does not checksum);
+#: - the object headers, B-trees and chunk indexes of the 1.10+ file format (``libver="latest"``), where
+#:   the attributes live, carry HDF5's own metadata checksums (a mismatch: an HDF5 error at open or read);
+#: - what a checksum cannot cover is checked by value (:mod:`gfocli.results.validate`): the type, shape
+#:   and dimension sizes of every dataset of :data:`DATASETS` and of the coordinates, the counts
+#:   ``steps_done`` / ``steps_total`` and ``layout_version``, the status codes, the string attributes'
+#:   types (the text of a variable-length string attribute, ``scenario_yaml``, ``units``, is in the
+#:   global heap, outside every checksum).
 
 #: the hands' names (M,), in the column order of ``load_sharing``
 HAND_DATASET = "hand/name"
@@ -310,7 +332,7 @@ def coordinates(
 
 __all__ = [
     "COMPONENTS", "DATASETS", "DIMENSIONS", "GEOMETRY_DATASETS", "HAND_DATASET", "LAYOUT_VERSION",
-    "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "ROOT_DIMENSIONS", "SIZE_SYMBOLS",
+    "OLDEST_LAYOUT", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "ROOT_DIMENSIONS", "SIZE_SYMBOLS",
     "STATIC_DATASETS", "STATIC_UNITS", "STEP_DATASETS", "TIMING_ATTRIBUTES", "WEIGHT_NAMES", "WRENCH_AXES",
     "Dataset", "Spec", "coordinates", "step_specs",
 ]

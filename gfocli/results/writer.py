@@ -64,9 +64,35 @@ def _utc_now() -> str:
 
 
 def _str_array(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
+    """Variable-length strings: for attributes (in the object headers, which HDF5 checksums; their text in
+    the global heap)."""
     import h5py
 
     return np.array(list(values), dtype=h5py.string_dtype())
+
+
+def _fixed_str(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
+    """Fixed-length UTF-8 strings (at least 1 byte): for datasets, whose bytes are then in their chunks,
+    under the Fletcher-32 checksum (variable-length strings keep theirs in the global heap, unchecked)."""
+    import h5py
+
+    encoded = [v.encode() for v in values]
+    return np.array(encoded, dtype=h5py.string_dtype("utf-8", max([1, *map(len, encoded)])))
+
+
+def _small_dataset(f: Any, path: str, data: NDArray[Any]) -> Any:
+    """A dataset without time axis (names, friction coefficients, coordinates): one chunk with the
+    Fletcher-32 checksum, like every dataset of the file (``docs/results.md``, "Checksums"); strings
+    fixed-length, marked UTF-8 for netCDF readers (``_Encoding``)."""
+    shape = data.shape
+    chunks = tuple(max(1, s) for s in shape) or None
+    ds = f.create_dataset(
+        path, data=data, chunks=chunks, fletcher32=bool(shape),
+        maxshape=tuple(None if s == 0 else s for s in shape) if shape else None,
+    )
+    if data.dtype.kind == "S":
+        ds.attrs["_Encoding"] = "utf-8"
+    return ds
 
 
 #: a step as :meth:`ResultsWriter.write_step` keeps it until its block is filled: time, problem, result,
@@ -233,15 +259,15 @@ class ResultsWriter:
             f.attrs[name] = np.float64(np.nan)
         if self._scenario_path is not None:
             f.attrs["scenario_path"] = self._scenario_path
-        self._static("contact/name", _str_array(contacts.names))
-        self._static("contact/hand", _str_array(contacts.hands))
-        self._static("contact/model", _str_array(contacts.models))
+        self._static("contact/name", _fixed_str(contacts.names))
+        self._static("contact/hand", _fixed_str(contacts.hands))
+        self._static("contact/model", _fixed_str(contacts.models))
         self._static("contact/mu", np.asarray(contacts.mu, dtype=np.float64))
         self._static("contact/mu_t", np.asarray(contacts.mu_t, dtype=np.float64))
-        self._static("joint/name", _str_array(self.joint_names))
+        self._static("joint/name", _fixed_str(self.joint_names))
         if self.robot_joint_names is not None:
-            self._static("robot/joint_name", _str_array(self.robot_joint_names))
-        self._static(HAND_DATASET, _str_array(self.hands))
+            self._static("robot/joint_name", _fixed_str(self.robot_joint_names))
+        self._static(HAND_DATASET, _fixed_str(self.hands))
         # fixed-length strings: rewritten during the run, in place; long enough for every hand at once
         self._hand_label_bytes = max(5, len("+".join(self.hands).encode()))
         self._hand_dtype = hand_dtype = h5py.string_dtype("utf-8", self._hand_label_bytes)
@@ -251,7 +277,7 @@ class ResultsWriter:
             chunk_rows = max(1, min(self._block_steps, CHUNK_BYTES // max(1, int(np.prod(s.row)) * 8)))
             ds = f.create_dataset(
                 name, shape=(self.steps_total, *s.row), maxshape=(None, *s.row), dtype=s.dtype,
-                chunks=(chunk_rows, *s.row), fillvalue=s.fill,
+                chunks=(chunk_rows, *s.row), fillvalue=s.fill, fletcher32=True,
                 **({"compression": "gzip", "compression_opts": GZIP_LEVEL, "shuffle": s.shuffle}
                    if s.compress else {}),
             )
@@ -285,7 +311,7 @@ class ResultsWriter:
     def _static(self, name: str, data: NDArray[Any]) -> None:
         """A dataset without time axis, with its units and description of the layout; a 1-D one runs along
         the layout's dimension (``contact/mu`` along ``contact``), else along its group's."""
-        ds = self._file.create_dataset(name, data=data)
+        ds = _small_dataset(self._file, name, data)
         units, description = STATIC_UNITS[name]
         ds.attrs["units"] = units
         ds.attrs["description"] = description
@@ -296,7 +322,7 @@ class ResultsWriter:
     def _coordinates(self) -> dict[str, tuple[NDArray[Any], str, str]]:
         """Values, units and description of each named dimension's coordinate."""
         labels = coordinates(self.contacts, self.joint_names, self.hands, self._m, self.robot_joint_names)
-        return {dim: (_str_array(values), units, description) for dim, (values, units, description) in labels.items()}
+        return {dim: (_fixed_str(values), units, description) for dim, (values, units, description) in labels.items()}
 
     def _dimension_scales(self) -> None:
         """HDF5 dimension scales on every axis of every dataset (netCDF-4 conventions): each group that
@@ -318,14 +344,15 @@ class ResultsWriter:
                 if path != "time":
                     src = f["time"]
                     ds = f.create_dataset(
-                        path, shape=(T,), maxshape=(None,), dtype=np.float64, chunks=src.chunks, fillvalue=np.nan
+                        path, shape=(T,), maxshape=(None,), dtype=np.float64, chunks=src.chunks, fillvalue=np.nan,
+                        fletcher32=True,
                     )
                     ds.attrs["units"] = "s"
                     ds.attrs["description"] = "time of the step (a copy of /time)"
                     self._time_copies.append(path)
             else:
                 values, units, description = coords.get(dim, (np.arange(size, dtype=np.int64), "-", "index"))
-                ds = f.create_dataset(path, data=values)
+                ds = _small_dataset(f, path, values)
                 ds.attrs["units"] = units
                 ds.attrs["description"] = description
             ds = f[path]
