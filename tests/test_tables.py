@@ -184,13 +184,9 @@ def test_a_file_without_dimension_scales_is_refused(run_file: Path, tmp_path: Pa
     have no ``layout_version``) are refused when opened."""
     old = tmp_path / "old.h5"
     _copy_without_scales(run_file, old)
-    with gfocli.open_results(old) as r:
-        np.testing.assert_array_equal(r.torque, gfocli.open_results(run_file).torque)  # the arrays still read
-        no_scale = r"old\.h5: corrupt: \S+ has no dimension scale on axis 0 \(every axis of a results file is a named"
-        with pytest.raises(ResultsFileError, match=no_scale):
-            r.to_xarray()
-        with pytest.raises(ResultsFileError, match=no_scale):
-            step_columns(r)
+    no_scale = r"old\.h5: corrupt: \S+ has no dimension scale on axis 0 \(every axis of a results file is a named"
+    with pytest.raises(ResultsFileError, match=no_scale):  # one check at open, for every reader
+        gfocli.open_results(old)
     with h5py.File(old, "a") as f:
         del f.attrs["layout_version"]
     with pytest.raises(ResultsFileError, match=r"old\.h5: no 'layout_version' attribute"):

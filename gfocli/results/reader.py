@@ -21,7 +21,7 @@ from ..text import one_line
 from .layout import GEOMETRY_DATASETS, HAND_DATASET, PROBLEM_DATASETS, STEP_DATASETS, WEIGHT_NAMES
 from .probe import hdf5_problem
 from .tables import LabelledData
-from .validate import check_file, constant_limits, py_value
+from .validate import check_file, constant_limits, dataset_paths, dims_of, py_value, read_data
 
 Array = NDArray[np.float64]
 
@@ -46,19 +46,25 @@ class ResultsFile(LabelledData):
         why = hdf5_problem(self.path)  # before any SWMR open, which never returns on a truncated file
         if why is not None:
             raise ResultsFileError(f"{where}: {why}")
+        #: whether the file had to be opened as a SWMR reader: its writer is running, or was killed (the
+        #: file keeps HDF5's "open for write" flag; docs/results.md, "Opening a killed run's file")
+        self.opened_swmr = False
         try:
             self._file = h5py.File(self.path, "r")
         except OSError as err:
-            if "truncated" in str(err):
-                raise ResultsFileError(f"{where}: not a complete HDF5 file ({one_line(err)})") from err
-            # a file whose writer was killed keeps its SWMR-writer flag: open it as a SWMR reader
+            if "already open for write" not in str(err):
+                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({one_line(err)})") from err
+            # a file whose writer is running or was killed keeps its SWMR-writer flag: open it as a SWMR reader
             try:
                 self._file = h5py.File(self.path, "r", swmr=True)
-            except OSError:
-                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({one_line(err)})") from err
+            except OSError as err2:
+                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({one_line(err2)})") from err2
+            self.opened_swmr = True
+        except (RuntimeError, ValueError) as err:
+            raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({one_line(err)})") from err
         try:
             check_file(self._file, where)
-        except (RuntimeError, OSError) as err:  # HDF5 itself cannot follow what the file points to
+        except (RuntimeError, OSError, ValueError, KeyError, TypeError) as err:  # HDF5 cannot follow the file
             self._file.close()
             raise ResultsFileError(f"{where}: corrupt: HDF5 cannot read it ({one_line(err)})") from err
         except BaseException:
@@ -150,11 +156,25 @@ class ResultsFile(LabelledData):
         if name not in self._file:
             raise ResultsFileError(f"{self.path}: no dataset {name!r}")
         ds = self._file[name]
+        where = str(self.path)
         if ds.dtype.kind == "O" or _is_string(ds):
-            return np.array(ds.asstr()[()], dtype=object)
+            return np.array(read_data(self._file, name, where, "str"), dtype=object)
         if self.is_per_step(name):
-            return ds[: self.steps_done]
-        return ds[()]
+            return read_data(self._file, name, where, slice(0, self.steps_done))
+        return read_data(self._file, name, where, ())
+
+    def read_rows(self, name: str, start: int, stop: int) -> NDArray[Any]:
+        """Rows ``start:stop`` of a per-step dataset (within ``steps_done``): a block of a long run read
+        without the rest (``gfo export`` streams its table so)."""
+        stop = min(stop, self.steps_done)
+        if self._file[name].dtype.kind == "O" or _is_string(self._file[name]):
+            return np.array(self.read(name)[start:stop], dtype=object)
+        return read_data(self._file, name, str(self.path), slice(start, stop))
+
+    def shape(self, name: str) -> tuple[int, ...]:
+        """A dataset's shape as :meth:`read` returns it (per-step datasets: ``steps_done`` rows), not read."""
+        shape = tuple(self._file[name].shape)
+        return (self.steps_done, *shape[1:]) if self.is_per_step(name) else shape
 
     def units(self, name: str) -> str:
         return str(py_value(self._file[name].attrs.get("units", "")))
@@ -165,11 +185,9 @@ class ResultsFile(LabelledData):
 
     def dataset_names(self) -> list[str]:
         """Every dataset of the file by path (``joint/torque``), coordinates included, in file order."""
-        import h5py
-
-        names: list[str] = []
-        self._file.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
-        return names
+        if "_names" not in self.__dict__:
+            self.__dict__["_names"] = list(dataset_paths(self._file))
+        return list(self.__dict__["_names"])
 
     def is_per_step(self, name: str) -> bool:
         """Whether dataset ``name`` has one row per time step (its first axis is a ``time`` dimension)."""
@@ -183,22 +201,10 @@ class ResultsFile(LabelledData):
     def dims(self, name: str) -> tuple[str, ...]:
         """Dimension names of a dataset, from its HDF5 dimension scales (a coordinate's is its own name).
         Every axis of a results file has one: a dataset without raises ResultsFileError."""
-        ds = self._file[name]
-        base = name.rpartition("/")[2]
-        out = []
-        for axis in range(ds.ndim):
-            scales = ds.dims[axis]
-            scale_name = scales[len(scales) - 1].name if len(scales) else None
-            if scale_name:  # None: a scale that was deleted (a corrupt file)
-                out.append(scale_name.rpartition("/")[2])
-            elif ds.attrs.get("CLASS") == b"DIMENSION_SCALE":
-                out.append(base)
-            else:
-                raise ResultsFileError(
-                    f"{self.path}: corrupt: {name} has no dimension scale on axis {axis} (every axis of a "
-                    "results file is a named dimension)"
-                )
-        return tuple(out)
+        cache = self.__dict__.setdefault("_dims", {})
+        if name not in cache:
+            cache[name] = tuple(d for d, _ in dims_of(self._file, name, str(self.path)))
+        return cache[name]
 
     def _cached(self, name: str) -> NDArray[Any]:
         cache = self.__dict__.setdefault("_arrays", {})
@@ -312,7 +318,7 @@ class ResultsFile(LabelledData):
     def _limits(self, name: str) -> Array:
         a = self._file[name]
         if a.ndim == 1:
-            return np.broadcast_to(a[()], (self.steps_done, a.shape[0]))
+            return np.broadcast_to(read_data(self._file, name, str(self.path)), (self.steps_done, a.shape[0]))
         return self._cached(name)
 
     @property
@@ -389,19 +395,22 @@ class ResultsFile(LabelledData):
             raise ResultsFileError(
                 f"{self.path}: no step {k} (the file holds steps 0..{self.steps_done - 1})"
             )
-        f = self._file
-        lower, upper = f["joint/tau_lower"], f["joint/tau_upper"]
+        f, where = self._file, str(self.path)
+
+        def row(name: str) -> Any:
+            return read_data(f, name, where, () if constant_limits(f, name) else k)
+
         try:
             return GraspProblem(
                 contacts=self.contacts,
-                G=f["problem/grasp_matrix"][k],
-                J=f["problem/jacobian"][k],
-                h_e=f["problem/wrench"][k],
-                tau_e=f["problem/tau_external"][k],
-                tau_L=lower[k] if lower.ndim == 2 else lower[()],
-                tau_H=upper[k] if upper.ndim == 2 else upper[()],
+                G=row("problem/grasp_matrix"),
+                J=row("problem/jacobian"),
+                h_e=row("problem/wrench"),
+                tau_e=row("problem/tau_external"),
+                tau_L=row("joint/tau_lower"),
+                tau_H=row("joint/tau_upper"),
                 weights=self.weights,
-                active=f["problem/active"][k],
+                active=row("problem/active"),
                 joint_names=self.joint_names,
             )
         except GfoError as err:

@@ -14,33 +14,41 @@ import numpy as np
 
 from ..exceptions import ResultsFileError
 from ..model.solve_result import Status
+from ..text import one_line
 from .layout import (
     DATASETS,
     HAND_DATASET,
     LAYOUT_VERSION,
+    OLDEST_LAYOUT,
     REQUIRED_DATASETS,
     ROOT_ATTRIBUTES,
     SIZE_SYMBOLS,
-    STEP_DATASETS,
+    TIMING_ATTRIBUTES,
 )
 
 #: the torque limits: (T, N) as written, or (N,) when constant over the run (checked on their own)
 LIMITS = ("joint/tau_lower", "joint/tau_upper")
 
-#: the datasets whose type and shape are checked at open: the ones every file has
-CHECKED_AT_OPEN = tuple(name for name in DATASETS if name in REQUIRED_DATASETS and name not in LIMITS)
+#: the datasets whose type and shape are checked at open: every dataset of the layout (those a file may
+#: lack, such as the problem data and the geometry, when present), the limits aside (checked on their own)
+CHECKED_AT_OPEN = tuple(name for name in DATASETS if name not in LIMITS)
 
 _KIND_WORDS = {"s": "strings", "f": "numbers", "i": "integers", "b": "booleans"}
 
 
 def check_file(f: Any, where: str) -> None:
-    """Every check at open of the h5py file ``f`` (``where``: the file's name in messages)."""
+    """Every check at open of the h5py file ``f`` (``where``: the file's name in messages), for every
+    reader alike (``gfo report``, ``gfo export``, ``gfo view``, :func:`~gfocli.results.open_results` and
+    its tables): attributes, then the type, shape and dimension sizes of every dataset of the layout and of
+    every coordinate, then the per-step contract. An HDF5 error while checking (a corrupt object header,
+    a chunk that fails its checksum) names the dataset being checked."""
     if "gfocli_version" not in f.attrs:
         raise ResultsFileError(f"{where}: not a gfocli results file (no 'gfocli_version' attribute)")
     check_layout_version(f, where)
     missing = [a for a in ROOT_ATTRIBUTES if a not in f.attrs]
     if missing:
         raise ResultsFileError(f"{where}: missing root attributes: {', '.join(missing)}")
+    check_root_attributes(f, where)
     missing = [d for d in REQUIRED_DATASETS if d not in f]
     if missing:
         raise ResultsFileError(f"{where}: missing datasets: {', '.join(missing)}")
@@ -48,12 +56,13 @@ def check_file(f: Any, where: str) -> None:
     total = count_attr(f, "steps_total", where)
     if done > total:
         raise ResultsFileError(f"{where}: corrupt: steps_done = {done} is above steps_total = {total}")
-    check_are_datasets(f, where, REQUIRED_DATASETS)
+    check_are_datasets(f, where, tuple(DATASETS))
     check_datasets(f, where, CHECKED_AT_OPEN)
     check_limits(f, where)
-    short = [d for d in STEP_DATASETS if f[d].shape[0] < done and not constant_limits(f, d)]
-    if short:
-        raise ResultsFileError(f"{where}: fewer rows than steps_done = {done} in: {', '.join(short)}")
+    check_time_length(f, where, done)
+    dims: dict[str, tuple[str, ...]] = {}
+    check_dimensions(f, where, dims)
+    check_dataset_attributes(f, where, dims)
     check_rows(f, where, done)
 
 
@@ -62,13 +71,13 @@ def check_layout_version(f: Any, where: str) -> int:
     if "layout_version" not in f.attrs:
         raise ResultsFileError(
             f"{where}: no 'layout_version' attribute: written by a development version of gfocli before "
-            f"layout {LAYOUT_VERSION}, which this gfocli reads; run its scenario again"
+            f"layout {OLDEST_LAYOUT}, the oldest this gfocli reads; run its scenario again"
         )
     v = py_value(f.attrs["layout_version"])
     if isinstance(v, np.ndarray) and v.size == 1:
         v = v.item()
-    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-        raise ResultsFileError(f"{where}: corrupt: layout_version = {v!r}, expected an integer >= 1")
+    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < OLDEST_LAYOUT:
+        raise ResultsFileError(f"{where}: corrupt: layout_version = {v!r}, expected an integer >= {OLDEST_LAYOUT}")
     if v > LAYOUT_VERSION:
         raise ResultsFileError(
             f"{where}: layout_version = {v} is newer than this gfocli reads ({LAYOUT_VERSION}); update gfocli"
@@ -146,11 +155,216 @@ def _fits(symbol: str, size: int, sizes: dict[str, int], f: Any) -> bool:
 def _derived_size(symbol: str, f: Any) -> int:
     """The sizes that need a dataset read: ``nm`` (the stacked wrench, from ``contact/model``) and ``nq``
     (``robot/joint_name``); -1 (any) when unknown."""
-    if symbol == "nm" and f["contact/model"].ndim == 1:
-        return sum(4 if m == "sfc" else 3 for m in np.asarray(f["contact/model"].asstr()[()]).tolist())
+    if symbol == "nm" and f["contact/model"].ndim == 1 and kind(f["contact/model"]) == "s":
+        models = np.asarray(read_data(f, "contact/model", str(f.filename), "str")).tolist()
+        return sum(4 if m == "sfc" else 3 for m in models)
     if symbol == "nq" and "robot/joint_name" in f and f["robot/joint_name"].ndim == 1:
         return int(f["robot/joint_name"].shape[0])
     return -1
+
+
+def read_data(f: Any, name: str, where: str, selection: Any = ()) -> Any:
+    """``f[name][selection]``, an HDF5 error (a chunk that fails its Fletcher-32 checksum or does not
+    inflate: "filter returned failure", "Can't read data"; a corrupt object header) as a one-line
+    ResultsFileError naming the file and the dataset. Every read of a dataset by a reader goes here."""
+    try:
+        ds = f[name]
+        if selection == "str":
+            return ds.asstr()[()]
+        return ds[selection]
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError, UnicodeDecodeError) as err:
+        raise ResultsFileError(f"{where}: corrupt: cannot read {name} ({one_line(err)})") from err
+
+
+#: root attributes of text, of truth values, of numbers (``complete``... checked by :func:`count_attr`)
+_STR_ATTRIBUTES = ("gfocli_version", "scenario_yaml", "created_utc", "solver", "scenario_path")
+_BOOL_ATTRIBUTES = ("complete", "store_problem")
+
+
+def check_root_attributes(f: Any, where: str) -> None:
+    """The root attributes of the types of ``docs/results.md``: text, truth values, numbers; the scenario
+    text YAML."""
+    a = f.attrs
+    for name in _STR_ATTRIBUTES:
+        if name in a and not isinstance(_attr(f, "/", name, where), str):
+            raise ResultsFileError(f"{where}: corrupt: root attribute {name} is not a string")
+    for name in _BOOL_ATTRIBUTES:
+        if name in a and not isinstance(_attr(f, "/", name, where), bool):
+            raise ResultsFileError(f"{where}: corrupt: root attribute {name} is not a boolean")
+    for name in TIMING_ATTRIBUTES:
+        v = _attr(f, "/", name, where) if name in a else 0.0
+        if isinstance(v, bool) or not isinstance(v, float | int):
+            raise ResultsFileError(f"{where}: corrupt: root attribute {name} is not a number")
+    import yaml
+
+    try:  # the text of a variable-length string is outside every checksum: it must at least parse
+        yaml.load(a["scenario_yaml"], Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    except yaml.YAMLError as err:
+        raise ResultsFileError(
+            f"{where}: corrupt: root attribute scenario_yaml is not YAML ({one_line(err)})"
+        ) from err
+
+
+def _attr(obj: Any, label: str, name: str, where: str) -> Any:
+    """An attribute's value (:func:`py_value`; an HDF5 error names it): of the h5py object ``obj``
+    (``label``: its path in messages)."""
+    try:
+        return py_value(obj.attrs[name])
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError, UnicodeDecodeError) as err:
+        raise ResultsFileError(f"{where}: corrupt: cannot read attribute {name} of {label} ({one_line(err)})") from err
+
+
+def check_time_length(f: Any, where: str, done: int) -> None:
+    """``time`` holds at least ``steps_done`` rows, and every per-step dataset of the layout as many rows
+    as ``time`` (the torque limits stored once aside)."""
+    T = f["time"].shape[0] if f["time"].ndim == 1 else -1
+    if T < done:
+        raise ResultsFileError(f"{where}: corrupt: time has {T} rows, fewer than steps_done = {done}")
+    for name, spec in DATASETS.items():
+        if spec.per_step and name in f and not constant_limits(f, name) and f[name].shape[0] != T:
+            raise ResultsFileError(
+                f"{where}: corrupt: {name} has {f[name].shape[0]} rows along time, time has {T}"
+            )
+
+
+#: the dimensions whose coordinates are names (:func:`gfocli.results.layout.coordinates`); ``time`` is in
+#: seconds, any other dimension (``<name>_1``...) is indexed 0, 1, ...
+_NAMED_DIMENSIONS = (
+    "contact", "component", "drift", "joint", "constraint", "hands", "wrench_axis", "xyz", "configuration",
+    "frame_axis", "wrench_entry",
+)
+
+
+def dataset_paths(f: Any) -> dict[str, Any]:
+    """Every dataset of the file by path, in file order (the h5py objects)."""
+    import h5py
+
+    found: dict[str, Any] = {}
+    f.visititems(lambda name, obj: found.__setitem__(name, obj) if isinstance(obj, h5py.Dataset) else None)
+    return found
+
+
+def is_scale(f: Any, name: str) -> bool:
+    return _is_scale_ds(f[name])
+
+
+def _is_scale_ds(ds: Any) -> bool:
+    return bool(ds.attrs.get("CLASS") == b"DIMENSION_SCALE")
+
+
+def dims_of(f: Any, name: str, where: str) -> tuple[tuple[str, Any], ...]:
+    """(dimension name, coordinate dataset or None for a coordinate's own axis) of each axis of dataset
+    ``name``, from its HDF5 dimension scales; an axis without one is a ResultsFileError naming it."""
+    try:
+        ds = f[name]
+        base = name.rpartition("/")[2]
+        out = []
+        for axis in range(ds.ndim):
+            scales = ds.dims[axis]
+            scale = scales[len(scales) - 1] if len(scales) else None
+            scale_name = scale.name if scale is not None else None
+            if scale_name:  # None: a scale that was deleted (a corrupt file)
+                out.append((scale_name.rpartition("/")[2], scale))
+            elif _is_scale_ds(ds) and axis == 0:
+                out.append((base, None))
+            else:
+                raise ResultsFileError(
+                    f"{where}: corrupt: {name} has no dimension scale on axis {axis} (every axis of a "
+                    "results file is a named dimension)"
+                )
+        return tuple(out)
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError, UnicodeDecodeError) as err:
+        raise ResultsFileError(f"{where}: corrupt: cannot read the dimensions of {name} ({one_line(err)})") from err
+
+
+def check_dimensions(f: Any, where: str, dims_cache: dict[str, tuple[str, ...]]) -> None:
+    """Every axis of every dataset is a named dimension (an HDF5 dimension scale) whose coordinate runs
+    along it (1-D, of the axis's size; names for the named dimensions, numbers for ``time`` and the
+    indexes); a dimension has one size over the file (what xarray's Dataset needs); the per-step datasets
+    of the layout run along ``time`` first (the sizes of their other axes: :func:`check_datasets`)."""
+    sizes: dict[str, tuple[int, str]] = {}
+    for name, ds in dataset_paths(f).items():
+        if _is_scale_ds(ds):
+            want = "f" if name.rpartition("/")[2] == "time" else (
+                "s" if name.rpartition("/")[2] in _NAMED_DIMENSIONS else "i")
+            if ds.ndim != 1 or kind(ds) != want:
+                raise ResultsFileError(
+                    f"{where}: corrupt: coordinate {name} has shape {list(ds.shape)} and type {ds.dtype}; expected "
+                    f"{_KIND_WORDS[want]} of one dimension"
+                )
+        dims = dims_of(f, name, where)
+        dims_cache[name] = tuple(d for d, _ in dims)
+        for axis, (dim, scale) in enumerate(dims):
+            size = ds.shape[axis]
+            if scale is not None and (scale.ndim != 1 or scale.shape[0] != size):
+                raise ResultsFileError(
+                    f"{where}: corrupt: {name} has {size} entries along {dim}, its coordinate {scale.name.lstrip('/')} "
+                    f"{list(scale.shape)}"
+                )
+            seen = sizes.setdefault(dim, (size, name))
+            if seen[0] != size:
+                raise ResultsFileError(
+                    f"{where}: corrupt: {name} has {size} entries along {dim}, {seen[1]} {seen[0]}"
+                )
+        if name in DATASETS and DATASETS[name].per_step and not constant_limits(f, name) and dims[0][0] != "time":
+            raise ResultsFileError(f"{where}: corrupt: {name} does not run along time (its first dimension: {dims[0][0]})")
+
+
+def check_dataset_attributes(f: Any, where: str, dims_cache: dict[str, tuple[str, ...]]) -> None:
+    """The attributes the readers use: ``units`` (and ``description``) text, ``units_by_<dim>`` one unit
+    per entry along ``<dim>``, the status codes' ``names`` and ``codes``, ``load_sharing``'s ``hands``,
+    the weights of the ``problem`` group."""
+    for name, ds in dataset_paths(f).items():
+        attrs = ds.attrs
+        for key in ("units", "description"):
+            if key in attrs and not isinstance(_attr(ds, name, key, where), str):
+                raise ResultsFileError(f"{where}: corrupt: attribute {key} of {name} is not a string")
+        if "units" not in attrs and not _is_scale_ds(ds):
+            raise ResultsFileError(f"{where}: corrupt: {name} has no attribute units")
+        for key in attrs:
+            if not key.startswith("units_by_"):
+                continue
+            dim = key[len("units_by_"):]
+            dims = list(dims_cache[name])
+            units = _attr(ds, name, key, where)
+            if not _strings(units) or (dim in dims and len(units) != ds.shape[dims.index(dim)]):
+                raise ResultsFileError(
+                    f"{where}: corrupt: attribute {key} of {name} is not one unit per entry along {dim}"
+                )
+    st = "solver/status"
+    names = _attr(f[st], st, "names", where) if "names" in f[st].attrs else None
+    codes = _attr(f[st], st, "codes", where) if "codes" in f[st].attrs else None
+    if (not _strings(names) or not isinstance(codes, np.ndarray) or codes.dtype.kind not in "iu"
+            or codes.shape != (len(names),)
+            or {str(py_value(x)): int(c) for x, c in zip(names, codes, strict=True)} != Status.codes()):
+        raise ResultsFileError(
+            f"{where}: corrupt: attributes names and codes of {st} are not the status codes "
+            f"({', '.join(f'{k} {v}' for k, v in Status.codes().items())})"
+        )
+    hands = _attr(f["load_sharing"], "load_sharing", "hands", where) if "hands" in f["load_sharing"].attrs else None
+    if hands is not None and (not _strings(hands) or len(hands) != f["load_sharing"].shape[-1]):
+        raise ResultsFileError(f"{where}: corrupt: attribute hands of load_sharing is not one name per column")
+    if "problem" in f:
+        n, N, problem = f["contact/name"].shape[0], f["joint/name"].shape[0], f["problem"]
+        shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
+        for key, shape in shapes.items():
+            if key not in problem.attrs:
+                continue  # no weights: refused when they are read (ResultsFile.weights)
+            v = _attr(problem, "problem", key, where)
+            a = np.asarray(v)
+            if a.dtype.kind not in "fiu" or a.shape not in ((), shape):
+                raise ResultsFileError(
+                    f"{where}: corrupt: attribute {key} of problem is not a number or numbers of shape {shape}"
+                )
+        if "weights_constant" in problem.attrs and not isinstance(
+                _attr(problem, "problem", "weights_constant", where), bool):
+            raise ResultsFileError(f"{where}: corrupt: attribute weights_constant of problem is not a boolean")
+
+
+def _strings(v: Any) -> bool:
+    """A 1-D array of strings (an attribute's value)."""
+    return isinstance(v, np.ndarray) and v.ndim == 1 and (
+        v.dtype.kind == "S" or (v.dtype.kind == "O" and all(isinstance(x, str | bytes) for x in v)))
 
 
 def check_limits(f: Any, where: str) -> None:
@@ -173,18 +387,18 @@ def check_rows(f: Any, where: str, done: int) -> None:
     optimal step has finite wrenches and torques."""
     if f["solver/status"].dtype.kind not in "iu" or f["time"].dtype.kind != "f":
         raise ResultsFileError(f"{where}: corrupt: solver/status must be integers and time numbers")
-    t = np.asarray(f["time"][:done], dtype=np.float64)
+    t = np.asarray(read_data(f, "time", where, slice(0, done)), dtype=np.float64)
     bad_t = np.flatnonzero(~np.isfinite(t))
     if bad_t.size:
         raise ResultsFileError(f"{where}: corrupt: time of step {int(bad_t[0])} is {t[bad_t[0]]}")
-    hands = set(np.asarray(f[HAND_DATASET].asstr()[()]).tolist())
-    stray = sorted(set(np.asarray(f["contact/hand"].asstr()[()]).tolist()) - hands)
+    hands = set(np.asarray(read_data(f, HAND_DATASET, where, "str")).tolist())
+    stray = sorted(set(np.asarray(read_data(f, "contact/hand", where, "str")).tolist()) - hands)
     if stray:
         raise ResultsFileError(
             f"{where}: corrupt: contact/hand names {', '.join(map(repr, stray))}, not in {HAND_DATASET} "
             f"({', '.join(sorted(hands))})"
         )
-    status = np.asarray(f["solver/status"][:done])
+    status = np.asarray(read_data(f, "solver/status", where, slice(0, done)))
     known = np.array([int(s) for s in Status], dtype=np.int64)
     bad = np.flatnonzero(~np.isin(status, known))
     if bad.size:
@@ -196,7 +410,7 @@ def check_rows(f: Any, where: str, done: int) -> None:
     optimal = status == int(Status.OPTIMAL)
     if optimal.any():
         for name in ("contact/wrench", "joint/torque"):
-            rows = np.asarray(f[name][:done], dtype=np.float64).reshape(done, -1)
+            rows = np.asarray(read_data(f, name, where, slice(0, done)), dtype=np.float64).reshape(done, -1)
             broken = np.flatnonzero(optimal & ~np.all(np.isfinite(rows), axis=1))
             if broken.size:
                 raise ResultsFileError(
@@ -215,6 +429,8 @@ def py_value(v: Any) -> Any:
 
 
 __all__ = [
-    "CHECKED_AT_OPEN", "LIMITS", "check_are_datasets", "check_datasets", "check_file", "check_layout_version",
-    "check_limits", "check_rows", "constant_limits", "count_attr", "kind", "py_value",
+    "CHECKED_AT_OPEN", "LIMITS", "check_are_datasets", "check_dataset_attributes", "check_datasets",
+    "check_dimensions", "check_file", "check_layout_version", "check_limits", "check_root_attributes",
+    "check_rows", "check_time_length", "constant_limits", "count_attr", "dataset_paths", "dims_of", "is_scale",
+    "kind", "py_value", "read_data",
 ]
