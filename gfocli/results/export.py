@@ -49,31 +49,79 @@ class Column:
         return f"{self.name} [{self.units}]" if self.units else self.name
 
 
-def step_columns(results: ResultsSource, *, include_problem: bool = False) -> list[Column]:
-    """The per-step table, one column per entry of every per-step quantity (``step``, ``time [s]``,
-    ``status``, then ``contact_wrench:right_thumb:x [N]``...), one row per step."""
-    coords = coordinates(results)
-    names = {v: k for k, v in results.status_codes.items()}
-    status = results.status
-    cols = [
-        Column("step", "", np.arange(results.steps_done)),
-        Column("time", "s", np.asarray(results.time)),
-        Column("status", "", np.array([names.get(int(s), "unknown") for s in status], dtype=object)),
-    ]
-    for q in quantities(results, include_problem=include_problem, per_step=True):
-        data = q.data
-        if data.ndim == 1:
-            cols.append(Column(q.name, q.units, data))
+#: the special columns before the quantities: the step index, the time, the status label
+_STEP, _TIME, _STATUS = "<step>", "time", "<status>"
+
+
+@dataclass(frozen=True)
+class Part:
+    """The columns of the per-step table that one source fills: ``step``, ``time``, ``status``, or one
+    per-step dataset (``path``), whose flattened row gives the columns ``headers`` in order."""
+
+    path: str
+    columns: tuple[tuple[str, str], ...]  # (name, units) of each column
+
+
+def table_parts(results: ResultsSource, *, include_problem: bool = False) -> list[Part]:
+    """The layout of the per-step table (:func:`step_columns`) without reading its data: one
+    :class:`Part` per source, in column order."""
+    coords = coordinates(results, time=False)
+    parts = [Part(_STEP, (("step", ""),)), Part(_TIME, (("time", "s"),)), Part(_STATUS, (("status", ""),))]
+    for q in quantities(results, include_problem=include_problem, per_step=True, read=False):
+        row = q.data.shape[1:]
+        if not row:
+            parts.append(Part(q.path, ((q.name, q.units),)))
             continue
-        flat = data.reshape(data.shape[0], -1)
-        grids = np.indices(data.shape[1:]).reshape(data.ndim - 1, -1)
-        for j in range(flat.shape[1]):
-            parts = [str(labels(coords, d)[grids[a, j]]) for a, d in enumerate(q.dims[1:])]
+        grids = np.indices(row).reshape(len(row), -1)
+        cols = []
+        for j in range(grids.shape[1]):
+            names = [str(labels(coords, d)[grids[a, j]]) for a, d in enumerate(q.dims[1:])]
             units = q.units
             if q.units_by is not None and q.units_by[0] in q.dims[1:]:
                 units = q.units_by[1][grids[q.dims[1:].index(q.units_by[0]), j]]
-            cols.append(Column(":".join([q.name, *parts]), units, flat[:, j]))
+            cols.append((":".join([q.name, *names]), units))
+        parts.append(Part(q.path, tuple(cols)))
+    return parts
+
+
+def _part_rows(results: ResultsSource, part: Part, start: int, stop: int, names: dict[int, str]) -> NDArray[Any]:
+    """The values of a part's columns for steps ``start:stop``, as (rows, columns)."""
+    if part.path == _STEP:
+        return np.arange(start, stop)[:, None]
+    if part.path == _STATUS:
+        status = results.read_rows("solver/status", start, stop)
+        return np.array([names.get(int(s), "unknown") for s in status], dtype=object)[:, None]
+    data = results.read_rows(part.path, start, stop)
+    return data.reshape(data.shape[0], int(np.prod(data.shape[1:], dtype=np.int64)))
+
+
+def step_columns(results: ResultsSource, *, include_problem: bool = False) -> list[Column]:
+    """The per-step table, one column per entry of every per-step quantity (``step``, ``time [s]``,
+    ``status``, then ``contact_wrench:right_thumb:x [N]``...), one row per step (read whole; ``gfo
+    export`` streams it in blocks, :func:`table_blocks`)."""
+    names = {v: k for k, v in results.status_codes.items()}
+    cols = []
+    for part in table_parts(results, include_problem=include_problem):
+        values = _part_rows(results, part, 0, results.steps_done, names)
+        cols += [Column(name, units, values[:, j]) for j, (name, units) in enumerate(part.columns)]
     return cols
+
+
+def table_blocks(
+    results: ResultsSource, parts: list[Part], rows: int
+) -> Iterable[tuple[int, list[NDArray[Any]]]]:
+    """The per-step table in blocks of ``rows`` steps: (first step, one (rows, columns) array per part)
+    of each block; memory bounded by the block, whatever the run's length."""
+    names = {v: k for k, v in results.status_codes.items()}
+    for start in range(0, results.steps_done, max(1, rows)):
+        stop = min(start + rows, results.steps_done)
+        yield start, [_part_rows(results, part, start, stop, names) for part in parts]
+
+
+#: cells of a block of the streamed export: CSV formats every cell in Python (2^18 cells: ~30 MB), Parquet
+#: converts arrays (2^21 cells: 16 MB of float64, and its row groups)
+CSV_BLOCK_CELLS = 1 << 18
+PARQUET_BLOCK_CELLS = 1 << 21
 
 
 def _cell(x: Any) -> str:
@@ -112,7 +160,7 @@ def export(
     write = _write_parquet if fmt == "parquet" else _write_csv
     if fmt == "parquet":
         _pyarrow()  # before any file is made
-    cols = step_columns(results)
+    parts = table_parts(results)
     tmp = out.parent / f".{out.name}.{os.getpid()}.part"  # beside it; created with the usual permissions
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -120,19 +168,31 @@ def export(
     except OSError as err:
         raise GfoError(f"{out}: cannot write the export: {err.strerror or err}") from err
     try:
-        write(cols, tmp, results)
+        write(parts, tmp, results)
         os.replace(tmp, out)
     except BaseException as err:
         tmp.unlink(missing_ok=True)
         if isinstance(err, OSError):
             raise GfoError(f"{out}: cannot write the export: {err.strerror or err}") from err
         raise
-    return out, results.steps_done, len(cols)
+    return out, results.steps_done, sum(len(p.columns) for p in parts)
 
 
-def _write_csv(cols: list[Column], path: Path, results: ResultsSource) -> None:
-    rows = zip(*(c.values.tolist() for c in cols), strict=True)
-    write_csv(path, [c.header for c in cols], ([_cell(x) for x in row] for row in rows))
+def _headers(parts: list[Part]) -> list[str]:
+    return [Column(name, units, np.empty(0)).header for p in parts for name, units in p.columns]
+
+
+def _write_csv(parts: list[Part], path: Path, results: ResultsSource) -> None:
+    """The table as CSV, streamed: a block of steps at a time is read, formatted and written."""
+    width = sum(len(p.columns) for p in parts)
+
+    def rows() -> Iterable[list[str]]:
+        for _, block in table_blocks(results, parts, max(1, CSV_BLOCK_CELLS // width)):
+            columns = [a[:, j].tolist() for a in block for j in range(a.shape[1])]
+            for row in zip(*columns, strict=True):
+                yield [_cell(x) for x in row]
+
+    write_csv(path, _headers(parts), rows())
 
 
 def _pyarrow() -> Any:
@@ -144,18 +204,36 @@ def _pyarrow() -> Any:
     return pyarrow
 
 
-def _write_parquet(cols: list[Column], path: Path, results: ResultsSource) -> None:
+def _write_parquet(parts: list[Part], path: Path, results: ResultsSource) -> None:
+    """The table as Parquet, streamed: one row group per block of steps."""
     pa = _pyarrow()
-    fields, arrays = [], []
-    for c in cols:
-        values = c.values.astype(str) if c.values.dtype.kind == "O" else c.values
-        array = pa.array(values)
-        fields.append(pa.field(c.header, array.type, metadata={"units": c.units}))
-        arrays.append(array)
+    headers = _headers(parts)
+    units = [u for p in parts for _, u in p.columns]
     meta = {"gfocli_version": results.gfocli_version, "source": str(results.path), "solver": results.solver,
             "complete": str(results.complete).lower(), "steps_done": str(results.steps_done)}
-    table = pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
-    pa.parquet.write_table(table, path)
+    writer = None
+    rows = max(1, PARQUET_BLOCK_CELLS // max(1, len(headers)))
+    blocks = table_blocks(results, parts, rows) if results.steps_done else iter([(0, [
+        _part_rows(results, p, 0, 0, {}) for p in parts])])
+    try:
+        for _, block in blocks:
+            arrays = []
+            for a in block:
+                for j in range(a.shape[1]):
+                    values = a[:, j]
+                    arrays.append(pa.array(values.astype(str) if values.dtype.kind == "O" else values))
+            if writer is None:
+                fields = [pa.field(h, arr.type, metadata={"units": u})
+                          for h, arr, u in zip(headers, arrays, units, strict=True)]
+                schema = pa.schema(fields, metadata=meta)
+                writer = pa.parquet.ParquetWriter(path, schema)
+            writer.write_table(pa.Table.from_arrays(arrays, schema=schema))
+    finally:
+        if writer is not None:
+            writer.close()
 
 
-__all__ = ["FORMATS", "Column", "default_export_path", "export", "step_columns", "write_csv"]
+__all__ = [
+    "CSV_BLOCK_CELLS", "FORMATS", "PARQUET_BLOCK_CELLS", "Column", "Part", "default_export_path", "export",
+    "step_columns", "table_blocks", "table_parts", "write_csv",
+]

@@ -52,6 +52,8 @@ class ResultsSource(Protocol):
     def dataset_attrs(self, name: str) -> dict[str, Any]: ...
     def dims(self, name: str) -> tuple[str, ...]: ...
     def read(self, name: str) -> NDArray[Any]: ...
+    def read_rows(self, name: str, start: int, stop: int) -> NDArray[Any]: ...
+    def shape(self, name: str) -> tuple[int, ...]: ...
     def units(self, name: str) -> str: ...
 
 
@@ -99,30 +101,33 @@ def _is_scale(results: ResultsSource, path: str) -> bool:
     return results.dataset_attrs(path).get("CLASS") == b"DIMENSION_SCALE"
 
 
-def coordinates(results: ResultsSource) -> dict[str, NDArray[Any]]:
-    """Values of every named dimension of the file (``time`` truncated to ``steps_done``; ``joint``: the
-    joint names...); a dimension without stored coordinate is indexed 0, 1, ..."""
-    out: dict[str, NDArray[Any]] = {"time": np.asarray(results.time)}
+def coordinates(results: ResultsSource, *, time: bool = True) -> dict[str, NDArray[Any]]:
+    """Values of every named dimension of the file (``time`` truncated to ``steps_done``, left out
+    without ``time``: a table streamed in blocks reads its times with its rows; ``joint``: the joint
+    names...); a dimension without stored coordinate is indexed 0, 1, ..."""
+    out: dict[str, NDArray[Any]] = {"time": np.asarray(results.time)} if time else {}
     for path in results.dataset_names():
         if _is_scale(results, path):
             dim = path.rpartition("/")[2]
-            if dim not in out:
+            if dim not in out and dim != "time":
                 out[dim] = results.read(path)
     for path in results.dataset_names():
         for axis, dim in enumerate(results.dims(path)):
-            if dim not in out:  # only in a file whose coordinate was deleted: the index
-                out[dim] = np.arange(results.read(path).shape[axis])
+            if dim not in out and dim != "time":  # only in a file whose coordinate was deleted: the index
+                out[dim] = np.arange(results.shape(path)[axis])
     return out
 
 
 def quantities(
-    results: ResultsSource, *, include_problem: bool = True, per_step: bool | None = None
+    results: ResultsSource, *, include_problem: bool = True, per_step: bool | None = None, read: bool = True
 ) -> list[Quantity]:
     """The file's datasets as :class:`Quantity` (coordinates left out), in file order.
 
     Args:
         include_problem: include the ``problem/`` group (G, J, tau_e, h_e, the active set).
         per_step: True only per-step datasets, False only static ones, None both.
+        read: read the data; False: each ``data`` an empty array of the dataset's shape with no rows
+            (a table streamed in blocks reads its rows itself, ``results.read_rows``).
     """
     out = []
     for path in results.dataset_names():
@@ -137,7 +142,7 @@ def quantities(
         if path in ("time", "contact/name", "joint/name"):  # the coordinates time, contact and joint
             continue
         attrs = {k: _attr(v) for k, v in results.dataset_attrs(path).items()
-                 if k not in ("DIMENSION_LIST", "CLASS", "NAME", "REFERENCE_LIST", "units")}
+                 if k not in ("DIMENSION_LIST", "CLASS", "NAME", "REFERENCE_LIST", "units", "_Encoding")}
         units_by = None
         for k in list(attrs):
             if k.startswith("units_by_"):
@@ -148,7 +153,7 @@ def quantities(
             attrs.pop("codes", None)
             attrs["flag_values"] = np.array(list(codes.values()), dtype=np.int32)
             attrs["flag_meanings"] = " ".join(codes)
-        data = results.read(path)
+        data = results.read(path) if read else np.empty((0, *results.shape(path)[1:]))
         out.append(Quantity(path.replace("/", "_"), path, dims, data, results.units(path), attrs, units_by))
     return out
 
