@@ -117,9 +117,10 @@ def test_no_store_problem_leaves_the_geometry_out_and_view_says_how_to_get_it(tm
 def test_file_of_an_older_version_gets_the_same_hint(pinch_run: Path, tmp_path: Path):
     old = tmp_path / "old.h5"
     shutil.copy(pinch_run, old)
-    with h5py.File(old, "a") as f:
-        for d in GEOMETRY_DATASETS:
+    with h5py.File(old, "a") as f:  # as gfocli wrote it before the geometry (nor store_geometry) existed
+        for d in (*GEOMETRY_DATASETS, "robot/joint_name"):
             del f[d]
+        del f.attrs["store_geometry"]
     result = invoke("view", old)
     assert result.exit_code == 2
     assert "no stored geometry" in result.stderr and "older gfocli" in result.stderr

@@ -17,11 +17,14 @@ from ..model.solve_result import Status
 from ..text import one_line
 from .layout import (
     DATASETS,
+    GEOMETRY_DATASETS,
     HAND_DATASET,
     LAYOUT_VERSION,
     OLDEST_LAYOUT,
+    PROBLEM_DATASETS,
     REQUIRED_DATASETS,
     ROOT_ATTRIBUTES,
+    ROOT_DIMENSIONS,
     SIZE_SYMBOLS,
     TIMING_ATTRIBUTES,
 )
@@ -42,6 +45,7 @@ def check_file(f: Any, where: str) -> None:
     its tables): attributes, then the type, shape and dimension sizes of every dataset of the layout and of
     every coordinate, then the per-step contract. An HDF5 error while checking (a corrupt object header,
     a chunk that fails its checksum) names the dataset being checked."""
+    f = _Lookups(f)
     if "gfocli_version" not in f.attrs:
         raise ResultsFileError(f"{where}: not a gfocli results file (no 'gfocli_version' attribute)")
     check_layout_version(f, where)
@@ -57,6 +61,7 @@ def check_file(f: Any, where: str) -> None:
     if done > total:
         raise ResultsFileError(f"{where}: corrupt: steps_done = {done} is above steps_total = {total}")
     check_are_datasets(f, where, tuple(DATASETS))
+    check_complete_groups(f, where)
     check_datasets(f, where, CHECKED_AT_OPEN)
     check_limits(f, where)
     check_time_length(f, where, done)
@@ -64,6 +69,49 @@ def check_file(f: Any, where: str) -> None:
     check_dimensions(f, where, dims)
     check_dataset_attributes(f, where, dims)
     check_rows(f, where, done)
+
+
+class _Lookups:
+    """An h5py file whose path lookups (``f[name]``, ``name in f``) are made once: the checks look each
+    dataset up several times, and h5py's lookup is most of their cost."""
+
+    def __init__(self, f: Any):
+        self._f, self._items, self._has = f, {}, {}
+        self.attrs, self.filename = f.attrs, f.filename
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self._items:
+            self._items[name] = self._f[name]
+        return self._items[name]
+
+    def __contains__(self, name: str) -> bool:
+        if name not in self._has:
+            self._has[name] = name in self._f
+        return self._has[name]
+
+    def visititems(self, fn: Any) -> Any:
+        return self._f.visititems(fn)
+
+
+#: datasets stored all together: the problem data (root attribute ``store_problem``), the world geometry
+#: (``store_geometry``, layout 2; in a file without it: when ``robot/joint_name`` is there)
+_TOGETHER = {
+    "store_problem": PROBLEM_DATASETS,
+    "store_geometry": (*GEOMETRY_DATASETS, "robot/joint_name"),
+}
+
+
+def check_complete_groups(f: Any, where: str) -> None:
+    """The problem data and the world geometry: every dataset of each when the file says it stores them
+    (``store_problem``, ``store_geometry``), so that a deleted one is named rather than left out."""
+    for flag, names in _TOGETHER.items():
+        stored = py_value(f.attrs[flag]) if flag in f.attrs else None
+        if flag == "store_geometry" and stored is None:
+            stored = "robot/joint_name" in f
+        if stored is True:
+            missing = [d for d in names if d not in f]
+            if missing:
+                raise ResultsFileError(f"{where}: corrupt: missing datasets: {', '.join(missing)} ({flag} is true)")
 
 
 def check_layout_version(f: Any, where: str) -> int:
@@ -133,10 +181,18 @@ def check_datasets(f: Any, where: str, names: tuple[str, ...]) -> None:
         )
         if kind(ds) != spec.kind or not ok_row or (timed and ds.ndim == 0):
             shape = ", ".join(["T", *row] if timed else row)
+            derived = "".join(
+                f", {sym} = {sizes[sym]} from {_SIZE_SOURCES[sym]}" for sym in ("nm", "nq")
+                if sym in row and sizes.get(sym, -1) >= 0
+            )
             raise ResultsFileError(
                 f"{where}: corrupt: {name} has shape {list(ds.shape)} and type {ds.dtype}; expected "
-                f"{_KIND_WORDS[spec.kind]} of shape ({shape}) with n = {n} contacts, N = {N} joints"
+                f"{_KIND_WORDS[spec.kind]} of shape ({shape}) with n = {n} contacts, N = {N} joints{derived}"
             )
+
+
+#: where the sizes that need a dataset come from (:func:`_derived_size`)
+_SIZE_SOURCES = {"nm": "contact/model", "nq": "robot/joint_name"}
 
 
 def _fits(symbol: str, size: int, sizes: dict[str, int], f: Any) -> bool:
@@ -178,7 +234,7 @@ def read_data(f: Any, name: str, where: str, selection: Any = ()) -> Any:
 
 #: root attributes of text, of truth values, of numbers (``complete``... checked by :func:`count_attr`)
 _STR_ATTRIBUTES = ("gfocli_version", "scenario_yaml", "created_utc", "solver", "scenario_path")
-_BOOL_ATTRIBUTES = ("complete", "store_problem")
+_BOOL_ATTRIBUTES = ("complete", "store_problem", "store_geometry")
 
 
 def check_root_attributes(f: Any, where: str) -> None:
@@ -270,11 +326,22 @@ def dims_of(f: Any, name: str, where: str) -> tuple[tuple[str, Any], ...]:
             else:
                 raise ResultsFileError(
                     f"{where}: corrupt: {name} has no dimension scale on axis {axis} (every axis of a "
-                    "results file is a named dimension)"
+                    f"results file is a named dimension{_coordinate_hint(name, axis)})"
                 )
         return tuple(out)
     except (OSError, RuntimeError, KeyError, ValueError, TypeError, UnicodeDecodeError) as err:
         raise ResultsFileError(f"{where}: corrupt: cannot read the dimensions of {name} ({one_line(err)})") from err
+
+
+def _coordinate_hint(name: str, axis: int) -> str:
+    """``: joint, coordinate joint/joint``: the coordinate a layout dataset's axis should have."""
+    spec = DATASETS.get(name)
+    if spec is None or axis >= len(spec.dims):
+        return ""
+    dim = spec.dims[axis]
+    group = name.rpartition("/")[0]
+    path = dim if dim in ROOT_DIMENSIONS or dim == "time" or not group else f"{group}/{dim}"
+    return f": {dim}, coordinate {path}"
 
 
 def check_dimensions(f: Any, where: str, dims_cache: dict[str, tuple[str, ...]]) -> None:
@@ -307,7 +374,9 @@ def check_dimensions(f: Any, where: str, dims_cache: dict[str, tuple[str, ...]])
                     f"{where}: corrupt: {name} has {size} entries along {dim}, {seen[1]} {seen[0]}"
                 )
         if name in DATASETS and DATASETS[name].per_step and not constant_limits(f, name) and dims[0][0] != "time":
-            raise ResultsFileError(f"{where}: corrupt: {name} does not run along time (its first dimension: {dims[0][0]})")
+            raise ResultsFileError(
+                f"{where}: corrupt: {name} does not run along time (its first dimension: {dims[0][0]})"
+            )
 
 
 def check_dataset_attributes(f: Any, where: str, dims_cache: dict[str, tuple[str, ...]]) -> None:
@@ -382,15 +451,15 @@ def constant_limits(f: Any, name: str) -> bool:
     return name in LIMITS and f[name].ndim == 1
 
 
+#: steps checked at a time by :func:`check_rows`: its memory is bounded whatever the run's length
+ROWS_BLOCK = 1 << 15
+
+
 def check_rows(f: Any, where: str, done: int) -> None:
     """The per-step contract: finite times; hands of the contacts among the hands; known status codes; an
-    optimal step has finite wrenches and torques."""
+    optimal step has finite wrenches and torques. Read in blocks of :data:`ROWS_BLOCK` steps."""
     if f["solver/status"].dtype.kind not in "iu" or f["time"].dtype.kind != "f":
         raise ResultsFileError(f"{where}: corrupt: solver/status must be integers and time numbers")
-    t = np.asarray(read_data(f, "time", where, slice(0, done)), dtype=np.float64)
-    bad_t = np.flatnonzero(~np.isfinite(t))
-    if bad_t.size:
-        raise ResultsFileError(f"{where}: corrupt: time of step {int(bad_t[0])} is {t[bad_t[0]]}")
     hands = set(np.asarray(read_data(f, HAND_DATASET, where, "str")).tolist())
     stray = sorted(set(np.asarray(read_data(f, "contact/hand", where, "str")).tolist()) - hands)
     if stray:
@@ -398,24 +467,31 @@ def check_rows(f: Any, where: str, done: int) -> None:
             f"{where}: corrupt: contact/hand names {', '.join(map(repr, stray))}, not in {HAND_DATASET} "
             f"({', '.join(sorted(hands))})"
         )
-    status = np.asarray(read_data(f, "solver/status", where, slice(0, done)))
     known = np.array([int(s) for s in Status], dtype=np.int64)
-    bad = np.flatnonzero(~np.isin(status, known))
-    if bad.size:
-        k = int(bad[0])
-        raise ResultsFileError(
-            f"{where}: corrupt: unknown status code {int(status[k])} at step {k} "
-            f"({bad.size} steps); known codes: {', '.join(str(c) for c in known)}"
-        )
-    optimal = status == int(Status.OPTIMAL)
-    if optimal.any():
+    for a in range(0, done, ROWS_BLOCK):
+        z = min(done, a + ROWS_BLOCK)
+        t = np.asarray(read_data(f, "time", where, slice(a, z)), dtype=np.float64)
+        bad_t = np.flatnonzero(~np.isfinite(t))
+        if bad_t.size:
+            raise ResultsFileError(f"{where}: corrupt: time of step {a + int(bad_t[0])} is {t[bad_t[0]]}")
+        status = np.asarray(read_data(f, "solver/status", where, slice(a, z)))
+        bad = np.flatnonzero(~np.isin(status, known))
+        if bad.size:
+            k = int(bad[0])
+            raise ResultsFileError(
+                f"{where}: corrupt: unknown status code {int(status[k])} at step {a + k}; known codes: "
+                f"{', '.join(str(c) for c in known)}"
+            )
+        optimal = status == int(Status.OPTIMAL)
+        if not optimal.any():
+            continue
         for name in ("contact/wrench", "joint/torque"):
-            rows = np.asarray(read_data(f, name, where, slice(0, done)), dtype=np.float64).reshape(done, -1)
+            rows = np.asarray(read_data(f, name, where, slice(a, z)), dtype=np.float64).reshape(z - a, -1)
             broken = np.flatnonzero(optimal & ~np.all(np.isfinite(rows), axis=1))
             if broken.size:
                 raise ResultsFileError(
-                    f"{where}: corrupt: step {int(broken[0])} is marked optimal but its {name} is not "
-                    f"finite ({broken.size} such steps)"
+                    f"{where}: corrupt: step {a + int(broken[0])} is marked optimal but its {name} is not "
+                    "finite"
                 )
 
 

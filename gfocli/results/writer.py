@@ -255,6 +255,7 @@ class ResultsWriter:
         f.attrs["steps_done"] = np.int64(0)
         f.attrs["complete"] = False
         f.attrs["store_problem"] = self.store_problem
+        f.attrs["store_geometry"] = self.robot_joint_names is not None
         for name in TIMING_ATTRIBUTES:  # created now: SWMR lets a run only modify them later
             f.attrs[name] = np.float64(np.nan)
         if self._scenario_path is not None:
