@@ -663,7 +663,7 @@ def test_report_unwritable_folder_and_corrupt_count_exit_2(mini, use_builder, tm
     def read_only(*args, **kwargs):
         raise PermissionError(13, "Permission denied", str(tmp_path / "ro" / "report.html"))
 
-    monkeypatch.setattr(report_pkg, "make_report", read_only)
+    monkeypatch.setattr(report_pkg, "make_figures", read_only)  # the report's writing, not its reading
     result = invoke("report", out, "--out", tmp_path / "ro")
     assert result.exit_code == 2
     assert "ro/report.html: cannot write the report: Permission denied" in one_line_error(result)

@@ -8,8 +8,6 @@ from pathlib import Path
 
 import click
 
-from ..exceptions import GfoError
-from ..text import one_line
 from .common import echo_json, json_option, verbosity_of
 
 #: ``gfo report --format`` and ``gfo export --format`` (kept here: listing them imports nothing heavy)
@@ -80,12 +78,9 @@ def report(
     from ..report import format_summary, make_report
 
     out = out_dir if out_dir is not None else default_report_dir(results[0])
-    try:
-        made = make_report(list(results), out, labels=list(labels) if labels else None, fmt=fmt)
-    except OSError as err:  # a read-only or missing folder, a full disk: the user's to fix
-        raise GfoError(
-            f"{err.filename or out}: cannot write the report: {err.strerror or one_line(err)}"
-        ) from err
+    # reading errors are ResultsFileError (naming the file and dataset); make_report turns the errors of
+    # writing the figures and the page (a read-only folder, a full disk) into GfoError naming the output
+    made = make_report(list(results), out, labels=list(labels) if labels else None, fmt=fmt)
     if as_json:
         echo_json({"summaries": [s.to_dict() for s in made.summaries], "figures": made.figures,
                    "html": made.html, "notes": made.notes})

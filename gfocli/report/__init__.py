@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ..exceptions import GfoError
 from ..results import open_results
+from ..text import one_line
 from .figures import FIGURES, FORMATS, make_figures
 from .html import render
 from .summary import Stats, Summary, format_summary, summarise
@@ -76,8 +77,13 @@ def make_report(
         _writable_dir(out)
         runs = list(zip(names, files, strict=True))
         summaries = [summarise(r, label) for label, r in runs]
-        figures, notes = make_figures(runs, out, fmt)
         html_path = out / HTML_NAME
-        html_path.write_text(render(summaries, [r.scenario_yaml for r in files], figures, notes=notes),
-                             encoding="utf-8")
+        try:  # the files' reads raise ResultsFileError: an OSError here is one of writing the output
+            figures, notes = make_figures(runs, out, fmt)
+            html_path.write_text(render(summaries, [r.scenario_yaml for r in files], figures, notes=notes),
+                                 encoding="utf-8")
+        except OSError as err:  # a read-only or missing folder, a full disk: the user's to fix
+            raise GfoError(
+                f"{err.filename or out}: cannot write the report: {err.strerror or one_line(err)}"
+            ) from err
     return ReportOutput(figures=[f.path for f in figures], html=html_path, summaries=summaries, notes=notes)

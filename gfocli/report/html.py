@@ -8,7 +8,7 @@ import html
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from .summary import Summary, state_line, summary_rows
+from .summary import OPEN_FOR_WRITE_NOTE, Summary, state_line, summary_rows
 
 if TYPE_CHECKING:
     from .figures import FigureOutput
@@ -66,6 +66,8 @@ def render(
                 f'<div class="banner">Partial results: {_e(s.label)} ({_e(s.path)}) holds {s.steps_done} of '
                 f"{s.steps_total} steps; the run was interrupted before it finished.</div>"
             )
+        if s.open_for_write:
+            parts.append(f'<div class="banner">{_e(s.label)}: {_e(OPEN_FOR_WRITE_NOTE)}.</div>')
     labels = [s.label for s in summaries]
     parts.append("<h2>Runs</h2>")
     parts.append(

@@ -66,6 +66,9 @@ class Summary:
     iterations_initial: Stats
     active_constraints: Stats
     units: dict[str, str] = field(default_factory=dict)
+    #: the file still carries HDF5's "open for write" flag (its run is going on, or was killed): other
+    #: HDF5 tools open it with ``swmr=True`` or after ``h5clear -s`` (``docs/results.md``)
+    open_for_write: bool = False
 
     @property
     def partial(self) -> bool:
@@ -76,6 +79,14 @@ class Summary:
         d = asdict(self)
         d["partial"] = self.partial
         return d
+
+
+#: what a report says of a file that keeps HDF5's "open for write" flag (a running or killed run)
+OPEN_FOR_WRITE_NOTE = (
+    "the file is still marked open for write (its run is going on or was killed): plain h5py.File(path) "
+    "and other HDF5 tools refuse it; open it with h5py.File(path, 'r', swmr=True), or clear the flag "
+    "with 'h5clear -s FILE' once no run writes it"
+)
 
 
 def min_residual_per_step(residual: Array) -> Array:
@@ -147,6 +158,7 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
             "wrench_norm": "N, N m" if sfc else "N", "torque_norm": "N m", "min_residual": "N m",
             "load_sharing": "-", "solve_time_ms": "ms",
         },
+        open_for_write=bool(getattr(results, "opened_swmr", False)),
     )
 
 
@@ -213,5 +225,7 @@ def format_summary(summary: Summary) -> str:
     lines = [head, "  " + meta]
     if s.partial:
         lines.append(f"  WARNING: partial results, {s.steps_done} of {s.steps_total} steps")
+    if s.open_for_write:
+        lines.append(f"  WARNING: {OPEN_FOR_WRITE_NOTE}")
     lines += [f"  {k:<{width}}  {v}" for k, v in rows]
     return "\n".join(lines)

@@ -54,6 +54,20 @@ def _superblock_end(path: str | Path) -> tuple[int, int | None] | str:
     return size, offset + base + eof if base == 0 else base + eof
 
 
+def is_hdf5(path: str | Path) -> bool:
+    """Whether ``path`` starts like an HDF5 file: the signature at offset 0, or after a user block (512,
+    1024, 2048, ... bytes). Reads at most a few 8-byte heads; OSError when the file cannot be read."""
+    with open(path, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        offset = 0
+        while offset + 8 <= size:
+            fh.seek(offset)
+            if fh.read(8) == HDF5_SIGNATURE:
+                return True
+            offset = 512 if offset == 0 else 2 * offset
+    return False
+
+
 def hdf5_end(path: str | Path) -> int | None:
     """Where an HDF5 file ends according to its superblock [B] (None when not known)."""
     found = _superblock_end(path)
@@ -98,4 +112,4 @@ def results_file_problem(path: str | Path) -> str | None:
     return None if ok else "is an HDF5 file but not a gfocli results file (no 'gfocli_version' attribute)"
 
 
-__all__ = ["HDF5_SIGNATURE", "hdf5_end", "hdf5_problem", "results_file_problem"]
+__all__ = ["HDF5_SIGNATURE", "hdf5_end", "hdf5_problem", "is_hdf5", "results_file_problem"]

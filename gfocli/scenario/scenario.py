@@ -75,9 +75,13 @@ class Scenario:
         """Read and validate a scenario file, with ``--set`` overrides (:mod:`gfocli.scenario.overrides`)."""
         p = Path(path)
         try:
-            text = p.read_text()
+            text = p.read_text(encoding="utf-8")
         except OSError as err:
             raise ScenarioError(str(p), "", f"cannot read the scenario: {err.strerror or err}") from err
+        except UnicodeDecodeError as err:
+            raise ScenarioError(
+                str(p), "", f"not a scenario: not UTF-8 text (byte {err.start}), a binary file"
+            ) from None
         return cls.from_text(text, p, overrides)
 
     @classmethod

@@ -10,14 +10,22 @@ from ..exceptions import GfoError
 #: the page's ``<meta name="generator">``; an existing file without it is not overwritten
 GENERATOR = "gfo view"
 
-_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+#: suffixes of results files: such a file without the HDF5 signature (a damaged superblock) is still
+#: read as a results file, which then says what is wrong, never parsed as a scenario
+RESULTS_SUFFIXES = (".h5", ".hdf5", ".he5")
 
 
 def is_results_file(path: Path) -> bool:
-    """True for an HDF5 file (a results file), False otherwise (a scenario)."""
+    """True for an HDF5 file (a results file: its signature, :func:`gfocli.results.probe.is_hdf5`), or a
+    file named like one (``.h5``) or binary (a NUL byte in its first 4 kB); False otherwise (a scenario). A
+    binary file is never parsed as YAML."""
+    from ..results.probe import is_hdf5
+
     try:
-        with open(path, "rb") as f:
-            return f.read(8) == _HDF5_SIGNATURE
+        if is_hdf5(path) or path.suffix.lower() in RESULTS_SUFFIXES:
+            return True
+        with open(path, "rb") as fh:
+            return b"\0" in fh.read(4096)
     except OSError as err:
         raise GfoError(f"{path}: cannot read: {err.strerror or err}") from err
 
