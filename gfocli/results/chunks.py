@@ -140,4 +140,6 @@ def trim(path: Path) -> None:
         pass
 
 
-__all__ = ["CHUNK_BYTES", "GZIP_LEVEL", "Block", "deflate", "fletcher32", "probe_space", "reserve", "trim", "zlib_compress"]
+__all__ = [
+    "CHUNK_BYTES", "GZIP_LEVEL", "Block", "deflate", "fletcher32", "probe_space", "reserve", "trim", "zlib_compress",
+]
