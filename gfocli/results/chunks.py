@@ -52,6 +52,11 @@ class Block:
         self.future: Any = None
 
 
+#: words summed at a time by :func:`fletcher32` (every partial sum stays below 2^57)
+_FLETCHER_PIECE = 1 << 20
+_INDEX = np.arange(_FLETCHER_PIECE, dtype=np.uint64)
+
+
 def fletcher32(data: bytes) -> bytes:
     """The 4 bytes HDF5's Fletcher-32 filter appends to a chunk (``H5_checksum_fletcher32`` of
     H5checksum.c, stored little-endian by H5Zfletcher32.c): the data as 16-bit big-endian words (an odd
@@ -59,16 +64,20 @@ def fletcher32(data: bytes) -> bytes:
     running ``sum1``, each folded modulo 65535 (HDF5 folds every 360 words; a folded sum is 0 only for
     all-zero data, else in 1..65535); the value ``(sum2 << 16) | sum1``.
 
-    Vectorised: ``sum2`` = sum over i of (k - i) w_i for the k words w_i, reduced modulo 65535 per term."""
-    b = np.frombuffer(data, dtype=np.uint8)
-    if b.size % 2:
-        b = np.concatenate([b, np.zeros(1, dtype=np.uint8)])
-    w = (b[0::2].astype(np.uint64) << np.uint64(8)) | b[1::2]
-    if not w.any():
-        return bytes(4)
+    Vectorised: over the k words w_i, ``sum2`` = sum over i of (k - i) w_i, summed a piece of 2^20 words
+    at a time in uint64 (0.05 s for the 14 MB of deflated chunks of the n = 10 case study)."""
+    if len(data) % 2:
+        data = bytes(data) + b"\0"
+    w = np.frombuffer(data, dtype=">u2").astype(np.uint64)
     k = w.size
-    s1 = int(w.sum(dtype=np.uint64))
-    s2 = int(np.dot(np.arange(k, 0, -1, dtype=np.uint64) % np.uint64(65535), w))
+    s1 = s2 = 0
+    for o in range(0, k, _FLETCHER_PIECE):
+        piece = w[o : o + _FLETCHER_PIECE]
+        total = int(piece.sum())
+        s1 += total
+        s2 += (k - o) * total - int(np.dot(_INDEX[: piece.size], piece))
+    if s1 == 0:  # all words zero (sum1 is 0 only then, and so is sum2)
+        return bytes(4)
     s1, s2 = (s1 - 1) % 65535 + 1, (s2 - 1) % 65535 + 1
     return ((s2 << 16) | s1).to_bytes(4, "little")
 
