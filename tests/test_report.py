@@ -347,3 +347,33 @@ def test_joints_grouped_by_hand_and_finger(tmp_path: Path) -> None:
     assert order == [0, 1, 2, 3, 4]  # right hand first (r_j0, r_j1), then left (l_j0, l_j1, left_wrist)
     assert [g[0] for g in groups] == ["right", "right", "left", "left", "left"]
     assert groups[2] == groups[3] == ("left", "l") and groups[4] == ("left", "wrist")
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="the killed writer is a forked child")
+def test_a_killed_runs_file_gets_the_swmr_hint(tmp_path: Path) -> None:
+    """A file whose writer was killed keeps HDF5's "open for write" flag: plain h5py refuses it, gfocli
+    opens it as a SWMR reader, and the report's warning says how to open it elsewhere (``swmr=True``,
+    ``h5clear -s``; docs/results.md)."""
+    import os
+
+    path = tmp_path / "killed.h5"
+    pid = os.fork()
+    if pid == 0:  # the writer: 6 of 10 steps flushed, then gone without closing (as kill -9 leaves it)
+        try:
+            w = synthetic_writer(path, 10, flush_every_steps=3)
+            for k in range(6):
+                w.write_step(k, 0.01 * k, *synthetic_step(k))
+            w.flush()
+        finally:
+            os._exit(0)
+    os.waitpid(pid, 0)
+    with pytest.raises(OSError, match="already open for write"):
+        h5py.File(path, "r")
+    with h5py.File(path, "r", swmr=True) as f:
+        assert int(f.attrs["steps_done"]) == 6
+    with open_results(path) as r:
+        assert r.opened_swmr and r.partial
+        summary = summarise(r)
+    text = format_summary(summary)
+    assert "WARNING: partial results, 6 of 10 steps" in text
+    assert "swmr=True" in text and "h5clear -s" in text and summary.open_for_write

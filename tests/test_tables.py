@@ -256,3 +256,39 @@ def test_python_api_page_example_runs(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "joint_torque" in out.stdout
+
+
+def test_export_streams_in_blocks_with_the_same_output(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``gfo export`` writes its table a block of steps at a time (issue 18: memory bounded whatever the
+    run's length): blocks of a few steps give the bytes of one block (CSV), the same table (Parquet, one
+    row group per block), and the columns of :func:`step_columns`."""
+    import gfocli.results.export as export_mod
+
+    run = write_synthetic(tmp_path / "run.h5", steps=10)
+    with gfocli.open_results(run) as r:
+        export(r, tmp_path / "one.csv", "csv")
+        export(r, tmp_path / "one.parquet", "parquet")
+        width = len(step_columns(r))
+        monkeypatch.setattr(export_mod, "CSV_BLOCK_CELLS", 3 * width)  # blocks of 3 steps
+        monkeypatch.setattr(export_mod, "PARQUET_BLOCK_CELLS", 4 * width)
+        reads = []
+        real = type(r).read_rows
+        monkeypatch.setattr(type(r), "read_rows", lambda self, n, a, z: reads.append(z - a) or real(self, n, a, z))
+        export(r, tmp_path / "blocks.csv", "csv")
+        export(r, tmp_path / "blocks.parquet", "parquet")
+    assert max(reads) <= 4 and sum(1 for n in reads if n == 1) > 0  # 3 + 3 + 3 + 1, 4 + 4 + 2
+    assert (tmp_path / "blocks.csv").read_bytes() == (tmp_path / "one.csv").read_bytes()
+    pq = pytest.importorskip("pyarrow.parquet")
+    blocks, one = pq.read_table(tmp_path / "blocks.parquet"), pq.read_table(tmp_path / "one.parquet")
+    assert blocks.schema.equals(one.schema, check_metadata=True)
+    assert blocks.to_pandas().equals(one.to_pandas())  # NaN where NaN
+    assert pq.ParquetFile(tmp_path / "blocks.parquet").num_row_groups == 3
+
+
+def test_export_of_a_run_without_steps(tmp_path: Path) -> None:
+    run = write_synthetic(tmp_path / "run.h5", steps=4, done=0)
+    with gfocli.open_results(run) as r:
+        _, rows, columns = export(r, tmp_path / "x.csv", "csv")
+        export(r, tmp_path / "x.parquet", "parquet")
+    lines = (tmp_path / "x.csv").read_text().splitlines()
+    assert rows == 0 and len(lines) == 1 and len(lines[0].split(",")) == columns
