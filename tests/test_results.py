@@ -890,3 +890,30 @@ def test_every_dataset_is_checksummed_and_a_flipped_byte_is_a_read_error(run_fil
             assert n in str(err) and "\n" not in str(err)
         else:
             raise AssertionError(f"{n}: a flipped byte read without error")
+
+
+def test_text_attributes_and_dimensions_are_checksummed(run_file: Path) -> None:
+    """The text of string attributes and the dimension scales' references live in HDF5's global heap,
+    which HDF5 does not checksum: a changed unit, scenario text or dimension is refused at open naming
+    its dataset (``gfocli_digest``), and ``seal`` accepts an edit made on purpose."""
+    from gfocli.results.validate import seal
+
+    with h5py.File(run_file, "a") as f:
+        f["joint/torque"].attrs["units"] = "kN m"
+    with pytest.raises(ResultsFileError, match=r"text attributes .* of joint/torque do not match its checksum"):
+        open_results(run_file)
+    with h5py.File(run_file, "a") as f:
+        seal(f)
+        f.attrs["solver"] = "other"
+    with pytest.raises(ResultsFileError, match=r"root attributes' text .* does not match its checksum"):
+        open_results(run_file)
+    with h5py.File(run_file, "a") as f:
+        seal(f)
+        ds = f["joint/torque"]  # its joint axis attached to another coordinate of the same size
+        ds.dims[1].detach_scale(f["joint/joint"])
+        f.create_dataset("joint/other", data=np.arange(ds.shape[1]), chunks=True, fletcher32=True)
+        f["joint/other"].attrs["units"] = "-"
+        f["joint/other"].make_scale("other")
+        ds.dims[1].attach_scale(f["joint/other"])
+    with pytest.raises(ResultsFileError, match=r"joint/torque"):
+        open_results(run_file)

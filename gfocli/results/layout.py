@@ -36,11 +36,13 @@ OLDEST_LAYOUT = 1
 #:   which HDF5 does not checksum);
 #: - the object headers, B-trees and chunk indexes of the 1.10+ file format (``libver="latest"``), where
 #:   the attributes live, carry HDF5's own metadata checksums (a mismatch: an HDF5 error at open or read);
-#: - what a checksum cannot cover is checked by value (:mod:`gfocli.results.validate`): the type, shape
-#:   and dimension sizes of every dataset of :data:`DATASETS` and of the coordinates, the counts
-#:   ``steps_done`` / ``steps_total`` and ``layout_version``, the status codes, the string attributes'
-#:   types (the text of a variable-length string attribute, ``scenario_yaml``, ``units``, is in the
-#:   global heap, outside every checksum).
+#: - HDF5's global heap, which HDF5 does not checksum, holds the text of the string attributes
+#:   (``scenario_yaml``, ``units``...) and the dimension scales' references: the root and every dataset
+#:   carry ``gfocli_digest``, the CRC-32 of their text attributes and dimension names
+#:   (:func:`gfocli.results.validate.seal`, checked at open);
+#: - what no checksum covers is checked by value (:mod:`gfocli.results.validate`): the type, shape and
+#:   dimension sizes of every dataset of :data:`DATASETS` and of the coordinates, the counts
+#:   ``steps_done`` / ``steps_total`` and ``layout_version``, the status codes, the attributes' types.
 
 #: the hands' names (M,), in the column order of ``load_sharing``
 HAND_DATASET = "hand/name"

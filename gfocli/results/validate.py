@@ -69,6 +69,7 @@ def check_file(f: Any, where: str) -> None:
     check_dimensions(f, where, dims)
     check_dataset_attributes(f, where, dims)
     check_rows(f, where, done)
+    check_digests(f, where, dims)
 
 
 class _Lookups:
@@ -436,6 +437,72 @@ def _strings(v: Any) -> bool:
         v.dtype.kind == "S" or (v.dtype.kind == "O" and all(isinstance(x, str | bytes) for x in v)))
 
 
+#: the attribute of the root and of every dataset that holds the CRC-32 of its text attributes and of its
+#: dimensions' names (:func:`text_digest`): the part of a file in HDF5's global heap (the text of
+#: variable-length strings, the references of the dimension scales), which HDF5 does not checksum
+DIGEST_ATTRIBUTE = "gfocli_digest"
+
+#: attributes left out of a digest: HDF5's dimension-scale bookkeeping (in the object headers, which HDF5
+#: checksums; the scales a dataset uses are in the digest by their names) and the digest itself
+_UNDIGESTED = ("CLASS", "NAME", "DIMENSION_LIST", "REFERENCE_LIST", DIGEST_ATTRIBUTE)
+
+
+def text_digest(obj: Any, dims: tuple[str, ...] = ()) -> int:
+    """CRC-32 of an h5py object's text attributes (names and values, in name order; a list of strings
+    joined) and of the names of its dimensions ``dims``."""
+    import zlib
+
+    crc = zlib.crc32("\x1e".join(dims).encode())
+    for name in sorted(obj.attrs):
+        if name in _UNDIGESTED:
+            continue
+        v = obj.attrs[name]
+        if isinstance(v, np.ndarray) and (v.dtype.kind in "OS"):
+            text = "\x1f".join(x.decode() if isinstance(x, bytes) else str(x) for x in v.ravel())
+        elif isinstance(v, str | bytes):
+            text = v.decode() if isinstance(v, bytes) else v
+        else:
+            continue  # numbers: in the object header
+        crc = zlib.crc32(f"\x1d{name}\x1c{text}".encode(), crc)
+    return crc
+
+
+def seal(f: Any) -> None:
+    """Store :data:`DIGEST_ATTRIBUTE` on the root and on every dataset of a file open for writing (the
+    writer, once the layout is written; a tool that edits a file's text attributes on purpose, after)."""
+    where = str(f.filename)
+    f.attrs[DIGEST_ATTRIBUTE] = np.int64(text_digest(f))
+    for name, ds in dataset_paths(f).items():
+        dims = tuple(d for d, _ in dims_of(f, name, where))
+        ds.attrs[DIGEST_ATTRIBUTE] = np.int64(text_digest(ds, dims))
+
+
+def check_digests(f: Any, where: str, dims_cache: dict[str, tuple[str, ...]]) -> None:
+    """The root's and every dataset's text attributes and dimension names match their
+    :data:`DIGEST_ATTRIBUTE` (when the file has them: layout 2)."""
+    def stored(obj: Any, label: str) -> int | None:
+        if DIGEST_ATTRIBUTE not in obj.attrs:
+            return None
+        v = py_value(obj.attrs[DIGEST_ATTRIBUTE])
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ResultsFileError(f"{where}: corrupt: attribute {DIGEST_ATTRIBUTE} of {label} is not an integer")
+        return int(v)
+
+    want = stored(f, "the root")
+    if want is not None and want != text_digest(f):
+        raise ResultsFileError(
+            f"{where}: corrupt: the root attributes' text (scenario_yaml, solver, gfocli_version, created_utc, "
+            f"scenario_path) does not match its checksum {DIGEST_ATTRIBUTE}"
+        )
+    for name, ds in dataset_paths(f).items():
+        want = stored(ds, name)
+        if want is not None and want != text_digest(ds, dims_cache[name]):
+            raise ResultsFileError(
+                f"{where}: corrupt: the text attributes (units, description...) or the dimensions of {name} "
+                f"do not match its checksum {DIGEST_ATTRIBUTE}"
+            )
+
+
 def check_limits(f: Any, where: str) -> None:
     """The torque limits: numbers of shape (T, N), or (N,) for limits constant over the run."""
     N = f["joint/name"].shape[0] if f["joint/name"].ndim == 1 else -1
@@ -505,8 +572,8 @@ def py_value(v: Any) -> Any:
 
 
 __all__ = [
-    "CHECKED_AT_OPEN", "LIMITS", "check_are_datasets", "check_dataset_attributes", "check_datasets",
+    "CHECKED_AT_OPEN", "DIGEST_ATTRIBUTE", "LIMITS", "check_are_datasets", "check_dataset_attributes", "check_datasets",
     "check_dimensions", "check_file", "check_layout_version", "check_limits", "check_root_attributes",
     "check_rows", "check_time_length", "constant_limits", "count_attr", "dataset_paths", "dims_of", "is_scale",
-    "kind", "py_value", "read_data",
+    "check_digests", "kind", "py_value", "read_data", "seal", "text_digest",
 ]

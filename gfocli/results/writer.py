@@ -48,6 +48,7 @@ from .layout import (
     step_specs,
 )
 from .lock import OutputLock, check_output
+from .validate import seal
 
 Array = NDArray[np.float64]
 
@@ -299,6 +300,7 @@ class ResultsWriter:
             f["problem"].attrs[name] = np.full(shape, np.nan)
         f["problem"].attrs["weights_constant"] = True
         self._dimension_scales()
+        seal(f)  # the checksums of the text attributes and dimension names (gfocli.results.validate)
         # From here on only data and fixed-size attribute values are written (what SWMR allows).
         f.swmr_mode = True
         f.flush()
