@@ -35,11 +35,10 @@ def moved_contacts(r: ResultsFile) -> NDArray[np.bool_] | None:
     stored step (``problem/jacobian``); None when the problem data are not stored."""
     if not r.has_problem or not r.steps_done:
         return None
-    J = r._file["problem/jacobian"]
     slices = r.contacts.slices()
-    moves = np.zeros((J.shape[2], len(slices)), dtype=bool)
-    for a in range(0, r.steps_done, _CHUNK):
-        block = np.abs(np.asarray(J[a:min(a + _CHUNK, r.steps_done)], dtype=float))  # (B, nm, N)
+    moves = np.zeros((r.shape("problem/jacobian")[2], len(slices)), dtype=bool)
+    for a in range(0, r.steps_done, _CHUNK):  # read through the reader: a bad chunk is an error naming J
+        block = np.abs(np.asarray(r.read_rows("problem/jacobian", a, a + _CHUNK), dtype=float))  # (B, nm, N)
         block = np.nan_to_num(block, nan=0.0)
         scale = block.max(axis=(1, 2), keepdims=True)
         nonzero = block > _MOVES_TOL * np.maximum(scale, 1e-300)

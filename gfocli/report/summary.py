@@ -122,6 +122,9 @@ class Summary:
         """Steps with forces (optimal or at the iteration cap)."""
         return self.status_counts.get(Status.OPTIMAL.label, 0) + self.status_counts.get(
             Status.MAX_ITERATIONS.label, 0)
+    #: the file still carries HDF5's "open for write" flag (its run is going on, or was killed): other
+    #: HDF5 tools open it with ``swmr=True`` or after ``h5clear -s`` (``docs/results.md``)
+    open_for_write: bool = False
 
     @property
     def partial(self) -> bool:
@@ -132,6 +135,14 @@ class Summary:
         d = asdict(self)
         d["partial"] = self.partial
         return d
+
+
+#: what a report says of a file that keeps HDF5's "open for write" flag (a running or killed run)
+OPEN_FOR_WRITE_NOTE = (
+    "the file is still marked open for write (its run is going on or was killed): plain h5py.File(path) "
+    "and other HDF5 tools refuse it; open it with h5py.File(path, 'r', swmr=True), or clear the flag "
+    "with 'h5clear -s FILE' once no run writes it"
+)
 
 
 def min_residual_per_step(residual: Array) -> Array:
@@ -210,6 +221,7 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
             "load_share": "-", "hand_force": "N", "torque_margin_share": "-", "solve_time_ms": "ms",
         },
         unsolved=unsolved_intervals(results, Status.INFEASIBLE) + unsolved_intervals(results, Status.NUMERICAL_ERROR),
+        open_for_write=bool(getattr(results, "opened_swmr", False)),
     )
 
 
@@ -317,5 +329,7 @@ def format_summary(summary: Summary) -> str:
     lines = [head, "  " + meta]
     if s.partial:
         lines.append(f"  WARNING: partial results, {s.steps_done} of {s.steps_total} steps")
+    if s.open_for_write:
+        lines.append(f"  WARNING: {OPEN_FOR_WRITE_NOTE}")
     lines += [f"  {k:<{width}}  {v}" for k, v in rows]
     return "\n".join(lines)

@@ -2,7 +2,8 @@
 chunks in the writer's worker thread, and the disk space reserved before HDF5 writes a block.
 
 Compressed datasets are written with ``write_direct_chunk``: the bytes HDF5's filter pipeline would have
-made (shuffle, then deflate), made here off the main thread, so that any HDF5 reader decodes them.
+made (shuffle, then deflate, then the Fletcher-32 checksum), made here off the main thread, so that any
+HDF5 reader decodes and verifies them.
 """
 
 from __future__ import annotations
@@ -51,17 +52,49 @@ class Block:
         self.future: Any = None
 
 
+#: words summed at a time by :func:`fletcher32` (every partial sum stays below 2^57)
+_FLETCHER_PIECE = 1 << 20
+_INDEX = np.arange(_FLETCHER_PIECE, dtype=np.uint64)
+
+
+def fletcher32(data: bytes) -> bytes:
+    """The 4 bytes HDF5's Fletcher-32 filter appends to a chunk (``H5_checksum_fletcher32`` of
+    H5checksum.c, stored little-endian by H5Zfletcher32.c): the data as 16-bit big-endian words (an odd
+    last byte as the high byte of a word), ``sum1`` = the sum of the words and ``sum2`` = the sum of the
+    running ``sum1``, each folded modulo 65535 (HDF5 folds every 360 words; a folded sum is 0 only for
+    all-zero data, else in 1..65535); the value ``(sum2 << 16) | sum1``.
+
+    Vectorised: over the k words w_i, ``sum2`` = sum over i of (k - i) w_i, summed a piece of 2^20 words
+    at a time in uint64 (0.05 s for the 14 MB of deflated chunks of the n = 10 case study)."""
+    if len(data) % 2:
+        data = bytes(data) + b"\0"
+    w = np.frombuffer(data, dtype=">u2").astype(np.uint64)
+    k = w.size
+    s1 = s2 = 0
+    for o in range(0, k, _FLETCHER_PIECE):
+        piece = w[o : o + _FLETCHER_PIECE]
+        total = int(piece.sum())
+        s1 += total
+        s2 += (k - o) * total - int(np.dot(_INDEX[: piece.size], piece))
+    if s1 == 0:  # all words zero (sum1 is 0 only then, and so is sum2)
+        return bytes(4)
+    s1, s2 = (s1 - 1) % 65535 + 1, (s2 - 1) % 65535 + 1
+    return ((s2 << 16) | s1).to_bytes(4, "little")
+
+
 def deflate(chunks: list[tuple[NDArray[Any], bool]], level: int) -> list[bytes]:
     """The bytes HDF5's filter pipeline of a compressed dataset stores for each chunk: with ``shuffle``
     the shuffle filter (the chunk's bytes regrouped by their place in an element), then the deflate
     filter (a zlib stream, by ISA-L when installed: 14.3 MB for the n = 10 case study's 98 MB of
-    compressed datasets in 0.08 s, against zlib's 13.9 MB in 0.42 s). Runs in the writer's worker thread;
-    both release the GIL."""
+    compressed datasets in 0.08 s, against zlib's 13.9 MB in 0.42 s), then the Fletcher-32 checksum of
+    the deflated bytes (:func:`fletcher32`). Runs in the writer's worker thread; all three release the
+    GIL (numpy's sums for the checksum)."""
     out = []
     for chunk, shuffle in chunks:
         if shuffle:
             chunk = np.ascontiguousarray(chunk.view(np.uint8).reshape(-1, chunk.dtype.itemsize).T)
-        out.append(zlib_compress(chunk.data, level))
+        z = zlib_compress(chunk.data, level)
+        out.append(z + fletcher32(z))
     return out
 
 
@@ -116,4 +149,6 @@ def trim(path: Path) -> None:
         pass
 
 
-__all__ = ["CHUNK_BYTES", "GZIP_LEVEL", "Block", "deflate", "probe_space", "reserve", "trim", "zlib_compress"]
+__all__ = [
+    "CHUNK_BYTES", "GZIP_LEVEL", "Block", "deflate", "fletcher32", "probe_space", "reserve", "trim", "zlib_compress",
+]
