@@ -40,11 +40,9 @@ from ..units import checked_joint_types
 from .chunks import CHUNK_BYTES, GZIP_LEVEL, Block, deflate, probe_space, reserve, trim
 from .layout import (
     DATASETS,
-    DIMENSIONS,
     HAND_DATASET,
     LAYOUT_VERSION,
     MARGIN_DATASETS,
-    ROOT_DIMENSIONS,
     STATIC_UNITS,
     TIMING_ATTRIBUTES,
     WEIGHT_NAMES,
@@ -54,6 +52,7 @@ from .layout import (
     step_specs,
 )
 from .lock import OutputLock, check_output
+from .scales import attach_dimension_scales, attr_strings, fixed_strings, small_dataset
 from .validate import seal
 
 Array = NDArray[np.float64]
@@ -68,38 +67,6 @@ _LIBVER = "latest"
 
 def _utc_now() -> str:
     return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-
-
-def _str_array(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
-    """Variable-length strings: for attributes (in the object headers, which HDF5 checksums; their text in
-    the global heap)."""
-    import h5py
-
-    return np.array(list(values), dtype=h5py.string_dtype())
-
-
-def _fixed_str(values: tuple[str, ...] | list[str]) -> NDArray[Any]:
-    """Fixed-length UTF-8 strings (at least 1 byte): for datasets, whose bytes are then in their chunks,
-    under the Fletcher-32 checksum (variable-length strings keep theirs in the global heap, unchecked)."""
-    import h5py
-
-    encoded = [v.encode() for v in values]
-    return np.array(encoded, dtype=h5py.string_dtype("utf-8", max([1, *map(len, encoded)])))
-
-
-def _small_dataset(f: Any, path: str, data: NDArray[Any]) -> Any:
-    """A dataset without time axis (names, friction coefficients, coordinates): one chunk with the
-    Fletcher-32 checksum, like every dataset of the file (``docs/results.md``, "Checksums"); strings
-    fixed-length, marked UTF-8 for netCDF readers (``_Encoding``)."""
-    shape = data.shape
-    chunks = tuple(max(1, s) for s in shape) or None
-    ds = f.create_dataset(
-        path, data=data, chunks=chunks, fletcher32=bool(shape),
-        maxshape=tuple(None if s == 0 else s for s in shape) if shape else None,
-    )
-    if data.dtype.kind == "S":
-        ds.attrs["_Encoding"] = "utf-8"
-    return ds
 
 
 #: a step as :meth:`ResultsWriter.write_step` keeps it until its block is filled: time, problem, result,
@@ -294,20 +261,20 @@ class ResultsWriter:
             f.attrs[name] = np.float64(np.nan)
         if self._scenario_path is not None:
             f.attrs["scenario_path"] = self._scenario_path
-        self._static("contact/name", _fixed_str(contacts.names))
-        self._static("contact/hand", _fixed_str(contacts.hands))
-        self._static("contact/model", _fixed_str(contacts.models))
+        self._static("contact/name", fixed_strings(contacts.names))
+        self._static("contact/hand", fixed_strings(contacts.hands))
+        self._static("contact/model", fixed_strings(contacts.models))
         self._static("contact/mu", self._mu)  # the true coefficients: friction use is reported against them
         self._static("contact/mu_t", np.where(np.asarray(contacts.models) == "sfc", self._mu_t, 1.0))
         self._static("contact/friction_reserve", self._reserve)
-        self._static("joint/name", _fixed_str(self.joint_names))
+        self._static("joint/name", fixed_strings(self.joint_names))
         if self.joint_types is not None:
-            self._static("joint/type", _fixed_str(self.joint_types))
+            self._static("joint/type", fixed_strings(self.joint_types))
         if self.robot_joint_names is not None:
-            self._static("robot/joint_name", _fixed_str(self.robot_joint_names))
+            self._static("robot/joint_name", fixed_strings(self.robot_joint_names))
             if self.robot_joint_types is not None:
-                self._static("robot/joint_type", _fixed_str(self.robot_joint_types))
-        self._static(HAND_DATASET, _fixed_str(self.hands))
+                self._static("robot/joint_type", fixed_strings(self.robot_joint_types))
+        self._static(HAND_DATASET, fixed_strings(self.hands))
         # fixed-length strings: rewritten during the run, in place; long enough for every hand at once
         self._hand_label_bytes = max(5, len("+".join(self.hands).encode()))
         self._hand_dtype = hand_dtype = h5py.string_dtype("utf-8", self._hand_label_bytes)
@@ -325,16 +292,16 @@ class ResultsWriter:
             if s.description:
                 ds.attrs["description"] = s.description
             if s.units_by is not None:
-                ds.attrs[f"units_by_{s.units_by[0]}"] = _str_array(list(s.units_by[1]))
+                ds.attrs[f"units_by_{s.units_by[0]}"] = attr_strings(list(s.units_by[1]))
             self._datasets[name] = ds
         st = f["solver/status"]
         codes = Status.codes()
-        st.attrs["names"] = _str_array(list(codes))
+        st.attrs["names"] = attr_strings(list(codes))
         st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
         for name in ("hand/torque_margin_share", "hand/load_share", "hand/wrench"):
-            f[name].attrs["hands"] = _str_array(list(self.hands))
+            f[name].attrs["hands"] = attr_strings(list(self.hands))
         for name in ("margin/force_status", "margin/torque_status") if self.margins else ():
-            f[name].attrs["names"] = _str_array(list(MARGIN_STATUS))
+            f[name].attrs["names"] = attr_strings(list(MARGIN_STATUS))
             f[name].attrs["codes"] = np.arange(len(MARGIN_STATUS), dtype=np.int32)
         # weights: known at the first step; stored at their full sizes, so that they are written in place
         self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
@@ -358,7 +325,7 @@ class ResultsWriter:
     def _static(self, name: str, data: NDArray[Any]) -> None:
         """A dataset without time axis, with its units and description of the layout; a 1-D one runs along
         the layout's dimension (``contact/mu`` along ``contact``), else along its group's."""
-        ds = _small_dataset(self._file, name, data)
+        ds = small_dataset(self._file, name, data)
         units, description = STATIC_UNITS[name]
         ds.attrs["units"] = units
         ds.attrs["description"] = description
@@ -369,76 +336,14 @@ class ResultsWriter:
     def _coordinates(self) -> dict[str, tuple[NDArray[Any], str, str]]:
         """Values, units and description of each named dimension's coordinate."""
         labels = coordinates(self.contacts, self.joint_names, self.hands, self._m, self.robot_joint_names)
-        return {dim: (_fixed_str(values), units, description) for dim, (values, units, description) in labels.items()}
+        return {dim: (fixed_strings(values), units, description)
+                for dim, (values, units, description) in labels.items()}
 
     def _dimension_scales(self) -> None:
-        """HDF5 dimension scales on every axis of every dataset (netCDF-4 conventions): each group that
-        holds per-step data gets its own ``time`` coordinate (a copy of ``/time``, written at each flush) and
-        a coordinate dataset for every other dimension it uses (``joint/joint``: the joint names)."""
-        f = self._file
-        coords = self._coordinates()
-        scales: dict[str, Any] = {}
-        self._time_copies: list[str] = []
-        T = self.steps_total
-
-        def scale(group: str, dim: str, size: int) -> Any:
-            if dim in ROOT_DIMENSIONS:
-                group = ""
-            path = f"{group}/{dim}" if group else dim
-            if path in scales:
-                return scales[path]
-            if dim == "time":
-                if path != "time":
-                    src = f["time"]
-                    ds = f.create_dataset(
-                        path, shape=(T,), maxshape=(None,), dtype=np.float64, chunks=src.chunks, fillvalue=np.nan,
-                        fletcher32=True,
-                    )
-                    ds.attrs["units"] = "s"
-                    ds.attrs["description"] = "time of the step (a copy of /time)"
-                    self._time_copies.append(path)
-            else:
-                values, units, description = coords.get(dim, (np.arange(size, dtype=np.int64), "-", "index"))
-                ds = _small_dataset(f, path, values)
-                ds.attrs["units"] = units
-                ds.attrs["description"] = description
-            ds = f[path]
-            ds.make_scale(dim)
-            scales[path] = ds
-            return ds
-
-        def fits(group: str, dim: str, size: int) -> bool:
-            """A dimension of that name can label an axis of that size (else the axis gets a generic name)."""
-            if dim in ROOT_DIMENSIONS:
-                group = ""
-            path = f"{group}/{dim}" if group else dim
-            if path in scales:
-                return scales[path].shape[0] == size
-            if path in f:  # a data variable of that name: not a coordinate
-                return False
-            return dim not in coords or len(coords[dim][0]) == size
-
-        targets: list[tuple[str, tuple[str, ...]]] = list(self._static_dims.items())
-        for name, spec in self._specs.items():
-            group, _, base = name.rpartition("/")
-            named = spec.dims or DIMENSIONS.get(name, ())
-            if len(named) != len(spec.row):
-                named = ("",) * len(spec.row)
-            rest = tuple(
-                dim if dim and fits(group, dim, size) and named.index(dim) == i else f"{base}_{i + 1}"
-                for i, (dim, size) in enumerate(zip(named, spec.row, strict=True))
-            )
-            targets.append((name, ("time", *rest)))
-        for name, dims in targets:
-            ds = f[name]
-            group = name.rpartition("/")[0]
-            for axis, dim in enumerate(dims):
-                if name == "time":
-                    break  # the root time coordinate itself
-                if dim != "time" and not fits(group, dim, ds.shape[axis]):
-                    dim = f"{name.rpartition('/')[2]}_{axis}"
-                ds.dims[axis].attach_scale(scale(group, dim, ds.shape[axis]))
-        f["time"].make_scale("time")
+        """HDF5 dimension scales on every axis of every dataset (:func:`.scales.attach_dimension_scales`)."""
+        self._time_copies = attach_dimension_scales(
+            self._file, self._coordinates(), self._static_dims, self._specs, self.steps_total
+        )
 
     # -- writing -------------------------------------------------------------------------------------
     @property
