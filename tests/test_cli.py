@@ -403,7 +403,7 @@ def test_the_run_loop_warms_the_solver_up_during_start_up(mini, use_builder, tmp
 
     calls = []
 
-    def slow_warm_up(method):
+    def slow_warm_up(method, notice=None):
         calls.append(method)
         time.sleep(0.2)
 
