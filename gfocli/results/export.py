@@ -67,7 +67,9 @@ def table_parts(results: ResultsSource, *, include_problem: bool = False) -> lis
     """The layout of the per-step table (:func:`step_columns`) without reading its data: one
     :class:`Part` per source, in column order."""
     coords = coordinates(results, time=False)
-    parts = [Part(_STEP, (("step", ""),)), Part(_TIME, (("time", "s"),)), Part(_STATUS, (("status", ""),))]
+    parts = [Part(_STEP, (("step", ""),)), Part(_TIME, (("time", "s"),))]
+    if _has_status(results):  # a margins file (gfo check feasibility -o) has no solver status
+        parts.append(Part(_STATUS, (("status", ""),)))
     for q in quantities(results, include_problem=include_problem, per_step=True, read=False):
         row = q.data.shape[1:]
         if not row:
@@ -85,6 +87,15 @@ def table_parts(results: ResultsSource, *, include_problem: bool = False) -> lis
     return parts
 
 
+def _has_status(results: ResultsSource) -> bool:
+    return "solver/status" in results.dataset_names()
+
+
+def _status_names(results: ResultsSource) -> dict[int, str]:
+    """Status label of each code (none for a margins file)."""
+    return {v: k for k, v in results.status_codes.items()} if _has_status(results) else {}
+
+
 def _part_rows(results: ResultsSource, part: Part, start: int, stop: int, names: dict[int, str]) -> NDArray[Any]:
     """The values of a part's columns for steps ``start:stop``, as (rows, columns)."""
     if part.path == _STEP:
@@ -100,7 +111,7 @@ def step_columns(results: ResultsSource, *, include_problem: bool = False) -> li
     """The per-step table, one column per entry of every per-step quantity (``step``, ``time [s]``,
     ``status``, then ``contact_wrench:right_thumb:x [N]``...), one row per step (read whole; ``gfo
     export`` streams it in blocks, :func:`table_blocks`)."""
-    names = {v: k for k, v in results.status_codes.items()}
+    names = _status_names(results)
     cols = []
     for part in table_parts(results, include_problem=include_problem):
         values = _part_rows(results, part, 0, results.steps_done, names)
@@ -113,7 +124,7 @@ def table_blocks(
 ) -> Iterable[tuple[int, list[NDArray[Any]]]]:
     """The per-step table in blocks of ``rows`` steps: (first step, one (rows, columns) array per part)
     of each block; memory bounded by the block, whatever the run's length."""
-    names = {v: k for k, v in results.status_codes.items()}
+    names = _status_names(results)
     for start in range(0, results.steps_done, max(1, rows)):
         stop = min(start + rows, results.steps_done)
         yield start, [_part_rows(results, part, start, stop, names) for part in parts]

@@ -106,6 +106,14 @@ STATIC_DATASETS = (
 
 REQUIRED_DATASETS = STATIC_DATASETS + STEP_DATASETS
 
+#: the root attribute that says what a file holds (:data:`CONTENTS`); a file without it holds forces
+CONTENTS_ATTRIBUTE = "contents"
+
+#: what a results file can hold: ``forces``, a run's (``gfo run``: the forces, torques and solver data of
+#: every step, :data:`REQUIRED_DATASETS`), or ``margins``, a margins file (``gfo check feasibility -o``:
+#: every step's exact margins, :data:`MARGIN_DATASETS`, with no forces: :data:`MARGINS_FILE_DATASETS`)
+CONTENTS = ("forces", "margins")
+
 
 @dataclass(frozen=True)
 class Dataset:
@@ -264,6 +272,19 @@ MARGIN_DATASETS = (
     "margin/force", "margin/force_status", "margin/force_binding_contact", "margin/force_binding_joint",
     "margin/torque", "margin/torque_status", "margin/torque_binding_contact", "margin/torque_binding_joint",
 )
+
+#: what a margins file (``contents = "margins"``) must have: the static datasets, ``time`` and the margins
+MARGINS_FILE_DATASETS = (*STATIC_DATASETS, "time", *MARGIN_DATASETS)
+
+#: the per-step datasets a margins file stores with the problem data (``store_problem``): enough to rebuild
+#: and re-solve any step, as in a run's file
+MARGINS_FILE_PROBLEM = (*PROBLEM_DATASETS, "joint/tau_lower", "joint/tau_upper", "problem/active")
+
+
+def required_datasets(contents: str) -> tuple[str, ...]:
+    """The datasets a file of ``contents`` (:data:`CONTENTS`) must have."""
+    return MARGINS_FILE_DATASETS if contents == "margins" else REQUIRED_DATASETS
+
 
 #: the status codes of ``margin/force_status`` and ``margin/torque_status`` (their ``names``/``codes``
 #: attributes): :data:`gfocli.analysis.margins.MARGIN_STATUS`
@@ -429,5 +450,7 @@ __all__ = [
     "COMPONENTS", "DATASETS", "DIMENSIONS", "GEOMETRY_DATASETS", "HAND_DATASET", "LAYOUT_VERSION",
     "OLDEST_LAYOUT", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "ROOT_DIMENSIONS", "SIZE_SYMBOLS",
     "STATIC_DATASETS", "STATIC_UNITS", "STEP_DATASETS", "TIMING_ATTRIBUTES", "WEIGHT_NAMES", "WRENCH_AXES",
-    "MARGIN_DATASETS", "Dataset", "Spec", "coordinates", "margin_specs", "step_specs",
+    "CONTENTS", "CONTENTS_ATTRIBUTE", "MARGIN_DATASETS", "MARGINS_FILE_DATASETS", "MARGINS_FILE_PROBLEM",
+    "Dataset", "Spec", "coordinates", "margin_specs", "required_datasets",
+    "step_specs",
 ]

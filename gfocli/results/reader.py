@@ -23,7 +23,7 @@ from ..units import JOINT_TYPES, effort_unit, joint_types_or_default
 from .layout import GEOMETRY_DATASETS, HAND_DATASET, PROBLEM_DATASETS, STEP_DATASETS, WEIGHT_NAMES
 from .probe import hdf5_problem
 from .tables import LabelledData
-from .validate import check_file, constant_limits, dataset_paths, dims_of, py_value, read_data
+from .validate import check_file, constant_limits, dataset_paths, dims_of, file_contents, py_value, read_data
 
 Array = NDArray[np.float64]
 
@@ -126,6 +126,26 @@ class ResultsFile(LabelledData):
         """True when the run did not finish (interrupted or killed): fewer steps than planned."""
         return not self.complete
 
+    @cached_property
+    def contents(self) -> str:
+        """What the file holds: ``forces`` (a run's file) or ``margins`` (a margins file, ``gfo check
+        feasibility -o``: each step's margins, no forces)."""
+        return file_contents(self._file, str(self.path))
+
+    @property
+    def has_forces(self) -> bool:
+        """Whether the file holds a run's forces, torques and solver data (not a margins file)."""
+        return self.contents == "forces"
+
+    def _need(self, name: str) -> None:
+        """A dataset a reader needs: a one-line ResultsFileError when it is not there (a margins file's
+        forces, any other)."""
+        if name in self._file:
+            return
+        if not self.has_forces:
+            raise ResultsFileError(f"{self.path}: holds margins only (gfo check feasibility -o): no {name}")
+        raise ResultsFileError(f"{self.path}: no dataset {name!r}")
+
     @property
     def has_problem(self) -> bool:
         """Whether G, J, tau_e, h_e were stored (``store_problem=True``)."""
@@ -155,8 +175,7 @@ class ResultsFile(LabelledData):
     # -- data ----------------------------------------------------------------------------------------
     def read(self, name: str) -> NDArray[Any]:
         """Any dataset by its path; per-step datasets truncated to ``steps_done``."""
-        if name not in self._file:
-            raise ResultsFileError(f"{self.path}: no dataset {name!r}")
+        self._need(name)
         ds = self._file[name]
         where = str(self.path)
         if ds.dtype.kind == "O" or _is_string(ds):
@@ -345,6 +364,7 @@ class ResultsFile(LabelledData):
         return self._limits("joint/tau_upper")
 
     def _limits(self, name: str) -> Array:
+        self._need(name)
         a = self._file[name]
         if a.ndim == 1:
             return np.broadcast_to(read_data(self._file, name, str(self.path)), (self.steps_done, a.shape[0]))
@@ -413,6 +433,7 @@ class ResultsFile(LabelledData):
     @property
     def status_codes(self) -> dict[str, int]:
         """``{label: code}`` as stored with ``solver/status``."""
+        self._need("solver/status")
         ds = self._file["solver/status"]
         names = [str(py_value(x)) for x in ds.attrs["names"]]
         return dict(zip(names, (int(c) for c in ds.attrs["codes"]), strict=True))

@@ -12,21 +12,25 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.margins import MARGIN_STATUS
 from ..exceptions import ResultsFileError
 from ..model.solve_result import Status
 from ..text import one_line
 from .layout import (
+    CONTENTS,
+    CONTENTS_ATTRIBUTE,
     DATASETS,
     GEOMETRY_DATASETS,
     HAND_DATASET,
     LAYOUT_VERSION,
     OLDEST_LAYOUT,
+    MARGIN_DATASETS,
     PROBLEM_DATASETS,
-    REQUIRED_DATASETS,
     ROOT_ATTRIBUTES,
     ROOT_DIMENSIONS,
     SIZE_SYMBOLS,
     TIMING_ATTRIBUTES,
+    required_datasets,
 )
 
 #: the torque limits: (T, N) as written, or (N,) when constant over the run (checked on their own)
@@ -53,9 +57,11 @@ def check_file(f: Any, where: str) -> None:
     if missing:
         raise ResultsFileError(f"{where}: missing root attributes: {', '.join(missing)}")
     check_root_attributes(f, where)
-    missing = [d for d in REQUIRED_DATASETS if d not in f]
+    contents = file_contents(f, where)
+    missing = [d for d in required_datasets(contents) if d not in f]
     if missing:
-        raise ResultsFileError(f"{where}: missing datasets: {', '.join(missing)}")
+        what = " of a margins file" if contents == "margins" else ""
+        raise ResultsFileError(f"{where}: missing datasets{what}: {', '.join(missing)}")
     done = count_attr(f, "steps_done", where)
     total = count_attr(f, "steps_total", where)
     if done > total:
@@ -113,6 +119,19 @@ def check_complete_groups(f: Any, where: str) -> None:
             missing = [d for d in names if d not in f]
             if missing:
                 raise ResultsFileError(f"{where}: corrupt: missing datasets: {', '.join(missing)} ({flag} is true)")
+
+
+def file_contents(f: Any, where: str) -> str:
+    """What the file holds (root attribute ``contents``, :data:`~gfocli.results.layout.CONTENTS`):
+    ``forces`` (a run's file; also when the attribute is absent) or ``margins`` (a margins file)."""
+    if CONTENTS_ATTRIBUTE not in f.attrs:
+        return "forces"
+    v = _attr(f, "/", CONTENTS_ATTRIBUTE, where)
+    if v not in CONTENTS:
+        raise ResultsFileError(
+            f"{where}: corrupt: root attribute {CONTENTS_ATTRIBUTE} = {v!r}, expected one of {', '.join(CONTENTS)}"
+        )
+    return str(v)
 
 
 def check_layout_version(f: Any, where: str) -> int:
@@ -239,7 +258,7 @@ def read_data(f: Any, name: str, where: str, selection: Any = ()) -> Any:
 
 
 #: root attributes of text, of truth values, of numbers (``complete``... checked by :func:`count_attr`)
-_STR_ATTRIBUTES = ("gfocli_version", "scenario_yaml", "created_utc", "solver", "scenario_path")
+_STR_ATTRIBUTES = ("gfocli_version", "scenario_yaml", "created_utc", "solver", "scenario_path", CONTENTS_ATTRIBUTE)
 _BOOL_ATTRIBUTES = ("complete", "store_problem", "store_geometry")
 
 
@@ -406,17 +425,23 @@ def check_dataset_attributes(f: Any, where: str, dims_cache: dict[str, tuple[str
                 raise ResultsFileError(
                     f"{where}: corrupt: attribute {key} of {name} is not one unit per entry along {dim}"
                 )
-    st = "solver/status"
-    names = _attr(f[st], st, "names", where) if "names" in f[st].attrs else None
-    codes = _attr(f[st], st, "codes", where) if "codes" in f[st].attrs else None
-    if (not _strings(names) or not isinstance(codes, np.ndarray) or codes.dtype.kind not in "iu"
-            or codes.shape != (len(names),)
-            or {str(py_value(x)): int(c) for x, c in zip(names, codes, strict=True)} != Status.codes()):
-        raise ResultsFileError(
-            f"{where}: corrupt: attributes names and codes of {st} are not the status codes "
-            f"({', '.join(f'{k} {v}' for k, v in Status.codes().items())})"
-        )
+    margin_codes = {s: i for i, s in enumerate(MARGIN_STATUS)}
+    for st, want in (("solver/status", Status.codes()), ("margin/force_status", margin_codes),
+                     ("margin/torque_status", margin_codes)):
+        if st not in f:
+            continue  # required where the file needs it (check_file)
+        names = _attr(f[st], st, "names", where) if "names" in f[st].attrs else None
+        codes = _attr(f[st], st, "codes", where) if "codes" in f[st].attrs else None
+        if (not _strings(names) or not isinstance(codes, np.ndarray) or codes.dtype.kind not in "iu"
+                or codes.shape != (len(names),)
+                or {str(py_value(x)): int(c) for x, c in zip(names, codes, strict=True)} != want):
+            raise ResultsFileError(
+                f"{where}: corrupt: attributes names and codes of {st} are not the status codes "
+                f"({', '.join(f'{k} {v}' for k, v in want.items())})"
+            )
     for name in ("hand/torque_margin_share", "hand/load_share", "hand/wrench"):
+        if name not in f:
+            continue
         ds = f[name]
         hands = _attr(ds, name, "hands", where) if "hands" in ds.attrs else None
         if hands is not None and (not _strings(hands) or len(hands) != ds.shape[1]):
@@ -514,6 +539,8 @@ def check_limits(f: Any, where: str) -> None:
     """The torque limits: numbers of shape (T, N), or (N,) for limits constant over the run."""
     N = f["joint/name"].shape[0] if f["joint/name"].ndim == 1 else -1
     for name in LIMITS:
+        if name not in f:
+            continue  # a margins file without the problem data
         ds = f[name]
         if kind(ds) != "f" or ds.shape[-1:] != (N,) or ds.ndim not in (1, 2):
             raise ResultsFileError(f"{where}: corrupt: {name} has shape {list(ds.shape)} and type {ds.dtype}; "
@@ -530,10 +557,14 @@ ROWS_BLOCK = 1 << 15
 
 
 def check_rows(f: Any, where: str, done: int) -> None:
-    """The per-step contract: finite times; hands of the contacts among the hands; known status codes; an
-    optimal step has finite wrenches and torques. Read in blocks of :data:`ROWS_BLOCK` steps."""
-    if f["solver/status"].dtype.kind not in "iu" or f["time"].dtype.kind != "f":
-        raise ResultsFileError(f"{where}: corrupt: solver/status must be integers and time numbers")
+    """The per-step contract: finite times; hands of the contacts among the hands; known status codes (of
+    the solver, of the margins); an optimal step has finite wrenches and torques. Read in blocks of
+    :data:`ROWS_BLOCK` steps."""
+    coded = [(name, np.arange(len(MARGIN_STATUS))) for name in MARGIN_DATASETS if name.endswith("_status")]
+    coded = ([("solver/status", np.array([int(s) for s in Status], dtype=np.int64))] + coded)
+    coded = [(name, known) for name, known in coded if name in f]
+    if any(f[name].dtype.kind not in "iu" for name, _ in coded) or f["time"].dtype.kind != "f":
+        raise ResultsFileError(f"{where}: corrupt: the status codes must be integers and time numbers")
     hands = set(np.asarray(read_data(f, HAND_DATASET, where, "str")).tolist())
     stray = sorted(set(np.asarray(read_data(f, "contact/hand", where, "str")).tolist()) - hands)
     if stray:
@@ -541,21 +572,24 @@ def check_rows(f: Any, where: str, done: int) -> None:
             f"{where}: corrupt: contact/hand names {', '.join(map(repr, stray))}, not in {HAND_DATASET} "
             f"({', '.join(sorted(hands))})"
         )
-    known = np.array([int(s) for s in Status], dtype=np.int64)
     for a in range(0, done, ROWS_BLOCK):
         z = min(done, a + ROWS_BLOCK)
         t = np.asarray(read_data(f, "time", where, slice(a, z)), dtype=np.float64)
         bad_t = np.flatnonzero(~np.isfinite(t))
         if bad_t.size:
             raise ResultsFileError(f"{where}: corrupt: time of step {a + int(bad_t[0])} is {t[bad_t[0]]}")
+        for name, known in coded:
+            status = np.asarray(read_data(f, name, where, slice(a, z)))
+            bad = np.flatnonzero(~np.isin(status, known))
+            if bad.size:
+                k = int(bad[0])
+                raise ResultsFileError(
+                    f"{where}: corrupt: unknown status code {int(status[k])} at step {a + k} of {name}; known "
+                    f"codes: {', '.join(str(c) for c in known)}"
+                )
+        if "solver/status" not in f:
+            continue  # a margins file: no forces
         status = np.asarray(read_data(f, "solver/status", where, slice(a, z)))
-        bad = np.flatnonzero(~np.isin(status, known))
-        if bad.size:
-            k = int(bad[0])
-            raise ResultsFileError(
-                f"{where}: corrupt: unknown status code {int(status[k])} at step {a + k}; known codes: "
-                f"{', '.join(str(c) for c in known)}"
-            )
         optimal = status == int(Status.OPTIMAL)
         if not optimal.any():
             continue
@@ -580,7 +614,7 @@ def py_value(v: Any) -> Any:
 
 __all__ = [
     "CHECKED_AT_OPEN", "DIGEST_ATTRIBUTE", "LIMITS", "check_are_datasets", "check_dataset_attributes", "check_datasets",
-    "check_dimensions", "check_file", "check_layout_version", "check_limits", "check_root_attributes",
+    "check_dimensions", "check_file", "check_layout_version", "check_limits", "check_root_attributes", "file_contents",
     "check_rows", "check_time_length", "constant_limits", "count_attr", "dataset_paths", "dims_of", "is_scale",
     "check_digests", "kind", "py_value", "read_data", "seal", "text_digest",
 ]

@@ -39,6 +39,7 @@ from ..text import one_line
 from ..units import checked_joint_types
 from .chunks import CHUNK_BYTES, GZIP_LEVEL, Block, deflate, probe_space, reserve, trim
 from .layout import (
+    CONTENTS_ATTRIBUTE,
     DATASETS,
     HAND_DATASET,
     LAYOUT_VERSION,
@@ -52,6 +53,7 @@ from .layout import (
     step_specs,
 )
 from .lock import OutputLock, check_output
+from .margins_file import fill_rows, margins_file_specs
 from .scales import attach_dimension_scales, attr_strings, fixed_strings, small_dataset
 from .validate import seal
 
@@ -71,7 +73,7 @@ def _utc_now() -> str:
 
 #: a step as :meth:`ResultsWriter.write_step` keeps it until its block is filled: time, problem, result,
 #: geometry, drift
-_Step = tuple[float, GraspProblem, SolveResult, StepGeometry | None, Array | None, dict[str, Any] | None]
+_Step = tuple[float, GraspProblem, SolveResult | None, StepGeometry | None, Array | None, dict[str, Any] | None]
 
 
 class ResultsWriter:
@@ -101,6 +103,10 @@ class ResultsWriter:
             time (:meth:`DriftTracker.update_block`); without it such steps get NaN.
         margins: also store each step's exact feasibility margins (``MARGIN_DATASETS``): :meth:`write_step`
             then needs its ``margins`` (:func:`gfocli.analysis.margins.margin_rows`).
+        forces: False writes a margins file (:mod:`gfocli.results.margins_file`, ``gfo check feasibility
+            -o``): per step only ``time`` and the margins (and, with ``store_problem``, the problem data),
+            no forces; ``margins`` is implied, :meth:`write_step` takes ``result=None``, and the world
+            geometry is not stored. Root attribute ``contents``: ``"margins"`` (else ``"forces"``).
         friction_reserve: each contact's reserve s (n,) when ``contacts`` are the design cones (``mu / s``):
             the file stores the true ``mu`` and ``mu_t`` (``true_friction``: (mu, mu_t), as given) and s,
             so that friction use is reported against the true cones. None: no reserve (s = 1).
@@ -138,6 +144,7 @@ class ResultsWriter:
         true_friction: tuple[Iterable[float], Iterable[float]] | None = None,
         joint_types: Sequence[str] | None = None,
         robot_joint_types: Sequence[str] | None = None,
+        forces: bool = True,
     ):
         import h5py
 
@@ -147,7 +154,8 @@ class ResultsWriter:
             raise ValueError(f"flush_every_steps must be >= 1, got {flush_every_steps}")
         self.path = Path(path)
         self.contacts = contacts
-        self.margins = bool(margins)
+        self.forces = bool(forces)
+        self.margins = bool(margins) or not self.forces
         n = contacts.n
         self._reserve = np.ones(n) if friction_reserve is None else np.asarray(tuple(friction_reserve), float)
         if true_friction is None:
@@ -161,7 +169,8 @@ class ResultsWriter:
         self.flush_every_steps = int(flush_every_steps)
         self.flush_every_seconds = float(flush_every_seconds)
         self.robot_joint_names = (
-            tuple(robot_joint_names) if robot_joint_names is not None and self.store_problem else None
+            tuple(robot_joint_names) if robot_joint_names is not None and self.store_problem and self.forces
+            else None
         )
         self._scenario_path = None if scenario_path is None else str(Path(scenario_path).resolve())
         self.joint_types = checked_joint_types(joint_types, len(self.joint_names), "joint_types")
@@ -198,8 +207,8 @@ class ResultsWriter:
         self._buf: dict[str, NDArray[Any]] = {
             name: np.full((rows, *s.row), s.fill, dtype=s.dtype) for name, s in self._specs.items()
         }
-        # only the real entries of each contact are ever written: the padding of PCWF contacts stays 0
-        self._buf["contact/wrench"][:] = 0.0
+        if self.forces:  # only the real entries of each contact are ever written: PCWF padding stays 0
+            self._buf["contact/wrench"][:] = 0.0
         self._steps: list[_Step] = []
         self._drift_tracker = drift_tracker
         self._c_shape = (nm,)
@@ -257,6 +266,7 @@ class ResultsWriter:
         f.attrs["complete"] = False
         f.attrs["store_problem"] = self.store_problem
         f.attrs["store_geometry"] = self.robot_joint_names is not None
+        f.attrs[CONTENTS_ATTRIBUTE] = "forces" if self.forces else "margins"
         for name in TIMING_ATTRIBUTES:  # created now: SWMR lets a run only modify them later
             f.attrs[name] = np.float64(np.nan)
         if self._scenario_path is not None:
@@ -294,20 +304,22 @@ class ResultsWriter:
             if s.units_by is not None:
                 ds.attrs[f"units_by_{s.units_by[0]}"] = attr_strings(list(s.units_by[1]))
             self._datasets[name] = ds
-        st = f["solver/status"]
-        codes = Status.codes()
-        st.attrs["names"] = attr_strings(list(codes))
-        st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
-        for name in ("hand/torque_margin_share", "hand/load_share", "hand/wrench"):
-            f[name].attrs["hands"] = attr_strings(list(self.hands))
+        if self.forces:
+            st = f["solver/status"]
+            codes = Status.codes()
+            st.attrs["names"] = attr_strings(list(codes))
+            st.attrs["codes"] = np.array(list(codes.values()), dtype=np.int32)
+            for name in ("hand/torque_margin_share", "hand/load_share", "hand/wrench"):
+                f[name].attrs["hands"] = attr_strings(list(self.hands))
         for name in ("margin/force_status", "margin/torque_status") if self.margins else ():
             f[name].attrs["names"] = attr_strings(list(MARGIN_STATUS))
             f[name].attrs["codes"] = np.arange(len(MARGIN_STATUS), dtype=np.int32)
         # weights: known at the first step; stored at their full sizes, so that they are written in place
-        self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)}
+        self._weight_shapes = {"w_pf": (n,), "w_pt": (2 * N,), "w_bF": (n,), "w_bT": (N,)} if "problem" in f else {}
         for name, shape in self._weight_shapes.items():
             f["problem"].attrs[name] = np.full(shape, np.nan)
-        f["problem"].attrs["weights_constant"] = True
+        if "problem" in f:
+            f["problem"].attrs["weights_constant"] = True
         self._dimension_scales()
         seal(f)  # the checksums of the text attributes and dimension names (gfocli.results.validate)
         # From here on only data and fixed-size attribute values are written (what SWMR allows).
@@ -317,6 +329,9 @@ class ResultsWriter:
     # -- layout --------------------------------------------------------------------------------------
     def _make_specs(self, n: int, nm: int, N: int) -> dict[str, Spec]:
         """The per-step datasets (:func:`gfocli.results.layout.step_specs`); a subclass may add some."""
+        if not self.forces:
+            return margins_file_specs(self.contacts, self._m, N, len(self.hands), store_problem=self.store_problem,
+                                      joint_types=self.joint_types)
         nq = len(self.robot_joint_names) if self.robot_joint_names is not None else None
         specs = step_specs(self.contacts, self._m, N, len(self.hands), store_problem=self.store_problem, nq=nq,
                            joint_types=self.joint_types, robot_joint_types=self.robot_joint_types)
@@ -357,13 +372,13 @@ class ResultsWriter:
         return self._flushed
 
     def write_step(
-        self, k: int, time: float, problem: GraspProblem, result: SolveResult,
+        self, k: int, time: float, problem: GraspProblem, result: SolveResult | None,
         geometry: StepGeometry | None = None, drift: Array | None = None, margins: dict[str, Any] | None = None,
     ) -> None:
         """Record step ``k`` (steps come in order 0, 1, ...) at ``time`` [s], with its world ``geometry``
         when the file stores it (``robot_joint_names`` given); ``drift``: the contacts' drift on the
         object (n, 2) [m, rad] (:mod:`gfocli.analysis.drift`); when not given, the ``drift_tracker``'s (computed
-        from G), else NaN.
+        from G), else NaN. A margins file (``forces=False``) takes ``result=None`` and the step's ``margins``.
 
         The step is kept as it is (its arrays are not copied: they must not change afterwards) and put
         into the buffers with the other steps of its block when the block is handed over, all at once:
@@ -379,11 +394,17 @@ class ResultsWriter:
             raise ValueError(f"{self.path}: step {k}: this file stores the geometry; pass geometry=")
         if self.margins and margins is None:
             raise ValueError(f"{self.path}: step {k}: this file stores the margins; pass margins=")
-        if result.c.shape != self._c_shape:
+        if not self.forces:
+            result = None
+        elif result is None:
+            raise ValueError(f"{self.path}: step {k}: this file stores the forces; pass the solve result")
+        elif result.c.shape != self._c_shape:
             raise ValueError(f"{self.path}: step {k}: wrenches of shape {result.c.shape}, expected {self._c_shape}")
         self._steps.append((time, problem, result, geometry, drift, margins))
         weights = problem.weights
-        if self._weights is None:
+        if not self._weight_shapes:
+            pass  # a margins file without the problem data: no weights
+        elif self._weights is None:
             self._store_weights(weights)
         elif self._weights_constant and weights is not self._weights:
             self._weights_constant = _same_weights(weights, self._weights)
@@ -412,6 +433,10 @@ class ResultsWriter:
     def _fill_rows(self, steps: list[_Step]) -> None:
         B = len(steps)
         b = self._buf
+        if not self.forces:
+            self._joint_hands |= fill_rows(b, steps, store_problem=self.store_problem, hand_rows=self._hand_rows,
+                                           by_name=self._by_name)
+            return
         times, problems, results, geometries, drifts, margins = zip(*steps, strict=True)
         if self.margins:
             for name in MARGIN_DATASETS:
