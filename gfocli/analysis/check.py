@@ -4,6 +4,11 @@
 No click here: the CLI (:mod:`gfocli.cli.check`) shows progress and prints; :func:`check_feasibility`
 returns a :class:`FeasibilityReport`. An interruption (Ctrl-C, SIGTERM: :mod:`gfocli.interrupts`) ends
 the check with the steps checked so far.
+
+With an ``output``, the margins of every step are also written as a margins file
+(:mod:`gfocli.results.margins_file`: the results writer with ``forces=False``), under the output policy of
+``gfo run`` (never over an input or a foreign file, one writer at a time); an interruption leaves it partial
+with every completed step, as a run's.
 """
 
 from __future__ import annotations
@@ -12,19 +17,24 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .. import inputs
-from ..interrupts import interruptible
+from ..interrupts import deferred, interruptible
 from ..model.solve_result import Limiting
 from ..step_ranges import time_ranges
 
 if TYPE_CHECKING:
     from ..inputs import Builder
+    from ..results import ResultsWriter
     from ..scenario import Scenario
     from .feasibility import LoadMargins
+
+#: the root attribute ``solver`` of a margins file: what computed its numbers
+MARGINS_SOLVER = "load-margins/clarabel"
 
 
 @dataclass(frozen=True)
@@ -85,6 +95,11 @@ class FeasibilityReport:
     interrupted: bool = False
     time: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+    #: the margins file written (``output``), None without one; ``replaced``: it replaced an earlier
+    #: results file; ``steps_saved``: the steps it holds
+    output: Path | None = None
+    replaced: bool = False
+    steps_saved: int = 0
 
     @property
     def feasible_steps(self) -> int:
@@ -113,7 +128,8 @@ class FeasibilityReport:
         for which in ("force", "torque"):
             w = _worst(self.steps, which)
             worst[which] = None if w is None else {"step": w.k, "t": w.t} | getattr(w, which).to_json()
-        return {
+        out = {} if self.output is None else {"output": str(self.output)}
+        return out | {
             "steps": len(self.steps),
             "feasible_steps": self.feasible_steps,
             "feasible": self.feasible,
@@ -150,43 +166,145 @@ def check_feasibility(
     on_step: MarginCallback | None = None,
     on_start: Callable[[int], None] | None = None,
     builder: Builder | None = None,
+    output: str | Path | None = None,
+    store_problem: bool = False,
+    flush_every_steps: int = 1000,
+    flush_every_seconds: float = 5.0,
 ) -> FeasibilityReport:
     """The force and torque margins (:func:`gfocli.analysis.feasibility.load_margins`) of every step.
 
-    An interruption (Ctrl-C, SIGTERM) returns the steps checked so far with ``interrupted`` set.
+    With ``output``, they are also written, step by step, as a margins file (module docstring; with
+    ``store_problem``, the problem data of every step too). ResultsFileError for an output the policy
+    refuses (before any step is checked) or that cannot be written.
+
+    An interruption (Ctrl-C, SIGTERM) returns the steps checked so far with ``interrupted`` set (the
+    margins file holds them, marked partial).
     """
     from .feasibility import load_margins
+    from .margins import margin_rows
 
     t_start = time.perf_counter()
     out: list[StepMargin] = []
     interrupted = False
     total = 0
+    writer: ResultsWriter | None = None
+    if output is not None:
+        from ..results import check_output
+
+        check_output(output, inputs.scenario_inputs(scenario))  # before the slow part; again under the lock
+    spent = {"build": 0.0, "solve": 0.0, "write": 0.0}
     with interruptible():
         try:
+            t0 = time.perf_counter()
             if builder is None:
                 builder = inputs.make_builder(scenario)
             total = inputs.step_count(builder, steps)
             times = np.asarray(builder.times, dtype=float)
             names = tuple(builder.contact_set.names)
             joints = tuple(builder.joint_names)
+            spent["build"] += time.perf_counter() - t0
+            if output is not None:
+                t0 = time.perf_counter()
+                with deferred():
+                    writer = _margins_writer(scenario, builder, Path(output), total, store_problem,
+                                             flush_every_steps, flush_every_seconds)
+                spent["write"] += time.perf_counter() - t0
             if on_start is not None:
                 on_start(total)
             for k in range(total):
+                t0 = time.perf_counter()
                 problem = builder.problem(k)
                 if not torque_limits:
                     problem = problem.without_torque_limits()
+                t1 = time.perf_counter()
                 m = load_margins(problem)
+                t2 = time.perf_counter()
+                spent["build"] += t1 - t0
+                spent["solve"] += t2 - t1
                 jn, N = joints or problem.joint_names, problem.N
                 force, torque = (
                     MarginOf(float(lm.margin), lm.status, tuple(b.describe(names, jn, N) for b in lm.binding))
                     for lm in (m.force, m.torque)
                 )
+                if writer is not None:
+                    with deferred():  # a step is written whole, and a flush is never cut short
+                        try:
+                            writer.write_step(k, float(times[k]), problem, None,
+                                              margins=margin_rows(m, len(names), problem.N))
+                        except OSError as err:  # full disk, file size limit, I/O error
+                            raise _write_failed(writer, total, err) from err
+                    spent["write"] += time.perf_counter() - t2
                 out.append(StepMargin(k, float(times[k]), force, torque))
                 if on_step is not None:
                     on_step(k, float(times[k]), m)
         except KeyboardInterrupt:
             interrupted = True
-    return FeasibilityReport(tuple(out), total, interrupted, time.perf_counter() - t_start)
+        except BaseException:
+            if writer is not None:
+                with deferred(raise_pending=False):
+                    writer.abandon()
+            raise
+        saved = 0
+        if writer is not None:
+            with deferred(raise_pending=False):
+                saved = _close(writer, total, interrupted, spent, time.perf_counter() - t_start,
+                               times[: len(out)] if out else np.zeros(0))
+            del out[saved:]
+    return FeasibilityReport(tuple(out), total, interrupted, time.perf_counter() - t_start,
+                             output=None if writer is None else writer.path,
+                             replaced=bool(getattr(writer, "replaced", False)), steps_saved=saved)
 
 
-__all__ = ["FeasibilityReport", "MarginCallback", "MarginOf", "StepMargin", "binding_names", "check_feasibility"]
+def _margins_writer(
+    scenario: Scenario, builder: Builder, output: Path, total: int, store_problem: bool, flush_every_steps: int,
+    flush_every_seconds: float,
+) -> ResultsWriter:
+    """The results writer of a margins file (``forces=False``) for ``total`` steps."""
+    from ..results import ResultsWriter
+
+    return ResultsWriter(
+        output, scenario_text=scenario.text, solver_name=MARGINS_SOLVER, contacts=builder.contact_set,
+        joint_names=tuple(builder.joint_names), steps_total=total, store_problem=store_problem,
+        flush_every_steps=flush_every_steps, flush_every_seconds=flush_every_seconds,
+        inputs=inputs.scenario_inputs(scenario), scenario_path=getattr(scenario, "path", None),
+        friction_reserve=[c.friction_reserve for c in scenario.contacts],
+        true_friction=([c.mu for c in scenario.contacts], [c.mu_t for c in scenario.contacts]),
+        joint_types=getattr(builder, "joint_types", None), forces=False,
+    )
+
+
+def _close(writer: ResultsWriter, total: int, interrupted: bool, spent: dict[str, float], wall: float,
+           times: Any) -> int:
+    """Flush the last steps, store the time split and close (partial when ``interrupted``); returns the
+    steps on disk."""
+    try:
+        t0 = time.perf_counter()
+        writer.flush()
+        spent["write"] += time.perf_counter() - t0
+        done = writer.steps_flushed
+        span = float(times[done - 1] - times[0]) if done else 0.0
+        other = max(0.0, wall - sum(spent.values()))
+        writer.record_timing({
+            "time_wall": wall, "time_build": spent["build"], "time_solve": spent["solve"],
+            "time_write": spent["write"], "time_other": other, "trajectory_time": span,
+            "real_time_factor": span / wall if wall > 0 and done > 1 else math.nan,
+        })
+        writer.close(complete=not interrupted)
+    except OSError as err:  # full disk at the last flush
+        raise _write_failed(writer, total, err) from err
+    return done
+
+
+def _write_failed(writer: ResultsWriter, total: int, err: OSError) -> Exception:
+    """The one-line error of a margins file that could not be written: how many steps it keeps."""
+    from ..exceptions import ResultsFileError
+    from ..text import one_line
+
+    saved = writer.abandon()
+    why = err.strerror or one_line(err)
+    return ResultsFileError(
+        f"{writer.path}: cannot write the margins ({why}); saved {saved} of {total} steps (partial file)"
+    )
+
+
+__all__ = ["MARGINS_SOLVER", "FeasibilityReport", "MarginCallback", "MarginOf", "StepMargin", "binding_names", "check_feasibility"]

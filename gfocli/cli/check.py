@@ -10,7 +10,16 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from ..step_ranges import format_ranges
-from .common import EXIT_INTERRUPTED, EXIT_OK, EXIT_STEPS_FAILED, SCENARIO, echo_json, set_option, verbosity_of
+from .common import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_STEPS_FAILED,
+    SCENARIO,
+    echo_json,
+    mark_done_and_closed,
+    set_option,
+    verbosity_of,
+)
 from .group import GfoGroup
 from .progress import Progress
 
@@ -36,6 +45,7 @@ def check() -> None:
 Examples:
   gfo check feasibility scenarios/bottle-pouring-n10.yaml
   gfo check feasibility scenarios/allegro-pinch.yaml --json > margins.json
+  gfo check feasibility scenarios/bottle-pouring-n10.yaml -o runs/margins.h5
   gfo check feasibility scenarios/bottle-pouring-n6.yaml --find mu
   gfo check feasibility scenarios/bottle-pouring-n6.yaml --find mass --no-torque-limits --tol 1e-4""",
 )
@@ -44,6 +54,13 @@ Examples:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of text.")
 @click.option("--steps", type=click.IntRange(min=1), metavar="K", help="Check the first K steps only.")
 @click.option("--no-torque-limits", is_flag=True, help="Check the friction cones alone.")
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write every step's margins and binding sets to this margins file (a results file without "
+    "forces: gfo report draws it) [default: none].",
+)
+@click.option("--store-problem", is_flag=True,
+              help="With -o: also store each step's problem data (G, J, tau_e, h_e, the limits).")
 @click.option(
     "--find", "find", type=click.Choice(("mu", "torque", "mass")),
     help="Find the smallest uniform scale of the friction coefficients (of the torque limits; the largest "
@@ -56,7 +73,7 @@ Examples:
 @click.pass_context
 def feasibility(
     ctx: click.Context, scenario: Path, overrides: tuple[str, ...], as_json: bool, steps: int | None,
-    no_torque_limits: bool, find: str | None, tol: float,
+    no_torque_limits: bool, output: Path | None, store_problem: bool, find: str | None, tol: float,
 ) -> None:
     """Force and torque margins of every step of SCENARIO, and what binds them.
 
@@ -64,6 +81,10 @@ def feasibility(
     friction needs) with every torque limit held. Torque margin [-]: the fraction of each torque limit
     that can be left in reserve with every contact inside its cone. A step is feasible when both are
     > 0. The binding contacts and limits are those that actually stop a margin, most binding first.
+
+    With -o FILE.h5: the margins of every step are also written as a margins file (the margin datasets of
+    gfo run --margins, without solving for forces), which gfo report summarises and draws; an interrupted
+    check keeps the steps done (partial file).
 
     With --find mu|torque|mass: the scale of the scenario's friction coefficients (torque limits, mass)
     at which the whole trajectory just stays feasible, by bisection on the margin to --tol.
@@ -76,6 +97,10 @@ def feasibility(
 
     verbosity = verbosity_of(ctx)
     sc = inputs.load_scenario(scenario, overrides)
+    if find is not None and (output is not None or store_problem):
+        raise click.UsageError("-o and --store-problem write the margins of a check; --find writes no file")
+    if store_problem and output is None:
+        raise click.UsageError("--store-problem needs -o FILE.h5")
     if find is not None:
         _find(ctx, sc, find, tol, steps, not no_torque_limits, as_json)
         return
@@ -83,19 +108,25 @@ def feasibility(
     try:
         report = check_feasibility(
             sc, steps=steps, torque_limits=not no_torque_limits, on_start=progress.start,
-            on_step=lambda k, t, m: progress.step(t),
+            on_step=lambda k, t, m: progress.step(t), output=output, store_problem=store_problem,
         )
     finally:
         progress.finish()
     if report.interrupted:
+        saved = f"; saved them to {report.output} (partial)" if report.output is not None else ""
         click.echo(
-            f"gfo: interrupted after {len(report.steps)} of {report.steps_total} steps", err=True
+            f"gfo: interrupted after {len(report.steps)} of {report.steps_total} steps{saved}", err=True
         )
         ctx.exit(EXIT_INTERRUPTED)
     if as_json:
         echo_json(report.to_json())
     elif verbosity >= 1:
         click.echo(format_feasibility(sc.name, report, per_step=verbosity >= 2))
+        if report.output is not None:
+            again = " (replaced the earlier results file)" if report.replaced else ""
+            click.echo(f"  margins of {report.steps_saved} steps -> {report.output}{again}")
+    if report.output is not None:
+        mark_done_and_closed()  # the margins file is closed and its lock released
     ctx.exit(EXIT_OK if report.feasible else EXIT_STEPS_FAILED)
 
 
