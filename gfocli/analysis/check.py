@@ -307,4 +307,7 @@ def _write_failed(writer: ResultsWriter, total: int, err: OSError) -> Exception:
     )
 
 
-__all__ = ["MARGINS_SOLVER", "FeasibilityReport", "MarginCallback", "MarginOf", "StepMargin", "binding_names", "check_feasibility"]
+__all__ = [
+    "MARGINS_SOLVER", "FeasibilityReport", "MarginCallback", "MarginOf", "StepMargin", "binding_names",
+    "check_feasibility",
+]
