@@ -402,6 +402,9 @@ class FigureSpec:
     about: str
     #: drawn from the forces (or torques) of solved steps: left out, with a note, when no step has any
     needs_forces: bool = True
+    #: drawn from margins files too (``gfo check feasibility -o``: no forces, no solver data); the other
+    #: figures are drawn from the runs' files alone
+    from_margins: bool = False
 
 
 #: figure file stem -> spec, in the report's order
@@ -451,7 +454,7 @@ FIGURES: dict[str, FigureSpec] = {
         "reserve the commanded forces keep per hand (1 - friction use of its contact closest to slip, 1 - "
         "torque use of its joint closest to a limit). Shaded: infeasible steps. What binds at the worst step "
         "is in the notes.",
-        needs_forces=False,
+        needs_forces=False, from_margins=True,
     ),
     "load_share": FigureSpec(
         plot_load_share, "The load each hand carries, and its torque-margin share (Fig. 12)",
@@ -498,16 +501,23 @@ def make_figures(runs: Sequence[Run], out_dir: Path, fmt: str = "png") -> tuple[
         raise GfoError(f"unknown figure format {fmt!r}; expected one of {', '.join(FORMATS)}")
     out_dir.mkdir(parents=True, exist_ok=True)
     written, notes = [], []
-    forces = any(bool(np.isfinite(r.c).any()) for _, r in runs)
-    if not forces:
+    solved = [(label, r) for label, r in runs if r.has_forces]
+    margins_only = [label for label, r in runs if not r.has_forces]
+    if margins_only:
+        left_out = ", ".join(n.replace("_", " ") for n, spec in FIGURES.items() if not spec.from_margins)
+        notes.append(f"{', '.join(margins_only)}: margins only (gfo check feasibility -o), no forces: drawn in "
+                     f"the margins figure alone, not in the figures of the forces and the solver ({left_out}).")
+    forces = any(bool(np.isfinite(r.c).any()) for _, r in solved)
+    if solved and not forces:
         left_out = ", ".join(n.replace("_", " ") for n, spec in FIGURES.items() if spec.needs_forces)
         notes.append(f"No step has forces (every step is infeasible or failed): no figure of the forces ({left_out}).")
     for name, spec in FIGURES.items():
-        if spec.needs_forces and not forces:
+        drawn = runs if spec.from_margins else solved
+        if not drawn or (spec.needs_forces and not forces):
             continue
-        fig = spec.draw(runs)
+        fig = spec.draw(drawn)
         if fig is None:
-            notes.append(skipped_note(name, runs))
+            notes.append(skipped_note(name, drawn))
             continue
         _no_offsets(fig)
         path = out_dir / f"{name}.{fmt}"

@@ -3,7 +3,8 @@
 Per run, over time: the exact force margin [N] and torque margin [-] of every step (the numbers ``gfo check
 feasibility`` prints; stored by ``gfo run --margins`` or ``gfo check feasibility -o``), and the reserve the
 commanded forces keep, per hand: ``1 - friction use`` (of the hand's closest contact to its cone) and
-``1 - torque use`` (of its joint closest to a limit). Intervals of infeasible steps are shaded; the worst
+``1 - torque use`` (of its joint closest to a limit), of the runs with forces (a margins file has none: its
+figure is the two margins' panels). Intervals of infeasible steps are shaded; the worst
 step of each margin is marked and what binds there named (in the caption, :func:`margin_notes`).
 """
 
@@ -40,8 +41,11 @@ def hand_reserves(r: Any) -> tuple[dict[str, Array], dict[str, Array]]:
 
 
 def _shade_infeasible(ax: Any, r: Any) -> None:
-    """Shade the intervals of infeasible steps."""
-    bad = np.asarray(r.status) == int(Status.INFEASIBLE)
+    """Shade the intervals of infeasible steps (of a margins file: the steps whose margins are not both > 0)."""
+    if r.has_forces:
+        bad = np.asarray(r.status) == int(Status.INFEASIBLE)
+    else:
+        bad = ~((np.asarray(r.force_margin) > 0) & (np.asarray(r.torque_margin) > 0))
     if not bad.any():
         return
     t = np.asarray(r.time, dtype=float)
@@ -63,11 +67,12 @@ def plot_margins(runs: Sequence[Run]) -> Any | None:
     if not runs:
         return None
     exact = any(r.has_margins for _, r in runs)
-    if not exact and not any(bool(np.isfinite(r.c).any()) for _, r in runs):
+    reserve = any(r.has_forces for _, r in runs)  # the commanded forces' reserve: of the runs' files
+    if not exact and not any(r.has_forces and bool(np.isfinite(r.c).any()) for _, r in runs):
         return None
-    rows = 3 if exact else 1
+    rows = 2 * exact + reserve
     fig, axes = figure(rows, 1, height=2.3 * rows + 1.2, sharex=True)
-    ax_reserve = axes[-1, 0]
+    ax_reserve = axes[-1, 0] if reserve else None
     for i, (label, r) in enumerate(runs):
         s = every(r.steps_done)
         t = np.asarray(r.time, dtype=float)
@@ -81,8 +86,8 @@ def plot_margins(runs: Sequence[Run]) -> Any | None:
                     ax.plot(t[k], values[k], marker="*", ms=9, color=color(i), ls="none")
                     ax.annotate(f"{values[k]:.3g} {unit}".replace(" -", ""), (t[k], values[k]),
                                 xytext=(4, 4), textcoords="offset points", fontsize="x-small")
-        friction, torque = hand_reserves(r)
-        for h, hand in enumerate(r.hands):
+        friction, torque = hand_reserves(r) if ax_reserve is not None and r.has_forces else ({}, {})
+        for h, hand in enumerate(r.hands if friction else ()):
             c = color(h if len(runs) == 1 else i)
             who = f"{hand} hand" if len(runs) == 1 else f"{name}, {hand}"
             ax_reserve.plot(t[s], friction[hand][s], color=c, ls=STYLES[0], label=f"{who}: 1 - friction use")
@@ -99,10 +104,12 @@ def plot_margins(runs: Sequence[Run]) -> Any | None:
                              fontsize="medium")
         for ax in axes[:2, 0]:
             ax.axhline(0.0, color="k", lw=0.8, ls="--")
-    ax_reserve.axhline(0.0, color="k", lw=0.8, ls="--")
-    ax_reserve.set_ylabel("reserve [-]")
-    ax_reserve.set_title("The commanded forces' reserve per hand: 1 - friction use, 1 - torque use", fontsize="medium")
-    ax_reserve.set_xlabel("time [s]")
+    if ax_reserve is not None:
+        ax_reserve.axhline(0.0, color="k", lw=0.8, ls="--")
+        ax_reserve.set_ylabel("reserve [-]")
+        ax_reserve.set_title("The commanded forces' reserve per hand: 1 - friction use, 1 - torque use",
+                             fontsize="medium")
+    axes[-1, 0].set_xlabel("time [s]")
     for ax in axes[:, 0]:
         ax.grid(True, alpha=0.3)
         mark_steps(ax, runs)

@@ -105,6 +105,8 @@ def mark_steps(ax: Any, runs: Sequence[Run], top: bool = False) -> None:
     """Ticks at the bottom (or top) of ``ax`` at the times of the steps that are not optimal."""
     y = 1.0 if top else 0.0
     for _, r in runs:
+        if not r.has_forces:
+            continue  # a margins file: no solver status
         status = r.status
         for label, code in r.status_codes.items():
             if label not in MARKED:

@@ -1,4 +1,5 @@
-"""The numbers of a run: what ``gfo report`` prints and tabulates (statistics over every step)."""
+"""The numbers of a run: what ``gfo report`` prints and tabulates (statistics over every step); of a margins
+file (``gfo check feasibility -o``), its margins only."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ from numpy.typing import NDArray
 from ..model.solve_result import Status
 from ..results import ResultsFile
 from ..units import unit_label
+from .intervals import Interval, intervals
+from .margin_summary import MarginSummary, margin_rows, summarise_margins
 
 Array = NDArray[np.float64]
 
@@ -35,49 +38,10 @@ class Stats:
         return cls(float(lo), float(med), float(p90), float(hi), int(v.size))
 
 
-@dataclass(frozen=True)
-class Interval:
-    """Consecutive steps that are not solved with the same status (``infeasible``, ``numerical-error``):
-    steps ``first..last`` (times ``t0..t1`` [s]), the worst feasibility margin over them (``margin``, the
-    phase-I lambda_min [N]; NaN when none was computed) at ``worst``, and what binds there."""
-
-    status: str
-    first: int
-    last: int
-    t0: float
-    t1: float
-    margin: float
-    worst: int
-    binding: str
-
-    @property
-    def steps(self) -> int:
-        return self.last - self.first + 1
-
-    def describe(self) -> str:
-        span = (f"t = {self.t0:.4g} s (step {self.first})" if self.first == self.last
-                else f"t = {self.t0:.4g}-{self.t1:.4g} s (steps {self.first}-{self.last})")
-        margin = "" if not np.isfinite(self.margin) else f", worst margin {self.margin:.4g} N at step {self.worst}"
-        return f"{span}{margin}, binding: {self.binding}"
-
-
 def unsolved_intervals(results: ResultsFile, status: Status) -> tuple[Interval, ...]:
     """The runs of consecutive steps of ``status``, each with its worst margin and what binds there."""
-    at = np.flatnonzero(np.asarray(results.status) == int(status))
-    if at.size == 0:
-        return ()
-    breaks = np.flatnonzero(np.diff(at) > 1)
-    starts, ends = np.concatenate([[0], breaks + 1]), np.concatenate([breaks, [at.size - 1]])
-    margin = np.asarray(results.lambda_min, dtype=np.float64)
-    time = np.asarray(results.time, dtype=np.float64)
-    out = []
-    for a, b in zip(starts, ends, strict=True):
-        steps = at[a: b + 1]
-        m = margin[steps]
-        worst = int(steps[np.nanargmin(m)]) if np.isfinite(m).any() else int(steps[0])
-        out.append(Interval(status.label, int(steps[0]), int(steps[-1]), float(time[steps[0]]),
-                            float(time[steps[-1]]), float(margin[worst]), worst, results.binding(worst)))
-    return tuple(out)
+    return intervals(status.label, np.asarray(results.status) == int(status), np.asarray(results.time, dtype=float),
+                     np.asarray(results.lambda_min, dtype=np.float64), results.binding)
 
 
 @dataclass(frozen=True)
@@ -125,6 +89,10 @@ class Summary:
     #: the file still carries HDF5's "open for write" flag (its run is going on, or was killed): other
     #: HDF5 tools open it with ``swmr=True`` or after ``h5clear -s`` (``docs/results.md``)
     open_for_write: bool = False
+    #: what the file holds (``forces``; ``margins``: a margins file, whose force statistics are empty)
+    contents: str = "forces"
+    #: the stored margins (``gfo run --margins``, ``gfo check feasibility -o``), None without
+    margins: MarginSummary | None = None
 
     @property
     def partial(self) -> bool:
@@ -169,6 +137,8 @@ def _min(values: NDArray[Any]) -> float:
 
 def summarise(results: ResultsFile, label: str | None = None) -> Summary:
     """The summary of a results file (statistics over every stored step, never subsampled)."""
+    if not results.has_forces:
+        return _margins_file_summary(results, label)
     T = results.steps_done
     N = len(results.joint_names)
     status = results.status
@@ -222,6 +192,23 @@ def summarise(results: ResultsFile, label: str | None = None) -> Summary:
         },
         unsolved=unsolved_intervals(results, Status.INFEASIBLE) + unsolved_intervals(results, Status.NUMERICAL_ERROR),
         open_for_write=bool(getattr(results, "opened_swmr", False)),
+        margins=summarise_margins(results),
+    )
+
+
+def _margins_file_summary(results: ResultsFile, label: str | None) -> Summary:
+    """The summary of a margins file: its margins; no forces, so no statistics of them."""
+    empty = Stats()
+    return Summary(
+        label=label if label is not None else results.path.stem, path=str(results.path),
+        scenario=results.scenario_name, solver=results.solver, created_utc=results.created_utc,
+        gfocli_version=results.gfocli_version, steps_done=results.steps_done, steps_total=results.steps_total,
+        complete=results.complete, status_counts={}, wrench_norm=empty, torque_norm=empty,
+        min_residual=float("nan"), min_residual_per_hand={}, violation_steps=0, violation_joints=0,
+        violating_joints=(), load_share={}, hand_force={}, torque_margin_share={}, solve_time_ms=empty,
+        iterations=empty, iterations_initial=empty, active_constraints=empty,
+        open_for_write=bool(getattr(results, "opened_swmr", False)), contents="margins",
+        margins=summarise_margins(results),
     )
 
 
@@ -235,7 +222,8 @@ def _i(x: float) -> str:
 
 def state_line(s: Summary) -> str:
     """``1000/1000 steps, complete`` or ``3/10 steps, PARTIAL (interrupted)``."""
-    state = "complete" if s.complete else "PARTIAL (the run did not finish)"
+    what = "check" if s.contents == "margins" else "run"
+    state = "complete" if s.complete else f"PARTIAL (the {what} did not finish)"
     return f"{s.steps_done}/{s.steps_total} steps, {state}"
 
 
@@ -252,7 +240,12 @@ def summary_rows(s: Summary) -> list[tuple[str, str]]:
     def mmm(st: Stats) -> str:
         return f"min {_g(st.min)}  median {_g(st.median)}  max {_g(st.max)}"
 
+    if s.contents == "margins":
+        rows = [("steps", state_line(s)), ("contents", "margins only (gfo check feasibility -o): no forces")]
+        return rows + (margin_rows(s.margins, intervals_too=True, shown=SHOWN_INTERVALS) if s.margins else [])
     unsolved = _unsolved_rows(s)
+    if s.margins is not None:
+        unsolved += margin_rows(s.margins, intervals_too=False, shown=SHOWN_INTERVALS)
     if s.steps_done and s.solved_steps == 0:  # nothing to take statistics of: say so, not rows of nan
         return [("steps", state_line(s)), ("status", status), *unsolved, *_solver_rows(s)]
     return [

@@ -114,6 +114,8 @@ def from_results(path: str | Path, every: int | None = None, scenario_path: str 
     from ..scenario import Scenario
 
     with open_results(path) as rf:
+        if not rf.has_forces:
+            raise ResultsFileError(f"{rf.path}: holds margins only (gfo check feasibility -o): no forces to draw")
         if not rf.has_geometry:
             missing = [d for d in (*GEOMETRY_DATASETS, "robot/joint_name") if d not in rf._file]
             why = ("it was written with --no-store-problem" if not rf.attrs.get("store_problem", True)
