@@ -227,6 +227,7 @@ def check_feasibility(
                     for lm in (m.force, m.torque)
                 )
                 if writer is not None:
+                    t2 = time.perf_counter()  # the binding names above are the check's, not the file's
                     with deferred():  # a step is written whole, and a flush is never cut short
                         try:
                             writer.write_step(k, float(times[k]), problem, None,
