@@ -128,7 +128,7 @@ def test_report_of_a_margins_file(margins_file, tmp_path):
     assert sorted(p.name for p in rep.iterdir()) == ["margins.png", "report.html"]
     assert "note: margins: margins only (gfo check feasibility -o), no forces" in text
     html = (rep / "report.html").read_text()
-    assert "worst force margin" in html and "margins.png" not in html or "data:image/png" in html
+    assert "worst force margin" in html and "data:image/png" in html
 
 
 def test_report_of_a_run_and_a_margins_file_together(margins_file, tmp_path):
@@ -143,8 +143,8 @@ def test_report_of_a_run_and_a_margins_file_together(margins_file, tmp_path):
     assert any(n.startswith("check: margins only") for n in made.notes)
     run_summary, check_summary = made.summaries
     assert run_summary.margins is not None and check_summary.contents == "margins"
-    assert run_summary.margins.force == check_summary.margins.force or \
-        abs(run_summary.margins.force.margin - check_summary.margins.force.margin) <= 1e-9
+    assert run_summary.margins.force.step == check_summary.margins.force.step
+    assert abs(run_summary.margins.force.margin - check_summary.margins.force.margin) <= 1e-9
 
 
 def test_plot_margins_of_a_margins_file_has_the_exact_panels_only(margins_file):
