@@ -64,7 +64,8 @@ def render(
         if s.partial:
             parts.append(
                 f'<div class="banner">Partial results: {_e(s.label)} ({_e(s.path)}) holds {s.steps_done} of '
-                f"{s.steps_total} steps; the run was interrupted before it finished.</div>"
+                f"{s.steps_total} steps; the {'check' if s.contents == 'margins' else 'run'} was interrupted before "
+                "it finished.</div>"
             )
         if s.open_for_write:
             parts.append(f'<div class="banner">{_e(s.label)}: {_e(OPEN_FOR_WRITE_NOTE)}.</div>')
