@@ -32,7 +32,6 @@ from .text import one_line
 
 if TYPE_CHECKING:
     from .inputs import Builder
-    from .model.problem import GraspProblem
     from .scenario import Scenario
     from .solvers import SolverSettings
 
@@ -237,14 +236,9 @@ def run(
             write += time.perf_counter() - t0
             if on_start is not None:
                 on_start(total)
-            n_contacts, n_joints = contacts.n, len(joint_names)
-
-            def margins_of(problem: GraspProblem) -> dict[str, Any]:
+            if options.margins:  # imported once, not at each step
                 from .analysis.feasibility import load_margins
                 from .analysis.margins import margin_rows
-
-                return margin_rows(load_margins(problem), n_contacts, n_joints)
-
             for k in range(total):
                 t0 = time.perf_counter()
                 problem = builder.problem(k)
@@ -253,7 +247,8 @@ def run(
                     problem = problem.without_torque_limits()
                 t1 = time.perf_counter()
                 result = sequence.solve(problem)
-                margins = margins_of(problem) if options.margins else None
+                margins = (margin_rows(load_margins(problem), contacts.n, len(joint_names)) if options.margins
+                           else None)
                 t2 = time.perf_counter()
                 build += t1 - t0
                 solve_t += t2 - t1

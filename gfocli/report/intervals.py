@@ -58,4 +58,11 @@ def intervals(
     return tuple(out)
 
 
-__all__ = ["Interval", "intervals"]
+def describe_intervals(found: tuple[Interval, ...] | list[Interval], shown: int) -> str:
+    """``12 steps in 2 intervals: <the first shown intervals>; (+k more)``, as the summary lists them."""
+    n = len(found)
+    parts = [i.describe() for i in found[:shown]] + ([f"(+{n - shown} more)"] if n > shown else [])
+    return f"{sum(i.steps for i in found)} steps in {n} interval{'s' if n > 1 else ''}: " + "; ".join(parts)
+
+
+__all__ = ["Interval", "describe_intervals", "intervals"]

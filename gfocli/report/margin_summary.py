@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..results import ResultsFile
-from .intervals import Interval, intervals
+from .intervals import Interval, describe_intervals, intervals
 
 
 @dataclass(frozen=True)
@@ -76,11 +76,7 @@ def margin_rows(m: MarginSummary, *, intervals_too: bool, shown: int) -> list[tu
         if w is not None:
             rows.append((label, w.describe()))
     if intervals_too and m.infeasible:
-        steps = sum(i.steps for i in m.infeasible)
-        n = len(m.infeasible)
-        parts = [i.describe() for i in m.infeasible[:shown]] + ([f"(+{n - shown} more)"] if n > shown else [])
-        rows.append(("infeasible steps (exact margins)",
-                     f"{steps} steps in {n} interval{'s' if n > 1 else ''}: " + "; ".join(parts)))
+        rows.append(("infeasible steps (exact margins)", describe_intervals(m.infeasible, shown)))
     return rows
 
 

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..model.solve_result import Status
+from .margin_summary import summarise_margins
 from .plotting import STYLES, Array, Run, color, every, figure, legend, mark_steps, run_label
 from .summary import hand_joint_masks
 from .uses import friction_use, torque_use
@@ -121,14 +122,10 @@ def margin_notes(runs: Sequence[Run]) -> list[str]:
     """One line per run and margin: the worst step and what binds it (for the report's notes)."""
     out = []
     for label, r in runs:
-        if not (r.steps_done and r.has_margins):
-            continue
-        for which, values, unit in (("force", r.force_margin, "N"), ("torque", r.torque_margin, "")):
-            k = _worst(values)
-            if k is None:
-                continue
-            out.append(f"{label}: worst {which} margin {values[k]:.4g}{' ' + unit if unit else ''} at t = "
-                       f"{float(r.time[k]):.4g} s (step {k}); binding: {r.margin_binding(k, which)}")
+        m = summarise_margins(r) if r.steps_done else None
+        for w in (m.force, m.torque) if m is not None else ():
+            if w is not None:
+                out.append(f"{label}: worst {w.which} margin {w.describe()}")
     return out
 
 

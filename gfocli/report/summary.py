@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from ..model.solve_result import Status
 from ..results import ResultsFile
 from ..units import unit_label
-from .intervals import Interval, intervals
+from .intervals import Interval, describe_intervals, intervals
 from .margin_summary import MarginSummary, margin_rows, summarise_margins
 
 Array = NDArray[np.float64]
@@ -302,13 +302,8 @@ def _unsolved_rows(s: Summary) -> list[tuple[str, str]]:
             sentence += f" (worst margin {worst.margin:.4g} N at step {worst.worst}; binding there: {worst.binding})"
         rows.append(("verdict", sentence))
     for label in dict.fromkeys(i.status for i in s.unsolved):
-        mine = [i for i in s.unsolved if i.status == label]
-        steps = sum(i.steps for i in mine)
-        head = f"{steps} steps in {len(mine)} interval{'s' if len(mine) > 1 else ''}"
-        parts = [i.describe() for i in mine[:SHOWN_INTERVALS]]
-        if len(mine) > SHOWN_INTERVALS:
-            parts.append(f"(+{len(mine) - SHOWN_INTERVALS} more)")
-        rows.append((f"{label} steps", head + ": " + "; ".join(parts)))
+        rows.append((f"{label} steps", describe_intervals([i for i in s.unsolved if i.status == label],
+                                                          SHOWN_INTERVALS)))
     return rows
 
 

@@ -16,7 +16,8 @@ from numpy.typing import NDArray
 
 from ..analysis.hands import joint_hands_from_rows
 from ..model.contacts import ContactSet
-from .layout import MARGIN_DATASETS, MARGINS_FILE_PROBLEM, Spec, margin_specs, step_specs
+from .layout import MARGINS_FILE_PROBLEM, Spec, margin_specs, step_specs
+from .rows import fill_margins, fill_problem, stacked
 
 
 def margins_file_specs(
@@ -40,17 +41,10 @@ def fill_rows(
     B = len(steps)
     times, problems, _, _, _, margins = zip(*steps, strict=True)
     b["time"][:B] = times
-    for name in MARGIN_DATASETS:
-        b[name][:B] = np.array([m[name] for m in margins])
-    J = np.array([p.J for p in problems])
-    if store_problem:
-        b["problem/grasp_matrix"][:B] = np.array([p.G for p in problems])
-        b["problem/jacobian"][:B] = J
-        b["problem/tau_external"][:B] = np.array([p.tau_e for p in problems])
-        b["problem/wrench"][:B] = np.array([p.h_e for p in problems])
-        b["joint/tau_lower"][:B] = np.array([p.tau_L for p in problems])
-        b["joint/tau_upper"][:B] = np.array([p.tau_H for p in problems])
-        b["problem/active"][:B] = np.array([p.active for p in problems])
+    fill_margins(b, margins)
+    J = stacked([p.J for p in problems])
+    if store_problem:  # a margins file stores the limits and the active set with the problem data only
+        fill_problem(b, problems, stacked([p.G for p in problems]), J, store_problem=True)
     return joint_hands_from_rows(J, hand_rows, by_name).any(axis=0)
 
 

@@ -43,7 +43,6 @@ from .layout import (
     DATASETS,
     HAND_DATASET,
     LAYOUT_VERSION,
-    MARGIN_DATASETS,
     STATIC_UNITS,
     TIMING_ATTRIBUTES,
     WEIGHT_NAMES,
@@ -54,6 +53,7 @@ from .layout import (
 )
 from .lock import OutputLock, check_output
 from .margins_file import fill_rows, margins_file_specs
+from .rows import fill_margins, fill_problem, stacked
 from .scales import attach_dimension_scales, attr_strings, fixed_strings, small_dataset
 from .validate import seal
 
@@ -439,17 +439,16 @@ class ResultsWriter:
             return
         times, problems, results, geometries, drifts, margins = zip(*steps, strict=True)
         if self.margins:
-            for name in MARGIN_DATASETS:
-                b[name][:B] = _rows([m[name] for m in margins])
+            fill_margins(b, margins)
         infeasible = np.fromiter((r.status == Status.INFEASIBLE for r in results), dtype=bool, count=B)
         b["time"][:B] = times
         # contact/drift: as given with the step, else the tracker's (from G), else NaN
         untracked = np.array([d is None for d in drifts])
         tracker = self._drift_tracker if untracked.any() else None
-        G = _rows([p.G for p in problems])  # the hands' wrenches need it; the drift tracker and the file too
+        G = stacked([p.G for p in problems])  # the hands' wrenches need it; the drift tracker and the file too
         drift = b["contact/drift"]
         if not untracked.all():
-            drift[:B][~untracked] = _rows([d for d in drifts if d is not None])
+            drift[:B][~untracked] = stacked([d for d in drifts if d is not None])
         if tracker is not None:
             assert G is not None
             every = bool(untracked.all())  # the run's case: no copy of G
@@ -458,9 +457,9 @@ class ResultsWriter:
             )
         else:
             drift[:B][untracked] = np.nan
-        c = _rows([r.c for r in results])
-        tau = _rows([r.tau for r in results])
-        tau_R = _rows([r.tau_R for r in results])
+        c = stacked([r.c for r in results])
+        tau = stacked([r.tau for r in results])
+        tau_R = stacked([r.tau_R for r in results])
         if infeasible.any():
             c[infeasible] = np.nan
             tau[infeasible] = np.nan
@@ -468,23 +467,16 @@ class ResultsWriter:
         b["contact/wrench"][:B].reshape(B, -1)[:, self._wrench_index] = c
         b["joint/torque"][:B] = tau
         b["joint/residual"][:B] = tau_R
-        b["joint/tau_lower"][:B] = _rows([p.tau_L for p in problems])
-        b["joint/tau_upper"][:B] = _rows([p.tau_H for p in problems])
-        J = _rows([p.J for p in problems])
-        if self.store_problem:
-            b["problem/grasp_matrix"][:B] = G
-            b["problem/jacobian"][:B] = J
-            b["problem/tau_external"][:B] = _rows([p.tau_e for p in problems])
-            b["problem/wrench"][:B] = _rows([p.h_e for p in problems])
+        J = stacked([p.J for p in problems])
+        fill_problem(b, problems, G, J, store_problem=self.store_problem)
         if self.robot_joint_names is not None:
-            frames = _rows([g.contact_frame for g in geometries])
-            b["robot/q"][:B] = _rows([g.q for g in geometries])
-            b["contact/position_world"][:B] = _rows([g.contact_position for g in geometries])
+            frames = stacked([g.contact_frame for g in geometries])
+            b["robot/q"][:B] = stacked([g.q for g in geometries])
+            b["contact/position_world"][:B] = stacked([g.contact_position for g in geometries])
             b["contact/frame_world"][:B] = frames
             b["contact/force_world"][:B] = force_world(frames, b["contact/wrench"][:B])
-            b["object/position"][:B] = _rows([g.object_position for g in geometries])
-            b["object/rotation"][:B] = _rows([g.object_rotation for g in geometries])
-        b["problem/active"][:B] = _rows([p.active for p in problems])
+            b["object/position"][:B] = stacked([g.object_position for g in geometries])
+            b["object/rotation"][:B] = stacked([g.object_rotation for g in geometries])
         b["solver/status"][:B] = [int(r.status) for r in results]
         b["solver/objective"][:B] = [r.objective for r in results]
         b["solver/iterations"][:B] = [r.iterations for r in results]
@@ -662,12 +654,6 @@ class ResultsWriter:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close(complete=exc_type is None)
-
-
-def _rows(arrays: Any) -> NDArray[Any]:
-    """Equal-shape arrays stacked along a new first axis: ``np.array`` of the list, which copies in one C
-    loop (``np.stack`` is three times slower on the 500 small rows of a block)."""
-    return np.array(arrays)
 
 
 def _same_weights(a: Weights, b: Weights) -> bool:

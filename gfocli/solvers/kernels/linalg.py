@@ -248,14 +248,25 @@ def small_solve(A, b):
 @kernel
 def add_pinv(x, G, G_pinv, b):
     """``x += G^+ (b - G x)``."""
-    nm = x.size
     e = np.empty(6)
+    balance_residual(x, G, b, e)
+    add_pinv_of(x, G_pinv, e)
+
+
+@kernel
+def balance_residual(x, G, b, e):
+    """``e = b - G x`` (6,)."""
     for r in range(6):
         acc = b[r]
-        for j in range(nm):
+        for j in range(x.size):
             acc -= G[r, j] * x[j]
         e[r] = acc
-    for j in range(nm):
+
+
+@kernel
+def add_pinv_of(x, G_pinv, e):
+    """``x += G^+ e``."""
+    for j in range(x.size):
         acc = 0.0
         for r in range(6):
             acc += G_pinv[j, r] * e[r]
@@ -279,16 +290,14 @@ def rebalance_drift(c, G, G_pinv, h_e, rtol):
     """:func:`rebalance` only when ``c`` has drifted off the balance by more than ``rtol max(1, |h_e|)``
     (a point within rounding of it is left as it is, so that a barrier's values are not perturbed at
     every step); returns whether it moved ``c``."""
+    e = np.empty(6)
+    balance_residual(c, G, h_e, e)
     scale = 1.0
-    for r in range(6):
-        scale = max(scale, abs(h_e[r]))
     worst = 0.0
     for r in range(6):
-        acc = h_e[r]
-        for j in range(c.size):
-            acc -= G[r, j] * c[j]
-        worst = max(worst, abs(acc))
+        scale = max(scale, abs(h_e[r]))
+        worst = max(worst, abs(e[r]))
     if worst <= rtol * scale:
         return False
-    add_pinv(c, G, G_pinv, h_e)
+    add_pinv_of(c, G_pinv, e)  # the residual just computed: not computed again
     return True
