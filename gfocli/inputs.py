@@ -70,8 +70,8 @@ def solver_settings(scenario: Scenario, **overrides: Any) -> SolverSettings:
 
 
 def scenario_inputs(scenario: Scenario) -> tuple[Path, ...]:
-    """The files a run reads (scenario, trajectory, wrench table, URDF): never overwritten by it."""
-    files = [scenario.path, scenario.trajectory.file, scenario.wrench.table, scenario.robot.urdf]
+    """The files a run reads (scenario, trajectory, wrench table, URDF/MJCF): never overwritten by it."""
+    files = [scenario.path, scenario.trajectory.file, scenario.wrench.table, *scenario.robot.files]
     return tuple(Path(p) for p in files if p is not None and str(p) != "<scenario>")
 
 

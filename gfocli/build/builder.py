@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..exceptions import RobotModelError, ScenarioError
+from ..exceptions import ScenarioError
 from ..model.contacts import ContactSet
 from ..model.geometry import StepGeometry
 from ..model.grasp import grasp_matrix, grasp_rank, skew
@@ -33,6 +33,7 @@ from ..model.problem import GraspProblem, Weights
 from ..model.rotations import quaternion_to_matrix
 from ..scenario import Scenario
 from ..text import did_you_mean
+from .compose import load_robot_spec
 from .hand_joints import HandJoints, joint_hint
 from .robot import KinematicState, RobotModel
 from .trajectory import Trajectory, constant, load, uniform_times
@@ -45,18 +46,9 @@ _TANGENT_EPS = 1e-6
 
 
 def load_robot(scenario: Scenario) -> RobotModel:
-    """The scenario's robot model (RobotModelError re-raised as a ScenarioError at ``robot``)."""
-    spec = scenario.robot
-    try:
-        if spec.example_robot_data is not None:
-            return RobotModel.from_example_robot_data(spec.example_robot_data, couplings=spec.couplings)
-        assert spec.urdf is not None  # the scenario gives exactly one of urdf / example_robot_data
-        return RobotModel.from_urdf(spec.urdf, package_dirs=spec.package_dirs, couplings=spec.couplings)
-    except RobotModelError as err:
-        key = "robot.example_robot_data" if spec.example_robot_data is not None else "robot.urdf"
-        if spec.couplings and "coupl" in str(err).replace("robot.couplings", ""):
-            key = "robot.couplings"
-        raise scenario.error(key, str(err)) from None
+    """The scenario's robot model: its ``robot:``, or its ``robots:`` composed into one
+    (:mod:`gfocli.build.compose`); RobotModelError re-raised as a ScenarioError at the source's key."""
+    return load_robot_spec(scenario.robot, scenario.error, scenario.path)
 
 
 class ProblemBuilder:

@@ -9,7 +9,9 @@ by the paper (Section VII, N = 30 actuated hand joints for 40 joints):
 
 The pinocchio model is built with every URDF joint as an ordinary joint (``mimic=False``) and the
 couplings are applied here, so the behaviour does not depend on the mimic support of the installed
-pinocchio. Only the kinematic/dynamic model is loaded, never geometry: meshes are not needed.
+pinocchio. Only the kinematic/dynamic model is loaded up front; the collision and visual geometry
+(:meth:`RobotModel.geometry`) on first use. MJCF sources and robots composed of several sources are built
+by :mod:`gfocli.build.sources` and :mod:`gfocli.build.compose` into the same class.
 """
 
 from __future__ import annotations
@@ -17,8 +19,9 @@ from __future__ import annotations
 import difflib
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -138,9 +141,11 @@ class RobotModel:
         all_joint_names: every 1-dof joint of the model, pinocchio order.
         S: coupling matrix (n_all, n_ind): ``q_all = S @ q_ind + offset``.
         offset: coupling offset (n_all,) [rad or m].
-        path: the URDF file.
+        path: the URDF file (the MJCF file; the scenario for a composed robot).
         package_dirs: folders searched for ``package://`` URIs.
         model: the pinocchio model (every joint an ordinary joint).
+        kind: ``urdf``, ``mjcf`` or ``composed`` (several sources, :mod:`gfocli.build.compose`).
+        parts: a composed robot's sources, ``(prefix, RobotModel, placement in the world)``; else empty.
     """
 
     name: str
@@ -152,7 +157,7 @@ class RobotModel:
     def __init__(
         self,
         model: pin.Model,
-        urdf_joints: Mapping[str, _UrdfJoint],
+        urdf_joints: Mapping[str, Any],
         couplings: Mapping[str, tuple[str, float, float]],
         path: Path,
         package_dirs: Sequence[Path],
@@ -218,6 +223,11 @@ class RobotModel:
         self._frame_names = tuple(f.name for f in model.frames)
         self._frame_ids: dict[str, int] = {}
         self._generation = 0
+        self.kind = "urdf"
+        self.parts: tuple[tuple[str, RobotModel, pin.SE3], ...] = ()
+        self._geometry: dict[str, pin.GeometryModel] = {}
+        #: kind ("collision" | "visual") -> the GeometryModel (set by the MJCF and composed loaders)
+        self.geometry_loader: Callable[[str], pin.GeometryModel] = self._urdf_geometry
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -297,6 +307,26 @@ class RobotModel:
                 raise RobotModelError(f"example-robot-data has no robot {name!r}{_suggest_stem(name, stems)}")
             urdf = found[0]
         return cls.from_urdf(urdf, package_dirs=(robots,), couplings=couplings)
+
+    # ------------------------------------------------------------------ geometry
+    def geometry(self, kind: str = "collision") -> pin.GeometryModel:
+        """The robot's ``collision`` or ``visual`` geometry as a pinocchio GeometryModel over
+        :attr:`model`, loaded once on first use; a composed robot's is its sources' composed with the
+        model (names prefixed)."""
+        if kind not in ("collision", "visual"):
+            raise ValueError(f"geometry kind {kind!r}: expected 'collision' or 'visual'")
+        geom = self._geometry.get(kind)
+        if geom is None:
+            geom = self._geometry[kind] = self.geometry_loader(kind)
+        return geom
+
+    def _urdf_geometry(self, kind: str) -> pin.GeometryModel:
+        gtype = pin.GeometryType.COLLISION if kind == "collision" else pin.GeometryType.VISUAL
+        try:
+            return pin.buildGeomFromUrdf(self.model, str(self.path), gtype,
+                                         package_dirs=[str(d) for d in self.package_dirs])
+        except (RuntimeError, ValueError) as err:
+            raise RobotModelError(f"{self.path}: pinocchio cannot load the {kind} geometry: {err}") from err
 
     # ------------------------------------------------------------------ queries
     def frame_names(self) -> tuple[str, ...]:

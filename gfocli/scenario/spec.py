@@ -23,20 +23,48 @@ DEFAULT_HAND = "right"
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """The robot: a URDF file or an example-robot-data name.
+    """The robot: one source (a URDF file, an example-robot-data name or an MJCF file), or several
+    sources composed into one model (``robots:``, :mod:`gfocli.build.compose`).
 
     Args:
         urdf: URDF path (resolved against the scenario's folder), or None.
         example_robot_data: robot name in example-robot-data, or None.
         package_dirs: folders searched for ``package://`` meshes.
         couplings: dependent joint -> (independent joint, multiplier [-], offset [rad or m]), on top of
-            the URDF's mimic joints, replacing the joint's tag; ``None`` drops the joint's tag.
+            the URDF's mimic joints (MJCF: its joint equalities), replacing the joint's tag; ``None``
+            drops the joint's tag. In the source's own joint names (without ``prefix``).
+        mjcf: MJCF path, or None.
+        prefix: put before each joint, frame and geometry name of this source (``robots:`` entries).
+        position, rotation: the source's base placement in the world [m], (3, 3).
+        key: the key path of this source in the scenario (``robot``, ``robots[1]``).
+        parts: the ``robots:`` entries (each a single-source RobotSpec); empty for one source.
     """
 
     urdf: Path | None = None
     example_robot_data: str | None = None
     package_dirs: tuple[Path, ...] = ()
     couplings: Mapping[str, tuple[str, float, float] | None] = field(default_factory=dict)
+    mjcf: Path | None = None
+    prefix: str = ""
+    position: Array = field(default_factory=lambda: np.zeros(3))
+    rotation: Array = field(default_factory=lambda: np.eye(3))
+    key: str = "robot"
+    parts: tuple[RobotSpec, ...] = ()
+
+    @property
+    def source(self) -> str:
+        """The source key of a single-source spec: ``urdf``, ``example_robot_data`` or ``mjcf``."""
+        return "mjcf" if self.mjcf is not None else "example_robot_data" if self.example_robot_data else "urdf"
+
+    @property
+    def sources(self) -> tuple[RobotSpec, ...]:
+        """The single-source specs: the ``robots:`` entries, or this one."""
+        return self.parts or (self,)
+
+    @property
+    def files(self) -> tuple[Path, ...]:
+        """The robot description files the scenario names (URDF, MJCF)."""
+        return tuple(p for s in self.sources for p in (s.urdf, s.mjcf) if p is not None)
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,9 @@
 """The scenario tree -> the validated blocks (format: docs/scenario.md).
 
-Each block has its function (robot, object, contacts, hand_joints, torque_limits, wrench, trajectory,
-solver, weights), walking the tree with a :class:`~gfocli.scenario.yamltree.Cursor`: every error is a
-:class:`~gfocli.exceptions.ScenarioError` at the key path and line of the culprit.
+Each block has its function (robot: :mod:`gfocli.scenario.robots`; object, contacts, hand_joints,
+torque_limits, wrench, trajectory, solver, weights), walking the tree with a
+:class:`~gfocli.scenario.yamltree.Cursor`: every error is a :class:`~gfocli.exceptions.ScenarioError` at
+the key path and line of the culprit.
 :func:`scenario_fields` checks the root mapping and runs them in order.
 """
 
@@ -23,6 +24,7 @@ from ..model.rotations import quaternion_to_matrix, rpy_to_matrix
 from ..model.schedule import Schedule
 from ..solvers.settings import FIELDS, SolverSettings
 from ..text import did_you_mean
+from .robots import robot_block
 from .spec import (
     DEFAULT_HAND,
     SHAPE_KEYS,
@@ -33,7 +35,6 @@ from .spec import (
     ObjectShape,
     ObjectSpec,
     PoseSpec,
-    RobotSpec,
     TorqueLimitSpec,
     TrajectorySpec,
     WrenchSpec,
@@ -52,7 +53,7 @@ WRENCH_COLUMNS = ("t", "fx", "fy", "fz", "mx", "my", "mz")
 
 # -- the root ------------------------------------------------------------------------------------------------
 TOP_KEYS = (
-    "name", "description", "robot", "object", "contacts", "hand_joints", "torque_limits", "wrench",
+    "name", "description", "robot", "robots", "object", "contacts", "hand_joints", "torque_limits", "wrench",
     "trajectory", "dt", "steps", "solver", "weights", "friction_reserve",
 )
 
@@ -62,7 +63,7 @@ def scenario_fields(root: Cursor, base: Path) -> dict[str, Any]:
     field but ``path``, ``text`` and ``locations``). Relative paths resolve against ``base``."""
     if root.value is None:
         raise root.error("the scenario is empty")
-    root.mapping(TOP_KEYS, required=("name", "robot", "object", "contacts", "trajectory"))
+    root.mapping(TOP_KEYS, required=("name", "object", "contacts", "trajectory"))
     reserve = _friction_reserve(root.get("friction_reserve")) if root.has("friction_reserve") else 1.0
     contacts = _contacts(root.get("contacts"), reserve)
     hand_joints = _hand_joints(root.get("hand_joints"), contacts) if root.has("hand_joints") else None
@@ -71,7 +72,7 @@ def scenario_fields(root: Cursor, base: Path) -> dict[str, Any]:
     return {  # in this order: the first error found is the one reported
         "name": root.get("name").string(),
         "description": root.get("description").string() if root.has("description") else "",
-        "robot": _robot(root.get("robot"), base),
+        "robot": robot_block(root, base),
         "object": _object(root.get("object")),
         "contacts": contacts,
         "trajectory": _trajectory(root.get("trajectory"), base),
@@ -111,37 +112,6 @@ def _hand_joints(
     if not out:
         raise at.error("expected joint-name patterns per hand ({hand: [regex, ...]})")
     return out
-
-
-def _robot(at: Cursor, base: Path) -> RobotSpec:
-    at.mapping(("urdf", "example_robot_data", "package_dirs", "couplings"))
-    if at.has("urdf") == at.has("example_robot_data"):
-        raise at.error("give exactly one of 'urdf' or 'example_robot_data'")
-    couplings: dict[str, tuple[str, float, float] | None] = {}
-    if at.has("couplings"):
-        cp = at.get("couplings")
-        cp.mapping(tuple(str(k) for k in (cp.value or {})) if isinstance(cp.value, dict) else ())
-        for name, item in cp.items():
-            if item.value is None:  # drop the URDF's <mimic> tag: the joint becomes independent
-                couplings[str(name)] = None
-                continue
-            item.mapping(("joint", "multiplier", "offset"), required=("joint",))
-            couplings[str(name)] = (
-                item.get("joint").string(),
-                item.get("multiplier").number() if item.has("multiplier") else 1.0,
-                item.get("offset").number() if item.has("offset") else 0.0,
-            )
-    if at.has("example_robot_data"):
-        if at.has("package_dirs"):
-            raise at.get("package_dirs").error("only with 'urdf'")
-        return RobotSpec(example_robot_data=at.get("example_robot_data").string(), couplings=couplings)
-    urdf = at.get("urdf").path(base)
-    dirs: tuple[Path, ...] = ()
-    if at.has("package_dirs"):
-        pd = at.get("package_dirs")
-        items = [pd] if isinstance(pd.value, str) else pd.sequence()
-        dirs = tuple(item.path(base, "dir") for item in items)
-    return RobotSpec(urdf=urdf, package_dirs=dirs, couplings=couplings)
 
 
 def _schedule(at: Cursor, shape: tuple[int, ...], convert: Callable[[Cursor], Array]) -> Schedule:
