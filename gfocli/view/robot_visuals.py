@@ -1,7 +1,8 @@
 """The robot's visual geometry for ``gfo view``: the URDF's ``<visual>`` shapes as triangle meshes, and
 their world placements along a joint trajectory.
 
-The URDF is read with yourdfpy (visuals only; no scene graph); ``package://`` mesh files resolve through
+The URDF is read with yourdfpy (visuals only; no scene graph), an MJCF file's visual geometry through
+pinocchio (:meth:`gfocli.build.robot.RobotModel.geometry`); ``package://`` mesh files resolve through
 :meth:`gfocli.build.robot.RobotModel.resolve_uri` (example-robot-data, the scenario's ``package_dirs``). Boxes,
 cylinders and spheres become small meshes; mesh files are loaded with trimesh and decimated to at most
 ``max_faces`` triangles each, so that the HTML file stays small. The placements come from pinocchio's
@@ -11,6 +12,7 @@ forward kinematics of the same model the run used.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -45,26 +47,77 @@ class VisualMesh:
 
 
 def load_visuals(robot: RobotModel, max_faces: int = MAX_FACES) -> list[VisualMesh]:
-    """The visual meshes of every link of ``robot`` (a link without ``<visual>`` draws nothing)."""
+    """The visual meshes of every link of ``robot`` (a link without ``<visual>`` draws nothing); a
+    composed robot's are its sources', with their prefixes."""
+    out: list[VisualMesh] = []
+    for prefix, part, _ in robot.parts or (("", robot, None),):
+        if part.kind == "mjcf":
+            out += _mjcf_visuals(robot, prefix, part, max_faces)
+        else:
+            out += _urdf_visuals(robot, prefix, part, max_faces)
+    return out
+
+
+def _urdf_visuals(robot: RobotModel, prefix: str, part: RobotModel, max_faces: int) -> list[VisualMesh]:
+    """The ``<visual>`` shapes of ``part``'s URDF, on the links of ``robot`` named ``prefix + link``."""
     import yourdfpy
 
     try:
-        urdf = yourdfpy.URDF.load(str(robot.path), build_scene_graph=False, load_meshes=False)
+        urdf = yourdfpy.URDF.load(str(part.path), build_scene_graph=False, load_meshes=False)
     except Exception as err:  # yourdfpy raises many kinds on a URDF it cannot read
-        raise RobotModelError(f"{robot.path}: cannot read the URDF's visuals: {err}") from err
+        raise RobotModelError(f"{part.path}: cannot read the URDF's visuals: {err}") from err
     out: list[VisualMesh] = []
     for link in urdf.robot.links:
-        if not robot.has_frame(link.name):
+        name = prefix + link.name
+        if not robot.has_frame(name):
             continue
-        joint = _moving_joint(robot, link.name)
+        joint = _moving_joint(robot, name)
         for visual in link.visuals:
-            mesh = _shape(robot, visual.geometry, max_faces)
+            mesh = _shape(part, visual.geometry, max_faces)
             if mesh is None:
                 continue
             vertices, faces = mesh
             origin = np.eye(4) if visual.origin is None else np.asarray(visual.origin, dtype=float)
             vertices = vertices @ origin[:3, :3].T + origin[:3, 3]
-            out.append(VisualMesh(link.name, joint, vertices.astype(np.float32), faces.astype(np.uint32)))
+            out.append(VisualMesh(name, joint, vertices.astype(np.float32), faces.astype(np.uint32)))
+    return out
+
+
+def _mjcf_visuals(robot: RobotModel, prefix: str, part: RobotModel, max_faces: int) -> list[VisualMesh]:
+    """The visual geometry pinocchio reads from ``part``'s MJCF file (boxes, spheres, cylinders, capsules,
+    mesh files), each in the frame of its body, on the frames of ``robot`` named ``prefix + body``."""
+    import trimesh as tm
+
+    out: list[VisualMesh] = []
+    for obj in part.geometry("visual").geometryObjects:
+        frame = part.model.frames[obj.parentFrame]
+        name = prefix + frame.name
+        if not robot.has_frame(name):
+            continue
+        g, kind = obj.geometry, type(obj.geometry).__name__
+        m: Any
+        if kind == "Box":
+            m = tm.creation.box(extents=2.0 * np.asarray(g.halfSide, dtype=float))
+        elif kind == "Sphere":
+            m = tm.creation.icosphere(subdivisions=2, radius=float(g.radius))
+        elif kind == "Cylinder":
+            m = tm.creation.cylinder(radius=float(g.radius), height=2.0 * float(g.halfLength), sections=24)
+        elif kind == "Capsule":
+            m = tm.creation.capsule(radius=float(g.radius), height=2.0 * float(g.halfLength), count=[12, 12])
+        elif obj.meshPath and Path(obj.meshPath).is_file():
+            try:
+                m = tm.load(obj.meshPath, force="mesh")
+            except Exception as err:
+                raise RobotModelError(f"{part.path}: cannot load the visual mesh {obj.meshPath}: {err}") from err
+            m.apply_scale(np.asarray(obj.meshScale, dtype=float))
+        else:
+            continue
+        vertices, faces = np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+        if faces.shape[0] > max_faces:
+            vertices, faces = decimate(vertices, faces, max_faces)
+        placement = frame.placement.inverse() * obj.placement  # the shape in its body's frame
+        vertices = vertices @ placement.rotation.T + placement.translation
+        out.append(VisualMesh(name, _moving_joint(robot, name), vertices.astype(np.float32), faces.astype(np.uint32)))
     return out
 
 
