@@ -155,7 +155,8 @@ def test_composed_geometry_matches_merged_urdf(tmp_path):
         placed[robot.kind] = [gdata.oMg[i] for i in range(geom.ngeoms)]
     for M_a, M_b in zip(placed["composed"], placed["urdf"], strict=True):
         np.testing.assert_allclose(M_a.homogeneous, M_b.homogeneous, atol=1e-12)
-    assert composed.geometry("visual").ngeoms == 2 * RobotModel.from_example_robot_data("panda").geometry("visual").ngeoms
+    visual = RobotModel.from_example_robot_data("panda").geometry("visual")
+    assert composed.geometry("visual").ngeoms == 2 * visual.ngeoms
 
 
 # -- bad input: one line, exit 2, naming the file, the key and its line --------------------------------------
@@ -168,8 +169,8 @@ ROBOTS = """robots:
     placement: {position: [0.6, 0.0, 0.0], rpy: [0, 0, 3.141592653589793]}
 """
 BAD = [  # (replace the robots block by, key, marker of the expected line, part of the message)
-    (ROBOTS.replace("prefix: right_", "prefix: left_"), "robots[1].prefix", "prefix: left_\n    placement: {position: [0.6",
-     "the same prefix 'left_' as robots[0]"),
+    (ROBOTS.replace("prefix: right_", "prefix: left_"), "robots[1].prefix",
+     "prefix: left_\n    placement: {position: [0.6", "the same prefix 'left_' as robots[0]"),
     (ROBOTS.replace("prefix: right_", "prefix: left_arm_"), "robots[1].prefix", "prefix: left_arm_",
      "overlaps prefix 'left_'"),
     (ROBOTS.replace("prefix: right_", "prefix: left_panda_joint1_"), "robots[1].prefix", "prefix: left_panda",
