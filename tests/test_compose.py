@@ -191,6 +191,11 @@ BAD = [  # (replace the robots block by, key, marker of the expected line, part 
      "robots[1].placement", "placement: [0.6", "expected a pose {position"),
     (ROBOTS.replace("rpy: [0, 0, 3.141592653589793]}", "rpy: [0, 0, 3.14], yaw: 1}"), "robots[1].placement.yaw",
      "yaw: 1", "unknown key 'yaw'"),
+    (ROBOTS.replace("prefix: right_", "prefix: 3"), "robots[1].prefix", "prefix: 3", "expected a string"),
+    (ROBOTS.replace("prefix: right_", "prefix: right arm"), "robots[1].prefix", "prefix: right arm",
+     "expected letters, digits"),
+    (ROBOTS.replace("  - example_robot_data: panda\n    prefix: right_", "  - panda\n  - example_robot_data: panda\n"
+                    "    prefix: right_"), "robots[1]", "  - panda\n", "expected a mapping"),
     ("robots: []\n", "robots", "robots: []", "expected at least one robot"),
     ("robot: {example_robot_data: panda}\n" + ROBOTS, "robots", "robots:\n  - ex", "give either 'robot'"),
     ("", "", None, "missing required key 'robot' (or 'robots'"),

@@ -158,6 +158,14 @@ def test_not_an_mjcf_file(tmp_path):
     assert res.exit_code == 2 and "robot.mjcf" in res.stderr and len(res.stderr.strip().splitlines()) == 1
 
 
+def test_a_run_never_writes_over_the_mjcf_file(tmp_path):
+    """The MJCF file is one of the run's inputs (``gfo run -o hand.xml`` is refused like ``-o robot.urdf``)."""
+    from gfocli.inputs import scenario_inputs
+
+    scenario = Scenario.load(_write(tmp_path, f"  mjcf: {MJCF}"))
+    assert MJCF in scenario_inputs(scenario)
+
+
 def test_urdf_hand_loads_as_before():
     """The URDF twin is an ordinary URDF robot (the reference of the comparison above)."""
     robot = RobotModel.from_urdf(URDF)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..model.rotations import rpy_to_matrix
 from .spec import RobotSpec
-from .yamltree import Cursor
+from .yamltree import Cursor, type_name
 
 #: the keys of a robot source
 SOURCE_KEYS = ("urdf", "example_robot_data", "mjcf")
@@ -85,7 +85,7 @@ def _source(at: Cursor, base: Path, entry: bool) -> RobotSpec:
 def _prefix(at: Cursor) -> str:
     if not isinstance(at.value, str):
         raise at.error(f"expected a string (put before each joint, frame and geometry name), got "
-                       f"{type(at.value).__name__ if at.value is not None else 'nothing'}")
+                       f"{type_name(at.value)}")
     if not PREFIX.fullmatch(at.value):
         raise at.error(f"prefix {at.value!r}: expected letters, digits, '_', '.', '/' or '-'")
     return at.value
