@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..exceptions import RobotModelError, ScenarioError
+from ..exceptions import ProblemError, RobotModelError, ScenarioError
 from ..model.contacts import ContactSet
 from ..model.geometry import StepGeometry
 from ..model.grasp import grasp_matrix, grasp_rank, skew
@@ -398,6 +398,27 @@ class ProblemBuilder:
         self._cache[k] = prob
         return prob
 
+    def problem_at(self, q: Array, qd: Array, qdd: Array, R_o: Array, p_o: Array, h_e: Array) -> GraspProblem:
+        """The grasp problem of one robot state of the caller's (:class:`gfocli.ScenarioProblems`): the block
+        path of :meth:`problem` for one step, from independent-joint positions, velocities and accelerations
+        (n_ind,), the object pose (R_o (3, 3), p_o (3,) [m], world) and the object wrench h_e (6,) [N, N m],
+        object frame; the caller checks their shapes. Shares the run's contacts, limits and weights."""
+        block = self._block_at(0, q[None], qd[None], qdd[None], R_o[None], p_o[None], h_e[None])
+        bad = int(block.bad_point[0])
+        if bad >= 0:
+            c = self.scenario.contacts[bad]
+            raise ProblemError(f"contact {c.name}: the contact point is on its normal's target point")
+        G, J, tau_e = block.G[0], block.J[0], block.tau_e[0]
+        if self._template is None:
+            self._template = GraspProblem(
+                contacts=self.contact_set, G=G, J=J, h_e=h_e, tau_e=tau_e,
+                tau_L=self._tau_L, tau_H=self._tau_H, weights=self.weights, joint_names=self.joint_names,
+            )
+            return self._template
+        if not block.finite[0]:
+            raise ProblemError("the state gives non-finite G, J or tau_e (check q, qd, qdd and the pose)")
+        return GraspProblem.from_trusted(self._template, G=G, J=J, h_e=h_e, tau_e=tau_e, checked=True)
+
     def _reference_problem(self, k: int) -> GraspProblem:
         """The problem of step k by the readable per-step path (one :meth:`RobotModel.compute`, then
         :meth:`_frames` and :meth:`_kinematics`): the oracle the block path is tested against."""
@@ -441,19 +462,25 @@ class ProblemBuilder:
         The contact point's Jacobian comes from the world-frame joint Jacobians (``data.J``, one array
         per step): ``J_p = J_O - S(p) J_w``, ``J_O`` the linear velocity of the point at the world origin.
         """
+        traj = self.trajectory
+        return self._block_at(
+            start, traj.q[start:stop], self._qd[start:stop], self._qdd[start:stop],
+            self.object_rotation[start:stop], self.object_position[start:stop], self.h_e[start:stop],
+        )
+
+    def _block_at(self, start: int, q: Array, qd: Array, qdd: Array, R_o: Array, p_o: Array, h_e: Array) -> _Block:
+        """The block of B steps from their independent-joint states (B, n_ind), object poses (B, 3, 3),
+        (B, 3) and wrenches (B, 6), numbered from ``start`` (:meth:`_compute_block`, :meth:`problem_at`)."""
         rc = self._run_constants()
         model, data, data_dyn = rc.model, rc.data, rc.data_dyn
         fids = rc.frame_ids
-        n, B, nv = len(fids), stop - start, model.nv
+        n, B, nv = len(fids), q.shape[0], model.nv
         J_world = np.empty((B, 6, nv))
         H = np.empty((B, n, 4, 4))
         tau_all = np.empty((B, nv))
         # one frame placement per contact rather than updateFramePlacements (every frame of the model)
         jacobians, placement, rnea = pin.computeJointJacobians, pin.updateFramePlacement, pin.rnea
-        traj = self.trajectory
-        Q, V, A = self.robot.pinocchio_states(
-            traj.q[start:stop], self._qd[start:stop], self._qdd[start:stop]
-        )
+        Q, V, A = self.robot.pinocchio_states(q, qd, qdd)
         for b in range(B):
             q = Q[b]
             jacobians(model, data, q)  # also the joint placements
@@ -463,7 +490,6 @@ class ProblemBuilder:
                 Hb[i] = placement(model, data, f).homogeneous
             tau_all[b] = rnea(model, data_dyn, q, V[b], A[b])
         R_f, p_f = H[:, :, :3, :3], H[:, :, :3, 3]
-        R_o, p_o = self.object_rotation[start:stop], self.object_position[start:stop]
         points, frames, bad_point = self._frames_block(R_f, p_f, R_o, p_o)
         cs, N = self.contact_set, self.N
         J = np.zeros((B, cs.nm, N))
@@ -488,9 +514,9 @@ class ProblemBuilder:
         tau_e = tau_all @ rc.S_cols
         finite = np.asarray(
             np.isfinite(G).all(axis=(1, 2)) & np.isfinite(J).all(axis=(1, 2))
-            & np.isfinite(tau_e).all(axis=1) & np.isfinite(self.h_e[start:stop]).all(axis=1)
+            & np.isfinite(tau_e).all(axis=1) & np.isfinite(h_e).all(axis=1)
         )
-        return _Block(start, stop, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
+        return _Block(start, start + B, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
 
     def _frames_block(self, R_f: Array, p_f: Array, R_o: Array, p_o: Array) -> tuple[Array, Array, NDArray[np.int64]]:
         """:meth:`_frames` over a block of steps: contact points (B, n, 3), contact frames (B, n, 3, 3) and
