@@ -188,7 +188,7 @@ def test_bad_inputs_are_one_line_problem_errors(case, when):
 def test_bad_structures_are_one_line_errors(kwargs, error, message):
     p = pinch_problem(mass=0.5, limit=1.0)
     args = {"tau_lower": p.tau_L, "tau_upper": p.tau_H, **kwargs}
-    if "tau_upper" in kwargs and "tau_lower" not in kwargs or kwargs.get("tau_lower") is not None and "tau_upper" not in kwargs:
+    if set(kwargs) == {"tau_lower"}:  # a lower limit alone
         args.pop("tau_upper")
     with pytest.raises(error, match=message) as info:
         opt = gfocli.GraspOptimizer(p.contacts, **args)

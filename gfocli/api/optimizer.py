@@ -246,7 +246,9 @@ class GraspOptimizer:
         t = self._template
         if t is not None:
             N = t.N
-            if np.array_equal(np.broadcast_to(lo, (N,)), t.tau_L) and np.array_equal(np.broadcast_to(hi, (N,)), t.tau_H):
+            same = lo.size in (1, N) and hi.size in (1, N)
+            if same and np.array_equal(np.broadcast_to(lo, (N,)), t.tau_L) and np.array_equal(
+                    np.broadcast_to(hi, (N,)), t.tau_H):
                 return t
         self._limits = (lo, hi)
         self._template = None
@@ -357,10 +359,14 @@ def _contact_set(contacts: Any) -> ContactSet:
     keys = {"model", "mu", "mu_t", "name", "hand"}
     for i, c in enumerate(contacts):
         if not isinstance(c, Mapping) or "mu" not in c:
-            raise ProblemError(f"GraspOptimizer: contacts[{i}]: expected a mapping with mu (and model, mu_t, name, hand)")
+            raise ProblemError(
+                f"GraspOptimizer: contacts[{i}]: expected a mapping with mu (and model, mu_t, name, hand)"
+            )
         extra = sorted(set(c) - keys)
         if extra:
-            raise ProblemError(f"GraspOptimizer: contacts[{i}]: unknown key {extra[0]!r}; expected {', '.join(sorted(keys))}")
+            raise ProblemError(
+                f"GraspOptimizer: contacts[{i}]: unknown key {extra[0]!r}; expected {', '.join(sorted(keys))}"
+            )
     try:
         names = tuple(str(c.get("name", f"c{i}")) for i, c in enumerate(contacts))
         return ContactSet(
@@ -383,7 +389,9 @@ def _weights(weights: Any) -> Weights:
     elif isinstance(weights, Mapping):
         unknown = sorted(set(weights) - {"w_pf", "w_pt", "w_bF", "w_bT"})
         if unknown:
-            raise ProblemError(f"GraspOptimizer: weights: unknown weight {unknown[0]!r}; expected w_pf, w_pt, w_bF, w_bT")
+            raise ProblemError(
+                f"GraspOptimizer: weights: unknown weight {unknown[0]!r}; expected w_pf, w_pt, w_bF, w_bT"
+            )
         w = Weights(**{k: (np.asarray(v, dtype=float) if np.ndim(v) else float(v)) for k, v in weights.items()})
     else:
         raise ProblemError(f"GraspOptimizer: weights: expected a Weights or a mapping, got a {type(weights).__name__}")

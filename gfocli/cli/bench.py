@@ -1,5 +1,6 @@
 """``gfo bench``: re-measure the paper's timings on this machine (:mod:`gfocli.bench`): ``table1`` (Table I
-and the flops of Section VII-B), ``run`` (the whole run against its kinematics) and ``solvers``.
+and the flops of Section VII-B), ``run`` (the whole run against its kinematics), ``solvers`` and
+``latency`` (the online API per call).
 
 Every command prints its rows as a table, or as one JSON document on stdout with ``--json``, and writes
 them as JSON to ``-o FILE`` (docs/cli.md).
@@ -18,6 +19,7 @@ from .common import METHODS, LazyChoice, echo_json, json_option, verbosity_of
 from .group import GfoGroup
 
 if TYPE_CHECKING:
+    from ..bench.latency import LatencyRow
     from ..bench.run import RunRow
     from ..bench.solvers import SolverRow
     from ..bench.table1 import CaseRow
@@ -37,7 +39,8 @@ _SCENARIO_DIR = click.option(
 Examples:
   gfo bench table1 --steps 500
   gfo bench table1 --solver newton --scenario n6 --steps 2000 -o table1.json
-  gfo bench solvers --scenario n10 --random 10,20,40""",
+  gfo bench solvers --scenario n10 --random 10,20,40
+  gfo bench latency --scenario n10""",
 )
 def bench() -> None:
     """Re-measure the paper's timings on this machine."""
@@ -275,4 +278,79 @@ def solvers(
     _emit(ctx, rows, as_json, output, format_solver_table(rows))
 
 
-__all__ = ["bench", "bench_run", "solvers", "table1"]
+def _random_n(ctx: click.Context, param: click.Parameter, value: str) -> int | None:
+    """``--random 10``: an even contact count >= 4; ``none`` for no random grasp."""
+    if value.strip().lower() in ("", "none"):
+        return None
+    try:
+        n = int(value)
+    except ValueError:
+        raise click.BadParameter(f"expected an integer or none, got {value!r}") from None
+    if n < 4 or n % 2:
+        raise click.BadParameter(f"the contact count must be even and >= 4 (two hands), got {n}")
+    return n
+
+
+@bench.command(
+    "latency",
+    short_help="CPU time per call of the online API (GraspOptimizer.solve): p50, p99, max.",
+    epilog="""\b
+Examples:
+  gfo bench latency
+  gfo bench latency --scenario n10 --random none --steps 5000 -o latency.json""",
+)
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both", "none")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts, both, or none.",
+)
+@click.option(
+    "--random", "random_n", default="10", show_default=True, callback=_random_n, metavar="N",
+    help="Contact count of the random bottle grasp (N = 3n joints), or none.",
+)
+@click.option(
+    "--steps", type=click.IntRange(min=2), default=1000, show_default=True, metavar="K",
+    help="Steps of each case study (calls timed: K - 1).",
+)
+@click.option(
+    "--random-steps", type=click.IntRange(min=2), default=1000, show_default=True, metavar="K",
+    help="Steps of the random grasp (its load turns 1 mrad per step).",
+)
+@click.option(
+    "--blas-threads", type=click.IntRange(min=0), default=1, show_default=True, metavar="T",
+    help="Limit BLAS threads while timing (needs threadpoolctl: pip install 'gfocli[bench]'); 0: leave them.",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random grasp.")
+@json_option
+@_output_option
+@_SCENARIO_DIR
+@click.pass_context
+def latency(
+    ctx: click.Context, which: str, random_n: int | None, steps: int, random_steps: int, blas_threads: int,
+    seed: int, as_json: bool, output: Path | None, scenario_dir: Path | None,
+) -> None:
+    """Per-call CPU time of the online API, warm, as a control loop calls it.
+
+    One gfocli.GraspOptimizer per scenario solves its steps in order from arrays built beforehand (G, J,
+    h_e, tau_e); process CPU time around each call, the first (cold) call apart. In the same process the
+    per-step path of gfo run (SequenceSolver) solves the same steps: its median, the ratio, and whether the
+    answers agree (statuses equal, the largest relative force difference).
+    """
+    from ..bench.latency import format_latency_table, latency_benchmark
+
+    verbosity = verbosity_of(ctx)
+    scenarios = CASE_STUDIES.get(which, ())
+    if not scenarios and random_n is None:
+        raise click.UsageError("nothing to measure: --scenario none and --random none")
+
+    def on_row(row: LatencyRow) -> None:
+        if verbosity >= 1 and not as_json:
+            click.echo(f"  {row.scenario} n = {row.n}: p50 {row.p50_us:.1f} us, p99 {row.p99_us:.1f} us", err=True)
+
+    rows = latency_benchmark(
+        scenarios=scenarios, random_n=random_n, steps=steps, random_steps=random_steps, seed=seed,
+        blas_threads=blas_threads or None, scenario_dir=scenario_dir, on_row=on_row,
+    )
+    _emit(ctx, rows, as_json, output, format_latency_table(rows))
+
+
+__all__ = ["bench", "bench_run", "latency", "solvers", "table1"]
