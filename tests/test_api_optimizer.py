@@ -226,3 +226,13 @@ def test_the_paper_flow_through_the_api_is_the_flow_of_the_sequence_solver():
         sol, ref = opt.solve(*_arrays(p)), seq.solve(p)
         assert sol.status_code == int(ref.status)
         np.testing.assert_allclose(sol.forces, ref.c, rtol=1e-12)
+
+
+def test_warm_up_loads_the_kernels_and_leaves_the_warm_start_alone():
+    steps = rotating_load(8, n=6, steps=3)
+    opt = _optimizer(steps[0])
+    opt.warm_up()
+    assert opt.solve(*_arrays(steps[0])).result.info["initial_point"] != "warm"  # still a cold first call
+    assert opt.solve(*_arrays(steps[1])).result.info["initial_point"] == "warm"
+    opt.warm_up()
+    assert opt.solve(*_arrays(steps[2])).result.info["initial_point"] == "warm"

@@ -79,3 +79,31 @@ def test_every_optional_extra_is_in_the_readme():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     missing = [e for e in extras if f"'.[{e}]'" not in readme]
     assert not missing, f"the README's extras omit {missing}"
+
+
+def _section_blocks(doc: Path, heading: str) -> list[str]:
+    """The python blocks of the section of ``doc`` under ``## heading`` (to the next ``## ``)."""
+    text = doc.read_text(encoding="utf-8")
+    start = text.index(f"\n## {heading}\n")
+    end = text.find("\n## ", start + 1)
+    return re.findall(r"```python\n(.*?)```", text[start : end if end > 0 else None], flags=re.S)
+
+
+def test_the_control_loop_examples_run_as_written(tmp_path):
+    """docs/python-api.md, "Use the optimiser in a control loop": each python block, run from the
+    repository's root in a fresh interpreter (as a user would paste it)."""
+    import subprocess
+    import sys
+
+    blocks = _section_blocks(ROOT / "docs" / "python-api.md", "Use the optimiser in a control loop")
+    assert len(blocks) == 2, "the section has a scenario example and an arrays example"
+    outputs = []
+    for i, block in enumerate(blocks):
+        script = tmp_path / f"example{i}.py"
+        script.write_text(block, encoding="utf-8")
+        out = subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr
+        outputs.append(out.stdout)
+    assert "500 torque commands; last: Solution(optimal" in outputs[0] and "holding" not in outputs[0]
+    assert "30 torque-limited hand joints" in outputs[0]
+    assert outputs[1].startswith("optimal ") and "infeasible margin -" in outputs[1]

@@ -148,6 +148,16 @@ class GraspOptimizer:
             raise AssertionError("unreachable: a non-finite step passed the check")
         return self._solve(problem)
 
+    def warm_up(self) -> None:
+        """Load the solver's compiled kernels from numba's cache (about 0.3 s; on a machine's first use of
+        this gfocli, compile them: about a minute on two cores) by a cold and a warm solve of a two-finger
+        pinch. Call it before the control loop starts: otherwise the first call pays for the load and the
+        first warm call for the warm kernel's (tens of milliseconds). What the optimiser remembers is not
+        touched."""
+        from ..solvers.warmup import warm_up
+
+        warm_up(self.settings.method)
+
     def reset(self) -> None:
         """Forget the previous calls: the next one starts cold (phase I, every limit active)."""
         self._sequence.reset()

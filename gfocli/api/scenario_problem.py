@@ -152,7 +152,7 @@ class ScenarioProblems:
             R = np.ascontiguousarray(R_in, dtype=float)
             if R.shape != (3, 3) or not np.isfinite(R).all():
                 raise ProblemError(f"problem: object_pose: R has shape {R.shape}, expected a finite (3, 3) rotation")
-            if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            if float(np.abs(R.T @ R - _EYE).max()) > 1e-6 or _det(R) < 0:
                 raise ProblemError("problem: object_pose: R is not a rotation (R^T R = I, det R = 1 within 1e-6)")
             return R, _vector("object_pose p", p_in, 3, "[m], world")
         if pose.source == "constant":
@@ -164,6 +164,15 @@ class ScenarioProblems:
             f"problem: object_pose: scenario {self.scenario.name!r} takes the object pose from its trajectory "
             "(object.pose: trajectory); pass object_pose=(R, p)"
         )
+
+
+_EYE = np.eye(3)
+
+
+def _det(R: Array) -> float:
+    """det R of a (3, 3) matrix, in Python floats (np.linalg.det costs microseconds a call)."""
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
 def _vector(name: str, value: Any, size: int, what: str) -> Array:
