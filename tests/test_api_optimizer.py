@@ -229,7 +229,7 @@ def test_the_paper_flow_through_the_api_is_the_flow_of_the_sequence_solver():
 
 
 def test_warm_up_loads_the_kernels_and_leaves_the_warm_start_alone():
-    steps = rotating_load(8, n=6, steps=3)
+    steps = rotating_load(8, n=6, steps=30)  # 0.5 deg a step: every warm start is strictly feasible
     opt = _optimizer(steps[0])
     opt.warm_up()
     assert opt.solve(*_arrays(steps[0])).result.info["initial_point"] != "warm"  # still a cold first call
