@@ -134,7 +134,7 @@ class GraspOptimizer:
         if t is None:
             return self._solve(self._first(G, J, h_e, tau_e))
         buffers = self._buffers
-        arrays = (G, J, h_e, tau_e)
+        arrays: tuple[Any, ...] = (G, J, h_e, tau_e)
         sG, sJ, sh, st = buffers.shapes
         try:  # arrays of the structure's shapes go straight to the buffers (which convert the dtype)
             plain = G.shape == sG and J.shape == sJ and h_e.shape == sh and tau_e.shape == st  # type: ignore[union-attr]

@@ -138,13 +138,13 @@ def latency_benchmark(
     rows: list[LatencyRow] = []
     with _blas_limit(blas_threads) as limiter:
         threads = blas_threads if limiter is not None else None
-        work: list[tuple[str, Callable[[], list[GraspProblem]]]] = [
-            (name, lambda path=path: build_problems(path, steps)[0]) for name, path in paths.items()
-        ]
+        work: list[tuple[str, Path | int]] = [*paths.items()]
         if random_n is not None:
-            work.append(("random", lambda: bottle_sequence(int(random_n), random_steps, seed=seed + int(random_n))))
-        for name, make in work:
-            row = latency_on(name, make(), threads)
+            work.append(("random", int(random_n)))
+        for name, source in work:
+            problems = (build_problems(source, steps)[0] if isinstance(source, Path)
+                        else bottle_sequence(source, random_steps, seed=seed + source))
+            row = latency_on(name, problems, threads)
             rows.append(row)
             if on_row is not None:
                 on_row(row)
