@@ -236,3 +236,12 @@ def test_warm_up_loads_the_kernels_and_leaves_the_warm_start_alone():
     assert opt.solve(*_arrays(steps[1])).result.info["initial_point"] == "warm"
     opt.warm_up()
     assert opt.solve(*_arrays(steps[2])).result.info["initial_point"] == "warm"
+
+
+def test_the_callers_arrays_stay_writable():
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = _optimizer(p)
+    for _ in range(2):  # the first call (the structure's template) and a later one
+        arrays = _arrays(p)
+        assert opt.solve(*arrays).ok
+        assert all(a.flags.writeable for a in arrays)

@@ -190,7 +190,8 @@ class GraspOptimizer:
         """The first step of a structure, validated in full; its contacts, limits and weights serve the
         next calls (:meth:`GraspProblem.from_trusted`)."""
         nm = self.contacts.nm
-        G_, J_, h_, te = (_array(k, v) for k, v in zip(STEP_ARRAYS, (G, J, h_e, tau_e), strict=True))
+        # copies: the template keeps its arrays read-only, and must not make the caller's so
+        G_, J_, h_, te = (_array(k, v).copy() for k, v in zip(STEP_ARRAYS, (G, J, h_e, tau_e), strict=True))
         if G_.shape != (6, nm):
             raise ProblemError(
                 f"GraspOptimizer.solve: G has shape {G_.shape}, expected (6, {nm}) for these {self.n} contacts"
