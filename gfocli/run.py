@@ -208,6 +208,10 @@ def run(
         writer = None
         sequence = SplitSolver(settings) if settings.split else SequenceSolver(settings)
         drifts = DriftTracker(tuple(contacts.names))
+        gaps = _gap_tracker(scenario, tuple(contacts.names))
+        for placed in getattr(builder, "placements", ()):  # the contacts placed from geometry (at: surface)
+            if notice is not None:
+                notice(placed.line())
         try:
             if isinstance(sequence, SplitSolver):  # before a results file is made
                 sequence.check_contacts(contacts)
@@ -227,6 +231,7 @@ def run(
                     robot_joint_names=geometry_joints,
                     scenario_path=getattr(scenario, "path", None),
                     drift_tracker=drifts,
+                    gap_tracker=gaps,
                     friction_reserve=[c.friction_reserve for c in scenario.contacts],
                     true_friction=([c.mu for c in scenario.contacts], [c.mu_t for c in scenario.contacts]),
                     joint_types=getattr(builder, "joint_types", None),
@@ -314,8 +319,19 @@ def run(
         startup_time=startup,
         trajectory_time=float(times[done - 1] - times[0]) if done else 0.0,
         replaced=bool(getattr(writer, "replaced", False)),
-        warnings=tuple(w for w in (drifts.warning(),) if w),
+        warnings=tuple(w for w in (gaps.warning() if gaps is not None else None, drifts.warning()) if w),
     )
+
+
+def _gap_tracker(scenario: Scenario, names: tuple[str, ...]) -> Any:
+    """The contacts' gap tracker (:mod:`gfocli.analysis.contact_gap`) where the object has a shape, else None."""
+    shape = getattr(getattr(scenario, "object", None), "shape", None)
+    if shape is None:
+        return None
+    from .analysis.contact_gap import GapTracker
+    from .build.object_shape import ObjectGeometry
+
+    return GapTracker(names, ObjectGeometry(shape), float(scenario.contact_tolerance))
 
 
 def _write_failed(writer: Any, total: int, err: OSError) -> Exception:

@@ -34,6 +34,7 @@ from ..model.rotations import quaternion_to_matrix
 from ..scenario import Scenario
 from ..text import did_you_mean
 from .hand_joints import HandJoints, joint_hint
+from .placement import Placement, place_contacts
 from .robot import KinematicState, RobotModel
 from .trajectory import Trajectory, constant, load, uniform_times
 from .wrench import ObjectMotion, scheduled_wrench, table_wrench
@@ -74,6 +75,7 @@ class ProblemBuilder:
         joint_types: the type of each joint (``revolute``, ``continuous``, ``prismatic``: its units,
             :mod:`gfocli.units`).
         h_e: the object wrench at every step (T, 6) [N, N m], object frame.
+        placements: where the ``at: surface`` contacts were placed (``scenario`` then holds them placed).
         object_position, object_rotation: object pose in the world at every step, (T, 3), (T, 3, 3).
     """
 
@@ -89,6 +91,13 @@ class ProblemBuilder:
         self._qd: Array = np.asarray(self.trajectory.qd)
         self._qdd: Array = np.asarray(self.trajectory.qdd)
         self.steps = int(self.times.size)
+        self.object_position, self.object_rotation, self.h_e = self._object_and_wrench()
+        #: the contacts placed from geometry (``at: surface``, :mod:`gfocli.build.placement`), in order
+        self.placements: tuple[Placement, ...] = ()
+        if any(c.placement is not None for c in scenario.contacts):
+            scenario, self.placements = place_contacts(scenario, self.robot, self.trajectory.q, self.times,
+                                                       self.object_position, self.object_rotation)
+            self.scenario = scenario
         contacts = scenario.contacts
         self.contact_set = ContactSet(
             models=tuple(c.model for c in contacts),
@@ -113,7 +122,6 @@ class ProblemBuilder:
         self.joint_types = tuple(types[n] for n in self.joint_names)
         self._tau_L, self._tau_H = self._limits()
         self.weights = self._weights()
-        self.object_position, self.object_rotation, self.h_e = self._object_and_wrench()
         self._cache: dict[int, GraspProblem] = {}
         self._local: dict[int, tuple[Array, Array]] = {}  # object-frame contact points/frames of cached steps
         if check_rank:  # off for gfo view, which shows a grasp's contacts whatever their rank

@@ -371,6 +371,22 @@ class RobotModel:
             raise RobotModelError(f"{self.path}: cannot resolve {uri!r} in {[str(d) for d in self.package_dirs]}")
         return (self.path.parent / uri).resolve()
 
+    def collision_model(self) -> pin.GeometryModel:
+        """The URDF's ``<collision>`` geometry as a pinocchio GeometryModel (loaded on first use, then kept);
+        meshes resolve as :meth:`resolve_uri`. RobotModelError when pinocchio cannot load it."""
+        if getattr(self, "_collision", None) is None:
+            dirs = [str(d) for d in self.package_dirs]
+            try:
+                dirs.append(str(example_robot_data_dir().parent.parent))  # package://example-robot-data/
+            except RobotModelError:
+                pass
+            try:
+                self._collision = pin.buildGeomFromUrdf(self.model, str(self.path), pin.GeometryType.COLLISION,
+                                                        package_dirs=dirs)
+            except (RuntimeError, ValueError) as err:
+                raise RobotModelError(f"{self.path}: pinocchio cannot load the collision geometry: {err}") from err
+        return self._collision
+
     # ------------------------------------------------------------------ evaluation
     def _pin_q(self, q_all: Array) -> Array:
         q_pin = np.empty(self.model.nq)

@@ -13,7 +13,7 @@ them to every subcommand); a command that prints a result takes ``--json``
 (:data:`~gfocli.cli.common.json_option`) and prints one JSON document with
 :func:`~gfocli.cli.common.echo_json`; a command that writes takes ``-o/--output``.
 
-One module per command group: :mod:`.run`, :mod:`.check`, :mod:`.sweep`, :mod:`.bench`, :mod:`.results`
+One module per command group: :mod:`.run`, :mod:`.check`, :mod:`.scenario`, :mod:`.sweep`, :mod:`.bench`, :mod:`.results`
 (``report``, ``export``, ``view``); what they share in :mod:`.common`, :mod:`.progress` and
 :mod:`.group` (the error, warning and interrupt policy). Nothing heavy is imported here: ``gfo --help``
 and ``import gfocli.cli`` load click and the standard library only.
@@ -26,7 +26,7 @@ import sys
 
 import click
 
-from . import bench, check, results, run, sweep
+from . import bench, check, results, run, scenario, sweep
 from .common import (
     EXIT_BAD_INPUT,
     EXIT_INTERNAL,
@@ -77,7 +77,8 @@ def cli(ctx: click.Context, verbose: int, quiet: bool, debug: bool) -> None:
     ctx.obj = GlobalOptions(verbose=verbose, quiet=quiet, debug=debug)
 
 
-for command in (run.run, check.check, sweep.sweep, bench.bench, results.report, results.export, results.view):
+for command in (run.run, check.check, scenario.scenario, sweep.sweep, bench.bench, results.report, results.export,
+                results.view):
     cli.add_command(command)
 
 

@@ -98,6 +98,10 @@ GEOMETRY_DATASETS = (
     "object/rotation",
 )
 
+#: per-step contact geometry against the object's shape (:mod:`gfocli.analysis.contact_gap`), written
+#: together where the scenario's object has a ``shape``
+GAP_DATASETS = ("contact/gap", "contact/normal_angle")
+
 #: static datasets (no time axis) every results file has
 STATIC_DATASETS = (
     "contact/name", "contact/hand", "contact/model", "contact/mu", "contact/mu_t", "contact/friction_reserve",
@@ -150,6 +154,8 @@ DATASETS: dict[str, Dataset] = {
     "time": _step("f"),
     "contact/wrench": _step("f", "contact", "component"),
     "contact/drift": _step("f", "contact", "drift"),
+    "contact/gap": _step("f", "contact"),
+    "contact/normal_angle": _step("f", "contact"),
     "joint/tau_lower": _step("f", "joint"),
     "joint/tau_upper": _step("f", "joint"),
     "joint/torque": _step("f", "joint"),
@@ -308,6 +314,16 @@ def margin_specs(n: int, N: int) -> dict[str, Spec]:
     return out
 
 
+def gap_specs(n: int) -> dict[str, Spec]:
+    """The per-step datasets of the contacts' geometry against the object's shape (:data:`GAP_DATASETS`)."""
+    return {
+        "contact/gap": Spec((n,), np.float64, "m", description="signed distance of each contact point to the "
+                            "object's surface (< 0: inside)"),
+        "contact/normal_angle": Spec((n,), np.float64, "rad", description="angle between each contact's normal "
+                                     "and the surface's inward normal at the nearest surface point"),
+    }
+
+
 def step_specs(
     contacts: ContactSet, m: int, N: int, M: int, *, store_problem: bool, nq: int | None,
     joint_types: Sequence[str] | None = None, robot_joint_types: Sequence[str] | None = None,
@@ -447,10 +463,10 @@ def coordinates(
 
 
 __all__ = [
-    "COMPONENTS", "DATASETS", "DIMENSIONS", "GEOMETRY_DATASETS", "HAND_DATASET", "LAYOUT_VERSION",
+    "COMPONENTS", "DATASETS", "DIMENSIONS", "GAP_DATASETS", "GEOMETRY_DATASETS", "HAND_DATASET", "LAYOUT_VERSION",
     "OLDEST_LAYOUT", "PROBLEM_DATASETS", "REQUIRED_DATASETS", "ROOT_ATTRIBUTES", "ROOT_DIMENSIONS", "SIZE_SYMBOLS",
     "STATIC_DATASETS", "STATIC_UNITS", "STEP_DATASETS", "TIMING_ATTRIBUTES", "WEIGHT_NAMES", "WRENCH_AXES",
     "CONTENTS", "CONTENTS_ATTRIBUTE", "MARGIN_DATASETS", "MARGINS_FILE_DATASETS", "MARGINS_FILE_PROBLEM",
-    "Dataset", "Spec", "coordinates", "margin_specs", "required_datasets",
+    "Dataset", "Spec", "coordinates", "gap_specs", "margin_specs", "required_datasets",
     "step_specs",
 ]

@@ -344,6 +344,27 @@ class ResultsFile(LabelledData):
         return self._cached("contact/drift")
 
     @property
+    def has_gap(self) -> bool:
+        """The file stores the contacts' geometry against the object's shape (``contact/gap``,
+        ``contact/normal_angle``: a run whose object has a ``shape``)."""
+        return "contact/gap" in self._file
+
+    def _gap(self, name: str) -> Array:
+        if not self.has_gap:
+            raise ResultsFileError(f"{self.path}: no {name} stored (the scenario's object has no shape)")
+        return self._cached(name)
+
+    @property
+    def gap(self) -> Array:
+        """Signed distance of each contact point to the object's surface (T, n) [m], < 0 inside."""
+        return self._gap("contact/gap")
+
+    @property
+    def normal_angle(self) -> Array:
+        """Angle between each contact's normal and the surface's inward normal there (T, n) [rad]."""
+        return self._gap("contact/normal_angle")
+
+    @property
     def torque(self) -> Array:
         """Joint torques (T, N) [N m]."""
         return self._cached("joint/torque")

@@ -20,6 +20,7 @@ from .layout import (
     CONTENTS,
     CONTENTS_ATTRIBUTE,
     DATASETS,
+    GAP_DATASETS,
     GEOMETRY_DATASETS,
     HAND_DATASET,
     LAYOUT_VERSION,
@@ -119,6 +120,11 @@ def check_complete_groups(f: Any, where: str) -> None:
             missing = [d for d in names if d not in f]
             if missing:
                 raise ResultsFileError(f"{where}: corrupt: missing datasets: {', '.join(missing)} ({flag} is true)")
+    present = [d for d in GAP_DATASETS if d in f]
+    if present and len(present) < len(GAP_DATASETS):
+        missing = [d for d in GAP_DATASETS if d not in f]
+        raise ResultsFileError(f"{where}: corrupt: missing datasets: {', '.join(missing)} (written with "
+                               f"{', '.join(present)})")
 
 
 def file_contents(f: Any, where: str) -> str:

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import __version__
+from ..analysis.contact_gap import GapTracker
 from ..analysis.drift import DriftTracker
 from ..analysis.hands import (
     contact_hand_names,
@@ -48,6 +49,7 @@ from .layout import (
     WEIGHT_NAMES,
     Spec,
     coordinates,
+    gap_specs,
     margin_specs,
     step_specs,
 )
@@ -101,6 +103,8 @@ class ResultsWriter:
             that a reader can resolve the scenario's relative paths (``gfo view`` loads the robot).
         drift_tracker: computes ``contact/drift`` of the steps written without ``drift=``, a block at a
             time (:meth:`DriftTracker.update_block`); without it such steps get NaN.
+        gap_tracker: also store each step's ``contact/gap`` and ``contact/normal_angle`` (``GAP_DATASETS``),
+            computed from G a block at a time (:meth:`GapTracker.update_block`), where the object has a shape.
         margins: also store each step's exact feasibility margins (``MARGIN_DATASETS``): :meth:`write_step`
             then needs its ``margins`` (:func:`gfocli.analysis.margins.margin_rows`).
         forces: False writes a margins file (:mod:`gfocli.results.margins_file`, ``gfo check feasibility
@@ -139,6 +143,7 @@ class ResultsWriter:
         robot_joint_names: tuple[str, ...] | list[str] | None = None,
         scenario_path: str | Path | None = None,
         drift_tracker: DriftTracker | None = None,
+        gap_tracker: GapTracker | None = None,
         margins: bool = False,
         friction_reserve: Iterable[float] | None = None,
         true_friction: tuple[Iterable[float], Iterable[float]] | None = None,
@@ -156,6 +161,7 @@ class ResultsWriter:
         self.contacts = contacts
         self.forces = bool(forces)
         self.margins = bool(margins) or not self.forces
+        self._gap_tracker = gap_tracker if self.forces else None
         n = contacts.n
         self._reserve = np.ones(n) if friction_reserve is None else np.asarray(tuple(friction_reserve), float)
         if true_friction is None:
@@ -335,6 +341,7 @@ class ResultsWriter:
         nq = len(self.robot_joint_names) if self.robot_joint_names is not None else None
         specs = step_specs(self.contacts, self._m, N, len(self.hands), store_problem=self.store_problem, nq=nq,
                            joint_types=self.joint_types, robot_joint_types=self.robot_joint_types)
+        specs |= gap_specs(n) if self._gap_tracker is not None else {}
         return specs | margin_specs(n, N) if self.margins else specs
 
     def _static(self, name: str, data: NDArray[Any]) -> None:
@@ -457,6 +464,10 @@ class ResultsWriter:
             )
         else:
             drift[:B][untracked] = np.nan
+        if self._gap_tracker is not None:
+            assert G is not None
+            b["contact/gap"][:B], b["contact/normal_angle"][:B] = self._gap_tracker.update_block(
+                np.asarray(times, dtype=float), G, self.contacts.offsets)
         c = stacked([r.c for r in results])
         tau = stacked([r.tau for r in results])
         tau_R = stacked([r.tau_R for r in results])

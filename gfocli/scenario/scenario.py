@@ -37,6 +37,8 @@ class Scenario:
             listed keep the default), or None (per hand, the joints the contacts' frames depend on).
         dt: resampling step [s] or None (the trajectory's own times); steps: cap on the step count.
         solver: solver settings; weights: cost weights.
+        contact_tolerance: a contact further than this off the object's surface, or deeper inside it, warns
+            [m] (where the object has a shape).
         locations: 1-based YAML line of each key path.
     """
 
@@ -55,6 +57,8 @@ class Scenario:
     solver: SolverSettings = field(default_factory=SolverSettings)
     weights: Weights = field(default_factory=Weights)
     description: str = ""
+    #: a contact further than this off the object's surface (or inside it) warns [m] (``contact/gap``)
+    contact_tolerance: float = validate.CONTACT_TOLERANCE
     locations: Mapping[str, int] = field(default_factory=dict, repr=False)
 
     def line(self, key: str) -> int | None:

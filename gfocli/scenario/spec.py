@@ -59,21 +59,25 @@ class PoseSpec:
 
 @dataclass(frozen=True)
 class ObjectShape:
-    """A simple shape of the object, drawn by ``gfo view`` (it takes no part in the computation).
+    """The object's shape: drawn by ``gfo view``, the surface contacts are placed on (``at: surface``) and
+    checked against along the trajectory (``contact/gap``, ``contact/normal_angle``).
 
     Args:
-        type: ``"cylinder"`` (axis along the object frame's z), ``"sphere"`` or ``"box"``, centred at the
-            object frame's origin.
-        parameters: ``radius``, ``length`` [m] (cylinder); ``radius`` [m] (sphere); ``size`` [x, y, z] [m]
-            (box).
+        type: ``"cylinder"``, ``"capsule"`` (axes along the object frame's z), ``"sphere"``, ``"box"``,
+            centred at the object frame's origin, or ``"mesh"`` (a triangle mesh file, in the object frame).
+        parameters: ``radius``, ``length`` [m] (cylinder, capsule: the length of its cylindrical part);
+            ``radius`` [m] (sphere); ``size`` [x, y, z] [m] (box); ``scale`` [x, y, z] [-] (mesh).
+        file: the mesh file (resolved against the scenario's folder), for ``"mesh"``.
     """
 
     type: str
     parameters: Mapping[str, float | tuple[float, ...]]
+    file: Path | None = None
 
 
-#: the keys of each object shape
-SHAPE_KEYS = {"cylinder": ("radius", "length"), "sphere": ("radius",), "box": ("size",)}
+#: the keys of each object shape (a mesh's ``scale`` is optional)
+SHAPE_KEYS = {"cylinder": ("radius", "length"), "sphere": ("radius",), "box": ("size",),
+              "capsule": ("radius", "length"), "mesh": ("file",)}
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,21 @@ class ObjectSpec:
     inertia: Schedule
     pose: PoseSpec
     shape: ObjectShape | None = None
+
+
+@dataclass(frozen=True)
+class PlacementSpec:
+    """A contact placed from geometry (``at: surface``): at reference step ``step``, the point of the
+    object's surface nearest to the collision geometry of the contact frame's link, fixed in that link,
+    with the surface's inward normal (:mod:`gfocli.build.placement`).
+
+    Args:
+        step: the reference step (0-based, of the steps the run solves).
+        key: its key path in the scenario (``contacts[2].at``).
+    """
+
+    step: int
+    key: str
 
 
 @dataclass(frozen=True)
@@ -122,6 +141,8 @@ class ContactSpec:
         key: its key path in the scenario (``contacts[2]``).
         friction_reserve: s >= 1: the forces are optimised inside the cone of ``mu / s`` (and ``mu_t / s``),
             so they keep at least ``1 - 1/s`` of the contact's friction in reserve (1: none).
+        placement: the contact is placed from geometry (``at: surface``), or None; until the builder has
+            placed it, ``offset`` is 0 and ``normal`` the frame's z axis (placeholders).
     """
 
     name: str
@@ -134,6 +155,7 @@ class ContactSpec:
     normal: NormalSpec
     key: str
     friction_reserve: float = 1.0
+    placement: PlacementSpec | None = None
 
     @property
     def design_mu(self) -> float:
@@ -202,5 +224,5 @@ class TrajectorySpec:
 
 __all__ = [
     "DEFAULT_HAND", "SHAPE_KEYS", "ContactSpec", "JointLimitRule", "NormalSpec", "ObjectShape", "ObjectSpec",
-    "PoseSpec", "RobotSpec", "TorqueLimitSpec", "TrajectorySpec", "WrenchSpec",
+    "PlacementSpec", "PoseSpec", "RobotSpec", "TorqueLimitSpec", "TrajectorySpec", "WrenchSpec",
 ]

@@ -32,6 +32,7 @@ from .spec import (
     NormalSpec,
     ObjectShape,
     ObjectSpec,
+    PlacementSpec,
     PoseSpec,
     RobotSpec,
     TorqueLimitSpec,
@@ -53,8 +54,12 @@ WRENCH_COLUMNS = ("t", "fx", "fy", "fz", "mx", "my", "mz")
 # -- the root ------------------------------------------------------------------------------------------------
 TOP_KEYS = (
     "name", "description", "robot", "object", "contacts", "hand_joints", "torque_limits", "wrench",
-    "trajectory", "dt", "steps", "solver", "weights", "friction_reserve",
+    "trajectory", "dt", "steps", "solver", "weights", "friction_reserve", "contact_tolerance",
 )
+
+#: ``contact_tolerance``: the default [m] and the range accepted, (0, MAX] (docs/scenario.md)
+CONTACT_TOLERANCE = 2e-3
+MAX_CONTACT_TOLERANCE = 0.1
 
 
 def scenario_fields(root: Cursor, base: Path) -> dict[str, Any]:
@@ -68,12 +73,21 @@ def scenario_fields(root: Cursor, base: Path) -> dict[str, Any]:
     hand_joints = _hand_joints(root.get("hand_joints"), contacts) if root.has("hand_joints") else None
     dt = root.get("dt").number(positive=True) if root.has("dt") else None
     steps = root.get("steps").integer(minimum=1) if root.has("steps") else None
+    obj = _object(root.get("object"), base)
+    if obj.shape is None:  # a contact placed on the surface needs the surface
+        placed = [c for c in contacts if c.placement is not None]
+        if placed:
+            key = placed[0].placement.key  # type: ignore[union-attr]
+            raise ScenarioError(root.file, key, "a contact placed at the object's surface needs object.shape "
+                                "(sphere, box, cylinder, capsule or mesh)", root.locations.get(key))
     return {  # in this order: the first error found is the one reported
         "name": root.get("name").string(),
         "description": root.get("description").string() if root.has("description") else "",
         "robot": _robot(root.get("robot"), base),
-        "object": _object(root.get("object")),
+        "object": obj,
         "contacts": contacts,
+        "contact_tolerance": _contact_tolerance(root.get("contact_tolerance")) if root.has("contact_tolerance")
+        else CONTACT_TOLERANCE,
         "trajectory": _trajectory(root.get("trajectory"), base),
         "torque_limits": _torque_limits(root.get("torque_limits")) if root.has("torque_limits")
         else TorqueLimitSpec(),
@@ -197,7 +211,16 @@ def _pose_offset(at: Cursor) -> tuple[Array, Array]:
     return pos, _rotation(at)
 
 
-def _object(at: Cursor) -> ObjectSpec:
+def _contact_tolerance(at: Cursor) -> float:
+    """``contact_tolerance: d`` [m], in (0, 0.1]: a contact further than d off the object's surface warns."""
+    d = at.number(positive=True)
+    if d > MAX_CONTACT_TOLERANCE:
+        raise at.error(f"must be in (0, {MAX_CONTACT_TOLERANCE:g}] m (a contact further than this off the "
+                       f"object's surface warns), got {d:g}")
+    return d
+
+
+def _object(at: Cursor, base: Path) -> ObjectSpec:
     at.mapping(("mass", "com", "inertia", "pose", "frame", "shape"), required=("mass",))
     mass = _schedule(at.get("mass"), (), lambda a: np.array(a.number(positive=True)))
     com = _schedule(at.get("com"), (3,), lambda a: a.array((3,))) if at.has("com") \
@@ -219,16 +242,33 @@ def _object(at: Cursor) -> ObjectSpec:
     else:
         pos, rot = _pose_offset(at.get("pose"))
         pose = PoseSpec("constant", pos, rot)
-    shape = _shape(at.get("shape")) if at.has("shape") else None
+    shape = _shape(at.get("shape"), base) if at.has("shape") else None
     return ObjectSpec(mass, com, inertia, pose, shape)
 
 
-def _shape(at: Cursor) -> ObjectShape:
-    """``{type: cylinder, radius, length}``, ``{type: sphere, radius}`` or ``{type: box, size: [x, y, z]}``."""
-    at.mapping(("type", "radius", "length", "size"), required=("type",))
+def _shape(at: Cursor, base: Path) -> ObjectShape:
+    """``{type: cylinder | capsule, radius, length}``, ``{type: sphere, radius}``, ``{type: box, size: [x, y,
+    z]}`` or ``{type: mesh, file, scale}`` (the mesh is read here: a missing file or one that is not a mesh
+    is an error at ``file``)."""
+    at.mapping(("type", "radius", "length", "size", "file", "scale"), required=("type",))
     kind = at.get("type").string(tuple(SHAPE_KEYS))
-    at.mapping(("type", *SHAPE_KEYS[kind]), required=("type", *SHAPE_KEYS[kind]))
+    optional = ("scale",) if kind == "mesh" else ()
+    at.mapping(("type", *SHAPE_KEYS[kind], *optional), required=("type", *SHAPE_KEYS[kind]))
     params: dict[str, float | tuple[float, ...]] = {}
+    if kind == "mesh":
+        from ..build.object_shape import load_mesh
+
+        sub = at.get("file")
+        path = base / sub.string()
+        scale = at.get("scale").array((3,)) if at.has("scale") else np.ones(3)
+        if not np.all(scale > 0):
+            raise at.get("scale").error(f"every scale must be > 0, got {scale.tolist()}")
+        try:
+            load_mesh(path, scale)
+        except ValueError as err:
+            raise sub.error(str(err)) from None
+        params["scale"] = tuple(float(x) for x in scale)
+        return ObjectShape(kind, params, path)
     for key in SHAPE_KEYS[kind]:
         if key == "size":
             size = at.get(key).array((3,))
@@ -263,7 +303,26 @@ def _normal(at: Cursor) -> NormalSpec:
     return NormalSpec(kind, _unit(sub, "normal"))
 
 
-CONTACT_KEYS = ("name", "hand", "frame", "model", "mu", "mu_t", "offset", "normal", "friction_reserve")
+CONTACT_KEYS = ("name", "hand", "frame", "model", "mu", "mu_t", "offset", "normal", "friction_reserve", "at")
+
+#: what ``at:`` accepts: ``surface``, or ``{surface: true, step: k}`` (docs/scenario.md, "Contacts placed
+#: from geometry")
+_AT_EXPECTED = "expected 'surface' or {surface: true, step: k} (placed at the object's surface at step k, default 0)"
+
+
+def _placement(at: Cursor) -> PlacementSpec:
+    """``at: surface`` or ``at: {surface: true, step: k}``: placed from geometry at reference step k."""
+    if isinstance(at.value, str):
+        if at.value != "surface":
+            raise at.error(f"{_AT_EXPECTED}, got {at.value!r}")
+        return PlacementSpec(0, at.key)
+    if not isinstance(at.value, dict):
+        raise at.error(f"{_AT_EXPECTED}, got {type_name(at.value)}")
+    at.mapping(("surface", "step"), required=("surface",))
+    if at.get("surface").value is not True:
+        raise at.get("surface").error(f"expected true (the only placement there is), got {at.get('surface').value!r}")
+    step = at.get("step").integer(minimum=0) if at.has("step") else 0
+    return PlacementSpec(step, at.key)
 
 
 def _friction_reserve(at: Cursor) -> float:
@@ -282,7 +341,13 @@ def _contacts(at: Cursor, default_reserve: float = 1.0) -> tuple[ContactSpec, ..
     out = []
     seen: dict[str, str] = {}
     for item in items:
-        item.mapping(CONTACT_KEYS, required=("frame", "mu", "normal"))
+        item.mapping(CONTACT_KEYS, required=("frame", "mu"))
+        placement = _placement(item.get("at")) if item.has("at") else None
+        if placement is not None and (item.has("offset") or item.has("normal")):
+            given = " and ".join(k for k in ("offset", "normal") if item.has(k))
+            raise item.get("at").error(f"give either at (placed from the geometry) or {given}, not both")
+        if placement is None and not item.has("normal"):
+            raise item.error("missing key 'normal' (or at: surface, to place the contact from the geometry)")
         frame = item.get("frame").string()
         name = item.get("name").string() if item.has("name") else frame
         if name in seen:
@@ -306,10 +371,11 @@ def _contacts(at: Cursor, default_reserve: float = 1.0) -> tuple[ContactSpec, ..
             mu=mu,
             mu_t=mu_t,
             offset=item.get("offset").array((3,)) if item.has("offset") else np.zeros(3),
-            normal=_normal(item.get("normal")),
+            normal=_normal(item.get("normal")) if placement is None else NormalSpec("axis", np.array([0.0, 0.0, 1.0])),
             key=item.key,
             friction_reserve=_friction_reserve(item.get("friction_reserve")) if item.has("friction_reserve")
             else default_reserve,
+            placement=placement,
         ))
     # c = [c_1; ...; c_M] (the paper's order): a hand's contacts together; reordering silently would
     # shift per-contact weights and names
