@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from gfocli.analysis.feasibility import feasibility_margin
@@ -179,3 +181,25 @@ def two_hand_box(
     width = slack * (1.0 + np.abs(tau) / 0.1)
     return GraspProblem(cs, G, J, h_e, tau_e, tau - width, tau + width, weights=weights,
                         joint_names=tuple(joint_names))
+
+
+def box_stl(path: Path, size: tuple[float, float, float]) -> Path:
+    """An ASCII STL of an axis-aligned box of edge lengths ``size`` [m] centred at the origin, its
+    triangles facing outwards (a closed mesh for the object-shape tests)."""
+    h = 0.5 * np.asarray(size, dtype=float)
+    V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float) * h
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    out = ["solid box"]
+    for a, b, c, d in quads:
+        for tri in ((a, b, c), (a, c, d)):
+            p = V[list(tri)]
+            n = np.cross(p[1] - p[0], p[2] - p[0])
+            if n @ p.sum(axis=0) < 0:  # wound inwards: turn it
+                p, n = p[[0, 2, 1]], -n
+            n = n / np.linalg.norm(n)
+            out.append(f"facet normal {n[0]:.17g} {n[1]:.17g} {n[2]:.17g}\n outer loop")
+            out += [f"  vertex {x:.17g} {y:.17g} {z:.17g}" for x, y, z in p]
+            out.append(" endloop\nendfacet")
+    out.append("endsolid box")
+    path.write_text("\n".join(out) + "\n")
+    return path

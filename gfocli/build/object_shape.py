@@ -37,6 +37,7 @@ def load_mesh(path: str | Path, scale: Sequence[float] = (1.0, 1.0, 1.0)) -> Any
         after = [i + 1 for i, ln in enumerate(lines) if ln.startswith("message:")]
         why = lines[after[0]] if after and after[0] < len(lines) and not lines[after[0]].startswith("Hint") \
             else "unreadable"
+        why = why if len(why) <= 120 else why[:117] + "..."
         raise ValueError(f"{p}: not a mesh file assimp can read ({why})") from None
     if mesh.num_tris < 1:
         raise ValueError(f"{p}: the mesh has no triangles")
@@ -58,6 +59,11 @@ class ObjectGeometry:
             tris = np.array([[t[0], t[1], t[2]] for t in
                              (self._mesh.tri_indices(i) for i in range(self._mesh.num_tris))], dtype=np.int64)
             self._triangles = vertices[tris]  # (n_tri, 3, 3)
+
+    @property
+    def triangles(self) -> Array:
+        """A mesh's triangles (n_tri, 3, 3) [m, object frame] (empty for a primitive shape)."""
+        return self._triangles if self._triangles is not None else np.zeros((0, 3, 3))
 
     def describe(self) -> str:
         """``sphere (radius 0.03 m)``, ``mesh ball.stl``."""

@@ -7,10 +7,10 @@ and the object at its pose then:
    child link of a fixed joint frame, the parent link of an operational frame); its collision geometry
    is the URDF's ``<collision>`` shapes of that link (:meth:`~gfocli.build.robot.RobotModel.collision_model`);
 2. coal measures the signed distance from each of those shapes to the object's shape
-   (:class:`~gfocli.build.object_shape.ObjectGeometry`) and keeps the nearest one: its witness point on the
-   object's surface is the point of the surface nearest to the link (where the link would touch, or the
-   surface point above the link's deepest point when they overlap), projected exactly onto the analytic
-   surface for the primitive shapes;
+   (:class:`~gfocli.build.object_shape.ObjectGeometry`) and keeps the nearest one; its witness point on the
+   link (the link's point nearest to the object, or its deepest point inside it when they overlap) goes
+   to the nearest point of the object's surface, where the link touches or would touch it (analytic
+   signed distance for the primitive shapes: exactly on the surface; coal for a mesh);
 3. the contact is put there, fixed in the contact frame (``offset``), with the surface's inward normal
    there as a fixed axis of that frame (``normal: {axis: [...]}``).
 
@@ -151,13 +151,15 @@ def place_contacts(
                               _transform(R_l @ local.rotation, p_l + R_l @ local.translation),
                               coal.DistanceRequest(), res)
             if best is None or d < best[0]:
-                best = (float(d), np.asarray(res.getNearestPoint1(), dtype=float).copy(), str(g.name))
+                best = (float(d), np.asarray(res.getNearestPoint2(), dtype=float).copy(), str(g.name))
         assert best is not None
         link_gap, witness, geometry = best
-        p_obj = R_o.T @ (witness - p_o)
-        gap, inward = obj.signed_distance(p_obj)
-        surface = p_obj + gap * inward  # exactly on the analytic surface (a mesh's witness is on it already)
-        _, inward = obj.signed_distance(surface)
+        # the link's witness point (its point nearest to the object, or deepest inside it) projected onto
+        # the surface along the surface's normal: coal's witness on the object exactly on the analytic
+        # surface, with the normal well defined on a box's edge too
+        p_link = R_o.T @ (witness - p_o)
+        gap, inward = obj.signed_distance(p_link)
+        surface = p_link + gap * inward
         offset = R_f.T @ (p_o + R_o @ surface - p_f)
         normal = R_f.T @ (R_o @ inward)
         normal = normal / float(np.linalg.norm(normal))

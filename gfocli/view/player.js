@@ -80,6 +80,25 @@
       geometry = new THREE.SphereGeometry(s.radius, 32, 16);
     } else if (s.type === "box") {
       geometry = new THREE.BoxGeometry(s.size[0], s.size[1], s.size[2]);
+    } else if (s.type === "capsule") {
+      // a lathe of its profile (three's CapsuleGeometry is newer than meshcat's three.js): two quarter
+      // circles joined by the straight side, turned about y
+      const profile = [];
+      for (let i = 0; i <= 8; i++) {
+        const a = -Math.PI / 2 + (i / 8) * (Math.PI / 2);
+        profile.push(new THREE.Vector2(s.radius * Math.cos(a), -s.length / 2 + s.radius * Math.sin(a)));
+      }
+      for (let i = 0; i <= 8; i++) {
+        const a = (i / 8) * (Math.PI / 2);
+        profile.push(new THREE.Vector2(s.radius * Math.cos(a), s.length / 2 + s.radius * Math.sin(a)));
+      }
+      geometry = new THREE.LatheGeometry(profile, 32);
+      geometry.rotateX(Math.PI / 2);  // three's lathes are about y; the object's capsule along z
+    } else if (s.type === "mesh" && s.vertices) {
+      geometry = new THREE.BufferGeometry();
+      geometry.setAttribute("position", new THREE.Float32BufferAttribute(s.vertices, 3));
+      geometry.setIndex(s.faces);
+      geometry.computeVertexNormals();
     }
     if (geometry) {
       const mat = new THREE.MeshPhongMaterial({ color: new THREE.Color().fromArray(D.colors.object),

@@ -103,7 +103,19 @@ def _object_shape(scenario: Any) -> dict[str, Any] | None:
     shape = getattr(scenario.object, "shape", None)
     if shape is None:
         return None
-    return {"type": shape.type, **{k: v for k, v in shape.parameters.items()}}
+    out: dict[str, Any] = {"type": shape.type, **{k: v for k, v in shape.parameters.items()}}
+    if shape.type == "mesh":  # drawn from its triangles (up to _MESH_FACES of them)
+        from ..build.object_shape import ObjectGeometry
+
+        tris = ObjectGeometry(shape).triangles
+        if tris.shape[0] <= _MESH_FACES:
+            out["vertices"] = tris.reshape(-1).tolist()
+            out["faces"] = list(range(3 * tris.shape[0]))
+    return out
+
+
+#: the largest object mesh ``gfo view`` draws [triangles]
+_MESH_FACES = 20000
 
 
 def from_results(path: str | Path, every: int | None = None, scenario_path: str | Path | None = None) -> ViewScene:
@@ -198,7 +210,9 @@ def from_scenario(path: str | Path, step: int | None = None, time: float | None 
     meshes, links, placements = _robot_frames(builder.robot, geo.q[None, :])
     cs = builder.contact_set
     return ViewScene(
-        title=scenario.name, subtitle=f"{Path(path).name}: step {k} of {T}, before solving (contact geometry)",
+        title=scenario.name, subtitle=f"{Path(path).name}: step {k} of {T}, before solving (contact geometry)"
+        + (f"; {len(builder.placements)} contacts placed at the object's surface at their reference step"
+           if builder.placements else ""),
         times=np.array([float(builder.times[k])]), steps=np.array([k]), status=["not solved"], meshes=meshes,
         links=links, placements=placements, mesh_torque_joint=[-1] * len(meshes), torque_use=None,
         contact_names=tuple(cs.names), contact_models=tuple(cs.models), mu=np.asarray(cs.mu, dtype=float),

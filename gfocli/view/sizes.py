@@ -139,6 +139,10 @@ def _object_radius(shape: dict[str, Any] | None) -> float:
     kind = shape.get("type")
     if kind == "sphere":
         return float(shape.get("radius", 0.0))
+    if kind == "capsule":
+        return float(shape.get("radius", 0.0)) + 0.5 * float(shape.get("length", 0.0))
+    if kind == "mesh" and shape.get("vertices"):
+        return float(np.max(np.linalg.norm(np.asarray(shape["vertices"], dtype=float).reshape(-1, 3), axis=1)))
     if kind == "cylinder":
         return math.hypot(float(shape.get("radius", 0.0)), 0.5 * float(shape.get("length", 0.0)))
     if kind == "box":
