@@ -83,8 +83,9 @@ def signed_distance(kind: str, parameters: Mapping[str, float | tuple[float, ...
 
 
 def normal_angle(normals: Array, inward: Array) -> Array:
-    """Angle [rad] between unit contact normals and the surface's inward normals (..., 3)."""
-    return np.arccos(np.clip(np.einsum("...i,...i->...", normals, inward), -1.0, 1.0))
+    """Angle [rad] between unit contact normals and the surface's inward normals (..., 3), as
+    ``atan2(|a x b|, a . b)``: accurate near 0 too (``arccos`` resolves no angle below about 1.5e-8)."""
+    return np.arctan2(np.linalg.norm(np.cross(normals, inward), axis=-1), np.einsum("...i,...i->...", normals, inward))
 
 
 __all__ = ["PRIMITIVES", "normal_angle", "signed_distance"]
