@@ -13,7 +13,7 @@ object:
   com: [0.0, 0.0, 0.0]
   inertia: {t: [0.2, 0.8], value: [[1.2e-5, 1.2e-5, 1.2e-5, 0, 0, 0], [2.0e-5, 2.0e-5, 2.0e-5, 0, 0, 0]]}
   pose: trajectory          # the object_x.. columns of the CSV: the ball's centre, fixed in the world
-  shape: {type: sphere, radius: 0.03}     # drawn by gfo view
+  shape: {type: sphere, radius: 0.03}     # drawn by gfo view; contacts checked against it (contact/gap)
 
 contacts:
   # fingertip frames are at the tip of the last link; the normal points at the ball's centre

@@ -25,7 +25,7 @@ object:
     t: [3.5, 6.5]
     value: [[1.2e-3, 1.2e-3, 2.5e-4, 0, 0, 0], [0.8e-3, 0.8e-3, 1.6e-4, 0, 0, 0]]
   pose: trajectory                          # object_position / object_quaternion of the HDF5 file
-  shape: {type: cylinder, radius: 0.0375, length: 0.2}   # drawn by gfo view
+  shape: {type: cylinder, radius: 0.0375, length: 0.2}   # drawn by gfo view; contacts checked against it
 
 contacts:
   # fingertip pad frames (rubber-like pads, mu = 1); inward normals = the bottle's surface normals at the contact points, object frame

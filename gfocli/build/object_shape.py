@@ -69,7 +69,7 @@ class ObjectGeometry:
         """``sphere (radius 0.03 m)``, ``mesh ball.stl``."""
         if self.kind == "mesh":
             return f"mesh {Path(self.shape.file).name}"
-        params = ", ".join(f"{k} {v if not isinstance(v, tuple) else list(v)}" for k, v in self.shape.parameters.items())
+        params = ", ".join(f"{k} {list(v) if isinstance(v, tuple) else v}" for k, v in self.shape.parameters.items())
         return f"{self.kind} ({params} m)"
 
     def coal_geometry(self) -> Any:

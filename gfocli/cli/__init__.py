@@ -13,8 +13,8 @@ them to every subcommand); a command that prints a result takes ``--json``
 (:data:`~gfocli.cli.common.json_option`) and prints one JSON document with
 :func:`~gfocli.cli.common.echo_json`; a command that writes takes ``-o/--output``.
 
-One module per command group: :mod:`.run`, :mod:`.check`, :mod:`.scenario`, :mod:`.sweep`, :mod:`.bench`, :mod:`.results`
-(``report``, ``export``, ``view``); what they share in :mod:`.common`, :mod:`.progress` and
+One module per command group: :mod:`.run`, :mod:`.check`, :mod:`.scenario`, :mod:`.sweep`, :mod:`.bench`,
+:mod:`.results` (``report``, ``export``, ``view``); what they share in :mod:`.common`, :mod:`.progress` and
 :mod:`.group` (the error, warning and interrupt policy). Nothing heavy is imported here: ``gfo --help``
 and ``import gfocli.cli`` load click and the standard library only.
 """
