@@ -70,8 +70,10 @@ def solver_settings(scenario: Scenario, **overrides: Any) -> SolverSettings:
 
 
 def scenario_inputs(scenario: Scenario) -> tuple[Path, ...]:
-    """The files a run reads (scenario, trajectory, wrench table, URDF): never overwritten by it."""
-    files = [scenario.path, scenario.trajectory.file, scenario.wrench.table, scenario.robot.urdf]
+    """The files a run reads (scenario, trajectory, wrench table, URDF, object mesh): never overwritten by it."""
+    shape = getattr(scenario.object, "shape", None)
+    files = [scenario.path, scenario.trajectory.file, scenario.wrench.table, scenario.robot.urdf,
+             getattr(shape, "file", None)]
     return tuple(Path(p) for p in files if p is not None and str(p) != "<scenario>")
 
 
