@@ -96,6 +96,25 @@ def test_placed_contact_on_a_box_face_has_its_normal(tmp_path):
         assert np.all(np.abs(p[others]) <= half[others] + 1e-12)
 
 
+@pytest.mark.parametrize("shape", [{"type": "capsule", "radius": 0.02, "length": 0.03},
+                                   {"type": "cylinder", "radius": 0.028, "length": 0.05}])
+def test_placed_contact_lies_on_the_capsule_and_cylinder(tmp_path, shape):
+    from gfocli.model.shapes import normal_angle, signed_distance
+
+    b = make_builder(load_scenario(variant(PINCH, tmp_path / "v.yaml", placed(shape=shape))))
+    points, normals = contact_geometry(b.problem(0))
+    params = {k: v for k, v in shape.items() if k != "type"}
+    gap, inward = signed_distance(shape["type"], params, points)
+    np.testing.assert_allclose(gap, 0.0, atol=1e-9)
+    assert normal_angle(normals, inward).max() < 1e-9
+
+
+def test_a_normal_or_at_is_needed(tmp_path):
+    def drop(d: dict) -> None:
+        d["contacts"][0].pop("normal")
+    one_error_line(_contacts_cli(variant(PINCH, tmp_path / "v.yaml", drop)), "contacts[0]", "'normal'", "at: surface")
+
+
 def test_placed_on_a_mesh_as_on_the_same_box(tmp_path):
     """Apart from the fingertips (a box inside the ball they hold): the nearest points are unique."""
     size = [0.02, 0.016, 0.024]

@@ -347,7 +347,7 @@ def _contacts(at: Cursor, default_reserve: float = 1.0) -> tuple[ContactSpec, ..
             given = " and ".join(k for k in ("offset", "normal") if item.has(k))
             raise item.get("at").error(f"give either at (placed from the geometry) or {given}, not both")
         if placement is None and not item.has("normal"):
-            raise item.error("missing key 'normal' (or at: surface, to place the contact from the geometry)")
+            raise item.error("missing required key 'normal' (or 'at: surface': placed from the geometry)")
         frame = item.get("frame").string()
         name = item.get("name").string() if item.has("name") else frame
         if name in seen:
