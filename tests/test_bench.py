@@ -220,3 +220,18 @@ def test_cold_indices() -> None:
     assert solvers.cold_indices(5, 10) == [0, 1, 2, 3, 4]
     assert solvers.cold_indices(200, 10)[0] == 0 and solvers.cold_indices(200, 10)[-1] == 199
     assert len(solvers.cold_indices(200, 10)) == 10
+
+
+def test_bench_contacts_rows(tmp_path: Path) -> None:
+    """``gfo bench contacts``: one row per case study, the costs measured (no timing asserted), and the
+    bottle scenarios' contacts on their cylinder."""
+    out = tmp_path / "contacts.json"
+    res = CliRunner().invoke(cli, ["bench", "contacts", "--steps", "40", "--repeat", "1", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(out.read_text())
+    assert [r["scenario"] for r in rows] == ["n10", "n6"]
+    for r in rows:
+        assert r["steps"] == 40 and r["contacts"] == {"n10": 10, "n6": 6}[r["scenario"]]
+        assert r["gap_us"] > 0 and r["build_us"] > 0 and math.isfinite(r["gap_ratio"])
+        assert r["max_gap_mm"] < 1e-6 and r["max_angle_deg"] < 1e-3
+        assert r["shape"].startswith("cylinder")

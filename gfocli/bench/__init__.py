@@ -6,6 +6,7 @@
   start-up floor (:mod:`.startup_floor`, a program of its own);
 - :mod:`.solvers`: newton, gradient-flow and clarabel on the same steps, cold and warm, on the case
   studies and on synthetic grasps of any size (:mod:`.problems`);
+- :mod:`.contact_gap`: the per-step cost of the contacts' gap check against building the step;
 - :mod:`.case_studies`: what they share: the case studies' scenario files and problems, the tables' cells.
 
 No click here (the CLI, :mod:`gfocli.cli.bench`, parses options and prints). Nothing is imported here

@@ -1,5 +1,6 @@
 """``gfo bench``: re-measure the paper's timings on this machine (:mod:`gfocli.bench`): ``table1`` (Table I
-and the flops of Section VII-B), ``run`` (the whole run against its kinematics) and ``solvers``.
+and the flops of Section VII-B), ``run`` (the whole run against its kinematics), ``solvers`` and
+``contacts`` (the contacts' gap check against building a step).
 
 Every command prints its rows as a table, or as one JSON document on stdout with ``--json``, and writes
 them as JSON to ``-o FILE`` (docs/cli.md).
@@ -176,6 +177,38 @@ def bench_run(
     rows = run_bench(steps=steps, method=method, scenarios=CASE_STUDIES[which], scenario_dir=scenario_dir,
                      repeat=repeat, on_row=on_row)
     _emit(ctx, rows, as_json, output, format_run_table(rows))
+
+
+@bench.command(
+    "contacts",
+    short_help="Per-step cost of the contacts' gap check against building the step and the drift check.",
+    epilog="""\b
+Examples:
+  gfo bench contacts --steps 2000
+  gfo bench contacts --scenario n6 -o contacts.json""",
+)
+@click.option("--steps", type=click.IntRange(min=2), metavar="K", help="The first K steps [default: all, 10001].")
+@json_option
+@_output_option
+@click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts.",
+)
+@click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
+              help="Time each part this many times; keep the best.")
+@_SCENARIO_DIR
+@click.pass_context
+def contacts(
+    ctx: click.Context, steps: int | None, as_json: bool, output: Path | None, which: str, repeat: int,
+    scenario_dir: Path | None,
+) -> None:
+    """Time, per step, the check of the contacts against the object's shape (contact/gap,
+    contact/normal_angle) and the drift check, in blocks of steps as the results writer runs them, against
+    building the step's problem, in one process; prints the ratios and the largest gap and normal angle."""
+    from ..bench.contact_gap import format_gap_table, gap_bench
+
+    rows = gap_bench(CASE_STUDIES[which], steps, repeat, scenario_dir)
+    _emit(ctx, rows, as_json, output, format_gap_table(rows))
 
 
 def _sizes(ctx: click.Context, param: click.Parameter, value: str) -> tuple[int, ...]:
