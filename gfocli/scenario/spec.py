@@ -89,7 +89,7 @@ class ObjectSpec:
         com: centre of mass in the object frame (3,) [m].
         inertia: inertia about the centre of mass in the object frame (3, 3) [kg m^2].
         pose: where the object frame is.
-        shape: a simple shape for ``gfo view``, or None.
+        shape: the object's surface (``gfo view``, ``at: surface``, ``contact/gap``), or None.
     """
 
     mass: Schedule
