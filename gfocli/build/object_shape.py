@@ -22,7 +22,7 @@ from ..model.shapes import PRIMITIVES, signed_distance
 Array = NDArray[np.float64]
 
 
-def load_mesh(path: str | Path, scale: Sequence[float] = (1.0, 1.0, 1.0)) -> Any:
+def load_mesh(path: str | Path, scale: Sequence[float] | Array = (1.0, 1.0, 1.0)) -> Any:
     """A triangle mesh file as a coal BVH model; ValueError with the reason (missing, not a mesh, no
     triangles)."""
     import coal
