@@ -322,9 +322,13 @@ class RobotModel:
 
     def _urdf_geometry(self, kind: str) -> pin.GeometryModel:
         gtype = pin.GeometryType.COLLISION if kind == "collision" else pin.GeometryType.VISUAL
+        dirs = [str(d) for d in self.package_dirs]
         try:
-            return pin.buildGeomFromUrdf(self.model, str(self.path), gtype,
-                                         package_dirs=[str(d) for d in self.package_dirs])
+            dirs.append(str(example_robot_data_dir().parent.parent))  # package://example-robot-data/
+        except RobotModelError:
+            pass
+        try:
+            return pin.buildGeomFromUrdf(self.model, str(self.path), gtype, package_dirs=dirs)
         except (RuntimeError, ValueError) as err:
             raise RobotModelError(f"{self.path}: pinocchio cannot load the {kind} geometry: {err}") from err
 
