@@ -195,7 +195,8 @@ def solve(
 
 def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -> SolveResult | None:
     """The common step of a sequence, and nothing else: Newton (or the flow, without the affine
-    decomposition) from the workspace's history of optima (:func:`kernels.warm_step`: the prediction,
+    decomposition) from the workspace's history of optima (:func:`kernels.warm_step_newton` or
+    :func:`kernels.warm_step_flow`: the prediction,
     then the last optimum) on its structure, in one kernel call that also pushes the new optimum.
 
     None when this path does not apply (no history, structure or pseudo-inverse yet, other contacts or
@@ -214,7 +215,7 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
     J = problem.J
     nm, N = J.shape
     out = np.empty(nm + 3 * N)
-    call = WARM_STEP.call
+    call = (WARM_STEP if settings.method == "newton" else WARM_STEP_FLOW).call
     for _ in range(2):  # once more after a refresh of G^+, when G moved away from the cached one's
         used, code, iters, phi, kkt, lam = call(w.config, w.ints, ws.state, problem.G, problem.h_e, J,
                                                 problem.tau_e, problem.tau_L, problem.tau_H, problem.active, out)
@@ -233,24 +234,26 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
 
 
 class WarmStepCall:
-    """How :func:`warm_solve` calls :func:`kernels.warm_step`: through numba's dispatch the first time, then
-    its machine code for the types of its arguments, which are the same at every call (the workspace's
-    float64 and int64 arrays, the problem's C-contiguous read-only ones), without the type dispatch
-    (:func:`kernels.compiled_for`)."""
+    """How :func:`warm_solve` calls a warm-step kernel (:func:`kernels.warm_step_newton`, or
+    :func:`kernels.warm_step_flow`): through numba's dispatch the first time, then its machine code for the
+    types of its arguments, which are the same at every call (the workspace's float64 and int64 arrays, the
+    problem's C-contiguous read-only ones), without the type dispatch (:func:`kernels.compiled_for`)."""
 
-    def __init__(self) -> None:
+    def __init__(self, kernel: Callable[..., tuple[int, int, int, float, float, float]] | None = None) -> None:
+        self.kernel = kernel if kernel is not None else kernels.warm_step_newton
         self.call: Callable[..., tuple[int, int, int, float, float, float]] = self.first
 
     def first(self, *args: np.ndarray) -> tuple[int, int, int, float, float, float]:
         """The process's first warm step: through numba's dispatch, which then has the machine code kept
         for the later ones."""
-        result = kernels.warm_step(*args)
-        self.call = kernels.compiled_for(kernels.warm_step, args) or kernels.warm_step
+        result = self.kernel(*args)
+        self.call = kernels.compiled_for(self.kernel, args) or self.kernel
         return result
 
 
-#: the one warm-step call of the process
-WARM_STEP = WarmStepCall()
+#: the warm-step calls of the process: Newton's, the flow's
+WARM_STEP = WarmStepCall(kernels.warm_step_newton)
+WARM_STEP_FLOW = WarmStepCall(kernels.warm_step_flow)
 
 
 def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:
@@ -274,10 +277,13 @@ def _newton_finish(settings: SolverSettings) -> SolverSettings:
 
 @_per_settings
 def _kernel_options(settings: SolverSettings) -> Array:
-    """The settings :func:`kernels.solve_packed` reads, as one (read-only) float array."""
-    return kernels.options(settings.method != "newton", settings.tolerance, ROUNDING_TOL, settings.max_iter,
+    """The settings the step kernels read, as one float array (not to be written). Writable, as the
+    options a warm step's kernel takes out of its config are: a read-only one would have numba compile the
+    step kernel a second time for that type (and the step inside the warm-step kernel a third)."""
+    opts = kernels.options(settings.method != "newton", settings.tolerance, ROUNDING_TOL, settings.max_iter,
                            settings.step_rule == "dikin", settings.dikin_normaliser == "paper", CHECK_EVERY,
                            settings.finish == "newton")
+    return opts.copy()
 
 
 def _warm_options(settings: SolverSettings) -> tuple[Array, bool, str]:
@@ -308,8 +314,9 @@ def _optimise(
     G = problem.G
     G0, G_pinv = ws.pinv_pair or ws.pinv_of(G)
     opts = _kernel_options(settings)
+    step = kernels.solve_newton if settings.method == "newton" else kernels.solve_flow
     for _ in range(2):
-        used, code, iters, phi, kkt, lam = kernels.solve_packed(
+        used, code, iters, phi, kkt, lam = step(
             opts, cands, nu, G, problem.h_e, G_pinv, G0, problem.J, problem.tau_e, problem.tau_L,
             problem.tau_H, problem.active, ints, floats, out,
         )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -12,8 +14,10 @@ from ..model.contacts import ContactSet
 from ..model.grasp import grasp_matrix
 from ..model.problem import GraspProblem
 from . import kernels
+from .initial_point import phase_one
 from .sequence import SequenceSolver
 from .settings import SolverSettings
+from .workspace import Workspace
 
 #: what the first compile of a run's kernels costs on a 2-core machine, said on the terminal (measured: 45 s of
 #: CPU for Newton, 64 s for the gradient flow, which also compiles Newton's finish; more under load)
@@ -62,7 +66,36 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None)
 
 
 def _solve_a_pinch(method: str) -> None:
-    """A cold and a warm step of a two-finger pinch with ``method``: every kernel such a run calls."""
+    """A cold and a warm step of a two-finger pinch with ``method``: every kernel such a run calls.
+
+    When phase I is not in numba's cache (the first run), a second process compiles it
+    (:func:`compile_phase_one`) while this one compiles the optimiser's kernels from a known strictly
+    feasible start (:func:`_compile_optimiser`); numba's cache files are shared on disk, so the steps
+    below then load phase I from it. Should the helper fail, they compile it here: slower, not wrong."""
+    problem = _pinch()
+    helper = _start_helper() if _needs_compile(kernels.phase_one_packed) else None
+    try:
+        if helper is not None:
+            _compile_optimiser(problem, method)
+            helper.wait(timeout=HELPER_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        pass
+    finally:
+        if helper is not None and helper.poll() is None:  # interrupted, or stuck: not left behind
+            helper.kill()
+            helper.wait()
+    seq = SequenceSolver(SolverSettings(method=method))
+    for _ in range(2):
+        seq.solve(problem)
+
+
+#: how long the warm-up waits for the helper compiling phase I [s] before compiling it itself
+HELPER_TIMEOUT_S = 600.0
+
+
+def _pinch() -> GraspProblem:
+    """A two-finger pinch holding 0.5 kg: two PCWF contacts (friction 0.5) facing each other along x, one
+    joint each pushing its finger along its normal, torque limits of 1 N m."""
     cs = ContactSet(("pcwf", "pcwf"), np.array([0.5, 0.5]), np.array([0.01, 0.01]))
     x, z = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
     # contact frames with z along the inward normals +x (left finger) and -x (right finger)
@@ -71,11 +104,57 @@ def _solve_a_pinch(method: str) -> None:
     G = grasp_matrix(cs, np.array([[-0.04, 0.0, 0.0], [0.04, 0.0, 0.0]]), np.stack([R_left, R_right]))
     J = np.zeros((cs.nm, 2))
     J[2, 0] = J[5, 1] = 0.05
-    problem = GraspProblem(cs, G, J, np.array([0.0, 0.0, 4.9, 0.0, 0.0, 0.0]), np.zeros(2), -np.ones(2),
-                           np.ones(2))
+    return GraspProblem(cs, G, J, np.array([0.0, 0.0, 4.9, 0.0, 0.0, 0.0]), np.zeros(2), -np.ones(2), np.ones(2))
+
+
+#: a strictly feasible point of :func:`_pinch`: each finger squeezes with 10 N along its normal (a torque of
+#: 0.5 N m of its 1) and carries half the weight, 2.45 N, along its contact frame's x (world z), within its
+#: friction cone (0.5 x 10 N)
+PINCH_START = np.array([2.45, 0.0, 10.0, 2.45, 0.0, 10.0])
+
+
+def _compile_optimiser(problem: GraspProblem, method: str) -> None:
+    """Compile the step and warm-step kernels of ``method`` without phase I: a sequence whose history holds
+    a strictly feasible point takes the full path from it (the step kernel), then the warm path (the
+    warm-step kernel), with the argument types of a run's steps."""
     seq = SequenceSolver(SolverSettings(method=method))
+    seq.workspace.push(PINCH_START.copy())
     for _ in range(2):
         seq.solve(problem)
+
+
+def compile_phase_one() -> None:
+    """Compile (or load) phase I's kernel alone, with the argument types of a run's cold step, as
+    :func:`~gfocli.solvers.solve.solve` calls it: what the warm-up's helper process does."""
+    problem = _pinch()
+    ws = Workspace()
+    ws.structure_for(problem)
+    phase_one(problem, ws.G_pinv(problem.G) @ problem.h_e, ws, 1.0)
+
+
+def _start_helper() -> subprocess.Popen[bytes] | None:
+    """A process compiling phase I (:func:`compile_phase_one`) into numba's on-disk cache, on another core;
+    None when it cannot be started."""
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-c", "from gfocli.solvers.warmup import compile_phase_one; compile_phase_one()"],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+    except OSError:
+        return None
+
+
+def _needs_compile(dispatcher: object) -> bool:
+    """Whether numba's on-disk cache lacks ``dispatcher`` for this machine and these kernel sources (no
+    entry in its index under the current source stamp): the first run, or after the kernels changed. False
+    when numba's internals are not the ones this reads (the warm-up then compiles in one process, as
+    before)."""
+    try:
+        index = dispatcher._cache._cache_file._load_index()  # type: ignore[attr-defined]
+        magic = dispatcher.targetctx.codegen().magic_tuple()  # type: ignore[attr-defined]
+        return not any(key[1] == magic for key in index)
+    except Exception:  # noqa: BLE001 -- another numba: no helper, nothing else changes
+        return False
 
 
 def load_warm_kernel() -> None:
@@ -93,7 +172,7 @@ def load_warm_kernel() -> None:
                                  for name in (*kernels.layout.INT_FIELDS, *kernels.layout.FLOAT_FIELDS)})
     config = kernels.warm_config(np.zeros(kernels.N_OPTS), False, floats, np.zeros((6, nm)), np.zeros((nm, 6)))
     state = np.zeros(kernels.STATE_HEAD + 2 * nm)  # no past optimum: the kernel returns at once
-    used = kernels.warm_step(
+    used = kernels.warm_step_newton(
         config, ints, state, frozen(np.zeros((6, nm))), frozen(np.zeros(6)), frozen(np.zeros((nm, N))),
         frozen(np.zeros(N)), frozen(np.zeros(N)), frozen(np.zeros(N)), frozen(np.zeros(2 * N, dtype=bool)),
         np.empty(nm + 3 * N),

@@ -1,6 +1,12 @@
-"""The entry points Python calls: a whole step from its warm-start candidates (:func:`solve_packed`), a
-sequence's warm step from its own history (:func:`warm_step`), and Newton, the flow and phase I alone; each
-takes the structure packed (:mod:`.layout`), since numba's dispatch costs per argument."""
+"""The entry points Python calls: a whole step from its warm-start candidates (:func:`solve_newton`,
+:func:`solve_flow`), a sequence's warm step from its own history (:func:`warm_step_newton`,
+:func:`warm_step_flow`), and Newton, the flow and phase I alone; each takes the structure packed
+(:mod:`.layout`), since numba's dispatch costs per argument.
+
+Newton and the flow have entry points of their own, not one with the method as a run-time option: numba
+compiles every branch of a function, so one entry point would compile the flow for a Newton run (15 s of
+a first run's compile, measured). :func:`solve_packed` and :func:`warm_step` choose between them in
+Python, by the method in their options."""
 
 from __future__ import annotations
 
@@ -92,40 +98,17 @@ def _pinv_serves(G, G0):
 
 
 @kernel
-def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out):
-    """One step from its warm-start candidates, in one call: the first candidate that, moved onto the
-    balance, is strictly feasible starts Newton (``opts[OPT_METHOD]`` 0) or the flow (1); then the torques
-    ``tau = J^T c + tau_e`` (eq. 4, over J's column pattern) and all 2N residuals (eq. 10).
-
-    First it checks that the structure still applies (else :data:`STRUCTURE_CHANGED`) and that
-    ``G_pinv``, the pseudo-inverse of ``G0``, serves this G (else :data:`STALE_PINV`).
-    ``out = [c (nm), tau (N), tau_R (2N)]``, filled when a candidate was used.
-
-    Returns (the index of the candidate used, or a code < 0: :data:`NO_CANDIDATE` when none is strictly
-    feasible, status, iterations, Phi, kkt, lambda_min).
-    """
-    lay = unpack(ints, floats)
-    cones, lim, cl, pat = lay.cones, lay.limits, lay.clusters, lay.pattern
-    tol, rounding_tol = opts[OPT_TOL], opts[OPT_ROUNDING_TOL]
-    max_iter = int(opts[OPT_MAX_ITER])
-    N = tau_e.size
-    nm_ = cands.shape[1]
-    c_out = out[:nm_]
-    tau_out = out[nm_:nm_ + N]
-    tauR_out = out[nm_ + N:]
-    if not _structure_applies(pat, J, tau_L, tau_H, active):
-        return STRUCTURE_CHANGED, NUMERICAL, 0, np.nan, np.inf, np.nan
+def _start(cands, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, lay, out, kblk, r0, t, p):
+    """What a step from warm-start candidates does before its optimiser: check that the structure still
+    applies (else :data:`STRUCTURE_CHANGED`) and that ``G_pinv``, the pseudo-inverse of ``G0``, serves
+    this G (else :data:`STALE_PINV`); then the first candidate that, moved onto the balance, is strictly
+    feasible goes to ``out[:nm]``. Returns its index, or such a code (< 0)."""
+    if not _structure_applies(lay.pattern, J, tau_L, tau_H, active):
+        return STRUCTURE_CHANGED
     if not _pinv_serves(G, G0):
-        return STALE_PINV, NUMERICAL, 0, np.nan, np.inf, np.nan
-    n, n_act = cones.pidx.shape[0], lim.act_joint.size
-    nk = max(cl.kb_ptr[-1], 1)
-    buf = np.empty(nk + 2 * n_act + 4 * n)
-    kblk = buf[:nk]
-    r0 = buf[nk:nk + n_act]
-    t = buf[nk + n_act:nk + 2 * n_act]
-    p = buf[nk + 2 * n_act:].reshape((n, 4))
-    fill_blocks(J, tau_e, tau_L, tau_H, lim, cl, kblk, r0)
-    used = NO_CANDIDATE
+        return STALE_PINV
+    c_out = out[:cands.shape[1]]
+    fill_blocks(J, tau_e, tau_L, tau_H, lay.limits, lay.clusters, kblk, r0)
     for k in range(cands.shape[0]):
         ok = True
         for j in range(cands.shape[1]):
@@ -135,31 +118,90 @@ def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, ac
         if not ok:
             continue
         rebalance(c_out, G, G_pinv, h_e)
-        coords(c_out, cones, p)
-        residuals(c_out, r0, kblk, cl, t)
+        coords(c_out, lay.cones, p)
+        residuals(c_out, r0, kblk, lay.clusters, t)
         if interior(p, t):
-            used = k
-            break
+            return k
+    return NO_CANDIDATE
+
+
+@kernel
+def _buffers(lay):
+    """The work arrays of :func:`_start` and :func:`_finish`: ``(kblk, r0, t, p)``, one allocation."""
+    n, n_act = lay.cones.pidx.shape[0], lay.limits.act_joint.size
+    nk = max(lay.clusters.kb_ptr[-1], 1)
+    buf = np.empty(nk + 2 * n_act + 4 * n)
+    return buf[:nk], buf[nk:nk + n_act], buf[nk + n_act:nk + 2 * n_act], buf[nk + 2 * n_act:].reshape((n, 4))
+
+
+@kernel
+def _finish(J, tau_e, tau_L, tau_H, lay, out, kblk, r0, t, p):
+    """After the optimiser: the torques ``tau = J^T c + tau_e`` (eq. 4) and the 2N residuals (eq. 10)
+    into ``out``; returns ``lambda_min(P)`` at ``c = out[:nm]``."""
+    N = tau_e.size
+    nm_ = out.size - 3 * N
+    c_out = out[:nm_]
+    torques(c_out, J, tau_e, tau_L, tau_H, lay.pattern, out[nm_:nm_ + N], out[nm_ + N:])
+    coords(c_out, lay.cones, p)
+    residuals(c_out, r0, kblk, lay.clusters, t)
+    return lambda_min(p, t)
+
+
+@kernel
+def solve_newton(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out):
+    """One step from its warm-start candidates, in one call: the first candidate that, moved onto the
+    balance, is strictly feasible starts Newton; then the torques ``tau = J^T c + tau_e`` (eq. 4, over
+    J's column pattern) and all 2N residuals (eq. 10).
+
+    First it checks that the structure still applies (else :data:`STRUCTURE_CHANGED`) and that
+    ``G_pinv``, the pseudo-inverse of ``G0``, serves this G (else :data:`STALE_PINV`).
+    ``out = [c (nm), tau (N), tau_R (2N)]``, filled when a candidate was used. ``opts[OPT_METHOD]`` is
+    not read: Newton and the flow are separate entry points (:func:`solve_flow`), so that a run compiles
+    only the optimiser it uses.
+
+    Returns (the index of the candidate used, or a code < 0: :data:`NO_CANDIDATE` when none is strictly
+    feasible, status, iterations, Phi, kkt, lambda_min).
+    """
+    lay = unpack(ints, floats)
+    kblk, r0, t, p = _buffers(lay)
+    used = _start(cands, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, lay, out, kblk, r0, t, p)
     if used < 0:
-        return NO_CANDIDATE, NUMERICAL, 0, np.nan, np.inf, np.nan
-    if int(opts[OPT_METHOD]) == 0:
-        status, iters, phi, kkt = newton(c_out, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_iter)
-    else:
-        status, iters, phi, kkt = flow(c_out, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, opts[OPT_DIKIN] != 0.0,
-                                       opts[OPT_PAPER_NORMALISER] != 0.0, tol, rounding_tol, max_iter,
-                                       int(opts[OPT_CHECK_EVERY]))
-        if (status == MAX_ITER or status == NO_DESCENT) and opts[OPT_FINISH] != 0.0 and math.isfinite(phi):
-            # the flow's point is strictly feasible (it never leaves P > 0): Newton finishes the step,
-            # to Newton's own tolerance (the flow's is looser)
-            status, more, phi, kkt = newton(c_out, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, min(tol, 1e-10),
-                                            rounding_tol, max_iter)
-            iters += more
-            if status == CONVERGED:
-                status = FINISHED
-    torques(c_out, J, tau_e, tau_L, tau_H, pat, tau_out, tauR_out)
-    coords(c_out, cones, p)
-    residuals(c_out, r0, kblk, cl, t)
-    return used, status, iters, phi, kkt, lambda_min(p, t)
+        return used, NUMERICAL, 0, np.nan, np.inf, np.nan
+    status, iters, phi, kkt = newton(out[:cands.shape[1]], nu, G, h_e, J, tau_e, tau_L, tau_H, lay, opts[OPT_TOL],
+                                     opts[OPT_ROUNDING_TOL], int(opts[OPT_MAX_ITER]))
+    return used, status, iters, phi, kkt, _finish(J, tau_e, tau_L, tau_H, lay, out, kblk, r0, t, p)
+
+
+@kernel
+def solve_flow(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out):
+    """:func:`solve_newton` with the paper's flow as the optimiser (``opts``: its step rule, normaliser and
+    KKT checks); a flow that stops short of the optimum is finished by Newton (``opts[OPT_FINISH]``),
+    to Newton's own tolerance (the flow's is looser), from its strictly feasible point."""
+    lay = unpack(ints, floats)
+    kblk, r0, t, p = _buffers(lay)
+    used = _start(cands, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, lay, out, kblk, r0, t, p)
+    if used < 0:
+        return used, NUMERICAL, 0, np.nan, np.inf, np.nan
+    c_out = out[:cands.shape[1]]
+    tol, rounding_tol, max_iter = opts[OPT_TOL], opts[OPT_ROUNDING_TOL], int(opts[OPT_MAX_ITER])
+    status, iters, phi, kkt = flow(c_out, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, opts[OPT_DIKIN] != 0.0,
+                                   opts[OPT_PAPER_NORMALISER] != 0.0, tol, rounding_tol, max_iter,
+                                   int(opts[OPT_CHECK_EVERY]))
+    if (status == MAX_ITER or status == NO_DESCENT) and opts[OPT_FINISH] != 0.0 and math.isfinite(phi):
+        # the flow's point is strictly feasible (it never leaves P > 0)
+        status, more, phi, kkt = newton(c_out, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, min(tol, 1e-10),
+                                        rounding_tol, max_iter)
+        iters += more
+        if status == CONVERGED:
+            status = FINISHED
+    return used, status, iters, phi, kkt, _finish(J, tau_e, tau_L, tau_H, lay, out, kblk, r0, t, p)
+
+
+def solve_packed(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out):
+    """:func:`solve_newton` (``opts[OPT_METHOD]`` 0) or :func:`solve_flow` (1), chosen in Python: one
+    compiled entry point per optimiser."""
+    step = solve_flow if opts[OPT_METHOD] != 0.0 else solve_newton
+    return step(opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out)
 
 
 @kernel
@@ -178,25 +220,10 @@ def torques(c, J, tau_e, tau_L, tau_H, pat, tau_out, tauR_out):
 
 
 @kernel
-def warm_step(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
-    """One step of a sequence from its own history, in one call with few arguments (a call's cost grows
-    with their number; this is the whole of a warm step, so it counts).
-
-    - ``config``: the settings, the structure's floats and the cached pseudo-inverse
-      (:func:`.layout.warm_config`); ``ints``: the packed structure's ints;
-    - ``state = [nu (6) | h | c_{j-1} (nm) | c_{j-2} (nm)]``, ``h`` (0, 1, 2) past optima: the
-      candidates are the prediction ``2 c_{j-1} - c_{j-2}`` (with the predictor and h = 2), then
-      ``c_{j-1}``. A step that ends with an optimum (or the iteration cap) pushes it into the history; a
-      Newton step that converged stores its multiplier. Otherwise ``state`` is left as it was, so that
-      the caller can take the step again by another path.
-
-    Returns :func:`solve_packed`'s tuple (:data:`NO_CANDIDATE` also when the history is empty).
-    """
-    nm = G.shape[1]
-    opts, predictor, floats, G0, G_pinv = split_warm_config(config, ints, nm)
+def _warm_candidates(state, predictor, nm):
+    """A warm step's candidates from ``state``'s history: the prediction ``2 c_{j-1} - c_{j-2}`` (with the
+    predictor and two past optima), then ``c_{j-1}``."""
     h = int(state[STATE_HISTORY])
-    if h == 0 or state.size != STATE_HEAD + 2 * nm:
-        return NO_CANDIDATE, NUMERICAL, 0, np.nan, np.inf, np.nan
     last = state[STATE_HEAD:STATE_HEAD + nm]
     prev = state[STATE_HEAD + nm:STATE_HEAD + 2 * nm]
     if h >= 2 and predictor:
@@ -208,19 +235,76 @@ def warm_step(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
         cands = np.empty((1, nm))
         for j in range(nm):
             cands[0, j] = last[j]
+    return cands
+
+
+@kernel
+def _warm_push(state, out, nm, used, status, phi):
+    """Push a warm step's optimum (or the iteration cap's point) into ``state``'s history; False (state
+    left as it was) when the step gave none."""
+    if not (used >= 0 and status != NUMERICAL and math.isfinite(phi)):
+        return False
+    last = state[STATE_HEAD:STATE_HEAD + nm]
+    prev = state[STATE_HEAD + nm:STATE_HEAD + 2 * nm]
+    for j in range(nm):
+        prev[j] = last[j]
+        last[j] = out[j]
+    state[STATE_HISTORY] = min(int(state[STATE_HISTORY]) + 1, 2)
+    return True
+
+
+@kernel
+def warm_step_newton(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
+    """One step of a sequence from its own history, with Newton, in one call with few arguments (a call's
+    cost grows with their number; this is the whole of a warm step, so it counts).
+
+    - ``config``: the settings, the structure's floats and the cached pseudo-inverse
+      (:func:`.layout.warm_config`); ``ints``: the packed structure's ints;
+    - ``state = [nu (6) | h | c_{j-1} (nm) | c_{j-2} (nm)]``, ``h`` (0, 1, 2) past optima: the
+      candidates are the prediction ``2 c_{j-1} - c_{j-2}`` (with the predictor and h = 2), then
+      ``c_{j-1}``. A step that ends with an optimum (or the iteration cap) pushes it into the history; a
+      step that converged stores its multiplier. Otherwise ``state`` is left as it was, so that the
+      caller can take the step again by another path.
+
+    Returns :func:`solve_newton`'s tuple (:data:`NO_CANDIDATE` also when the history is empty).
+    """
+    nm = G.shape[1]
+    opts, predictor, floats, G0, G_pinv = split_warm_config(config, ints, nm)
+    if int(state[STATE_HISTORY]) == 0 or state.size != STATE_HEAD + 2 * nm:
+        return NO_CANDIDATE, NUMERICAL, 0, np.nan, np.inf, np.nan
     nu = state[:6].copy()
-    used, status, iters, phi, kkt, lam = solve_packed(
-        opts, cands, nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints, floats, out
+    used, status, iters, phi, kkt, lam = solve_newton(
+        opts, _warm_candidates(state, predictor, nm), nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints,
+        floats, out,
     )
-    if used >= 0 and status != NUMERICAL and math.isfinite(phi):
-        for j in range(nm):
-            prev[j] = last[j]
-            last[j] = out[j]
-        state[STATE_HISTORY] = min(h + 1, 2)
-        if status == CONVERGED and int(opts[OPT_METHOD]) == 0:
-            for r in range(6):
-                state[r] = nu[r]
+    if _warm_push(state, out, nm, used, status, phi) and status == CONVERGED:
+        for r in range(6):
+            state[r] = nu[r]
     return used, status, iters, phi, kkt, lam
+
+
+@kernel
+def warm_step_flow(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
+    """:func:`warm_step_newton` with the paper's flow (:func:`solve_flow`); the multiplier in ``state`` is
+    Newton's and is left as it is."""
+    nm = G.shape[1]
+    opts, predictor, floats, G0, G_pinv = split_warm_config(config, ints, nm)
+    if int(state[STATE_HISTORY]) == 0 or state.size != STATE_HEAD + 2 * nm:
+        return NO_CANDIDATE, NUMERICAL, 0, np.nan, np.inf, np.nan
+    nu = state[:6].copy()
+    used, status, iters, phi, kkt, lam = solve_flow(
+        opts, _warm_candidates(state, predictor, nm), nu, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, ints,
+        floats, out,
+    )
+    _warm_push(state, out, nm, used, status, phi)
+    return used, status, iters, phi, kkt, lam
+
+
+def warm_step(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out):
+    """:func:`warm_step_newton` or :func:`warm_step_flow`, by the method in ``config`` (chosen in Python:
+    one compiled entry point per optimiser)."""
+    step = warm_step_flow if config[OPT_METHOD] != 0.0 else warm_step_newton
+    return step(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, out)
 
 
 def compiled_for(kernel, args):

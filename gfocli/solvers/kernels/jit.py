@@ -76,3 +76,9 @@ except AttributeError:  # another numba's internals: its own per-file stamps (ed
 
 #: the decorator of every kernel
 kernel = njit(cache=True, error_model="numpy")
+
+#: the decorator of a small helper that its callers take in at numba's IR level, not as a call: numba types
+#: a constant argument (``_ints(ints, 3)``) as its literal value and compiles a kernel once per value it is
+#: called with, each a full compile and link (``layout.unpack`` compiled its two accessors 23 times: 2 s of a
+#: first run)
+inline = njit(inline="always", error_model="numpy")

@@ -44,7 +44,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from .jit import kernel
+from .jit import inline, kernel
 
 INT_FIELDS = ("pidx", "act_joint", "cl_ptr", "cl_rows", "con_ptr", "cl_cons", "kb_ptr", "hb_ptr", "ct_cluster",
               "ct_local", "jcol_ptr", "jcol_rows", "active", "outside")
@@ -77,12 +77,12 @@ def pack(fields: Mapping[str, NDArray[np.generic]]) -> tuple[NDArray[np.int64], 
     return ints, floats
 
 
-@kernel
+@inline
 def _ints(ints, k):
     return ints[ints[INT_OFFSETS + k]:ints[INT_OFFSETS + k + 1]]
 
 
-@kernel
+@inline
 def _floats(ints, floats, k):
     return floats[ints[FLOAT_OFFSETS + k]:ints[FLOAT_OFFSETS + k + 1]]
 
