@@ -43,9 +43,10 @@ def coords(c, cones, p):
 
 @kernel
 def residuals(c, r0, kblk, cl, t):
-    """Active torque residuals ``t = K^T c + r0`` (eq. 10), cluster by cluster."""
+    """Active torque residuals ``t = K^T c + r0`` (eq. 10), cluster by cluster (``t`` may be ``r0``)."""
     cl_ptr, cl_rows, con_ptr, cl_cons, kb_ptr = cl.cl_ptr, cl.cl_rows, cl.con_ptr, cl.cl_cons, cl.kb_ptr
-    t[:] = r0
+    for k in range(t.size):  # a loop, not ``t[:] = r0``: see :func:`.linalg.copy_into`
+        t[k] = r0[k]
     for C in range(cl_ptr.size - 1):
         r_lo, r_hi = cl_ptr[C], cl_ptr[C + 1]
         k_lo, k_hi = con_ptr[C], con_ptr[C + 1]

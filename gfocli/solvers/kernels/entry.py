@@ -26,7 +26,7 @@ from .codes import (
     STRUCTURE_CHANGED,
 )
 from .flow import flow
-from .jit import kernel
+from .jit import inline, kernel
 from .layout import (
     OPT_CHECK_EVERY,
     OPT_DIKIN,
@@ -66,7 +66,7 @@ def phase_one_packed(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, ints, floats, s_
     return phase_one(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, unpack(ints, floats), s_cap, rtol, max_newton)
 
 
-@kernel
+@inline
 def _structure_applies(pat, J, tau_L, tau_H, active):
     """Whether the packed structure is this step's: the same limits and active set, and J zero in the
     ``outside`` runs of ``J.ravel()``."""
@@ -85,7 +85,7 @@ def _structure_applies(pat, J, tau_L, tau_H, active):
     return True
 
 
-@kernel
+@inline
 def _pinv_serves(G, G0):
     """Whether the pseudo-inverse of ``G0`` serves ``G`` (within 1e-9 relative)."""
     g_max = 0.0
@@ -125,7 +125,7 @@ def _start(cands, G, h_e, G_pinv, G0, J, tau_e, tau_L, tau_H, active, lay, out, 
     return NO_CANDIDATE
 
 
-@kernel
+@inline
 def _buffers(lay):
     """The work arrays of :func:`_start` and :func:`_finish`: ``(kblk, r0, t, p)``, one allocation."""
     n, n_act = lay.cones.pidx.shape[0], lay.limits.act_joint.size
@@ -219,7 +219,7 @@ def torques(c, J, tau_e, tau_L, tau_H, pat, tau_out, tauR_out):
         tauR_out[N + j] = tau_H[j] - acc
 
 
-@kernel
+@inline
 def _warm_candidates(state, predictor, nm):
     """A warm step's candidates from ``state``'s history: the prediction ``2 c_{j-1} - c_{j-2}`` (with the
     predictor and two past optima), then ``c_{j-1}``."""
@@ -238,7 +238,7 @@ def _warm_candidates(state, predictor, nm):
     return cands
 
 
-@kernel
+@inline
 def _warm_push(state, out, nm, used, status, phi):
     """Push a warm step's optimum (or the iteration cap's point) into ``state``'s history; False (state
     left as it was) when the step gave none."""

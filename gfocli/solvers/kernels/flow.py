@@ -14,6 +14,7 @@ from .jit import kernel
 from .linalg import (
     block_solve,
     cho_solve,
+    copy_into,
     factor_all,
     largest_cluster,
     project_balance,
@@ -62,7 +63,10 @@ def flow_metric(G, inv_metric, kblk, cl, hbuf, X0):
             for r in range(6):
                 for q in range(6):
                     S[r, q] += G[r, row] * X0[lo + a, q]
-    return 0.5 * (S + S.T)
+    for r in range(6):
+        for q in range(r + 1, 6):
+            S[r, q] = S[q, r] = 0.5 * (S[r, q] + S[q, r])
+    return S
 
 
 @kernel
@@ -234,7 +238,7 @@ def flow(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, dikin, paper_normaliser
             residuals(c, r0, kblk, cl, t)
             kkt = pmetric_kkt(p, t, g, phi, G, cones, lim, kblk, cl, hbuf, X)
             return (CONVERGED if kkt <= max(tol, rounding_tol) else NO_DESCENT), k, phi, kkt
-        c[:] = c_new
+        copy_into(c, c_new)
         phi = phi_new
     return MAX_ITER, max_iter, phi, kkt
 
@@ -247,7 +251,7 @@ def _rebalanced_value(c_new, G, h_e, G_pinv, cones, lim, cl, r0, kblk, p, t):
     coords(c_bal, cones, p)
     residuals(c_bal, r0, kblk, cl, t)
     if interior(p, t):
-        c_new[:] = c_bal
+        copy_into(c_new, c_bal)
     else:
         coords(c_new, cones, p)
         residuals(c_new, r0, kblk, cl, t)

@@ -12,6 +12,23 @@ from .jit import kernel
 
 
 @kernel
+def copy_into(dst, src):
+    """``dst[:] = src`` in a loop: numba's slice assignment from an array compiles, with it, the formatting
+    of its shape-mismatch message (f-strings, ``str.join``): 2-3 s of a first run's compile for a copy."""
+    for k in range(dst.size):
+        dst[k] = src[k]
+
+
+@kernel
+def all_finite(v):
+    """``np.all(np.isfinite(v))`` for a vector, in a loop (no ufunc machinery to compile)."""
+    for k in range(v.size):
+        if not math.isfinite(v[k]):
+            return False
+    return True
+
+
+@kernel
 def cholesky(hbuf, off, m):
     """In-place lower Cholesky factor of the m x m block at ``hbuf[off:]``; False if not PD."""
     for j in range(m):
@@ -204,7 +221,7 @@ def small_solve(A, b):
     for i in range(n):
         for j in range(n):
             scale = max(scale, abs(M[i, j]))
-    if not (math.isfinite(scale) and np.all(np.isfinite(b))):
+    if not (math.isfinite(scale) and all_finite(b)):
         x[:] = np.nan
         return x
     for k in range(n):
@@ -243,7 +260,7 @@ def pinv_solve(A, b, rcond):
     n = b.size
     x = np.zeros(n)
     U = A.copy()
-    ok = np.all(np.isfinite(b))
+    ok = all_finite(b)
     for i in range(n):
         for j in range(n):
             if not math.isfinite(U[i, j]):

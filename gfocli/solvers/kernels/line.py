@@ -80,7 +80,10 @@ def line_value(a, p, dp, t, dt, cones, lim):
 @kernel
 def line_slope(a, p, dp, t, dt, cones, lim, want_curv):
     """``phi'(a)`` and (if ``want_curv``) ``phi''(a)`` along the line, in closed form per block (at an
-    interior point: ``a`` below the distance to the boundary)."""
+    interior point: ``a`` below the distance to the boundary).
+
+    Callers pass ``want_curv`` as ``np.bool_(...)``: numba types a constant ``True`` / ``False`` argument as
+    its literal value and would compile this kernel once for each."""
     w_pf, w_b, w_pt, wr = cones.w_pf, cones.w_b, lim.w_pt, lim.wr
     s1 = 0.0
     s2 = 0.0
@@ -108,16 +111,16 @@ def line_slope(a, p, dp, t, dt, cones, lim, want_curv):
 @kernel
 def minimise_on_interval(a_hi, p, dp, t, dt, cones, lim, rtol):
     """Minimiser of the convex line function on ``[0, a_hi]``: safeguarded Newton on its slope."""
-    s0, _ = line_slope(0.0, p, dp, t, dt, cones, lim, False)
+    s0, _ = line_slope(0.0, p, dp, t, dt, cones, lim, np.bool_(False))
     if not s0 < 0.0:
         return 0.0
-    s_hi, _ = line_slope(a_hi, p, dp, t, dt, cones, lim, False)
+    s_hi, _ = line_slope(a_hi, p, dp, t, dt, cones, lim, np.bool_(False))
     if s_hi <= 0.0:
         return a_hi
     lo, hi = 0.0, a_hi
     a = a_hi * (-s0) / (s_hi - s0)
     for _ in range(50):
-        s, curv = line_slope(a, p, dp, t, dt, cones, lim, True)
+        s, curv = line_slope(a, p, dp, t, dt, cones, lim, np.bool_(True))
         if abs(s) <= rtol * -s0:
             return a
         if s > 0.0:
@@ -138,7 +141,7 @@ def exact_step(cap, p, dp, t, dt, cones, lim):
     if not math.isfinite(hi):
         hi = 1.0
         for _ in range(200):
-            s, _ = line_slope(hi, p, dp, t, dt, cones, lim, False)
+            s, _ = line_slope(hi, p, dp, t, dt, cones, lim, np.bool_(False))
             if s > 0.0:
                 break
             hi *= 2.0

@@ -113,7 +113,7 @@ def newton(c, nu, G, h_e, J, tau_e, tau_L, tau_H, lay, tol, rounding_tol, max_it
         coords(dc, cones, dp)
         dt[:] = 0.0
         residuals(dc, dt, kblk, cl, dt)
-        s0, _ = line_slope(0.0, p, dp, t, dt, cones, lim, False)
+        s0, _ = line_slope(0.0, p, dp, t, dt, cones, lim, np.bool_(False))
         if kkt <= tol:
             # the step is nearly free here and gains the last digits: take it when it is a full one
             if BOUNDARY_FRACTION * alpha_max(p, dp, t, dt, 0.0, 0.0) > 1.0:
