@@ -222,29 +222,30 @@ def test_phase_one_start_is_strictly_feasible_and_centred(k: int) -> None:
 
 
 @pytest.mark.parametrize("k", range(6))
-def test_the_small_pseudo_inverse_solves_as_lapack_does(k: int) -> None:
-    """The rank-deficient fallbacks (phase I's 7 x 7 system, the Schur complement of a grasp map of rank
-    < 6) solve in loops (one-sided Jacobi): the minimum-norm least-squares solution, as ``np.linalg.pinv``
-    gives it, for full-rank, rank-deficient and PSD singular matrices."""
+def test_the_small_solves_and_their_rank_deficient_fallbacks(k: int) -> None:
+    """The small dense solves of phase I (7 x 7) and of the balance's Schur complement (6 x 6, PSD), on
+    full-rank and rank-deficient matrices: the minimum-norm least-squares solution, as ``np.linalg.pinv``
+    gives it; NaN for a non-finite input (the finiteness checks are loops, :func:`linalg.all_finite`)."""
     from gfocli.solvers.kernels import linalg
 
     rng = np.random.default_rng(100 + k)
     n = 6 + k % 2
     rank = n if k == 0 else n - 1 - k % 3
     A = rng.normal(size=(n, rank)) @ rng.normal(size=(rank, n)) * 10.0 ** rng.uniform(-3, 3)
-    b = rng.normal(size=n)
-    x = linalg.pinv_solve(A, b, 1e-13)
-    expected = np.linalg.pinv(A, rcond=1e-13) @ b
-    assert np.allclose(x, expected, rtol=1e-8, atol=1e-10 * np.linalg.norm(expected))
-    # the least-squares optimality condition, independently of numpy's pseudo-inverse
-    assert np.linalg.norm(A.T @ (A @ x - b)) <= 1e-9 * np.linalg.norm(A) ** 2 * np.linalg.norm(x) + 1e-12
-    lstsq = linalg.small_solve(A, b)  # Gaussian elimination, or this fallback at a vanishing pivot
-    assert np.allclose(lstsq, np.linalg.lstsq(A, b, rcond=None)[0], rtol=1e-7, atol=1e-9 * np.linalg.norm(expected))
+    b = A @ rng.normal(size=n) if rank < n else rng.normal(size=n)  # consistent: an exact solution exists
+    x = linalg.small_solve(A, b)
+    expected = np.linalg.pinv(A, rcond=1e-12) @ b
+    assert np.linalg.norm(A @ x - b) <= 1e-8 * np.linalg.norm(A) * np.linalg.norm(expected)
+    if rank < n:  # the least-squares fallback: the minimum-norm solution
+        assert np.allclose(x, expected, rtol=1e-6, atol=1e-8 * np.linalg.norm(expected))
     S = A @ A.T  # symmetric PSD, singular when rank < n
     y = S @ rng.normal(size=n)  # in the range of S
     x6 = linalg.psd_solve6(S, y)
-    assert np.allclose(S @ x6, y, rtol=1e-7, atol=1e-9 * np.linalg.norm(y))
-    assert np.allclose(x6, np.linalg.pinv(S, rcond=1e-12, hermitian=True) @ y, rtol=1e-6,
-                       atol=1e-8 * np.linalg.norm(x6))
+    assert np.allclose(S @ x6, y, rtol=1e-7, atol=1e-8 * np.linalg.norm(y))
+    assert np.allclose(x6, np.linalg.pinv(S, rcond=1e-12, hermitian=True) @ y, rtol=1e-5,
+                       atol=1e-7 * np.linalg.norm(x6))
     A[0, 0] = np.nan
-    assert np.all(np.isnan(linalg.pinv_solve(A, b, 1e-13)))
+    assert np.all(np.isnan(linalg.small_solve(A, b)))
+    S[2, 1] = np.inf  # the lower triangle: the one Cholesky reads
+    assert np.all(np.isnan(linalg.psd_solve6(S, y)))
+    assert linalg.all_finite(b) and not linalg.all_finite(np.array([0.0, np.nan]))

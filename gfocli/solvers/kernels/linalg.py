@@ -100,9 +100,8 @@ def factor_all(cl, hbuf):
 
 @kernel
 def psd_solve6(S, y):
-    """``S^+ y`` for a symmetric PSD ``S`` (6 x 6 or 7 x 7): Cholesky, or the pseudo-inverse
-    (:func:`pinv_solve`, singular values below 1e-12 of the largest dropped) when S is singular (a grasp
-    map of rank < 6 that still balances the load). NaN when S is not finite."""
+    """``S^+ y`` for a symmetric PSD ``S`` (6 x 6 or 7 x 7): Cholesky, or the eigen pseudo-inverse when
+    S is singular (a grasp map of rank < 6 that still balances the load). NaN when S is not finite."""
     n = S.shape[0]
     L = S.copy()
     ok = True
@@ -135,7 +134,21 @@ def psd_solve6(S, y):
                 s -= L[k, i] * x[k]
             x[i] = s / L[i, i]
         return x
-    return pinv_solve(S, y, 1e-12)
+    x = np.zeros(n)
+    if not (math.isfinite(scale) and all_finite(S.ravel())):  # eigh refuses non-finite input
+        x[:] = np.nan
+        return x
+    w, V = np.linalg.eigh(S)
+    top = max(w[-1], 1e-300)
+    for k in range(n):
+        if w[k] > 1e-12 * top:
+            coef = 0.0
+            for i in range(n):
+                coef += V[i, k] * y[i]
+            coef /= w[k]
+            for i in range(n):
+                x[i] += coef * V[i, k]
+    return x
 
 
 @kernel
@@ -211,9 +224,8 @@ def _schur_finish(y, r_p, S, cl, X, dc):
 
 @kernel
 def small_solve(A, b):
-    """``A x = b`` for a small dense A by Gaussian elimination with partial pivoting; the minimum-norm
-    least-squares solution when a pivot vanishes (a rank-deficient A: :func:`pinv_solve`, singular values
-    below 1e-13 of the largest dropped); NaN when A or b is not finite."""
+    """``A x = b`` for a small dense A by Gaussian elimination with partial pivoting; the least-squares
+    solution when a pivot vanishes (a rank-deficient A); NaN when A or b is not finite."""
     n = b.size
     M = A.copy()
     x = b.copy()
@@ -221,7 +233,8 @@ def small_solve(A, b):
     for i in range(n):
         for j in range(n):
             scale = max(scale, abs(M[i, j]))
-    if not (math.isfinite(scale) and all_finite(b)):
+    # lstsq refuses non-finite input (and raises: a NaN in A escapes ``max`` and the pivot test)
+    if not (math.isfinite(scale) and all_finite(b) and all_finite(M.ravel())):
         x[:] = np.nan
         return x
     for k in range(n):
@@ -230,7 +243,7 @@ def small_solve(A, b):
             if abs(M[i, k]) > abs(M[piv, k]):
                 piv = i
         if not abs(M[piv, k]) > 1e-13 * scale:
-            return pinv_solve(A, b, 1e-13)
+            return np.linalg.lstsq(A, b)[0]
         if piv != k:
             for j in range(n):
                 M[k, j], M[piv, j] = M[piv, j], M[k, j]
@@ -246,74 +259,6 @@ def small_solve(A, b):
         for j in range(i + 1, n):
             acc -= M[i, j] * x[j]
         x[i] = acc / M[i, i]
-    return x
-
-
-@kernel
-def pinv_solve(A, b, rcond):
-    """``A^+ b``, the minimum-norm least-squares solution of ``A x = b`` for a small square A, from its
-    singular value decomposition by one-sided Jacobi rotations (Hestenes): the columns of ``U = A V`` are
-    made orthogonal, so that ``A = U V^T`` with ``|U_k|`` the singular values; those at or below ``rcond``
-    times the largest are dropped. Written in loops, not ``np.linalg.lstsq`` or ``eigh``: LAPACK's
-    wrappers cost a first run seconds of compile for a fallback that a full-rank grasp never takes. NaN
-    when A or b is not finite."""
-    n = b.size
-    x = np.zeros(n)
-    U = A.copy()
-    ok = all_finite(b)
-    for i in range(n):
-        for j in range(n):
-            if not math.isfinite(U[i, j]):
-                ok = False
-    if not ok:
-        x[:] = np.nan
-        return x
-    V = np.zeros((n, n))
-    for i in range(n):
-        V[i, i] = 1.0
-    for _ in range(60):
-        rotated = False
-        for i in range(n - 1):
-            for j in range(i + 1, n):
-                alpha = 0.0
-                beta = 0.0
-                gamma = 0.0
-                for k in range(n):
-                    alpha += U[k, i] * U[k, i]
-                    beta += U[k, j] * U[k, j]
-                    gamma += U[k, i] * U[k, j]
-                if gamma == 0.0 or abs(gamma) <= 1e-15 * math.sqrt(alpha * beta):
-                    continue
-                rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                tan = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                cos = 1.0 / math.sqrt(1.0 + tan * tan)
-                sin = cos * tan
-                for k in range(n):
-                    ui, uj = U[k, i], U[k, j]
-                    U[k, i] = cos * ui - sin * uj
-                    U[k, j] = sin * ui + cos * uj
-                    vi, vj = V[k, i], V[k, j]
-                    V[k, i] = cos * vi - sin * vj
-                    V[k, j] = sin * vi + cos * vj
-        if not rotated:
-            break
-    sv = np.empty(n)
-    top = 0.0
-    for k in range(n):
-        acc = 0.0
-        for i in range(n):
-            acc += U[i, k] * U[i, k]
-        sv[k] = math.sqrt(acc)
-        top = max(top, sv[k])
-    for k in range(n):
-        if sv[k] > rcond * top and sv[k] > 0.0:
-            coef = 0.0
-            for i in range(n):
-                coef += U[i, k] * b[i]
-            coef /= sv[k] * sv[k]
-            for i in range(n):
-                x[i] += coef * V[i, k]
     return x
 
 
