@@ -19,8 +19,9 @@ from .sequence import SequenceSolver
 from .settings import SolverSettings
 from .workspace import Workspace
 
-#: what the first compile of a run's kernels costs on a 2-core machine, said on the terminal (measured: 45 s of
-#: CPU for Newton, 64 s for the gradient flow, which also compiles Newton's finish; more under load)
+#: what the first compile of a run's kernels costs on a 2-core machine, said on the terminal (measured for
+#: Newton: 25-28 s of CPU in this process and 14-19 s in the helper compiling phase I beside it; 38 s of wall
+#: time for the README's first run at a load average of 2.6, more under load: docs/performance.md)
 #: a warm-up still running after this long [s] is compiling, not loading from the cache (0.3-1 s)
 COMPILING_AFTER_S = 2.0
 #: while compiling, a progress line this often [s]
@@ -29,7 +30,8 @@ PROGRESS_EVERY_S = 15.0
 
 def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None) -> None:
     """Compile, or load from numba's on-disk cache, the kernels a run uses, on a two-finger pinch: a cold
-    step (phase I, then the optimiser) and a warm one. ``gfo run`` calls it during start-up, so that the
+    step (phase I, then the optimiser) and a warm one; a first compile runs phase I's in a helper process
+    on the second core (:func:`_solve_a_pinch`). ``gfo run`` calls it during start-up, so that the
     first step's solve time is the step's and not the compiler's.
 
     ``notice`` (a line for the user) is called when the warm-up takes longer than a cache load, i.e. numba
@@ -49,8 +51,8 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None)
         if done.wait(COMPILING_AFTER_S):
             return
         said.set()
-        notice("compiling the solver's kernels once (about a minute on a 2-core machine); numba caches them, so "
-               "later runs start in about a second")
+        notice("compiling the solver's kernels once (about half a minute on a 2-core machine, in two processes); "
+               "numba caches them, so later runs start in about a second")
         while not done.wait(PROGRESS_EVERY_S):
             notice(f"  ... still compiling, {time.monotonic() - start:.0f} s")
 
