@@ -40,7 +40,7 @@ def solve(robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         q, centre = unpack(x)
         state = robot.compute(q)
         p = {k: state.placement(f)[1] for k, f in TIPS.items()}
-        res = [np.linalg.norm(p[k] - centre) - RADIUS for k in TIPS]
+        res = [100.0 * (np.linalg.norm(p[k] - centre) - RADIUS) for k in TIPS]  # on the ball: a hard target
         # the thumb opposite the two fingers, the fingers a little apart
         res.extend(2.0 * ((p["thumb"] - centre) + 0.5 * (p["index"] + p["middle"]) - centre))
         res.append(2.0 * (np.linalg.norm(p["index"] - p["middle"]) - 0.035))

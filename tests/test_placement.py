@@ -130,13 +130,13 @@ def test_placed_on_a_mesh_as_on_the_same_box(tmp_path):
 def test_pinch_placement_is_the_radial_projection_of_the_fingertip(tmp_path):
     """The allegro fingertips' collision spheres are centred at the tip frames: the surface point nearest
     to one is the ball's point on the line from its centre through the tip frame's origin. The shipped
-    offsets (the tip frames' origins) are not on the ball."""
+    offsets (the tip frames' origins) lie on the ball to a few micrometres (scenarios/make_allegro_pinch.py)."""
     hand = make_builder(load_scenario(PINCH)).geometry(0)
     b = make_builder(load_scenario(variant(PINCH, tmp_path / "v.yaml", placed())))
     geo = b.geometry(0)
     d = hand.contact_position - hand.object_position
     gap = np.linalg.norm(d, axis=1) - 0.03
-    assert np.abs(gap).max() > 1e-3  # today's offsets are off the surface
+    assert np.abs(gap).max() < 1e-5  # the shipped offsets are on the surface
     want = hand.object_position + 0.03 * d / np.linalg.norm(d, axis=1)[:, None]
     np.testing.assert_allclose(geo.contact_position, want, atol=1e-9)
     for p, g in zip(b.placements, gap, strict=True):
