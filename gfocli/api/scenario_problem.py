@@ -67,6 +67,7 @@ class ScenarioProblems:
 
     def __init__(self, scenario: Scenario, builder: ProblemBuilder | None = None) -> None:
         from ..build.builder import ProblemBuilder
+        from ..build.state import StateBuilder
 
         self.scenario = scenario
         self._builder = builder if builder is not None else ProblemBuilder(scenario)
@@ -77,6 +78,10 @@ class ScenarioProblems:
         self.tau_lower, self.tau_upper = b.tau_limits()
         self.weights: Weights = b.weights
         self.settings: SolverSettings = scenario.solver
+        self._state = StateBuilder(b)
+        pose = scenario.object.pose
+        self._constant_pose = (np.ascontiguousarray(pose.rotation, dtype=float),
+                               np.ascontiguousarray(pose.position, dtype=float))
 
     @property
     def model(self) -> Any:
@@ -131,8 +136,8 @@ class ScenarioProblems:
         qd_ = np.zeros(n_ind) if qd is None else _vector("qd", qd, n_ind, "the robot's independent joints")
         qdd_ = np.zeros(n_ind) if qdd is None else _vector("qdd", qdd, n_ind, "the robot's independent joints")
         h = _vector("h_e", h_e, 6, "[N, N m], object frame")
-        R, p = self._pose(q_, object_pose)
-        return self._builder.problem_at(q_, qd_, qdd_, R, p, h)
+        R, p = self._pose(object_pose)
+        return self._state.problem(q_, qd_, qdd_, h, R, p)
 
     def optimizer(self, **options: Any) -> GraspOptimizer:
         """A :class:`~.optimizer.GraspOptimizer` for these contacts, limits and weights with the scenario's
@@ -142,7 +147,9 @@ class ScenarioProblems:
         return GraspOptimizer(self.contacts, self.tau_lower, self.tau_upper, weights=self.weights, method=method,
                               joint_names=self.joint_names, settings=settings, **options)
 
-    def _pose(self, q: Array, object_pose: tuple[ArrayLike, ArrayLike] | None) -> tuple[Array, Array]:
+    def _pose(self, object_pose: tuple[ArrayLike, ArrayLike] | None) -> tuple[Array | None, Array | None]:
+        """The object pose given, checked; the scenario's constant one; (None, None) for the state
+        builder to take it from the robot frame's placement."""
         pose = self.scenario.object.pose
         if object_pose is not None:
             try:
@@ -156,10 +163,9 @@ class ScenarioProblems:
                 raise ProblemError("problem: object_pose: R is not a rotation (R^T R = I, det R = 1 within 1e-6)")
             return R, _vector("object_pose p", p_in, 3, "[m], world")
         if pose.source == "constant":
-            return np.asarray(pose.rotation, dtype=float), np.asarray(pose.position, dtype=float)
+            return self._constant_pose
         if pose.source == "frame":
-            R_f, p_f = self._builder.robot.compute(q).placement(pose.frame or "")
-            return R_f @ pose.rotation, p_f + R_f @ pose.position
+            return None, None
         raise ProblemError(
             f"problem: object_pose: scenario {self.scenario.name!r} takes the object pose from its trajectory "
             "(object.pose: trajectory); pass object_pose=(R, p)"

@@ -207,6 +207,15 @@ class RobotModel:
         # S in pinocchio's velocity order, so that J_all[:, :] @ S_v maps independent rates directly.
         self._S_v = np.zeros((model.nv, n_ind))
         self._S_v[self._idx_v] = self.S
+        # pinocchio_state (one instant): per pinocchio entry, the independent joint it follows, its
+        # multiplier and offset, in pinocchio's order (every joint is 1-dof: idx_v is a permutation of nv)
+        master = np.argmax(self.S != 0, axis=1)
+        factor = self.S[np.arange(n_all), master]
+        in_v = np.argsort(self._idx_v)
+        self._one_q1 = (self._q1_pin, master[self._q1_all], factor[self._q1_all], self.offset[self._q1_all],
+                        bool(np.array_equal(self._q1_pin, np.arange(model.nq))))
+        self._one_q2 = (self._q2_pin, master[self._q2_all], factor[self._q2_all], self.offset[self._q2_all])
+        self._one_v = (master[in_v], factor[in_v])
 
         self._effort = np.array(
             [urdf_joints[n].effort if n in urdf_joints else 0.0 for n in self.joint_names], dtype=float
@@ -433,6 +442,30 @@ class RobotModel:
         A = np.empty_like(V)
         V[:, self._idx_v] = qd[:, master] * factor
         A[:, self._idx_v] = qdd[:, master] * factor
+        return Q, V, A
+
+    def pinocchio_state(self, q: Array, qd: Array, qdd: Array) -> tuple[Array, Array, Array]:
+        """:meth:`pinocchio_states` of one instant, the same numbers (the same gathers and products entry
+        by entry) at a fraction of the cost: configuration (nq,), velocity and acceleration (nv,) from
+        independent-joint states (n_ind,) of float64 (not checked)."""
+        pin_1, master_1, factor_1, offset_1, whole = self._one_q1
+        lin = q[master_1]
+        lin *= factor_1
+        lin += offset_1
+        if whole:  # no continuous joint: the angles are the configuration, in pinocchio's order
+            Q = lin
+        else:
+            Q = np.empty(self.model.nq)
+            Q[pin_1] = lin
+            pin_2, master_2, factor_2, offset_2 = self._one_q2
+            a = q[master_2] * factor_2 + offset_2
+            Q[pin_2] = np.cos(a)
+            Q[pin_2 + 1] = np.sin(a)
+        master_v, factor_v = self._one_v
+        V = qd[master_v]
+        V *= factor_v
+        A = qdd[master_v]
+        A *= factor_v
         return Q, V, A
 
     @property
