@@ -9,6 +9,7 @@ them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -157,9 +158,11 @@ class ScenarioProblems:
             except (TypeError, ValueError):
                 raise ProblemError("problem: object_pose: expected (R (3, 3), p (3,) [m])") from None
             R = np.ascontiguousarray(R_in, dtype=float)
-            if R.shape != (3, 3) or not np.isfinite(R).all():
+            if R.shape != (3, 3):
                 raise ProblemError(f"problem: object_pose: R has shape {R.shape}, expected a finite (3, 3) rotation")
-            if float(np.abs(R.T @ R - _EYE).max()) > 1e-6 or _det(R) < 0:
+            if not _is_rotation(R):
+                if not np.isfinite(R).all():
+                    raise ProblemError("problem: object_pose: R has shape (3, 3), expected a finite (3, 3) rotation")
                 raise ProblemError("problem: object_pose: R is not a rotation (R^T R = I, det R = 1 within 1e-6)")
             return R, _vector("object_pose p", p_in, 3, "[m], world")
         if pose.source == "constant":
@@ -172,13 +175,15 @@ class ScenarioProblems:
         )
 
 
-_EYE = np.eye(3)
-
-
-def _det(R: Array) -> float:
-    """det R of a (3, 3) matrix, in Python floats (np.linalg.det costs microseconds a call)."""
+def _is_rotation(R: Array) -> bool:
+    """R^T R = I and det R = 1 within 1e-6 (False for a non-finite R), in Python floats: NumPy's calls on
+    a (3, 3) matrix cost a microsecond each."""
     (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    tol = 1e-6
+    return (abs(a * a + d * d + g * g - 1.0) <= tol and abs(b * b + e * e + h * h - 1.0) <= tol
+            and abs(c * c + f * f + i * i - 1.0) <= tol and abs(a * b + d * e + g * h) <= tol
+            and abs(a * c + d * f + g * i) <= tol and abs(b * c + e * f + h * i) <= tol
+            and a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0.0)
 
 
 def _vector(name: str, value: Any, size: int, what: str) -> Array:
@@ -188,7 +193,8 @@ def _vector(name: str, value: Any, size: int, what: str) -> Array:
         raise ProblemError(f"problem: {name}: expected {size} numbers ({what}); {err}") from None
     if v.shape != (size,):
         raise ProblemError(f"problem: {name} has shape {v.shape}, expected ({size},) ({what})")
-    if not np.isfinite(v).all():
+    # NaN or inf make the sum of squares non-finite; a finite overflow (|x| > 1e154) is checked in full
+    if not math.isfinite(v @ v) and not np.isfinite(v).all():
         raise ProblemError(f"problem: {name} has non-finite entries; expected finite numbers")
     return v
 

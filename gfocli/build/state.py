@@ -90,9 +90,9 @@ class StateBuilder:
         if code != OK or not math.isfinite(tau_e @ tau_e) and not np.isfinite(tau_e).all():
             self._refuse(code)
         if self._template is None:
-            self._template = GraspProblem(G=G, J=J, h_e=h_e, tau_e=tau_e, **self._fixed)
+            self._template = GraspProblem(G=G, J=J, h_e=h_e.copy(), tau_e=tau_e, **self._fixed)
             return self._template
-        return GraspProblem.from_trusted(self._template, G=G, J=J, h_e=h_e, tau_e=tau_e, checked=True)
+        return GraspProblem.from_trusted(self._template, G=G, J=J, h_e=h_e.copy(), tau_e=tau_e, checked=True)
 
     def _frame_pose(self) -> tuple[Array, Array]:
         """The object pose from its robot frame's placement at the state of :attr:`_data`."""
