@@ -20,16 +20,25 @@ def test_bench_latency_cli_writes_the_rows(tmp_path: Path) -> None:
                                    "--random-steps", "5", "-o", str(out)])
     assert res.exit_code == 0, res.output
     rows = json.loads(out.read_text())
-    assert [r["scenario"] for r in rows] == ["n6", "random"]
+    assert [r["scenario"] for r in rows] == ["n6", "n6-state", "random"]
     for r in rows:
+        case = r["scenario"].startswith("n6")
         assert ROW_KEYS <= set(r), r
-        assert r["calls"] == (5 if r["scenario"] == "n6" else 4)  # every step but the first (cold) one
-        assert (r["n"], r["N"]) == ((6, 30) if r["scenario"] == "n6" else (6, 18))
+        assert r["calls"] == (5 if case else 4)  # every step but the first (cold) one
+        assert (r["n"], r["N"]) == ((6, 30) if case else (6, 18))
         assert 0 < r["p50_us"] <= r["p99_us"] <= r["max_us"]
         assert r["optimal"] == r["calls"] and r["same_status"] is True
         assert 0.0 <= r["max_rel_diff"] <= 1e-12
         assert r["ratio"] == r["p50_us"] / r["sequence_p50_us"]
-    assert "p99" in res.output and "rows:" in res.output
+        if r["scenario"] == "n6-state":  # the problem built from the state is part of each call
+            assert 0 < r["problem_p50_us"] < r["max_us"]
+        else:
+            assert r["problem_p50_us"] is None
+    assert "p99" in res.output and "rows:" in res.output and "n6-state" in res.output
+    res = CliRunner().invoke(cli, ["bench", "latency", "--scenario", "n6", "--steps", "3", "--random", "none",
+                                   "--no-states", "--json"])
+    assert res.exit_code == 0, res.output
+    assert [r["scenario"] for r in json.loads(res.stdout)] == ["n6"]
 
 
 def test_bench_latency_json_and_nothing_to_measure() -> None:

@@ -1,15 +1,18 @@
 """``gfo bench latency``: CPU time per call of the online API (:class:`gfocli.GraspOptimizer`) on the case
 studies and on a random bottle grasp, warm, as a control loop calls it; beside it, in the same process,
 the per-step path of ``gfo run`` (:class:`~gfocli.solvers.sequence.SequenceSolver`) on the same problems,
-whose answers the API must give (status equal, forces to 1e-12 relative)."""
+whose answers the API must give (status equal, forces to 1e-12 relative). The ``<case>-state`` rows time
+a control loop that brings the robot's state: ``ScenarioProblems.problem(q, qd, qdd, h_e=...,
+object_pose=...)`` and the solve of that problem, per call."""
 
 from __future__ import annotations
 
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,12 +29,14 @@ class LatencyRow:
     """The online API on one scenario of ``gfo bench latency``.
 
     Args:
-        scenario: ``n10``, ``n6`` (the case studies' first steps) or ``random`` (a bottle grasp of
-            :mod:`gfocli.bench.problems`, its load turning 1 mrad per step).
+        scenario: ``n10``, ``n6`` (the case studies' first steps), ``n10-state``, ``n6-state`` (the same
+            steps from the robot states: the problem built and solved per call) or ``random`` (a bottle
+            grasp of :mod:`gfocli.bench.problems`, its load turning 1 mrad per step).
         n, N: contacts and joints.
         calls: warm calls timed (every step but the first, a cold start).
         p50_us, p99_us, max_us: process CPU time per call of ``GraspOptimizer.solve(G, J, h_e, tau_e)``
-            [us] (``time.process_time_ns`` around the call; the arrays were built before).
+            [us] (``time.process_time_ns`` around the call; the arrays were built before); on a state
+            row of ``ScenarioProblems.problem(q, qd, qdd, ...)`` and ``GraspOptimizer.solve(problem)``.
         wall_p50_us: the median in wall time.
         sequence_p50_us: median CPU time of ``SequenceSolver.solve(problem)`` (``gfo run``'s per-step
             path) on the same steps in the same process; ratio: ``p50_us / sequence_p50_us``.
@@ -39,6 +44,8 @@ class LatencyRow:
         optimal: calls that ended optimal; same_status: the statuses equal the sequence solver's at every
             step; max_rel_diff: largest ``max|c - c_ref| / max|c_ref|`` over the steps.
         blas_threads: BLAS threads during the run (None: not limited).
+        problem_p50_us: on a state row, the median CPU time of the ``problem(...)`` part of a call (None
+            on the other rows).
     """
 
     scenario: str
@@ -56,6 +63,7 @@ class LatencyRow:
     same_status: bool
     max_rel_diff: float
     blas_threads: int | None = None
+    problem_p50_us: float | None = None
 
 
 def _warm_up(problems: Sequence[GraspProblem]) -> None:
@@ -76,8 +84,6 @@ def latency_on(scenario: str, problems: Sequence[GraspProblem], blas_threads: in
     """Time the online API over ``problems`` in order (one optimizer, warm from call to call), then the
     sequence solver over the same problems; compare their answers."""
     from ..api.optimizer import GraspOptimizer
-    from ..solvers.sequence import SequenceSolver
-    from ..solvers.settings import SolverSettings
 
     _warm_up(problems)
     p0 = problems[0]
@@ -92,12 +98,62 @@ def latency_on(scenario: str, problems: Sequence[GraspProblem], blas_threads: in
         cpu.append(c1 - c0)
         wall.append(w1 - w0)
         sols.append(sol)
+    return _row(scenario, problems, cpu, wall, sols, blas_threads)
+
+
+def latency_on_states(scenario: str, path: Path, steps: int, blas_threads: int | None = None) -> LatencyRow:
+    """Time a control loop that brings the robot's state: per call ``problem_from_scenario(path).problem(q,
+    qd, qdd, h_e=..., object_pose=...)`` of the scenario's step k (its states taken out before) and the
+    optimizer's solve of it, over the first ``steps`` steps in order; then the sequence solver on ``gfo
+    run``'s problems of the same steps, and their answers compared."""
+    from ..api.optimizer import GraspOptimizer
+    from ..api.scenario_problem import problem_from_scenario
+    from ..build.builder import ProblemBuilder
+
+    grasp = problem_from_scenario(path)
+    problems = [ProblemBuilder(grasp.scenario).problem(k) for k in range(min(steps, grasp.steps))]
+    _warm_up(problems)
+    states = []
+    for k in range(len(problems)):
+        s = grasp.state(k)
+        R, p = s.object_pose
+        states.append((np.array(s.q), np.array(s.qd), np.array(s.qdd), np.array(s.h_e), (np.array(R), np.array(p))))
+    for q, qd, qdd, h_e, pose in states[:3]:  # untimed: the state kernel loaded (or compiled)
+        grasp.problem(q, qd, qdd, h_e=h_e, object_pose=pose)
+    p0 = problems[0]
+    opt = GraspOptimizer(p0.contacts, p0.tau_L, p0.tau_H, weights=p0.weights)
+    cpu, wall, sols, build = [], [], [], []
+    clock, cpu_clock = time.perf_counter_ns, time.process_time_ns
+    for q, qd, qdd, h_e, pose in states:
+        w0, c0 = clock(), cpu_clock()
+        problem = grasp.problem(q, qd, qdd, h_e=h_e, object_pose=pose)
+        cm = cpu_clock()
+        sol = opt.solve(problem)
+        c1, w1 = cpu_clock(), clock()
+        cpu.append(c1 - c0)
+        build.append(cm - c0)
+        wall.append(w1 - w0)
+        sols.append(sol)
+    row = _row(scenario, problems, cpu, wall, sols, blas_threads)
+    built = np.asarray(build[1:], dtype=float) / 1e3
+    return replace(row, problem_p50_us=float(np.median(built)) if built.size else math.nan)
+
+
+def _row(scenario: str, problems: Sequence[GraspProblem], cpu: list[int], wall: list[int], sols: list[Any],
+         blas_threads: int | None) -> LatencyRow:
+    """The row of the timed calls (CPU and wall times [ns] and solutions per step), after the sequence
+    solver has solved the same problems in this process (its median, statuses and forces compared)."""
+    from ..solvers.sequence import SequenceSolver
+    from ..solvers.settings import SolverSettings
+
+    p0 = problems[0]
+    clock = time.process_time_ns
     seq = SequenceSolver(SolverSettings())
     seq_cpu, refs = [], []
     for p in problems:
-        c0 = cpu_clock()
+        c0 = clock()
         r = seq.solve(p)
-        seq_cpu.append(cpu_clock() - c0)
+        seq_cpu.append(clock() - c0)
         refs.append(r)
     same = all(s.status_code == int(r.status) for s, r in zip(sols, refs, strict=True))
     diffs = [
@@ -121,6 +177,7 @@ def latency_on(scenario: str, problems: Sequence[GraspProblem], blas_threads: in
 def latency_benchmark(
     *,
     scenarios: Sequence[str] = ("n10", "n6"),
+    states: bool = True,
     random_n: int | None = RANDOM_N,
     steps: int = LATENCY_STEPS,
     random_steps: int = RANDOM_STEPS,
@@ -129,22 +186,31 @@ def latency_benchmark(
     scenario_dir: Path | None = None,
     on_row: Callable[[LatencyRow], None] | None = None,
 ) -> list[LatencyRow]:
-    """``gfo bench latency``: one row per case study (their first ``steps`` steps) and, unless
-    ``random_n`` is None, one for a random bottle grasp of ``random_n`` contacts (``random_steps`` steps,
-    seed ``seed + random_n``). BLAS limited to ``blas_threads`` as in ``gfo bench solvers``."""
+    """``gfo bench latency``: one row per case study (their first ``steps`` steps), with ``states`` one
+    more per case study from its robot states (``<case>-state``: the problem built and solved per call)
+    and, unless ``random_n`` is None, one for a random bottle grasp of ``random_n`` contacts
+    (``random_steps`` steps, seed ``seed + random_n``). BLAS limited to ``blas_threads`` as in ``gfo bench
+    solvers``."""
     from .problems import bottle_sequence
 
     paths = scenario_paths(scenarios, scenario_dir)
     rows: list[LatencyRow] = []
     with _blas_limit(blas_threads) as limiter:
         threads = blas_threads if limiter is not None else None
-        work: list[tuple[str, Path | int]] = [*paths.items()]
+        work: list[tuple[str, Path | int]] = []
+        for name, path in paths.items():
+            work.append((name, path))
+            if states:
+                work.append((f"{name}-state", path))
         if random_n is not None:
             work.append(("random", int(random_n)))
         for name, source in work:
-            problems = (build_problems(source, steps)[0] if isinstance(source, Path)
-                        else bottle_sequence(source, random_steps, seed=seed + source))
-            row = latency_on(name, problems, threads)
+            if name.endswith("-state") and isinstance(source, Path):
+                row = latency_on_states(name, source, steps, threads)
+            else:
+                problems = (build_problems(source, steps)[0] if isinstance(source, Path)
+                            else bottle_sequence(int(source), random_steps, seed=seed + int(source)))
+                row = latency_on(name, problems, threads)
             rows.append(row)
             if on_row is not None:
                 on_row(row)
@@ -156,24 +222,26 @@ def format_latency_table(rows: Sequence[LatencyRow]) -> str:
     from .case_studies import cell
 
     lines = [
-        f"  {'scenario':<9}{'n':>4}{'N':>5}{'calls':>7}{'p50':>8}{'p99':>8}{'max':>8}{'wall p50':>10}"
-        f"{'run p50':>9}{'ratio':>7}{'first':>8}{'opt':>6}  {'same':<5}{'max diff':>9}",
+        f"  {'scenario':<11}{'n':>4}{'N':>5}{'calls':>7}{'p50':>8}{'p99':>8}{'max':>8}{'wall p50':>10}"
+        f"{'problem':>9}{'run p50':>9}{'ratio':>7}{'first':>8}{'opt':>6}  {'same':<5}{'max diff':>9}",
     ]
     for r in rows:
         lines.append(
-            f"  {r.scenario:<9}{r.n:>4}{r.N:>5}{r.calls:>7}{cell(r.p50_us, '.1f'):>8}{cell(r.p99_us, '.1f'):>8}"
-            f"{cell(r.max_us, '.0f'):>8}{cell(r.wall_p50_us, '.1f'):>10}{cell(r.sequence_p50_us, '.1f'):>9}"
-            f"{cell(r.ratio, '.2f'):>7}{cell(r.first_call_us, '.0f'):>8}{r.optimal:>6}  "
-            f"{'yes' if r.same_status else 'NO':<5}{cell(r.max_rel_diff, '.1e'):>9}"
+            f"  {r.scenario:<11}{r.n:>4}{r.N:>5}{r.calls:>7}{cell(r.p50_us, '.1f'):>8}{cell(r.p99_us, '.1f'):>8}"
+            f"{cell(r.max_us, '.0f'):>8}{cell(r.wall_p50_us, '.1f'):>10}{cell(r.problem_p50_us, '.1f'):>9}"
+            f"{cell(r.sequence_p50_us, '.1f'):>9}{cell(r.ratio, '.2f'):>7}{cell(r.first_call_us, '.0f'):>8}"
+            f"{r.optimal:>6}  {'yes' if r.same_status else 'NO':<5}{cell(r.max_rel_diff, '.1e'):>9}"
         )
     lines.append(
         "  CPU time per call [us] of GraspOptimizer.solve(G, J, h_e, tau_e), warm (the first, cold, call apart:"
-        " 'first');\n  run p50: SequenceSolver.solve (gfo run's per-step path) on the same steps, same process;"
-        " ratio: p50 / run p50;\n  same: statuses equal at every step; max diff: largest relative force difference"
+        " 'first');\n  <case>-state: of ScenarioProblems.problem(q, qd, qdd, h_e=..., object_pose=...) and the solve"
+        " of that problem\n  (problem: its median of the problem part);"
+        " run p50: SequenceSolver.solve (gfo run's per-step path) on the same steps, same process;\n"
+        "  ratio: p50 / run p50; same: statuses equal at every step; max diff: largest relative force difference"
         " to gfo run's path."
     )
     return "\n".join(lines)
 
 
 __all__ = ["LATENCY_STEPS", "LatencyRow", "RANDOM_N", "RANDOM_STEPS", "format_latency_table", "latency_benchmark",
-           "latency_on"]
+           "latency_on", "latency_on_states"]

@@ -329,7 +329,8 @@ def _random_n(ctx: click.Context, param: click.Parameter, value: str) -> int | N
     epilog="""\b
 Examples:
   gfo bench latency
-  gfo bench latency --scenario n10 --random none --steps 5000 -o latency.json""",
+  gfo bench latency --scenario n10 --random none --steps 5000 -o latency.json
+  gfo bench latency --scenario n10 --no-states""",
 )
 @click.option(
     "--scenario", "which", type=click.Choice(("n10", "n6", "both", "none")), default="both", show_default=True,
@@ -351,6 +352,11 @@ Examples:
     "--blas-threads", type=click.IntRange(min=0), default=1, show_default=True, metavar="T",
     help="Limit BLAS threads while timing (needs threadpoolctl: pip install 'gfocli[bench]'); 0: leave them.",
 )
+@click.option(
+    "--states/--no-states", default=True, show_default=True,
+    help="Also time each case study from its robot states (rows <case>-state): problem(q, qd, qdd, ...) and "
+         "the solve per call.",
+)
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random grasp.")
 @json_option
 @_output_option
@@ -358,14 +364,16 @@ Examples:
 @click.pass_context
 def latency(
     ctx: click.Context, which: str, random_n: int | None, steps: int, random_steps: int, blas_threads: int,
-    seed: int, as_json: bool, output: Path | None, scenario_dir: Path | None,
+    states: bool, seed: int, as_json: bool, output: Path | None, scenario_dir: Path | None,
 ) -> None:
     """Per-call CPU time of the online API, warm, as a control loop calls it.
 
     One gfocli.GraspOptimizer per scenario solves its steps in order from arrays built beforehand (G, J,
     h_e, tau_e); process CPU time around each call, the first (cold) call apart. In the same process the
     per-step path of gfo run (SequenceSolver) solves the same steps: its median, the ratio, and whether the
-    answers agree (statuses equal, the largest relative force difference).
+    answers agree (statuses equal, the largest relative force difference). The <case>-state rows time a
+    control loop that brings the robot's state: gfocli.problem_from_scenario(...).problem(q, qd, qdd,
+    h_e=..., object_pose=...) and the solve of that problem, per call.
     """
     from ..bench.latency import format_latency_table, latency_benchmark
 
@@ -379,7 +387,7 @@ def latency(
             click.echo(f"  {row.scenario} n = {row.n}: p50 {row.p50_us:.1f} us, p99 {row.p99_us:.1f} us", err=True)
 
     rows = latency_benchmark(
-        scenarios=scenarios, random_n=random_n, steps=steps, random_steps=random_steps, seed=seed,
+        scenarios=scenarios, states=states, random_n=random_n, steps=steps, random_steps=random_steps, seed=seed,
         blas_threads=blas_threads or None, scenario_dir=scenario_dir, on_row=on_row,
     )
     _emit(ctx, rows, as_json, output, format_latency_table(rows))
