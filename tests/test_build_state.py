@@ -1,5 +1,6 @@
-"""``gfocli.build.state``: one robot state's problem by the compiled path equals the block path's of ``gfo
-run`` bitwise (G, J, tau_e), on four scenarios at their trajectories' states and at states off them."""
+"""``gfocli.build.state``: one robot state's problem by the compiled path equals ``gfo run``'s bitwise (G, J,
+tau_e) on four scenarios, and the block path's for one step (``problem_at``) at states off the
+trajectories too (G, J bitwise, tau_e to 1e-15 relative)."""
 
 from __future__ import annotations
 
@@ -42,24 +43,25 @@ def test_the_state_path_equals_the_block_path_bitwise(grasp):
             qd_ = qd + 10 * shift * rng.standard_normal(q.size)
             a = grasp.problem(q_, qd_, qdd, h_e=h_e, object_pose=(R, p))
             ref = block.problem_at(q_, qd_, qdd, R, p, h_e)
-            for name in ("G", "J", "tau_e", "h_e"):
+            for name in ("G", "J", "h_e"):
                 np.testing.assert_array_equal(getattr(a, name), getattr(ref, name), err_msg=f"{name} at step {k}")
+            # tau_e is summed as gfo run's blocks of 128 steps sum it (gemm); problem_at's one step (gemv)
+            # rounds differently in the last bits
+            scale = float(np.abs(ref.tau_e).max())
+            np.testing.assert_allclose(a.tau_e, ref.tau_e, rtol=0, atol=1e-15 * scale, err_msg=f"step {k}")
             assert a.contacts is ref.contacts or a.contacts.names == ref.contacts.names
             np.testing.assert_array_equal(a.tau_L, ref.tau_L)
 
 
-def test_the_state_path_gives_gfo_runs_problems(grasp):
-    """G and J bitwise, tau_e to 1e-15 relative: gfo run's own blocks of 128 steps round it differently."""
+def test_the_state_path_gives_gfo_runs_problems_bitwise(grasp):
     run = ProblemBuilder(grasp.scenario)
-    for k in (0, 1, grasp.steps // 2, grasp.steps - 1):
-        s = grasp.state(k)
+    steps = np.unique(np.linspace(0, grasp.steps - 1, STATES).astype(int))
+    for k in steps:
+        s = grasp.state(int(k))
         a = grasp.problem(s.q, s.qd, s.qdd, h_e=s.h_e, object_pose=s.object_pose)
-        ref = run.problem(k)
-        for name in ("G", "J", "h_e"):
+        ref = run.problem(int(k))
+        for name in ("G", "J", "tau_e", "h_e"):
             np.testing.assert_array_equal(getattr(a, name), getattr(ref, name), err_msg=f"{name} at step {k}")
-        # the run multiplies a block of 128 steps' torques by the couplings at once (BLAS gemm, not gemv)
-        scale = float(np.abs(ref.tau_e).max())
-        np.testing.assert_allclose(a.tau_e, ref.tau_e, rtol=0, atol=1e-15 * scale, err_msg=f"tau_e at step {k}")
 
 
 def test_problems_keep_their_arrays_and_the_pinocchio_state_is_the_blocks(grasp):

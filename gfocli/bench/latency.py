@@ -111,7 +111,8 @@ def latency_on_states(scenario: str, path: Path, steps: int, blas_threads: int |
     from ..build.builder import ProblemBuilder
 
     grasp = problem_from_scenario(path)
-    problems = [ProblemBuilder(grasp.scenario).problem(k) for k in range(min(steps, grasp.steps))]
+    run = ProblemBuilder(grasp.scenario)  # gfo run's problems of the same steps, the reference
+    problems = [run.problem(k) for k in range(min(steps, grasp.steps))]
     _warm_up(problems)
     states = []
     for k in range(len(problems)):

@@ -6,12 +6,11 @@ what does not change from state to state once (the pinocchio data, the contact f
 of J packed as index arrays, the placements' buffer, the problem's contacts, limits and weights) and per
 state does the pinocchio pass of the block path (joint Jacobians, one placement per contact frame, RNEA)
 and hands the rest to one compiled kernel (:func:`gfocli.build.state_kernel.contact_problem`): G, J and
-``tau_e`` equal to the block path's to rounding (tested to 1e-15 relative on four scenarios).
+``tau_e`` bitwise equal to ``gfo run``'s (tested on four scenarios, on and off their trajectories).
 """
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -84,10 +83,10 @@ class StateBuilder:
             H[i] = placement(model, data, f).homogeneous
         if R_o is None or p_o is None:
             R_o, p_o = self._frame_pose()
-        tau_e = (pin.rnea(model, self._data_dyn, Q, V, A)[None] @ self._S_cols)[0]  # the block path's product
-        G, J = np.zeros(self._shapes[0]), np.zeros(self._shapes[1])
-        code = contact_problem(Jw, H, R_o, p_o, self._ints, self._floats, G, J)
-        if code != OK or not math.isfinite(tau_e @ tau_e) and not np.isfinite(tau_e).all():
+        tau_all = pin.rnea(model, self._data_dyn, Q, V, A)
+        G, J, tau_e = np.zeros(self._shapes[0]), np.zeros(self._shapes[1]), np.empty(self._shapes[1][1])
+        code = contact_problem(Jw, H, R_o, p_o, tau_all, self._S_cols, self._ints, self._floats, G, J, tau_e)
+        if code != OK:
             self._refuse(code)
         if self._template is None:
             self._template = GraspProblem(G=G, J=J, h_e=h_e.copy(), tau_e=tau_e, **self._fixed)
@@ -105,7 +104,7 @@ class StateBuilder:
     def _refuse(self, code: int) -> None:
         if code >= 0:
             raise ProblemError(f"contact {self._names[code]}: the contact point is on its normal's target point")
-        assert code == NOT_FINITE or code == OK  # OK here: tau_e is not finite
+        assert code == NOT_FINITE
         raise ProblemError("the state gives non-finite G, J or tau_e (check q, qd, qdd and the pose)")
 
 

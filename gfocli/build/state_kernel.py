@@ -1,10 +1,11 @@
 """The compiled arithmetic of one robot state's grasp problem (:mod:`gfocli.build.state`): from pinocchio's
 world joint Jacobians and the contact frames' placements, the contact frames, J (eq. 4) and G (eq. 1).
 
-The formulas, in the order of the block path of ``gfo run`` (:meth:`gfocli.build.builder.ProblemBuilder.
-_block_at`, the readable form and the test oracle), written out as loops over the contacts and their
-chains: the same numbers to rounding (BLAS sums products with fused multiply-adds where these loops round
-each product; tested to 1e-15 relative). IEEE arithmetic (``error_model="numpy"``): never an exception.
+The formulas of the block path of ``gfo run`` (:meth:`gfocli.build.builder.ProblemBuilder._block_at`, the
+readable form and the test oracle), written out as loops over the contacts and their chains, each sum in
+the order and with the fused multiply-adds (:func:`fma`) of the NumPy/BLAS product it replaces: the same
+numbers bitwise (tested on four scenarios). IEEE arithmetic (``error_model="numpy"``): never an
+exception.
 
 The structure is data, packed once per scenario by :func:`pack`:
 
@@ -87,11 +88,20 @@ def _gemm3(a0, a1, a2, x0, x1, x2):  # type: ignore[no-untyped-def]  # pragma: n
 
 
 @njit(cache=True, error_model="numpy")
-def contact_problem(Jw, H, R_o, p_o, ints, floats, G, J):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """G (6, nm) and J (nm, N), zero on entry, of one state: ``Jw`` (6, nv) pinocchio's world joint
-    Jacobians (linear velocity at the world origin, then angular), ``H`` (n, 4, 4) the contact frames'
-    placements, ``R_o`` (3, 3), ``p_o`` (3,) the object pose. Returns :data:`OK`, :data:`NOT_FINITE`, or
-    the contact whose point is on its normal's target point (the nearest one)."""
+def contact_problem(Jw, H, R_o, p_o, tau_all, S_cols, ints, floats, G, J, tau_e):  # type: ignore[no-untyped-def]
+    """G (6, nm) and J (nm, N), zero on entry, and tau_e (N,) of one state: ``Jw`` (6, nv) pinocchio's
+    world joint Jacobians (linear velocity at the world origin, then angular), ``H`` (n, 4, 4) the contact
+    frames' placements, ``R_o`` (3, 3), ``p_o`` (3,) the object pose, ``tau_all`` (nv,) pinocchio's RNEA
+    torques and ``S_cols`` (nv, N) the couplings of the hand joints. Returns :data:`OK`,
+    :data:`NOT_FINITE`, or the contact whose point is on its normal's target point (the nearest one).
+
+    ``tau_e = S_cols^T tau_all`` is summed as BLAS's gemm sums ``gfo run``'s blocks of steps (in order,
+    fused): the run's tau_e bitwise (the block path's one-step product, a gemv, differs in the last bits)."""
+    for j in range(S_cols.shape[1]):
+        acc = 0.0
+        for k in range(S_cols.shape[0]):
+            acc = fma(tau_all[k], S_cols[k, j], acc)
+        tau_e[j] = acc
     n = H.shape[0]
     r_max = ints[0, 5]
     c_max = ints.shape[1] - 6 - r_max
@@ -191,4 +201,6 @@ def contact_problem(Jw, H, R_o, p_o, ints, floats, G, J):  # type: ignore[no-unt
     for a in range(J.shape[0]):
         for b in range(J.shape[1]):
             total += J[a, b] * 0.0
+    for a in range(tau_e.shape[0]):
+        total += tau_e[a] * 0.0
     return OK if total == 0.0 else NOT_FINITE
