@@ -81,8 +81,11 @@ class ScenarioProblems:
         self.settings: SolverSettings = scenario.solver
         self._state = StateBuilder(b)
         pose = scenario.object.pose
-        self._constant_pose = (np.ascontiguousarray(pose.rotation, dtype=float),
-                               np.ascontiguousarray(pose.position, dtype=float))
+        self._constant_pose = (np.array(pose.rotation, dtype=float), np.array(pose.position, dtype=float))
+        # the first problem, of step 0: the state kernel loaded from numba's cache (or compiled) before a
+        # control loop's first call, and the structure validated once
+        R0, p0 = b.object_pose(0)
+        self._state.problem(b.q(0), b._qd[0], b._qdd[0], b.h_e[0], np.array(R0), np.array(p0))
 
     @property
     def model(self) -> Any:
@@ -157,14 +160,14 @@ class ScenarioProblems:
                 R_in, p_in = object_pose
             except (TypeError, ValueError):
                 raise ProblemError("problem: object_pose: expected (R (3, 3), p (3,) [m])") from None
-            R = np.ascontiguousarray(R_in, dtype=float)
+            R = np.array(R_in, dtype=float)  # a writable C array: the one type the state kernel is compiled for
             if R.shape != (3, 3):
                 raise ProblemError(f"problem: object_pose: R has shape {R.shape}, expected a finite (3, 3) rotation")
             if not _is_rotation(R):
                 if not np.isfinite(R).all():
                     raise ProblemError("problem: object_pose: R has shape (3, 3), expected a finite (3, 3) rotation")
                 raise ProblemError("problem: object_pose: R is not a rotation (R^T R = I, det R = 1 within 1e-6)")
-            return R, _vector("object_pose p", p_in, 3, "[m], world")
+            return R, _vector("object_pose p", p_in, 3, "[m], world").copy()
         if pose.source == "constant":
             return self._constant_pose
         if pose.source == "frame":
