@@ -56,10 +56,9 @@ class StateBuilder:
         self._names = cs.names
         pose = builder.scenario.object.pose
         #: the object's pose from a robot frame (``object.pose: {frame: ...}``): its id and the pose on it
-        self._object_frame = (robot.frame_id(pose.frame), np.asarray(pose.rotation, dtype=float),
+        self._object_frame = (robot.frame_id(pose.frame or ""), np.asarray(pose.rotation, dtype=float),
                               np.asarray(pose.position, dtype=float)) if pose.source == "frame" else None
-        self._fixed = dict(contacts=cs, tau_L=builder._tau_L, tau_H=builder._tau_H, weights=builder.weights,
-                           joint_names=builder.joint_names)
+        self._contacts, self._builder = cs, builder
         #: the first problem, validated in full: its contacts, limits and weights serve the next ones
         self._template: GraspProblem | None = None
 
@@ -89,7 +88,10 @@ class StateBuilder:
         if code != OK:
             self._refuse(code)
         if self._template is None:
-            self._template = GraspProblem(G=G, J=J, h_e=h_e.copy(), tau_e=tau_e, **self._fixed)
+            b = self._builder
+            self._template = GraspProblem(contacts=self._contacts, G=G, J=J, h_e=h_e.copy(), tau_e=tau_e,
+                                          tau_L=b._tau_L, tau_H=b._tau_H, weights=b.weights,
+                                          joint_names=b.joint_names)
             return self._template
         return GraspProblem.from_trusted(self._template, G=G, J=J, h_e=h_e.copy(), tau_e=tau_e, checked=True)
 
