@@ -9,6 +9,7 @@ them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -67,6 +68,7 @@ class ScenarioProblems:
 
     def __init__(self, scenario: Scenario, builder: ProblemBuilder | None = None) -> None:
         from ..build.builder import ProblemBuilder
+        from ..build.state import StateBuilder
 
         self.scenario = scenario
         self._builder = builder if builder is not None else ProblemBuilder(scenario)
@@ -77,6 +79,13 @@ class ScenarioProblems:
         self.tau_lower, self.tau_upper = b.tau_limits()
         self.weights: Weights = b.weights
         self.settings: SolverSettings = scenario.solver
+        self._state = StateBuilder(b)
+        pose = scenario.object.pose
+        self._constant_pose = (np.array(pose.rotation, dtype=float), np.array(pose.position, dtype=float))
+        # the first problem, of step 0: the state kernel loaded from numba's cache (or compiled) before a
+        # control loop's first call, and the structure validated once
+        R0, p0 = b.object_pose(0)
+        self._state.problem(b.q(0), b._qd[0], b._qdd[0], b.h_e[0], np.array(R0), np.array(p0))
 
     @property
     def model(self) -> Any:
@@ -131,8 +140,8 @@ class ScenarioProblems:
         qd_ = np.zeros(n_ind) if qd is None else _vector("qd", qd, n_ind, "the robot's independent joints")
         qdd_ = np.zeros(n_ind) if qdd is None else _vector("qdd", qdd, n_ind, "the robot's independent joints")
         h = _vector("h_e", h_e, 6, "[N, N m], object frame")
-        R, p = self._pose(q_, object_pose)
-        return self._builder.problem_at(q_, qd_, qdd_, R, p, h)
+        R, p = self._pose(object_pose)
+        return self._state.problem(q_, qd_, qdd_, h, R, p)
 
     def optimizer(self, **options: Any) -> GraspOptimizer:
         """A :class:`~.optimizer.GraspOptimizer` for these contacts, limits and weights with the scenario's
@@ -142,37 +151,42 @@ class ScenarioProblems:
         return GraspOptimizer(self.contacts, self.tau_lower, self.tau_upper, weights=self.weights, method=method,
                               joint_names=self.joint_names, settings=settings, **options)
 
-    def _pose(self, q: Array, object_pose: tuple[ArrayLike, ArrayLike] | None) -> tuple[Array, Array]:
+    def _pose(self, object_pose: tuple[ArrayLike, ArrayLike] | None) -> tuple[Array | None, Array | None]:
+        """The object pose given, checked; the scenario's constant one; (None, None) for the state
+        builder to take it from the robot frame's placement."""
         pose = self.scenario.object.pose
         if object_pose is not None:
             try:
                 R_in, p_in = object_pose
             except (TypeError, ValueError):
                 raise ProblemError("problem: object_pose: expected (R (3, 3), p (3,) [m])") from None
-            R = np.ascontiguousarray(R_in, dtype=float)
-            if R.shape != (3, 3) or not np.isfinite(R).all():
+            R = np.array(R_in, dtype=float)  # a writable C array: the one type the state kernel is compiled for
+            if R.shape != (3, 3):
                 raise ProblemError(f"problem: object_pose: R has shape {R.shape}, expected a finite (3, 3) rotation")
-            if float(np.abs(R.T @ R - _EYE).max()) > 1e-6 or _det(R) < 0:
+            if not _is_rotation(R):
+                if not np.isfinite(R).all():
+                    raise ProblemError("problem: object_pose: R has shape (3, 3), expected a finite (3, 3) rotation")
                 raise ProblemError("problem: object_pose: R is not a rotation (R^T R = I, det R = 1 within 1e-6)")
-            return R, _vector("object_pose p", p_in, 3, "[m], world")
+            return R, _vector("object_pose p", p_in, 3, "[m], world").copy()
         if pose.source == "constant":
-            return np.asarray(pose.rotation, dtype=float), np.asarray(pose.position, dtype=float)
+            return self._constant_pose
         if pose.source == "frame":
-            R_f, p_f = self._builder.robot.compute(q).placement(pose.frame or "")
-            return R_f @ pose.rotation, p_f + R_f @ pose.position
+            return None, None
         raise ProblemError(
             f"problem: object_pose: scenario {self.scenario.name!r} takes the object pose from its trajectory "
             "(object.pose: trajectory); pass object_pose=(R, p)"
         )
 
 
-_EYE = np.eye(3)
-
-
-def _det(R: Array) -> float:
-    """det R of a (3, 3) matrix, in Python floats (np.linalg.det costs microseconds a call)."""
+def _is_rotation(R: Array) -> bool:
+    """R^T R = I and det R = 1 within 1e-6 (False for a non-finite R), in Python floats: NumPy's calls on
+    a (3, 3) matrix cost a microsecond each."""
     (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    tol = 1e-6
+    return (abs(a * a + d * d + g * g - 1.0) <= tol and abs(b * b + e * e + h * h - 1.0) <= tol
+            and abs(c * c + f * f + i * i - 1.0) <= tol and abs(a * b + d * e + g * h) <= tol
+            and abs(a * c + d * f + g * i) <= tol and abs(b * c + e * f + h * i) <= tol
+            and a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0.0)
 
 
 def _vector(name: str, value: Any, size: int, what: str) -> Array:
@@ -182,7 +196,8 @@ def _vector(name: str, value: Any, size: int, what: str) -> Array:
         raise ProblemError(f"problem: {name}: expected {size} numbers ({what}); {err}") from None
     if v.shape != (size,):
         raise ProblemError(f"problem: {name} has shape {v.shape}, expected ({size},) ({what})")
-    if not np.isfinite(v).all():
+    # NaN or inf make the sum of squares non-finite; a finite overflow (|x| > 1e154) is checked in full
+    if not math.isfinite(v @ v) and not np.isfinite(v).all():
         raise ProblemError(f"problem: {name} has non-finite entries; expected finite numbers")
     return v
 
