@@ -1,6 +1,8 @@
-"""``gfocli.build.state``: one robot state's problem by the compiled path equals ``gfo run``'s bitwise (G, J,
-tau_e) on four scenarios, and the block path's for one step (``problem_at``) at states off the
-trajectories too (G, J bitwise, tau_e to 1e-15 relative)."""
+"""``gfocli.build.state``: one robot state's problem by the compiled path equals ``gfo run``'s (G, J, tau_e) on
+four scenarios, and the block path's for one step (``problem_at``) at states off the trajectories too. The
+compiled sums follow the order of the BLAS products they replace, so on this project's machines the arrays
+are bitwise equal; the tests hold them to 1e-15 of each array's scale, since another BLAS (or another
+OPENBLAS_CORETYPE) may sum in another order."""
 
 from __future__ import annotations
 
@@ -19,6 +21,13 @@ from gfocli.scenario import Scenario
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ("bottle-pouring-n10", "bottle-pouring-n6", "tri-allegro-ball", "dual-panda-box")
 STATES = 40
+
+
+def _same(a, b, err_msg: str = "") -> None:
+    """Equal to 1e-15 of the array's largest entry (a few units in the last place)."""
+    a, b = np.asarray(a), np.asarray(b)
+    scale = max(float(np.abs(b).max(initial=0.0)), 1e-300)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-15 * scale, err_msg=err_msg)
 
 
 def _contiguous(*arrays):
@@ -44,7 +53,7 @@ def test_the_state_path_equals_the_block_path_bitwise(grasp):
             a = grasp.problem(q_, qd_, qdd, h_e=h_e, object_pose=(R, p))
             ref = block.problem_at(q_, qd_, qdd, R, p, h_e)
             for name in ("G", "J", "h_e"):
-                np.testing.assert_array_equal(getattr(a, name), getattr(ref, name), err_msg=f"{name} at step {k}")
+                _same(getattr(a, name), getattr(ref, name), err_msg=f"{name} at step {k}")
             # tau_e is summed as gfo run's blocks of 128 steps sum it (gemm); problem_at's one step (gemv)
             # rounds differently in the last bits
             scale = float(np.abs(ref.tau_e).max())
@@ -61,7 +70,7 @@ def test_the_state_path_gives_gfo_runs_problems_bitwise(grasp):
         a = grasp.problem(s.q, s.qd, s.qdd, h_e=s.h_e, object_pose=s.object_pose)
         ref = run.problem(int(k))
         for name in ("G", "J", "tau_e", "h_e"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(ref, name), err_msg=f"{name} at step {k}")
+            _same(getattr(a, name), getattr(ref, name), err_msg=f"{name} at step {k}")
 
 
 def test_problems_keep_their_arrays_and_the_pinocchio_state_is_the_blocks(grasp):
@@ -99,7 +108,7 @@ def test_an_object_on_a_robot_frame_takes_its_pose_from_the_state(tmp_path):
         ref = b.problem_at(*_contiguous(q, s.qd, s.qdd), R_f @ pose.rotation, p_f + R_f @ pose.position,
                            np.ascontiguousarray(s.h_e))
         for name in ("G", "J", "tau_e"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(ref, name), err_msg=f"{name} at step {k}")
+            _same(getattr(a, name), getattr(ref, name), err_msg=f"{name} at step {k}")
 
 
 def test_a_contact_on_its_normals_target_and_non_finite_results_are_problem_errors():
