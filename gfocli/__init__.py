@@ -5,10 +5,11 @@ With Multifingered Hands", IEEE T-RO 29(1), 2013, and goes beyond it (an exact N
 feasibility margin).
 
 The public Python API (docs/python-api.md): :func:`open_results` (read a results file);
-:class:`GraspOptimizer`, :class:`Solution`, :func:`problem_from_scenario` (the optimiser in a control loop)
-and the types they take (:class:`ContactSet`, :class:`Weights`, :class:`GraspProblem`,
-:class:`SolverSettings`). Everything but :func:`open_results` is imported on first use, so ``import
-gfocli`` stays light (no NumPy until a name needs it).
+:class:`GraspOptimizer`, :class:`Solution`, :func:`problem_from_scenario` (the optimiser in a control loop);
+:func:`solve_trajectory`, :class:`TrajectorySolution` (a whole trajectory from stacked arrays); and the
+types they take (:class:`ContactSet`, :class:`Weights`, :class:`GraspProblem`, :class:`SolverSettings`).
+Everything but :func:`open_results` is imported on first use, so ``import gfocli`` stays light (no NumPy
+until a name needs it).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ if TYPE_CHECKING:
     from .api.optimizer import GraspOptimizer
     from .api.scenario_problem import RobotState, ScenarioProblems, problem_from_scenario
     from .api.solution import Solution
+    from .api.trajectory import TrajectorySolution, solve_trajectory
     from .model.contacts import ContactSet
     from .model.problem import GraspProblem, Weights
     from .results import ResultsFile
@@ -26,7 +28,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ContactSet", "GraspOptimizer", "GraspProblem", "RobotState", "ScenarioProblems", "Solution",
-    "SolverSettings", "Weights", "__version__", "open_results", "problem_from_scenario",
+    "SolverSettings", "TrajectorySolution", "Weights", "__version__", "open_results", "problem_from_scenario",
+    "solve_trajectory",
 ]
 
 #: the lazily imported public names: name -> module (relative to this package)
@@ -36,6 +39,8 @@ _LAZY = {
     "ScenarioProblems": ".api.scenario_problem",
     "RobotState": ".api.scenario_problem",
     "problem_from_scenario": ".api.scenario_problem",
+    "TrajectorySolution": ".api.trajectory",
+    "solve_trajectory": ".api.trajectory",
     "ContactSet": ".model.contacts",
     "GraspProblem": ".model.problem",
     "Weights": ".model.problem",

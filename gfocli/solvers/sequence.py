@@ -12,7 +12,7 @@ from ..model.problem import GraspProblem
 from ..model.solve_result import SolveResult
 from .base import Array
 from .settings import SolverSettings
-from .solve import solve, warm_solve
+from .solve import solve, warm_block, warm_solve
 from .workspace import Workspace
 
 
@@ -84,6 +84,23 @@ class SequenceSolver:
         if len(history) >= 2 and self.settings.predictor:
             return np.stack([2.0 * last - history[-2], last])
         return last[None, :]
+
+    def solve_block(self, template: GraspProblem, steps: tuple[Array, ...], start: int, out: Array,
+                    stats: Array) -> int:
+        """Take steps ``start, start + 1, ...`` of stacked arrays as :meth:`solve` would take them by its
+        warm path, in one compiled call (:func:`~gfocli.solvers.solve.warm_block`: Newton, no constraint
+        selection); the index of the first step not taken, which :meth:`solve` then takes (``start`` when
+        the path does not apply: another method, ``sigma_tau`` set, no history yet).
+
+        ``template``: a problem of these contacts and weights (the last one :meth:`solve` took); it stands
+        for the block's last step as the previous problem, which only the flow's self-evaluation reads.
+        """
+        if not self._warm_path:
+            return start
+        stop = warm_block(template, self.settings, self.workspace, steps, start, out, stats)
+        if stop > start:
+            self._previous = template
+        return stop
 
     def solve(self, problem: GraspProblem) -> SolveResult:
         if self._warm_path:

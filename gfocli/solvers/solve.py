@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from functools import wraps
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -233,17 +233,54 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
     )
 
 
+def warm_block(template: GraspProblem, settings: SolverSettings, ws: Workspace, steps: tuple[Array, ...],
+               start: int, out: Array, stats: Array) -> int:
+    """Newton's warm steps ``start, start + 1, ...`` of stacked arrays in one kernel call
+    (:func:`kernels.warm_block_newton`), each the step :func:`warm_solve` would take, from the workspace's
+    history, which the kernel carries from step to step; the index of the first step it did not take
+    (``start`` when this path does not apply), with the workspace as the per-step path leaves it after the
+    steps before.
+
+    ``template``: a problem of the structure (its contacts, weights and active set; the limits and J's
+    pattern are checked per step inside the kernel); ``steps = (G, h_e, J, tau_e, tau_L, tau_H)``, each
+    stacked over the steps (T, ...), C-contiguous float64 and read-only (the types of a problem's
+    arrays); ``out`` (T, nm + 3N) and ``stats`` (T, 5) as the kernel fills them.
+    """
+    if settings.method != "newton":
+        return start
+    w = ws.ready(template, settings)
+    if w is None:
+        if not ws.serves(template):
+            return start
+        w = ws.warm_arrays(settings, _warm_options)
+        if w is None:
+            return start
+    G, h_e, J, tau_e, tau_L, tau_H = steps
+    stop, _ = WARM_BLOCK.call(w.config, w.ints, ws.state, G, h_e, J, tau_e, tau_L, tau_H, template.active, start,
+                              out, stats)
+    return int(stop)
+
+
+def status_of(codes: Array) -> Array:
+    """The :class:`Status` codes (int8) of warm steps' optimiser codes (``stats[:, 0]`` of
+    :func:`warm_block`), as :func:`warm_solve` maps them."""
+    table = np.zeros(max(_STATUS) + 1, dtype=np.int8)
+    for code, status in _STATUS.items():
+        table[code] = int(status)
+    return table[codes.astype(np.int64)]
+
+
 class WarmStepCall:
     """How :func:`warm_solve` calls a warm-step kernel (:func:`kernels.warm_step_newton`, or
     :func:`kernels.warm_step_flow`): through numba's dispatch the first time, then its machine code for the
     types of its arguments, which are the same at every call (the workspace's float64 and int64 arrays, the
     problem's C-contiguous read-only ones), without the type dispatch (:func:`kernels.compiled_for`)."""
 
-    def __init__(self, kernel: Callable[..., tuple[int, int, int, float, float, float]] | None = None) -> None:
+    def __init__(self, kernel: Callable[..., tuple[Any, ...]] | None = None) -> None:
         self.kernel = kernel if kernel is not None else kernels.warm_step_newton
-        self.call: Callable[..., tuple[int, int, int, float, float, float]] = self.first
+        self.call: Callable[..., tuple[Any, ...]] = self.first
 
-    def first(self, *args: np.ndarray) -> tuple[int, int, int, float, float, float]:
+    def first(self, *args: np.ndarray) -> tuple[Any, ...]:
         """The process's first warm step: through numba's dispatch, which then has the machine code kept
         for the later ones."""
         result = self.kernel(*args)
@@ -254,6 +291,8 @@ class WarmStepCall:
 #: the warm-step calls of the process: Newton's, the flow's
 WARM_STEP = WarmStepCall(kernels.warm_step_newton)
 WARM_STEP_FLOW = WarmStepCall(kernels.warm_step_flow)
+#: the block kernel's call (:func:`warm_block`)
+WARM_BLOCK = WarmStepCall(kernels.warm_block_newton)
 
 
 def _candidates(c_start: Array | Sequence[Array] | None, nm: int) -> Array:

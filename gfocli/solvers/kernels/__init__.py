@@ -13,13 +13,15 @@ is tested against.
 - :mod:`.barrier`: P's blocks, Phi, its gradient and Hessian blocks; :mod:`.linalg`: cluster factors, the
   6 x 6 Schur complement of the balance; :mod:`.line`: line searches to the boundary of P > 0;
 - :mod:`.newton`, :mod:`.phase_one`, :mod:`.flow`: the three loops; :mod:`.entry`: what Python calls (one
-  entry point per optimiser, so that a run compiles only the one it uses).
+  entry point per optimiser, so that a run compiles only the one it uses); :mod:`.block`: a block of warm
+  steps of stacked arrays in one call.
 
 The balance ``G c = h_e`` (eq. 1) is eliminated with a 6 x 6 Schur complement ``S = sum_C G_C H_C^-1
 G_C^T``: the cost of an iteration is linear in the number of contacts for bounded cluster size.
 """
 
 from . import jit  # noqa: F401 -- first: numba's cache of every kernel keyed by the whole package
+from .block import warm_block_newton
 from .codes import (
     CONVERGED,
     FEASIBLE,
@@ -52,5 +54,6 @@ __all__ = [
     "CONVERGED", "FEASIBLE", "FINISHED", "INFEASIBLE", "MAX_ITER", "MESSAGES", "NO_CANDIDATE", "NO_DESCENT",
     "NUMERICAL", "N_OPTS", "STALE_PINV", "STATE_HEAD", "STATE_HISTORY", "STRUCTURE_CHANGED", "UNDECIDED", "Layout",
     "compiled_for", "flow_packed", "newton_packed", "options", "pack", "phase_one_packed", "solve_flow",
-    "solve_newton", "solve_packed", "unpack", "warm_config", "warm_step", "warm_step_flow", "warm_step_newton",
+    "solve_newton", "solve_packed", "unpack", "warm_block_newton", "warm_config", "warm_step", "warm_step_flow",
+    "warm_step_newton",
 ]

@@ -1,0 +1,40 @@
+"""A block of a sequence's warm steps in one call (:func:`warm_block_newton`): the loop over steps of
+:func:`.entry.warm_step_newton`, the warm starts chained in ``state`` inside the kernel, ending at the
+first step the warm step cannot take."""
+
+from __future__ import annotations
+
+import math
+
+from .codes import NUMERICAL
+from .entry import warm_step_newton
+from .jit import kernel
+
+
+@kernel
+def warm_block_newton(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, active, start, out, stats):
+    """Steps ``start, start + 1, ...`` of stacked arrays (``G`` (T, 6, nm), ``h_e`` (T, 6), ``J`` (T, nm, N),
+    ``tau_e``, ``tau_L``, ``tau_H`` (T, N)), each one :func:`.entry.warm_step_newton` call on the same
+    ``config``, ``ints``, ``state`` and ``active``, until the first step it does not finish: no strictly
+    feasible candidate, a structure that changed, a stale pseudo-inverse, a numerical failure or a
+    non-finite cost, the cases where :func:`gfocli.solvers.solve.warm_solve` gives None. That step leaves
+    ``state`` as it was (warm_step_newton's contract), so the caller takes it by the full path and may
+    call again from the next.
+
+    ``out[k] = [c (nm), tau (N), tau_R (2N)]`` and ``stats[k] = [code, iterations, Phi, kkt, lambda_min]``
+    of every step taken. Returns (the index of the first step not taken, T when every one was; the warm
+    step's candidate index or code < 0 there, 0 at T).
+    """
+    T = G.shape[0]
+    for k in range(start, T):
+        used, code, iters, phi, kkt, lam = warm_step_newton(config, ints, state, G[k], h_e[k], J[k], tau_e[k],
+                                                            tau_L[k], tau_H[k], active, out[k])
+        if used < 0 or code == NUMERICAL or not math.isfinite(phi):
+            return k, used
+        row = stats[k]
+        row[0] = code
+        row[1] = iters
+        row[2] = phi
+        row[3] = kkt
+        row[4] = lam
+    return T, 0
