@@ -146,3 +146,17 @@ def test_bad_arrays_are_one_line_errors():
         assert message in text and "\n" not in text and text.startswith("solve_trajectory: ")
     with pytest.raises(ProblemError, match=r"^solve_trajectory: step 0: .*lower torque limit .* not below"):
         gfocli.solve_trajectory(p0.contacts, **{**good, "tau_lower": good["tau_upper"]}, weights=p0.weights)
+
+
+def test_the_documented_example_runs_as_written(capsys):
+    """docs/python-api.md, "A whole trajectory at once": its python block, run as written."""
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "python-api.md").read_text(encoding="utf-8")
+    section = text[text.index("\n## A whole trajectory at once"):]
+    (block,) = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    exec(compile(block, "python-api.md", "exec"), {})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "TrajectorySolution(1000 steps: 1000 optimal; 1 by the per-step path)"
+    # the pinch is symmetric: the two fingers' torques are equal (the printed line, as the docs show it)
+    assert out[1].startswith("(1000, 6) [0.4168 0.4168] [0 0 0 0 0]")
