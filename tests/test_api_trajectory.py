@@ -160,3 +160,38 @@ def test_the_documented_example_runs_as_written(capsys):
     assert out[0] == "TrajectorySolution(1000 steps: 1000 optimal; 1 by the per-step path)"
     # the pinch is symmetric: the two fingers' torques are equal (the printed line, as the docs show it)
     assert out[1].startswith("(1000, 6) [0.4168 0.4168] [0 0 0 0 0]")
+
+
+def test_the_block_kernel_is_the_warm_step_in_a_loop_and_stops_with_the_state_as_it_was():
+    """kernels.warm_block_newton against kernels.warm_step_newton called once a step on the same
+    arrays: the same outputs and state, bitwise; at a step whose limits changed it returns that step's
+    index and code, with the state the steps before left."""
+    from gfocli.solvers import SequenceSolver, SolverSettings, kernels
+    from gfocli.solvers.solve import _warm_options
+
+    ps = rotating_load(6, steps=20)
+    seq = SequenceSolver(SolverSettings(method="newton"))
+    seq.solve(ps[0])
+    seq.solve(ps[1])  # a history of two: the prediction is a candidate
+    ws = seq.workspace
+    w = ws.warm_arrays(seq.settings, _warm_options)
+    steps = {k: np.stack([getattr(p, k) for p in ps]) for k in ("G", "h_e", "J", "tau_e", "tau_L", "tau_H")}
+    steps["tau_H"][12:] += 1.0  # a new structure from step 12
+    for a in steps.values():
+        a.setflags(write=False)
+    args = [steps[k] for k in ("G", "h_e", "J", "tau_e", "tau_L", "tau_H")]
+    nm, N = ps[0].nm, ps[0].N
+    out, stats = np.full((20, nm + 3 * N), np.nan), np.full((20, 5), np.nan)
+    state = ws.state.copy()
+    stop, code = kernels.warm_block_newton(w.config, w.ints, state, *args, ps[0].active, 2, out, stats)
+    assert (stop, code) == (12, kernels.STRUCTURE_CHANGED)
+    one = ws.state.copy()
+    for k in range(2, 12):
+        o = np.empty(nm + 3 * N)
+        used, st, iters, phi, kkt, lam = kernels.warm_step_newton(w.config, w.ints, one, *(a[k] for a in args),
+                                                                  ps[0].active, o)
+        assert used >= 0
+        np.testing.assert_array_equal(out[k], o)
+        np.testing.assert_array_equal(stats[k], [st, iters, phi, kkt, lam])
+    np.testing.assert_array_equal(state, one)  # step 12 left the history of step 11
+    assert np.isnan(stats[12:]).all() and np.isnan(out[12:]).all()

@@ -10,6 +10,7 @@ from functools import wraps
 from typing import Any, TypeVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..exceptions import ProblemError
 from ..model.cost import Cost
@@ -261,7 +262,7 @@ def warm_block(template: GraspProblem, settings: SolverSettings, ws: Workspace, 
     return int(stop)
 
 
-def status_of(codes: Array) -> Array:
+def status_of(codes: Array) -> NDArray[np.int8]:
     """The :class:`Status` codes (int8) of warm steps' optimiser codes (``stats[:, 0]`` of
     :func:`warm_block`), as :func:`warm_solve` maps them."""
     table = np.zeros(max(_STATUS) + 1, dtype=np.int8)
