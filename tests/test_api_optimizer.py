@@ -245,3 +245,21 @@ def test_the_callers_arrays_stay_writable():
         arrays = _arrays(p)
         assert opt.solve(*arrays).ok
         assert all(a.flags.writeable for a in arrays)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (([1.0, 1.0], [0.5, 0.5]), "joint 0: lower torque limit 1.0 is not below"),
+    (([-1.0] * 3, [1.0] * 3), r"tau_lower has 3 entries, expected 2 \(one per column of J"),
+    (([-1.0, -1.0], [1.0] * 3), r"tau_upper has 3 entries, expected 2 \(one per column of J"),
+])
+def test_bad_per_call_limits_are_not_kept(bad, message):
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = _optimizer(p)
+    first = opt.solve(*_arrays(p))
+    assert first.ok
+    with pytest.raises(ProblemError, match=message) as info:
+        opt.solve(*_arrays(p), *bad)
+    assert "\n" not in str(info.value)
+    again = opt.solve(*_arrays(p))  # the bad limits were refused, not kept
+    assert again.ok and again.objective == pytest.approx(first.objective, rel=1e-9)
+    assert opt.N == 2

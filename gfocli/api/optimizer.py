@@ -129,10 +129,11 @@ class GraspOptimizer:
                 raise ProblemError("GraspOptimizer.solve: a GraspProblem is solved alone (no other arguments)")
             return self._solve(self._own(G))
         t = self._template
+        limits = self._limits
         if tau_lower is not None or tau_upper is not None:
-            t = self._limits_changed(tau_lower, tau_upper)
+            t, limits = self._limits_changed(tau_lower, tau_upper)
         if t is None:
-            return self._solve(self._first(G, J, h_e, tau_e))
+            return self._solve(self._first(G, J, h_e, tau_e, limits))
         buffers = self._buffers
         arrays: tuple[Any, ...] = (G, J, h_e, tau_e)
         sG, sJ, sh, st = buffers.shapes
@@ -186,9 +187,10 @@ class GraspOptimizer:
     def _solve(self, problem: GraspProblem) -> Solution:
         return Solution(self._sequence.solve(problem), self.contacts, problem.joint_names or self.joint_names)
 
-    def _first(self, G: Any, J: Any, h_e: Any, tau_e: Any) -> GraspProblem:
-        """The first step of a structure, validated in full; its contacts, limits and weights serve the
-        next calls (:meth:`GraspProblem.from_trusted`)."""
+    def _first(self, G: Any, J: Any, h_e: Any, tau_e: Any, limits: tuple[Array, Array] | None) -> GraspProblem:
+        """The first step of a structure (these limits), validated in full; its contacts, limits and weights
+        serve the next calls (:meth:`GraspProblem.from_trusted`). Nothing is kept unless it is valid: a bad
+        step or bad limits leave the optimiser as it was."""
         nm = self.contacts.nm
         # copies: the template keeps its arrays read-only, and must not make the caller's so
         G_, J_, h_, te = (_array(k, v).copy() for k, v in zip(STEP_ARRAYS, (G, J, h_e, tau_e), strict=True))
@@ -201,22 +203,25 @@ class GraspOptimizer:
                 f"GraspOptimizer.solve: J has shape {J_.shape}, expected ({nm}, N) for these {self.n} contacts"
             )
         N = J_.shape[1]
-        if self._limits is None:
+        if limits is None:
             raise ProblemError(
                 "GraspOptimizer.solve: no torque limits: pass tau_lower and tau_upper (N,) [N m] here or to "
                 "the constructor (inf where a joint is unlimited)"
             )
-        lo, hi = self._limits
+        lo, hi = limits
         sizes = {v.size for v in (lo, hi)} - {1}
-        if len(sizes) == 1 and N not in sizes:
+        if limits is self._limits and len(sizes) == 1 and N not in sizes:  # the structure's: J is at fault
             (size,) = sizes
             raise ProblemError(
                 f"GraspOptimizer.solve: J has shape {J_.shape}, expected ({nm}, {size}) for these {self.n} "
                 f"contacts and {size} torque limits"
             )
-        for name, v in (("tau_lower", lo), ("tau_upper", hi)):
+        for name, v in (("tau_lower", lo), ("tau_upper", hi)):  # this call's limits do not fit its J
             if v.size not in (1, N):
-                raise ProblemError(f"GraspOptimizer: {name} has {v.size} entries, expected {N} (one per column of J)")
+                raise ProblemError(
+                    f"GraspOptimizer: {name} has {v.size} entries, expected {N} (one per column of J, "
+                    f"shape {J_.shape}) or a scalar"
+                )
         if h_.shape != (6,):
             raise ProblemError(f"GraspOptimizer.solve: h_e has shape {h_.shape}, expected (6,) [N, N m]")
         if te.shape != (N,):
@@ -231,8 +236,8 @@ class GraspOptimizer:
                                    joint_names=self.joint_names)
         except ProblemError as err:
             raise ProblemError(f"GraspOptimizer: {err}") from None
-        self._template = problem
-        self._buffers = _StepBuffers(problem)
+        buffers = _StepBuffers(problem)
+        self._template, self._buffers, self._limits = problem, buffers, limits
         return problem
 
     def _converted(self, t: GraspProblem, arrays: tuple[Any, ...]) -> tuple[Array, ...]:
@@ -248,9 +253,12 @@ class GraspOptimizer:
             out.append(v)
         return tuple(out)
 
-    def _limits_changed(self, tau_lower: ArrayLike | None, tau_upper: ArrayLike | None) -> GraspProblem | None:
-        """The structure for this call's limits: the last one when they are equal (by value), else a new
-        one, validated at its first step."""
+    def _limits_changed(
+        self, tau_lower: ArrayLike | None, tau_upper: ArrayLike | None
+    ) -> tuple[GraspProblem | None, tuple[Array, Array]]:
+        """The structure for this call's limits and the limits: the last structure when they are equal (by
+        value), else None (a new one, validated at its first step by :meth:`_first`, which alone keeps
+        it). Nothing is changed here."""
         if tau_lower is None or tau_upper is None:
             raise ProblemError("GraspOptimizer.solve: give both tau_lower and tau_upper, or neither")
         lo, hi = _vector("tau_lower", tau_lower), _vector("tau_upper", tau_upper)
@@ -260,10 +268,8 @@ class GraspOptimizer:
             same = lo.size in (1, N) and hi.size in (1, N)
             if same and np.array_equal(np.broadcast_to(lo, (N,)), t.tau_L) and np.array_equal(
                     np.broadcast_to(hi, (N,)), t.tau_H):
-                return t
-        self._limits = (lo, hi)
-        self._template = None
-        return None
+                return t, (lo, hi)
+        return None, (lo, hi)
 
     def _own(self, problem: GraspProblem) -> GraspProblem:
         """A problem given whole: it must be for these contacts (the weights and limits are its own)."""
