@@ -263,3 +263,22 @@ def test_bad_per_call_limits_are_not_kept(bad, message):
     again = opt.solve(*_arrays(p))  # the bad limits were refused, not kept
     assert again.ok and again.objective == pytest.approx(first.objective, rel=1e-9)
     assert opt.N == 2
+
+
+def test_a_call_without_limits_uses_the_constructors():
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = _optimizer(p)
+    a = opt.solve(*_arrays(p))
+    b = opt.solve(*_arrays(p), [-0.9, -0.9], [0.9, 0.9])  # this call's own, tighter limits
+    assert a.ok and b.ok and b.objective != pytest.approx(a.objective, rel=1e-6)
+    again = opt.solve(*_arrays(p))
+    assert again.objective == pytest.approx(a.objective, rel=1e-9)
+    np.testing.assert_allclose(opt._template.tau_H, p.tau_H)
+
+
+def test_without_constructor_limits_every_call_gives_them():
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = gfocli.GraspOptimizer(p.contacts, weights=p.weights)
+    assert opt.solve(*_arrays(p), p.tau_L, p.tau_H).ok
+    with pytest.raises(ProblemError, match="no torque limits: pass tau_lower and tau_upper"):
+        opt.solve(*_arrays(p))

@@ -39,8 +39,8 @@ class GraspOptimizer:
             with ``model`` (``"pcwf"`` or ``"sfc"``), ``mu`` [-], and optionally ``mu_t`` [m] (SFC),
             ``name``, ``hand``.
         tau_lower, tau_upper: torque limits (N,) [N m], eq. (5), or scalars; infinite where a joint is
-            unlimited. Given here they hold for every call (the fastest path); else pass them to
-            :meth:`solve`.
+            unlimited. Given here they hold for every call that gives none of its own (the fastest
+            path); else pass them to every :meth:`solve`.
         weights: the cost weights of eqs. (18)-(20): a :class:`~gfocli.model.problem.Weights` or a mapping
             with some of ``w_pf``, ``w_pt``, ``w_bF``, ``w_bT`` (scalars, or per contact / joint /
             constraint); default the paper's (1, 1, 1, 0.01).
@@ -89,11 +89,13 @@ class GraspOptimizer:
         self._sequence = SequenceSolver(self.settings)
         self._template: GraspProblem | None = None
         self._buffers: _StepBuffers = None  # type: ignore[assignment]  # made with the template
-        self._limits: tuple[Array, Array] | None = None
+        self._limits: tuple[Array, Array] | None = None  # the template's
+        self._ctor_limits: tuple[Array, Array] | None = None  # the constructor's: a call without limits
+        self._ctor_structure: tuple[GraspProblem, _StepBuffers] | None = None  # the constructor limits'
         if (tau_lower is None) != (tau_upper is None):
             raise ProblemError("GraspOptimizer: give both tau_lower and tau_upper, or neither")
         if tau_lower is not None:
-            self._limits = (_vector("tau_lower", tau_lower), _vector("tau_upper", tau_upper))
+            self._ctor_limits = (_vector("tau_lower", tau_lower), _vector("tau_upper", tau_upper))
 
     # -- the calls of a control loop ------------------------------------------------------------------
     def solve(
@@ -113,8 +115,9 @@ class GraspOptimizer:
             J: hand Jacobian (nm, N) of the torque-limited joints, contact frames, eq. (4).
             h_e: wrench the contacts must exert on the object (6,) [N, N m], in G's frame.
             tau_e: external joint torques ``M qdd + C qd + g`` (N,) [N m], eq. (4).
-            tau_lower, tau_upper: this step's torque limits (N,) [N m]; default the constructor's. When
-                given they are compared with the last ones by value and validated again when they change.
+            tau_lower, tau_upper: this step's torque limits (N,) [N m]; default the constructor's (a call
+                without them uses the constructor's, whatever the previous calls gave). When given they are
+                compared with the last ones by value and validated again when they change.
 
         Returns:
             A :class:`~.solution.Solution`: forces, torques, status, objective; on an infeasible step its
@@ -129,9 +132,11 @@ class GraspOptimizer:
                 raise ProblemError("GraspOptimizer.solve: a GraspProblem is solved alone (no other arguments)")
             return self._solve(self._own(G))
         t = self._template
-        limits = self._limits
+        limits = self._ctor_limits
         if tau_lower is not None or tau_upper is not None:
             t, limits = self._limits_changed(tau_lower, tau_upper)
+        elif self._limits is not limits:  # the last call's limits were its own: back to the constructor's
+            t = self._back_to_constructor_limits()
         if t is None:
             return self._solve(self._first(G, J, h_e, tau_e, limits))
         buffers = self._buffers
@@ -178,7 +183,7 @@ class GraspOptimizer:
         """Number of torque-limited joints (None until the first call when no limits were given)."""
         if self._template is not None:
             return self._template.N
-        return None if self._limits is None else self._limits[0].size
+        return None if self._ctor_limits is None else self._ctor_limits[0].size
 
     def __repr__(self) -> str:
         return f"GraspOptimizer(n={self.n}, N={self.N}, method={self.settings.method!r})"
@@ -210,7 +215,7 @@ class GraspOptimizer:
             )
         lo, hi = limits
         sizes = {v.size for v in (lo, hi)} - {1}
-        if limits is self._limits and len(sizes) == 1 and N not in sizes:  # the structure's: J is at fault
+        if limits is self._ctor_limits and len(sizes) == 1 and N not in sizes:  # the structure's: J is at fault
             (size,) = sizes
             raise ProblemError(
                 f"GraspOptimizer.solve: J has shape {J_.shape}, expected ({nm}, {size}) for these {self.n} "
@@ -237,8 +242,19 @@ class GraspOptimizer:
         except ProblemError as err:
             raise ProblemError(f"GraspOptimizer: {err}") from None
         buffers = _StepBuffers(problem)
+        if limits is self._ctor_limits:
+            self._ctor_structure = (problem, buffers)
         self._template, self._buffers, self._limits = problem, buffers, limits
         return problem
+
+    def _back_to_constructor_limits(self) -> GraspProblem | None:
+        """The structure of the constructor's limits again (None when it has not been seen, or there are
+        none: the next step is validated in full by :meth:`_first`)."""
+        if self._ctor_structure is None:
+            return None
+        self._template, self._buffers = self._ctor_structure
+        self._limits = self._ctor_limits
+        return self._template
 
     def _converted(self, t: GraspProblem, arrays: tuple[Any, ...]) -> tuple[Array, ...]:
         """The step's arrays as float arrays, checked one by one: the shapes of the structure, finite (a
