@@ -145,6 +145,8 @@ def _bad_calls(p: GraspProblem):
     nan_h[2] = np.nan
     inf_J = J.copy()
     inf_J[1, 0] = np.inf
+    obj_J = J.astype(object)
+    obj_J[0, 1] = "x"
     return {
         "G of another contact count": ((G[:, :3], J, h, t), r"G has shape \(6, 3\), expected \(6, 6\)"),
         "J of another joint count": ((G, J[:, :1], h, t), r"J has shape \(6, 1\), expected \(6, 2\)"),
@@ -152,6 +154,10 @@ def _bad_calls(p: GraspProblem):
         "J with inf": ((G, inf_J, h, t), r"J has 1 non-finite entries \(J\[1, 0\] = inf\)"),
         "tau_e too long": ((G, J, h, np.zeros(3)), r"tau_e has shape \(3,\), expected \(2,\)"),
         "words": ((G, J, ["a"] * 6, t), r"h_e: expected an array of numbers"),
+        "an array of strings": ((G, J, np.array(["a"] * 6), t), r"h_e: expected an array of numbers"),
+        "an array of objects": ((G, obj_J, h, t), r"J: expected an array of numbers"),
+        "complex G": ((G + 1j, J, h, t), r"G is complex; expected real numbers"),
+        "complex tau_e": ((G, J, h, t.astype(complex)), r"tau_e is complex; expected real numbers"),
     }
 
 

@@ -3,7 +3,7 @@
 :class:`GraspOptimizer` is a thin, stable front of :class:`~gfocli.solvers.sequence.SequenceSolver` (the
 per-step path of ``gfo run``, so the same answers): it checks what a structure fixes (the contacts, the
 torque limits, the weights, the sizes of G and J) once, when the structure is first seen or changes, and
-per call only what changes from step to step (the shapes and finiteness of G, J, h_e, tau_e). Every bad
+per call only what changes from step to step (the shapes, real dtypes and finiteness of G, J, h_e, tau_e). Every bad
 input is one line naming the argument and what is expected, as a :class:`~gfocli.exceptions.ProblemError`
 or :class:`~gfocli.exceptions.SolverError`; an infeasible step is a :class:`~.solution.Solution` with
 status ``infeasible`` and its margin, never an exception.
@@ -29,6 +29,10 @@ Array = NDArray[np.float64]
 
 #: the per-step arrays of :meth:`GraspOptimizer.solve`, in its order
 STEP_ARRAYS = ("G", "J", "h_e", "tau_e")
+
+#: the dtype kinds copied to the buffers as they are (float, int, unsigned, bool); any other is converted
+#: and checked (:func:`_array`): strings and objects are one-line errors, complex numbers are refused
+_REAL = "fiub"
 
 
 class GraspOptimizer:
@@ -142,8 +146,10 @@ class GraspOptimizer:
         buffers = self._buffers
         arrays: tuple[Any, ...] = (G, J, h_e, tau_e)
         sG, sJ, sh, st = buffers.shapes
-        try:  # arrays of the structure's shapes go straight to the buffers (which convert the dtype)
-            plain = G.shape == sG and J.shape == sJ and h_e.shape == sh and tau_e.shape == st  # type: ignore[union-attr]
+        try:  # real numeric arrays of the structure's shapes go straight to the buffers (which convert the dtype)
+            plain = (G.shape == sG and J.shape == sJ and h_e.shape == sh and tau_e.shape == st  # type: ignore[union-attr]
+                     and G.dtype.kind in _REAL and J.dtype.kind in _REAL  # type: ignore[union-attr]
+                     and h_e.dtype.kind in _REAL and tau_e.dtype.kind in _REAL)  # type: ignore[union-attr]
         except AttributeError:  # lists, numbers
             plain = False
         if not plain:
@@ -354,6 +360,8 @@ def _why(name: str, t: GraspProblem) -> str:
 
 
 def _array(name: str, value: Any) -> Array:
+    if np.iscomplexobj(value):
+        raise ProblemError(f"GraspOptimizer.solve: {name} is complex; expected real numbers")
     try:
         return np.ascontiguousarray(value, dtype=float)
     except (TypeError, ValueError) as err:
@@ -371,6 +379,8 @@ def _finite(name: str, v: Array) -> None:
 
 
 def _vector(name: str, value: Any) -> Array:
+    if np.iscomplexobj(value):
+        raise ProblemError(f"GraspOptimizer: {name} is complex; expected real numbers [N m]")
     try:
         v = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as err:
