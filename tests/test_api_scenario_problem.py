@@ -99,3 +99,20 @@ def test_a_bad_scenario_is_a_scenario_error_naming_the_key(tmp_path):
     bad.write_text(N10.read_text().replace("mu: 1.0, normal", "mu: -1.0, normal", 1))
     with pytest.raises(ScenarioError, match=r"bad.yaml:\d+: contacts\[0\]\.mu"):
         gfocli.problem_from_scenario(bad)
+
+
+@pytest.mark.parametrize("k, message", [
+    (1.5, r"state: step 1\.5 \(float\): expected an integer in 0\.\.10000"),
+    ("3", r"state: step '3' \(str\): expected an integer in 0\.\.10000"),
+    (10001, r"state: step 10001 out of range 0\.\.10000"),
+])
+def test_a_bad_step_is_a_one_line_problem_error(n10, k, message):
+    with pytest.raises(ProblemError, match=message) as info:
+        n10.state(k)
+    assert "\n" not in str(info.value)
+    assert n10.state(np.int64(10000)).t == n10.state(10000).t
+
+
+def test_a_single_override_string_is_one_override():
+    grasp = gfocli.problem_from_scenario(N10, "solver.method=gradient-flow")
+    assert grasp.settings.method == "gradient-flow"

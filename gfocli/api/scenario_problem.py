@@ -10,6 +10,7 @@ them.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -106,6 +107,12 @@ class ScenarioProblems:
         """Step k of the scenario's trajectory as a robot state (for a stand-in of a controller's
         measurements, and to compare with ``gfo run``)."""
         b = self._builder
+        try:
+            k = operator.index(k)
+        except TypeError:
+            raise ProblemError(
+                f"state: step {k!r} ({type(k).__name__}): expected an integer in 0..{b.steps - 1}"
+            ) from None
         if not 0 <= k < b.steps:
             raise ProblemError(f"state: step {k} out of range 0..{b.steps - 1}")
         R, p = b.object_pose(k)
@@ -206,12 +213,14 @@ def problem_from_scenario(scenario: str | Path | Scenario, overrides: Any = ()) 
     """The grasp of a scenario file (or a loaded :class:`~gfocli.scenario.Scenario`) as per-state problems.
 
     Loads the robot model (pinocchio) and the scenario's trajectory once. ``overrides``: ``--set`` style
-    ``"KEY=VALUE"`` strings, as ``gfo run --set``. Raises
+    ``"KEY=VALUE"`` strings, as ``gfo run --set`` (a single string is one override). Raises
     :class:`~gfocli.exceptions.ScenarioError` (file, key, line) for a bad scenario.
     """
     from ..inputs import load_scenario
     from ..scenario import Scenario
 
+    if isinstance(overrides, str):  # one "KEY=VALUE", not its characters
+        overrides = (overrides,)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, overrides)
     return ScenarioProblems(sc)
 
