@@ -288,3 +288,17 @@ def test_without_constructor_limits_every_call_gives_them():
     assert opt.solve(*_arrays(p), p.tau_L, p.tau_H).ok
     with pytest.raises(ProblemError, match="no torque limits: pass tau_lower and tau_upper"):
         opt.solve(*_arrays(p))
+
+
+def test_the_solutions_arrays_are_read_only():
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = _optimizer(p)
+    for _ in range(2):
+        sol = opt.solve(*_arrays(p))
+        for name in ("forces", "torques", "residuals"):
+            a = getattr(sol, name)
+            with pytest.raises(ValueError, match="read-only"):
+                a[0] = 1e9
+            b = a.copy()
+            b[0] = 1.0  # a copy is the caller's
+        assert all(v.flags.writeable for v in sol.by_contact().values())

@@ -16,7 +16,8 @@ Array = NDArray[np.float64]
 
 class Solution:
     """One control step's grasping forces (a read-only view of the solver's result, made in one go: a call
-    of the online API costs a few tens of microseconds).
+    of the online API costs a few tens of microseconds). :attr:`forces`, :attr:`torques` and
+    :attr:`residuals` are read-only views of the result's arrays (``.copy()`` one to change it).
 
     An infeasible step is a solution with ``status == "infeasible"``, NaN forces and torques (gfocli never
     returns made-up forces), its feasibility margin and what binds it; never an exception.
@@ -50,18 +51,19 @@ class Solution:
     def forces(self) -> Array:
         """The contact wrenches ``c = [c_1; ...; c_n]`` (nm,) [N, N m], eq. (1): per contact its local
         ``[f_x, f_y, f_z]`` (PCWF) or ``[f_x, f_y, f_z, m_z]`` (SFC), contact frame, z the inward normal;
-        NaN when the step has none."""
-        return self.result.c
+        NaN when the step has none. Read-only."""
+        return _readonly(self.result.c)
 
     @property
     def torques(self) -> Array:
-        """Actuator torques ``tau = J^T c + tau_e`` (N,) [N m], eq. (4) (NaN when the step has no forces)."""
-        return self.result.tau
+        """Actuator torques ``tau = J^T c + tau_e`` (N,) [N m], eq. (4) (NaN when the step has no forces).
+        Read-only."""
+        return _readonly(self.result.tau)
 
     @property
     def residuals(self) -> Array:
-        """Residual torques ``[tau - tau_L; tau_H - tau]`` (2N,) [N m], eq. (10)."""
-        return self.result.tau_R
+        """Residual torques ``[tau - tau_L; tau_H - tau]`` (2N,) [N m], eq. (10). Read-only."""
+        return _readonly(self.result.tau_R)
 
     @property
     def objective(self) -> float:
@@ -103,6 +105,13 @@ class Solution:
     def __repr__(self) -> str:
         extra = f", margin={self.margin:.3g}" if self.result.status == Status.INFEASIBLE else ""
         return f"Solution({self.status}, objective={self.objective:.6g}{extra})"
+
+
+def _readonly(a: Array) -> Array:
+    """A read-only view of a (the result's own array stays as it is: the solver may reuse it)."""
+    v = a.view()
+    v.setflags(write=False)
+    return v
 
 
 __all__ = ["Solution"]
