@@ -62,3 +62,17 @@ def test_latency_on_an_infeasible_step_counts_it_and_still_agrees() -> None:
     assert row.calls == 4 and row.optimal == 3  # the overloaded step is infeasible, not an error
     assert row.same_status and row.max_rel_diff <= 1e-12
     assert "random" in latency.format_latency_table([row])
+
+
+def test_more_steps_than_the_scenario_has_are_capped_with_a_note(tmp_path: Path) -> None:
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    text = (root / "bottle-pouring-n6.yaml").read_text()
+    text = text.replace("../robots/", f"{root.parent}/robots/").replace("file: data/", f"file: {root}/data/")
+    (tmp_path / "bottle-pouring-n6.yaml").write_text(text + "\nsteps: 4\n")
+    res = CliRunner().invoke(cli, ["bench", "latency", "--scenario", "n6", "--steps", "20000", "--random", "none",
+                                   "--scenario-dir", str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.stdout)
+    assert [(r["scenario"], r["calls"]) for r in rows] == [("n6", 3), ("n6-state", 3)]
+    notes = [line for line in res.stderr.splitlines() if "note" in line]
+    assert notes == ["gfo: note: n6: the scenario has 4 steps, fewer than the 20000 asked: measured on all 4"]

@@ -186,12 +186,14 @@ def latency_benchmark(
     blas_threads: int | None = 1,
     scenario_dir: Path | None = None,
     on_row: Callable[[LatencyRow], None] | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> list[LatencyRow]:
     """``gfo bench latency``: one row per case study (their first ``steps`` steps), with ``states`` one
     more per case study from its robot states (``<case>-state``: the problem built and solved per call)
     and, unless ``random_n`` is None, one for a random bottle grasp of ``random_n`` contacts
     (``random_steps`` steps, seed ``seed + random_n``). BLAS limited to ``blas_threads`` as in ``gfo bench
-    solvers``."""
+    solvers``. A case study with fewer than ``steps`` steps is measured on all of its steps, and
+    ``on_note`` told so (one line per case study)."""
     from .problems import bottle_sequence
 
     paths = scenario_paths(scenarios, scenario_dir)
@@ -205,6 +207,7 @@ def latency_benchmark(
                 work.append((f"{name}-state", path))
         if random_n is not None:
             work.append(("random", int(random_n)))
+        capped: set[Path] = set()
         for name, source in work:
             if name.endswith("-state") and isinstance(source, Path):
                 row = latency_on_states(name, source, steps, threads)
@@ -213,6 +216,11 @@ def latency_benchmark(
                             else bottle_sequence(int(source), random_steps, seed=seed + int(source)))
                 row = latency_on(name, problems, threads)
             rows.append(row)
+            if isinstance(source, Path) and row.calls + 1 < steps and source not in capped:
+                capped.add(source)  # every step but the first (cold) one is timed
+                if on_note is not None:
+                    on_note(f"{name.removesuffix('-state')}: the scenario has {row.calls + 1} steps, fewer than "
+                            f"the {steps} asked: measured on all {row.calls + 1}")
             if on_row is not None:
                 on_row(row)
     return rows

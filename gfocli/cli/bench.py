@@ -342,7 +342,7 @@ Examples:
 )
 @click.option(
     "--steps", type=click.IntRange(min=2), default=1000, show_default=True, metavar="K",
-    help="Steps of each case study (calls timed: K - 1).",
+    help="Steps of each case study (calls timed: K - 1); at most its steps (a note on stderr says so).",
 )
 @click.option(
     "--random-steps", type=click.IntRange(min=2), default=1000, show_default=True, metavar="K",
@@ -389,6 +389,7 @@ def latency(
     rows = latency_benchmark(
         scenarios=scenarios, states=states, random_n=random_n, steps=steps, random_steps=random_steps, seed=seed,
         blas_threads=blas_threads or None, scenario_dir=scenario_dir, on_row=on_row,
+        on_note=lambda note: click.echo(f"gfo: note: {note}", err=True),
     )
     _emit(ctx, rows, as_json, output, format_latency_table(rows))
 
