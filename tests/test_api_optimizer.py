@@ -145,6 +145,8 @@ def _bad_calls(p: GraspProblem):
     nan_h[2] = np.nan
     inf_J = J.copy()
     inf_J[1, 0] = np.inf
+    obj_J = J.astype(object)
+    obj_J[0, 1] = "x"
     return {
         "G of another contact count": ((G[:, :3], J, h, t), r"G has shape \(6, 3\), expected \(6, 6\)"),
         "J of another joint count": ((G, J[:, :1], h, t), r"J has shape \(6, 1\), expected \(6, 2\)"),
@@ -152,6 +154,10 @@ def _bad_calls(p: GraspProblem):
         "J with inf": ((G, inf_J, h, t), r"J has 1 non-finite entries \(J\[1, 0\] = inf\)"),
         "tau_e too long": ((G, J, h, np.zeros(3)), r"tau_e has shape \(3,\), expected \(2,\)"),
         "words": ((G, J, ["a"] * 6, t), r"h_e: expected an array of numbers"),
+        "an array of strings": ((G, J, np.array(["a"] * 6), t), r"h_e: expected an array of numbers"),
+        "an array of objects": ((G, obj_J, h, t), r"J: expected an array of numbers"),
+        "complex G": ((G + 1j, J, h, t), r"G is complex; expected real numbers"),
+        "complex tau_e": ((G, J, h, t.astype(complex)), r"tau_e is complex; expected real numbers"),
     }
 
 
@@ -245,3 +251,54 @@ def test_the_callers_arrays_stay_writable():
         arrays = _arrays(p)
         assert opt.solve(*arrays).ok
         assert all(a.flags.writeable for a in arrays)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (([1.0, 1.0], [0.5, 0.5]), "joint 0: lower torque limit 1.0 is not below"),
+    (([-1.0] * 3, [1.0] * 3), r"tau_lower has 3 entries, expected 2 \(one per column of J"),
+    (([-1.0, -1.0], [1.0] * 3), r"tau_upper has 3 entries, expected 2 \(one per column of J"),
+])
+def test_bad_per_call_limits_are_not_kept(bad, message):
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = _optimizer(p)
+    first = opt.solve(*_arrays(p))
+    assert first.ok
+    with pytest.raises(ProblemError, match=message) as info:
+        opt.solve(*_arrays(p), *bad)
+    assert "\n" not in str(info.value)
+    again = opt.solve(*_arrays(p))  # the bad limits were refused, not kept
+    assert again.ok and again.objective == pytest.approx(first.objective, rel=1e-9)
+    assert opt.N == 2
+
+
+def test_a_call_without_limits_uses_the_constructors():
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = _optimizer(p)
+    a = opt.solve(*_arrays(p))
+    b = opt.solve(*_arrays(p), [-0.9, -0.9], [0.9, 0.9])  # this call's own, tighter limits
+    assert a.ok and b.ok and b.objective != pytest.approx(a.objective, rel=1e-6)
+    again = opt.solve(*_arrays(p))
+    assert again.objective == pytest.approx(a.objective, rel=1e-9)
+    np.testing.assert_allclose(opt._template.tau_H, p.tau_H)
+
+
+def test_without_constructor_limits_every_call_gives_them():
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = gfocli.GraspOptimizer(p.contacts, weights=p.weights)
+    assert opt.solve(*_arrays(p), p.tau_L, p.tau_H).ok
+    with pytest.raises(ProblemError, match="no torque limits: pass tau_lower and tau_upper"):
+        opt.solve(*_arrays(p))
+
+
+def test_the_solutions_arrays_are_read_only():
+    p = pinch_problem(mass=0.5, limit=1.0)
+    opt = _optimizer(p)
+    for _ in range(2):
+        sol = opt.solve(*_arrays(p))
+        for name in ("forces", "torques", "residuals"):
+            a = getattr(sol, name)
+            with pytest.raises(ValueError, match="read-only"):
+                a[0] = 1e9
+            b = a.copy()
+            b[0] = 1.0  # a copy is the caller's
+        assert all(v.flags.writeable for v in sol.by_contact().values())

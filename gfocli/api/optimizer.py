@@ -3,7 +3,7 @@
 :class:`GraspOptimizer` is a thin, stable front of :class:`~gfocli.solvers.sequence.SequenceSolver` (the
 per-step path of ``gfo run``, so the same answers): it checks what a structure fixes (the contacts, the
 torque limits, the weights, the sizes of G and J) once, when the structure is first seen or changes, and
-per call only what changes from step to step (the shapes and finiteness of G, J, h_e, tau_e). Every bad
+per call only what changes from step to step (the shapes, real dtypes and finiteness of G, J, h_e, tau_e). Every bad
 input is one line naming the argument and what is expected, as a :class:`~gfocli.exceptions.ProblemError`
 or :class:`~gfocli.exceptions.SolverError`; an infeasible step is a :class:`~.solution.Solution` with
 status ``infeasible`` and its margin, never an exception.
@@ -30,6 +30,10 @@ Array = NDArray[np.float64]
 #: the per-step arrays of :meth:`GraspOptimizer.solve`, in its order
 STEP_ARRAYS = ("G", "J", "h_e", "tau_e")
 
+#: the dtype kinds copied to the buffers as they are (float, int, unsigned, bool); any other is converted
+#: and checked (:func:`_array`): strings and objects are one-line errors, complex numbers are refused
+_REAL = "fiub"
+
 
 class GraspOptimizer:
     """Optimal grasping forces for one grasp, one control step at a time (Lippiello et al., T-RO 2013).
@@ -39,8 +43,8 @@ class GraspOptimizer:
             with ``model`` (``"pcwf"`` or ``"sfc"``), ``mu`` [-], and optionally ``mu_t`` [m] (SFC),
             ``name``, ``hand``.
         tau_lower, tau_upper: torque limits (N,) [N m], eq. (5), or scalars; infinite where a joint is
-            unlimited. Given here they hold for every call (the fastest path); else pass them to
-            :meth:`solve`.
+            unlimited. Given here they hold for every call that gives none of its own (the fastest
+            path); else pass them to every :meth:`solve`.
         weights: the cost weights of eqs. (18)-(20): a :class:`~gfocli.model.problem.Weights` or a mapping
             with some of ``w_pf``, ``w_pt``, ``w_bF``, ``w_bT`` (scalars, or per contact / joint /
             constraint); default the paper's (1, 1, 1, 0.01).
@@ -89,11 +93,13 @@ class GraspOptimizer:
         self._sequence = SequenceSolver(self.settings)
         self._template: GraspProblem | None = None
         self._buffers: _StepBuffers = None  # type: ignore[assignment]  # made with the template
-        self._limits: tuple[Array, Array] | None = None
+        self._limits: tuple[Array, Array] | None = None  # the template's
+        self._ctor_limits: tuple[Array, Array] | None = None  # the constructor's: a call without limits
+        self._ctor_structure: tuple[GraspProblem, _StepBuffers] | None = None  # the constructor limits'
         if (tau_lower is None) != (tau_upper is None):
             raise ProblemError("GraspOptimizer: give both tau_lower and tau_upper, or neither")
         if tau_lower is not None:
-            self._limits = (_vector("tau_lower", tau_lower), _vector("tau_upper", tau_upper))
+            self._ctor_limits = (_vector("tau_lower", tau_lower), _vector("tau_upper", tau_upper))
 
     # -- the calls of a control loop ------------------------------------------------------------------
     def solve(
@@ -113,8 +119,9 @@ class GraspOptimizer:
             J: hand Jacobian (nm, N) of the torque-limited joints, contact frames, eq. (4).
             h_e: wrench the contacts must exert on the object (6,) [N, N m], in G's frame.
             tau_e: external joint torques ``M qdd + C qd + g`` (N,) [N m], eq. (4).
-            tau_lower, tau_upper: this step's torque limits (N,) [N m]; default the constructor's. When
-                given they are compared with the last ones by value and validated again when they change.
+            tau_lower, tau_upper: this step's torque limits (N,) [N m]; default the constructor's (a call
+                without them uses the constructor's, whatever the previous calls gave). When given they are
+                compared with the last ones by value and validated again when they change.
 
         Returns:
             A :class:`~.solution.Solution`: forces, torques, status, objective; on an infeasible step its
@@ -129,15 +136,20 @@ class GraspOptimizer:
                 raise ProblemError("GraspOptimizer.solve: a GraspProblem is solved alone (no other arguments)")
             return self._solve(self._own(G))
         t = self._template
+        limits = self._ctor_limits
         if tau_lower is not None or tau_upper is not None:
-            t = self._limits_changed(tau_lower, tau_upper)
+            t, limits = self._limits_changed(tau_lower, tau_upper)
+        elif self._limits is not limits:  # the last call's limits were its own: back to the constructor's
+            t = self._back_to_constructor_limits()
         if t is None:
-            return self._solve(self._first(G, J, h_e, tau_e))
+            return self._solve(self._first(G, J, h_e, tau_e, limits))
         buffers = self._buffers
         arrays: tuple[Any, ...] = (G, J, h_e, tau_e)
         sG, sJ, sh, st = buffers.shapes
-        try:  # arrays of the structure's shapes go straight to the buffers (which convert the dtype)
-            plain = G.shape == sG and J.shape == sJ and h_e.shape == sh and tau_e.shape == st  # type: ignore[union-attr]
+        try:  # real numeric arrays of the structure's shapes go straight to the buffers (which convert the dtype)
+            plain = (G.shape == sG and J.shape == sJ and h_e.shape == sh and tau_e.shape == st  # type: ignore[union-attr]
+                     and G.dtype.kind in _REAL and J.dtype.kind in _REAL  # type: ignore[union-attr]
+                     and h_e.dtype.kind in _REAL and tau_e.dtype.kind in _REAL)  # type: ignore[union-attr]
         except AttributeError:  # lists, numbers
             plain = False
         if not plain:
@@ -177,7 +189,7 @@ class GraspOptimizer:
         """Number of torque-limited joints (None until the first call when no limits were given)."""
         if self._template is not None:
             return self._template.N
-        return None if self._limits is None else self._limits[0].size
+        return None if self._ctor_limits is None else self._ctor_limits[0].size
 
     def __repr__(self) -> str:
         return f"GraspOptimizer(n={self.n}, N={self.N}, method={self.settings.method!r})"
@@ -186,9 +198,10 @@ class GraspOptimizer:
     def _solve(self, problem: GraspProblem) -> Solution:
         return Solution(self._sequence.solve(problem), self.contacts, problem.joint_names or self.joint_names)
 
-    def _first(self, G: Any, J: Any, h_e: Any, tau_e: Any) -> GraspProblem:
-        """The first step of a structure, validated in full; its contacts, limits and weights serve the
-        next calls (:meth:`GraspProblem.from_trusted`)."""
+    def _first(self, G: Any, J: Any, h_e: Any, tau_e: Any, limits: tuple[Array, Array] | None) -> GraspProblem:
+        """The first step of a structure (these limits), validated in full; its contacts, limits and weights
+        serve the next calls (:meth:`GraspProblem.from_trusted`). Nothing is kept unless it is valid: a bad
+        step or bad limits leave the optimiser as it was."""
         nm = self.contacts.nm
         # copies: the template keeps its arrays read-only, and must not make the caller's so
         G_, J_, h_, te = (_array(k, v).copy() for k, v in zip(STEP_ARRAYS, (G, J, h_e, tau_e), strict=True))
@@ -201,22 +214,25 @@ class GraspOptimizer:
                 f"GraspOptimizer.solve: J has shape {J_.shape}, expected ({nm}, N) for these {self.n} contacts"
             )
         N = J_.shape[1]
-        if self._limits is None:
+        if limits is None:
             raise ProblemError(
                 "GraspOptimizer.solve: no torque limits: pass tau_lower and tau_upper (N,) [N m] here or to "
                 "the constructor (inf where a joint is unlimited)"
             )
-        lo, hi = self._limits
+        lo, hi = limits
         sizes = {v.size for v in (lo, hi)} - {1}
-        if len(sizes) == 1 and N not in sizes:
+        if limits is self._ctor_limits and len(sizes) == 1 and N not in sizes:  # the structure's: J is at fault
             (size,) = sizes
             raise ProblemError(
                 f"GraspOptimizer.solve: J has shape {J_.shape}, expected ({nm}, {size}) for these {self.n} "
                 f"contacts and {size} torque limits"
             )
-        for name, v in (("tau_lower", lo), ("tau_upper", hi)):
+        for name, v in (("tau_lower", lo), ("tau_upper", hi)):  # this call's limits do not fit its J
             if v.size not in (1, N):
-                raise ProblemError(f"GraspOptimizer: {name} has {v.size} entries, expected {N} (one per column of J)")
+                raise ProblemError(
+                    f"GraspOptimizer: {name} has {v.size} entries, expected {N} (one per column of J, "
+                    f"shape {J_.shape}) or a scalar"
+                )
         if h_.shape != (6,):
             raise ProblemError(f"GraspOptimizer.solve: h_e has shape {h_.shape}, expected (6,) [N, N m]")
         if te.shape != (N,):
@@ -231,9 +247,20 @@ class GraspOptimizer:
                                    joint_names=self.joint_names)
         except ProblemError as err:
             raise ProblemError(f"GraspOptimizer: {err}") from None
-        self._template = problem
-        self._buffers = _StepBuffers(problem)
+        buffers = _StepBuffers(problem)
+        if limits is self._ctor_limits:
+            self._ctor_structure = (problem, buffers)
+        self._template, self._buffers, self._limits = problem, buffers, limits
         return problem
+
+    def _back_to_constructor_limits(self) -> GraspProblem | None:
+        """The structure of the constructor's limits again (None when it has not been seen, or there are
+        none: the next step is validated in full by :meth:`_first`)."""
+        if self._ctor_structure is None:
+            return None
+        self._template, self._buffers = self._ctor_structure
+        self._limits = self._ctor_limits
+        return self._template
 
     def _converted(self, t: GraspProblem, arrays: tuple[Any, ...]) -> tuple[Array, ...]:
         """The step's arrays as float arrays, checked one by one: the shapes of the structure, finite (a
@@ -248,9 +275,12 @@ class GraspOptimizer:
             out.append(v)
         return tuple(out)
 
-    def _limits_changed(self, tau_lower: ArrayLike | None, tau_upper: ArrayLike | None) -> GraspProblem | None:
-        """The structure for this call's limits: the last one when they are equal (by value), else a new
-        one, validated at its first step."""
+    def _limits_changed(
+        self, tau_lower: ArrayLike | None, tau_upper: ArrayLike | None
+    ) -> tuple[GraspProblem | None, tuple[Array, Array]]:
+        """The structure for this call's limits and the limits: the last structure when they are equal (by
+        value), else None (a new one, validated at its first step by :meth:`_first`, which alone keeps
+        it). Nothing is changed here."""
         if tau_lower is None or tau_upper is None:
             raise ProblemError("GraspOptimizer.solve: give both tau_lower and tau_upper, or neither")
         lo, hi = _vector("tau_lower", tau_lower), _vector("tau_upper", tau_upper)
@@ -260,10 +290,8 @@ class GraspOptimizer:
             same = lo.size in (1, N) and hi.size in (1, N)
             if same and np.array_equal(np.broadcast_to(lo, (N,)), t.tau_L) and np.array_equal(
                     np.broadcast_to(hi, (N,)), t.tau_H):
-                return t
-        self._limits = (lo, hi)
-        self._template = None
-        return None
+                return t, (lo, hi)
+        return None, (lo, hi)
 
     def _own(self, problem: GraspProblem) -> GraspProblem:
         """A problem given whole: it must be for these contacts (the weights and limits are its own)."""
@@ -332,6 +360,8 @@ def _why(name: str, t: GraspProblem) -> str:
 
 
 def _array(name: str, value: Any) -> Array:
+    if np.iscomplexobj(value):
+        raise ProblemError(f"GraspOptimizer.solve: {name} is complex; expected real numbers")
     try:
         return np.ascontiguousarray(value, dtype=float)
     except (TypeError, ValueError) as err:
@@ -349,6 +379,8 @@ def _finite(name: str, v: Array) -> None:
 
 
 def _vector(name: str, value: Any) -> Array:
+    if np.iscomplexobj(value):
+        raise ProblemError(f"GraspOptimizer: {name} is complex; expected real numbers [N m]")
     try:
         v = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as err:
