@@ -115,3 +115,43 @@ def test_load_mesh_errors(tmp_path):
     bad.write_text("not a mesh\n")
     with pytest.raises(ValueError, match="not a mesh file"):
         load_mesh(bad)
+
+
+def _inward_stl(path: Path, size) -> Path:
+    """The box STL with every triangle's vertex order swapped (wound inwards)."""
+    lines = box_stl(path, size).read_text().splitlines()
+    out, verts = [], []
+    for ln in lines:
+        if ln.strip().startswith("vertex"):
+            verts.append(ln)
+            if len(verts) == 3:
+                out += [verts[0], verts[2], verts[1]]
+                verts = []
+        else:
+            out.append(ln)
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def test_mesh_wound_inwards_measures_as_wound_outwards(tmp_path):
+    """A mesh whose triangles face inwards is turned when read: the same gap and normal inside and out."""
+    size = (0.06, 0.04, 0.05)
+    out = ObjectGeometry(ObjectShape("mesh", {"scale": (1.0, 1.0, 1.0)}, box_stl(tmp_path / "out.stl", size)))
+    inw = ObjectGeometry(ObjectShape("mesh", {"scale": (1.0, 1.0, 1.0)}, _inward_stl(tmp_path / "in.stl", size)))
+    assert not out.turned and inw.turned and "turned" in inw.describe()
+    points = np.random.default_rng(5).uniform(-0.05, 0.05, (200, 3))
+    g1, n1 = out.signed_distance(points)
+    g2, n2 = inw.signed_distance(points)
+    assert (g1 < 0).sum() > 10 and (g1 > 0).sum() > 20
+    np.testing.assert_allclose(g2, g1, atol=1e-12)
+    np.testing.assert_allclose(n2, n1, atol=1e-12)
+
+
+def test_open_mesh_is_refused(tmp_path):
+    flat = tmp_path / "flat.stl"
+    flat.write_text("solid f\nfacet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 0 1 0\n"
+                    " endloop\nendfacet\nendsolid f\n")
+    with pytest.raises(ValueError, match=r"flat.stl: the mesh encloses no volume \(open or degenerate\)"):
+        load_mesh(flat)
+    with pytest.raises(ValueError, match="encloses no volume"):
+        ObjectGeometry(ObjectShape("mesh", {"scale": (1.0, 1.0, 1.0)}, flat))

@@ -3,9 +3,10 @@
 The primitive shapes (sphere, box, cylinder, capsule) are measured analytically
 (:func:`gfocli.model.shapes.signed_distance`, vectorised); a mesh (``{type: mesh, file, scale}``, any
 format assimp reads: STL, OBJ, DAE, PLY...) with coal, one point at a time: the distance to the nearest
-triangle, negative where the point is behind that triangle (inside, for a closed mesh whose triangles
-face outwards). :func:`coal_geometry` gives the shape to coal's distance queries (contact placement,
-:mod:`gfocli.build.placement`).
+triangle, negative where the point is behind that triangle. A mesh must be closed (its signed volume,
+the sum of a.(b x c)/6 over its triangles, not ~0: refused otherwise); one whose triangles are wound
+inwards (negative volume) is turned when read, so that they face outwards. :func:`coal_geometry` gives the shape
+to coal's distance queries (contact placement, :mod:`gfocli.build.placement`).
 """
 
 from __future__ import annotations
@@ -41,7 +42,34 @@ def load_mesh(path: str | Path, scale: Sequence[float] | Array = (1.0, 1.0, 1.0)
         raise ValueError(f"{p}: not a mesh file assimp can read ({why})") from None
     if mesh.num_tris < 1:
         raise ValueError(f"{p}: the mesh has no triangles")
+    mesh_orientation(mesh, p)
     return mesh
+
+
+def _mesh_triangles(mesh: Any) -> Array:
+    vertices = np.asarray(mesh.vertices(), dtype=float)
+    tris = np.array([[t[0], t[1], t[2]] for t in (mesh.tri_indices(i) for i in range(mesh.num_tris))],
+                    dtype=np.int64)
+    return vertices[tris]  # (n_tri, 3, 3)
+
+
+def signed_volume(triangles: Array) -> float:
+    """The signed volume [m^3] enclosed by triangles (n_tri, 3, 3): sum a.(b x c)/6; > 0 when a closed
+    mesh's triangles face outwards, < 0 when they are wound inwards, ~0 for an open or flat mesh."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    return float(np.einsum("ij,ij->", a, np.cross(b, c))) / 6.0
+
+
+def mesh_orientation(mesh: Any, path: str | Path) -> bool:
+    """Whether the mesh's triangles are wound inwards (True: turn them); ValueError when the mesh
+    encloses no volume (open or degenerate: no inside/outside)."""
+    tris = _mesh_triangles(mesh)
+    volume = signed_volume(tris)
+    extent = float(np.ptp(tris.reshape(-1, 3), axis=0).max())
+    if not abs(volume) > 1e-9 * extent ** 3:
+        raise ValueError(f"{Path(path)}: the mesh encloses no volume (open or degenerate); a closed mesh is "
+                         "needed to tell inside from outside")
+    return volume < 0.0
 
 
 class ObjectGeometry:
@@ -53,12 +81,12 @@ class ObjectGeometry:
         self.kind: str = shape.type
         self._mesh: Any = None
         self._triangles: Array | None = None
+        self.turned = False  # a mesh wound inwards, its triangles turned to face outwards
         if self.kind == "mesh":
             self._mesh = load_mesh(shape.file, shape.parameters.get("scale", (1.0, 1.0, 1.0)))
-            vertices = np.asarray(self._mesh.vertices(), dtype=float)
-            tris = np.array([[t[0], t[1], t[2]] for t in
-                             (self._mesh.tri_indices(i) for i in range(self._mesh.num_tris))], dtype=np.int64)
-            self._triangles = vertices[tris]  # (n_tri, 3, 3)
+            tris = _mesh_triangles(self._mesh)
+            self.turned = signed_volume(tris) < 0.0
+            self._triangles = tris[:, [0, 2, 1]] if self.turned else tris
 
     @property
     def triangles(self) -> Array:
@@ -66,9 +94,9 @@ class ObjectGeometry:
         return self._triangles if self._triangles is not None else np.zeros((0, 3, 3))
 
     def describe(self) -> str:
-        """``sphere (radius 0.03 m)``, ``mesh ball.stl``."""
+        """``sphere (radius 0.03 m)``, ``mesh ball.stl``, ``mesh ball.stl (wound inwards: turned)``."""
         if self.kind == "mesh":
-            return f"mesh {Path(self.shape.file).name}"
+            return f"mesh {Path(self.shape.file).name}" + (" (wound inwards: turned)" if self.turned else "")
         params = ", ".join(f"{k} {list(v) if isinstance(v, tuple) else v}" for k, v in self.shape.parameters.items())
         return f"{self.kind} ({params} m)"
 
@@ -120,4 +148,4 @@ class ObjectGeometry:
         return (dist if outside else -dist), -direction
 
 
-__all__ = ["ObjectGeometry", "load_mesh"]
+__all__ = ["ObjectGeometry", "load_mesh", "mesh_orientation", "signed_volume"]
