@@ -116,11 +116,18 @@ def test_a_normal_or_at_is_needed(tmp_path):
 
 
 def test_placed_on_a_mesh_as_on_the_same_box(tmp_path):
-    """Apart from the fingertips (a box inside the ball they hold): the nearest points are unique."""
+    """Apart from the fingertips (a box inside the ball they hold, within a loosened contact_tolerance): the
+    nearest points are unique."""
     size = [0.02, 0.016, 0.024]
     mesh = {"type": "mesh", "file": str(box_stl(tmp_path / "box.stl", tuple(size)))}
-    a = make_builder(load_scenario(variant(PINCH, tmp_path / "a.yaml", placed(shape={"type": "box", "size": size}))))
-    m = make_builder(load_scenario(variant(PINCH, tmp_path / "m.yaml", placed(shape=mesh))))
+    def apart(shape: dict) -> Callable[[dict], None]:
+        def edit(d: dict) -> None:
+            placed(shape=shape)(d)
+            d["contact_tolerance"] = 0.02  # the links are up to ~5 mm from the box: placed all the same
+        return edit
+
+    a = make_builder(load_scenario(variant(PINCH, tmp_path / "a.yaml", apart({"type": "box", "size": size}))))
+    m = make_builder(load_scenario(variant(PINCH, tmp_path / "m.yaml", apart(mesh))))
     for pa, pm in zip(a.placements, m.placements, strict=True):
         np.testing.assert_allclose(pm.point_object, pa.point_object, atol=1e-8)  # single-precision vertices
         np.testing.assert_allclose(pm.normal, pa.normal, atol=1e-6)
@@ -322,3 +329,22 @@ def test_placed_on_the_box_by_two_composed_pandas(tmp_path):
     seq = SequenceSolver(SolverSettings(method="newton"))
     statuses = [seq.solve(b.problem(k)).status.name for k in range(0, 101, 10)]
     assert statuses == ["OPTIMAL"] * 11, statuses
+
+
+def test_a_link_far_outside_the_object_is_refused(tmp_path):
+    """A 10 mm ball where the pinch's fingertips hold a 30 mm one: the 12 mm tip spheres are ~8 mm outside
+    it, more than contact_tolerance (2 mm): no rigid offset of that length is made up."""
+    src = variant(PINCH, tmp_path / "v.yaml", placed(shape={"type": "sphere", "radius": 0.01}))
+    line = one_error_line(_contacts_cli(src), "contacts[0].at", "mm from the object at step 0",
+                          "contact_tolerance (2 mm)")
+    assert re.match(r".*v\.yaml:\d+: contacts\[0\]\.at: link '[^']+' \(of frame '[^']+'\) is [\d.]+ mm", line), line
+    res = _contacts_cli(src, "contact_tolerance=0.02")  # 20 mm: placed
+    assert res.exit_code == 0, res.output
+
+
+def test_a_frame_of_no_link_is_refused(tmp_path):
+    def edit(d: dict) -> None:
+        placed()(d)
+        d["contacts"][0]["frame"] = "universe"
+    src = variant(PINCH, tmp_path / "v.yaml", edit)
+    one_error_line(_contacts_cli(src), "contacts[0].at", "frame 'universe' belongs to no link")

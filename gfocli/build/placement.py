@@ -80,9 +80,11 @@ class Placement:
                 f"{self.link} is {where} the object)")
 
 
-def _link_frame(model: pin.Model, fid: int) -> int:
+def _link_frame(model: pin.Model, fid: int) -> int | None:
     """The link (BODY frame) a frame belongs to: itself, the child link of a joint frame, or the parent
-    link of an operational frame."""
+    link of an operational frame; None for the world frame (``universe``) and a frame of no link."""
+    if fid == 0:  # pinocchio's universe frame: the world, no link (its "children" are every root link)
+        return None
     frame = model.frames[fid]
     if frame.type == pin.FrameType.BODY:
         return fid
@@ -90,9 +92,9 @@ def _link_frame(model: pin.Model, fid: int) -> int:
         for j, f in enumerate(model.frames):
             if f.type == pin.FrameType.BODY and f.parentFrame == fid:
                 return j
-        return fid
+        return None
     parent = int(frame.parentFrame)
-    return parent if model.frames[parent].type == pin.FrameType.BODY else fid
+    return parent if parent != 0 and model.frames[parent].type == pin.FrameType.BODY else None
 
 
 def _transform(R: Array, p: Array) -> Any:
@@ -107,7 +109,8 @@ def place_contacts(
     """The scenario with every ``at: surface`` contact placed (its ``offset`` and ``normal`` filled in,
     its ``placement`` kept), and where each one went. ``q`` (T, n_ind) [rad or m], ``times`` (T,) [s] and
     the object pose (T, 3), (T, 3, 3) are the run's steps. ScenarioError at the contact when its reference
-    step is beyond the trajectory or its link has no collision geometry."""
+    step is beyond the trajectory, its frame belongs to no link, its link has no collision geometry or is
+    farther than ``contact_tolerance`` outside the object at the reference step."""
     import coal
 
     shape = scenario.object.shape
@@ -131,6 +134,12 @@ def place_contacts(
             raise scenario.error(c.placement.key, f"step {k} is beyond the run's steps 0..{T - 1}")
         fid = robot.frame_id(c.frame)
         link_id = _link_frame(model, fid)
+        if link_id is None:
+            raise scenario.error(
+                c.placement.key,
+                f"frame {c.frame!r} belongs to no link of the robot, so there is no geometry to place the "
+                "contact from: use a link's frame, or give the contact's offset and normal instead",
+            )
         link = model.frames[link_id].name
         mine = [g for g in geoms.geometryObjects if int(g.parentFrame) == link_id]
         if not mine:
@@ -155,6 +164,13 @@ def place_contacts(
                 best = (float(d), np.asarray(res.getNearestPoint2(), dtype=float).copy(), str(g.name))
         assert best is not None
         link_gap, witness, geometry = best
+        if link_gap > scenario.contact_tolerance:  # overlap is expected (a fingertip's sphere in the ball)
+            raise scenario.error(
+                c.placement.key,
+                f"link {link!r} (of frame {c.frame!r}) is {link_gap * 1e3:.4g} mm from the object at step {k}, "
+                f"more than contact_tolerance ({scenario.contact_tolerance * 1e3:.4g} mm): a wrong frame or "
+                "object pose? (a contact is placed where its link touches the object)",
+            )
         # the link's witness point (its point nearest to the object, or deepest inside it) projected onto
         # the surface along the surface's normal: coal's witness on the object exactly on the analytic
         # surface, with the normal well defined on a box's edge too
