@@ -348,3 +348,19 @@ def test_a_frame_of_no_link_is_refused(tmp_path):
         d["contacts"][0]["frame"] = "universe"
     src = variant(PINCH, tmp_path / "v.yaml", edit)
     one_error_line(_contacts_cli(src), "contacts[0].at", "frame 'universe' belongs to no link")
+
+
+def test_a_composed_robot_link_without_collision_geometry_names_its_source(tmp_path):
+    """panda_link8 has no <collision>: the error names the Panda's URDF and its robots: entry, not the
+    scenario."""
+    src = SCENARIOS / "dual-panda-box.yaml"
+    d = yaml.safe_load(src.read_text())
+    d["trajectory"]["file"] = str((src.parent / d["trajectory"]["file"]).resolve())
+    d["contacts"][2].update(frame="right_panda_link8", at="surface")
+    d["contacts"][2].pop("normal")
+    d["contacts"][2].pop("offset")
+    path = tmp_path / "dp.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    line = one_error_line(_contacts_cli(path, "steps=2"), "contacts[2].at", "no collision geometry",
+                          "in panda.urdf (robots[1])")
+    assert "in dp.yaml" not in line

@@ -97,6 +97,17 @@ def _link_frame(model: pin.Model, fid: int) -> int | None:
     return parent if parent != 0 and model.frames[parent].type == pin.FrameType.BODY else None
 
 
+def _source_of(scenario: Scenario, robot: RobotModel, link: str) -> str:
+    """The robot file a link comes from: ``hand.urdf``; for a composed robot the source's file and its
+    ``robots:`` entry, ``panda.urdf (robots[0])``."""
+    for i, (prefix, part, _) in enumerate(robot.parts):
+        if link.startswith(prefix) and part.model.existFrame(link[len(prefix):]):
+            parts = scenario.robot.parts
+            key = parts[i].key if i < len(parts) else f"robots[{i}]"
+            return f"{part.path.name} ({key})"
+    return robot.path.name
+
+
 def _transform(R: Array, p: Array) -> Any:
     import coal
 
@@ -145,7 +156,8 @@ def place_contacts(
         if not mine:
             raise scenario.error(
                 c.placement.key,
-                f"link {link!r} (of frame {c.frame!r}) has no collision geometry in {robot.path.name}: "
+                f"link {link!r} (of frame {c.frame!r}) has no collision geometry in "
+                f"{_source_of(scenario, robot, link)}: "
                 "give the contact's offset and normal instead",
             )
         state = robot.compute(q[k])
