@@ -170,3 +170,37 @@ def test_urdf_hand_loads_as_before():
     """The URDF twin is an ordinary URDF robot (the reference of the comparison above)."""
     robot = RobotModel.from_urdf(URDF)
     assert robot.joint_names == INDEPENDENT and robot.kind == "urdf" and robot.parts == ()
+
+
+def _one_line_run(tmp_path: Path, xml: Path, *words: str) -> None:
+    path = _write(tmp_path, f"  mjcf: {xml}")
+    res = CliRunner().invoke(cli, ["run", str(path), "-o", str(tmp_path / "r.h5")])
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith(f"gfo: error: {path}:3: robot.mjcf: {xml}: "), lines[0]
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+def test_an_include_is_refused(tmp_path):
+    """``<include>`` would hide the included file's equalities (couplings silently missing)."""
+    (tmp_path / "eq.xml").write_text('<mujoco><equality><joint joint1="f1_j1" joint2="f2_j1"/></equality></mujoco>\n')
+    xml = tmp_path / "hand.xml"
+    xml.write_text(MJCF.read_text().replace('  <compiler angle="radian"/>\n',
+                                            '  <compiler angle="radian"/>\n  <include file="eq.xml"/>\n'))
+    with pytest.raises(RobotModelError, match=r"hand.xml: <include file='eq.xml'> is not supported yet"):
+        load_mjcf(xml)
+    _one_line_run(tmp_path, xml, "<include file='eq.xml'> is not supported yet")
+
+
+@pytest.mark.parametrize("default", ['<default><joint ref="0.1"/></default>',
+                                     '<default><default class="finger"><joint ref="0.2"/></default></default>'])
+def test_a_default_joint_ref_is_refused(tmp_path, default):
+    """A ``ref`` set by a default class would shift the coupled joints' polynomial unseen."""
+    xml = tmp_path / "hand.xml"
+    xml.write_text(MJCF.read_text().replace('  <compiler angle="radian"/>\n',
+                                            f'  <compiler angle="radian"/>\n  {default}\n'))
+    with pytest.raises(RobotModelError, match=r"<default class='(main|finger)'> sets a joint ref"):
+        load_mjcf(xml)
+    _one_line_run(tmp_path, xml, "sets a joint ref")

@@ -5,7 +5,9 @@ An MJCF file's joint couplings are its ``<equality><joint joint1 joint2 polycoef
 ``q1 = a0 + a1 q2 + a2 q2^2 + ...`` (joints without a ``ref``) is the coupling ``q1 = a1 q2 + a0`` when
 ``a2 = a3 = a4 = 0`` (``q_all = S q_ind + offset``, the independent-joint view of eq. (4)). Any other
 active equality (``connect``, ``weld``, ``tendon``, a non-linear polynomial, a joint held fixed without
-``joint2``, a coupled joint with a ``ref``) is not such a coupling and is refused.
+``joint2``, a coupled joint with a ``ref``) is not such a coupling and is refused. ``<include>`` is not
+supported yet (refused), nor a ``<default>`` class that sets a joint ``ref`` in a file with couplings
+(default classes are not resolved here).
 """
 
 from __future__ import annotations
@@ -93,7 +95,13 @@ def load_mjcf(path: str | Path, couplings: Mapping[str, Coupling | None] | None 
 def joint_equalities(root: ET.Element, path: Path) -> dict[str, Coupling]:
     """The active ``<equality>`` elements of an MJCF tree as couplings ``joint1 -> (joint2, a1, offset)``;
     RobotModelError naming the file and the first equality that is not a linear joint coupling."""
-    refs = {j.get("name", ""): float(j.get("ref", "0")) for j in root.iter("joint")}
+    include = next(root.iter("include"), None)
+    if include is not None:
+        raise RobotModelError(f"{path}: <include file={include.get('file', '')!r}> is not supported yet (the "
+                              "included file's joints and equalities would be missed): merge it into one file")
+    defaults = [j for d in root.iter("default") for j in d.findall("joint") if j.get("ref") is not None]
+    refs = {j.get("name", ""): _number(j.get("ref", "0"), f"{path}: <joint name={j.get('name', '')!r}> ref")
+            for j in root.iter("joint") if j not in defaults}
     out: dict[str, Coupling] = {}
     for block in root.findall("equality"):
         for i, eq in enumerate(block):
@@ -118,7 +126,23 @@ def joint_equalities(root: ET.Element, path: Path) -> dict[str, Coupling]:
                 raise RobotModelError(f"{what}: joint {with_ref[0]!r} has a ref; couplings of joints with "
                                       "a ref are not supported")
             out[dep] = (master, float(coef[1]), float(coef[0]))
+    if out:
+        for d in root.iter("default"):
+            for j in d.findall("joint"):
+                if j.get("ref") is not None and _number(j.get("ref", "0"), f"{path}: <default> joint ref") != 0.0:
+                    cls = d.get("class", "main")
+                    raise RobotModelError(f"{path}: <default class={cls!r}> sets a joint ref ({j.get('ref')}); "
+                                          "couplings of joints with a ref are not supported, and default "
+                                          "classes are not resolved: remove the ref")
     return out
+
+
+def _number(text: str | None, what: str) -> float:
+    """A number of the MJCF file; RobotModelError naming ``what`` otherwise."""
+    try:
+        return float(text if text is not None else "")
+    except ValueError:
+        raise RobotModelError(f"{what}: {text!r} is not a number") from None
 
 
 __all__ = ["JointInfo", "joint_equalities", "load_mjcf", "load_source"]
