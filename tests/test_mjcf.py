@@ -204,3 +204,13 @@ def test_a_default_joint_ref_is_refused(tmp_path, default):
     with pytest.raises(RobotModelError, match=r"<default class='(main|finger)'> sets a joint ref"):
         load_mjcf(xml)
     _one_line_run(tmp_path, xml, "sets a joint ref")
+
+
+def test_a_non_numeric_polycoef(tmp_path):
+    """A polycoef that is not numbers is a bad input (exit 2, naming the equality), not an internal error."""
+    xml = tmp_path / "hand.xml"
+    xml.write_text(MJCF.read_text().replace('polycoef="0.05 0.8 0 0 0"', 'polycoef="0.05 x 0 0 0"', 1))
+    with pytest.raises(RobotModelError, match=r"<equality> element 0 <joint joint1='f1_j3'.*>: polycoef: 'x' is "
+                                              "not a number"):
+        load_mjcf(xml)
+    _one_line_run(tmp_path, xml, "<equality> element 0", "polycoef: 'x' is not a number")

@@ -113,7 +113,8 @@ def joint_equalities(root: ET.Element, path: Path) -> dict[str, Coupling]:
                 raise RobotModelError(f"{what} is not a joint coupling; only <joint joint1 joint2 polycoef> "
                                       "with a linear polycoef maps to couplings")
             dep, master = eq.get("joint1"), eq.get("joint2")
-            coef = np.array([float(x) for x in eq.get("polycoef", "0 1 0 0 0").split()] + [0.0] * 5)[:5]
+            coef = np.array([_number(x, f"{what}: polycoef") for x in eq.get("polycoef", "0 1 0 0 0").split()]
+                            + [0.0] * 5)[:5]
             if not dep or not master:
                 raise RobotModelError(f"{what} holds joint {dep!r} fixed: not a coupling of two joints")
             if np.any(coef[2:] != 0):
