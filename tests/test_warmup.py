@@ -108,3 +108,40 @@ def test_a_run_compiles_only_its_own_kernels_once(method):
     expected = {"solve_newton": 1 if newton else 0, "warm_step_newton": 1 if newton else 0,
                 "solve_flow": 0 if newton else 1, "warm_step_flow": 0 if newton else 1, "phase_one_packed": 1}
     assert {k: int(v) for k, v in counts.items()} == expected
+
+
+@pytest.mark.skipif(not sys.platform.startswith(("linux", "darwin")), reason="SIGKILL and getppid: POSIX")
+def test_the_helper_ends_when_its_parent_is_killed(tmp_path):
+    """``gfo run`` SIGKILLed while its helper compiles phase I: the helper does not outlive it (here the
+    helper sleeps instead of compiling, so that it is surely still running when its parent dies)."""
+    import signal
+    import time
+
+    parent = subprocess.Popen([sys.executable, "-c", textwrap.dedent("""
+        import time
+        from gfocli.solvers import warmup
+        helper = warmup._start_helper("import time; time.sleep(120)")
+        print(helper.pid, flush=True)
+        time.sleep(120)
+    """)], stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        helper = int(parent.stdout.readline())
+        time.sleep(1.0)  # armed or not yet, the helper ends (it checks its parent after arming)
+        os.kill(helper, 0)  # alive
+    finally:
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        try:
+            os.kill(helper, 0)
+        except ProcessLookupError:
+            break
+        # a zombie of init's is gone as soon as reaped; /proc says whether it still runs
+        stat = Path(f"/proc/{helper}/stat")
+        if stat.exists() and stat.read_text().split(") ")[-1].startswith("Z"):
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(helper, signal.SIGKILL)
+        pytest.fail("the helper outlived its SIGKILLed parent")

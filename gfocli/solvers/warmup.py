@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 import threading
@@ -134,16 +136,43 @@ def compile_phase_one() -> None:
     phase_one(problem, ws.G_pinv(problem.G) @ problem.h_e, ws, 1.0)
 
 
-def _start_helper() -> subprocess.Popen[bytes] | None:
-    """A process compiling phase I (:func:`compile_phase_one`) into numba's on-disk cache, on another core;
-    None when it cannot be started."""
+def _start_helper(work: str = "compile_phase_one()") -> subprocess.Popen[bytes] | None:
+    """A process compiling phase I (:func:`compile_phase_one`; ``work``: the call it makes, for the tests)
+    into numba's on-disk cache, on another core, that ends with this one (:func:`die_with_parent`, also
+    when this one is SIGKILLed); None when it cannot be started."""
+    code = (f"from gfocli.solvers.warmup import compile_phase_one, die_with_parent; "
+            f"die_with_parent({os.getpid()}); {work}")
     try:
         return subprocess.Popen(
-            [sys.executable, "-c", "from gfocli.solvers.warmup import compile_phase_one; compile_phase_one()"],
+            [sys.executable, "-c", code],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         )
     except OSError:
         return None
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this (helper) process end when its parent ``parent`` does: on Linux by
+    ``prctl(PR_SET_PDEATHSIG, SIGTERM)``, elsewhere by a daemon thread polling ``os.getppid()``; at once
+    when the parent is already gone."""
+    armed = False
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(1, int(signal.SIGTERM), 0, 0, 0) == 0  # 1: PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            armed = False
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+    if not armed:
+        def watch() -> None:
+            while os.getppid() == parent:
+                time.sleep(0.5)
+            os._exit(1)
+
+        threading.Thread(target=watch, name="gfocli-helper-watch", daemon=True).start()
 
 
 def _needs_compile(dispatcher: object) -> bool:
