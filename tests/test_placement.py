@@ -284,9 +284,11 @@ def test_bad_at_values(tmp_path):
                    "contacts[0].at.stp", "unknown key")
     one_error_line(_contacts_cli(variant(PINCH, tmp_path / "c.yaml", placed(at={"surface": True, "step": 999}))),
                    "contacts[0].at", "step 999 is beyond")
-    # at together with the shipped normal
-    line = one_error_line(_contacts_cli(PINCH, "contacts[1].at=surface"), "contacts[1].at", "not both")
-    assert re.match(r".*allegro-pinch\.yaml:\d+: ", line), line
+    # at together with the shipped normal, in the file (an --set of at replaces the file's normal)
+    def both(d: dict) -> None:
+        d["contacts"][1]["at"] = "surface"
+    line = one_error_line(_contacts_cli(variant(PINCH, tmp_path / "d.yaml", both)), "contacts[1].at", "not both")
+    assert re.match(r".*d\.yaml:\d+: ", line), line
 
 
 def test_at_surface_needs_a_shape(tmp_path):
@@ -364,3 +366,15 @@ def test_a_composed_robot_link_without_collision_geometry_names_its_source(tmp_p
     line = one_error_line(_contacts_cli(path, "steps=2"), "contacts[2].at", "no collision geometry",
                           "in panda.urdf (robots[1])")
     assert "in dp.yaml" not in line
+
+
+def test_the_help_example_places_a_contact_given_by_offset_and_normal():
+    """``--set contacts[0].at=...`` (the ``gfo scenario contacts --help`` example) places a contact the file
+    gives by offset and normal: the override replaces them; both given by overrides is still an error."""
+    example = "contacts[0].at={surface: true, step: 40}"
+    assert example in CliRunner().invoke(cli, ["scenario", "contacts", "--help"]).stdout
+    res = _contacts_cli(PINCH, example)
+    assert res.exit_code == 0, res.output
+    assert "contact index placed at step 40" in res.stdout
+    assert "name: middle" in res.stdout and "normal: {point: [0.0, 0.0, 0.0]}" in res.stdout  # the others as given
+    one_error_line(_contacts_cli(PINCH, example, "contacts[0].normal={axis: z}"), "contacts[0]", "not both")

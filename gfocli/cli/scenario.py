@@ -27,7 +27,7 @@ def scenario() -> None:
     epilog="""\b
 Examples:
   gfo scenario contacts scenarios/allegro-pinch.yaml
-  gfo scenario contacts my-grasp.yaml --set 'contacts[0].at={surface: true, step: 40}'
+  gfo scenario contacts scenarios/allegro-pinch.yaml --set 'contacts[0].at={surface: true, step: 40}'
   gfo scenario contacts my-grasp.yaml --json""",
 )
 @click.argument("scenario_file", metavar="SCENARIO", type=SCENARIO)

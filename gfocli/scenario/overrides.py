@@ -229,7 +229,27 @@ def apply_all(tree: dict[Any, Any], overrides: Sequence[Override], file: str,
         except ScenarioError as err:
             line = nearest_line(file_lines, err.key) if err.key else None
             raise ScenarioError(file, err.key, f"{err.message} ({ov.label})", line) from None
+    _placed_by_override(tree, set_by)
     return set_by
+
+
+_CONTACT_AT = re.compile(r"contacts\[(\d+)\]\.at")
+
+
+def _placed_by_override(tree: dict[Any, Any], set_by: Mapping[str, Override]) -> None:
+    """A contact whose ``at`` an override sets is placed from geometry instead of where the file puts it:
+    its ``offset`` and ``normal`` from the file are dropped (not those the overrides set too)."""
+    contacts = tree.get("contacts")
+    for key in set_by:
+        m = _CONTACT_AT.fullmatch(key)
+        if m is None or not isinstance(contacts, list) or int(m.group(1)) >= len(contacts):
+            continue
+        i = int(m.group(1))
+        contact = contacts[i]
+        if isinstance(contact, dict) and contact.get("at") is not None:
+            for name in ("offset", "normal"):
+                if f"contacts[{i}].{name}" not in set_by:
+                    contact.pop(name, None)
 
 
 def effective_text(base: str | Path, tree: Any, overrides: Sequence[Override]) -> str:
