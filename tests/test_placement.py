@@ -116,11 +116,18 @@ def test_a_normal_or_at_is_needed(tmp_path):
 
 
 def test_placed_on_a_mesh_as_on_the_same_box(tmp_path):
-    """Apart from the fingertips (a box inside the ball they hold): the nearest points are unique."""
+    """Apart from the fingertips (a box inside the ball they hold, within a loosened contact_tolerance): the
+    nearest points are unique."""
     size = [0.02, 0.016, 0.024]
     mesh = {"type": "mesh", "file": str(box_stl(tmp_path / "box.stl", tuple(size)))}
-    a = make_builder(load_scenario(variant(PINCH, tmp_path / "a.yaml", placed(shape={"type": "box", "size": size}))))
-    m = make_builder(load_scenario(variant(PINCH, tmp_path / "m.yaml", placed(shape=mesh))))
+    def apart(shape: dict) -> Callable[[dict], None]:
+        def edit(d: dict) -> None:
+            placed(shape=shape)(d)
+            d["contact_tolerance"] = 0.02  # the links are up to ~5 mm from the box: placed all the same
+        return edit
+
+    a = make_builder(load_scenario(variant(PINCH, tmp_path / "a.yaml", apart({"type": "box", "size": size}))))
+    m = make_builder(load_scenario(variant(PINCH, tmp_path / "m.yaml", apart(mesh))))
     for pa, pm in zip(a.placements, m.placements, strict=True):
         np.testing.assert_allclose(pm.point_object, pa.point_object, atol=1e-8)  # single-precision vertices
         np.testing.assert_allclose(pm.normal, pa.normal, atol=1e-6)
@@ -277,9 +284,11 @@ def test_bad_at_values(tmp_path):
                    "contacts[0].at.stp", "unknown key")
     one_error_line(_contacts_cli(variant(PINCH, tmp_path / "c.yaml", placed(at={"surface": True, "step": 999}))),
                    "contacts[0].at", "step 999 is beyond")
-    # at together with the shipped normal
-    line = one_error_line(_contacts_cli(PINCH, "contacts[1].at=surface"), "contacts[1].at", "not both")
-    assert re.match(r".*allegro-pinch\.yaml:\d+: ", line), line
+    # at together with the shipped normal, in the file (an --set of at replaces the file's normal)
+    def both(d: dict) -> None:
+        d["contacts"][1]["at"] = "surface"
+    line = one_error_line(_contacts_cli(variant(PINCH, tmp_path / "d.yaml", both)), "contacts[1].at", "not both")
+    assert re.match(r".*d\.yaml:\d+: ", line), line
 
 
 def test_at_surface_needs_a_shape(tmp_path):
@@ -322,3 +331,50 @@ def test_placed_on_the_box_by_two_composed_pandas(tmp_path):
     seq = SequenceSolver(SolverSettings(method="newton"))
     statuses = [seq.solve(b.problem(k)).status.name for k in range(0, 101, 10)]
     assert statuses == ["OPTIMAL"] * 11, statuses
+
+
+def test_a_link_far_outside_the_object_is_refused(tmp_path):
+    """A 10 mm ball where the pinch's fingertips hold a 30 mm one: the 12 mm tip spheres are ~8 mm outside
+    it, more than contact_tolerance (2 mm): no rigid offset of that length is made up."""
+    src = variant(PINCH, tmp_path / "v.yaml", placed(shape={"type": "sphere", "radius": 0.01}))
+    line = one_error_line(_contacts_cli(src), "contacts[0].at", "mm from the object at step 0",
+                          "contact_tolerance (2 mm)")
+    assert re.match(r".*v\.yaml:\d+: contacts\[0\]\.at: link '[^']+' \(of frame '[^']+'\) is [\d.]+ mm", line), line
+    res = _contacts_cli(src, "contact_tolerance=0.02")  # 20 mm: placed
+    assert res.exit_code == 0, res.output
+
+
+def test_a_frame_of_no_link_is_refused(tmp_path):
+    def edit(d: dict) -> None:
+        placed()(d)
+        d["contacts"][0]["frame"] = "universe"
+    src = variant(PINCH, tmp_path / "v.yaml", edit)
+    one_error_line(_contacts_cli(src), "contacts[0].at", "frame 'universe' belongs to no link")
+
+
+def test_a_composed_robot_link_without_collision_geometry_names_its_source(tmp_path):
+    """panda_link8 has no <collision>: the error names the Panda's URDF and its robots: entry, not the
+    scenario."""
+    src = SCENARIOS / "dual-panda-box.yaml"
+    d = yaml.safe_load(src.read_text())
+    d["trajectory"]["file"] = str((src.parent / d["trajectory"]["file"]).resolve())
+    d["contacts"][2].update(frame="right_panda_link8", at="surface")
+    d["contacts"][2].pop("normal")
+    d["contacts"][2].pop("offset")
+    path = tmp_path / "dp.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    line = one_error_line(_contacts_cli(path, "steps=2"), "contacts[2].at", "no collision geometry",
+                          "in panda.urdf (robots[1])")
+    assert "in dp.yaml" not in line
+
+
+def test_the_help_example_places_a_contact_given_by_offset_and_normal():
+    """``--set contacts[0].at=...`` (the ``gfo scenario contacts --help`` example) places a contact the file
+    gives by offset and normal: the override replaces them; both given by overrides is still an error."""
+    example = "contacts[0].at={surface: true, step: 40}"
+    assert example in CliRunner().invoke(cli, ["scenario", "contacts", "--help"]).stdout
+    res = _contacts_cli(PINCH, example)
+    assert res.exit_code == 0, res.output
+    assert "contact index placed at step 40" in res.stdout
+    assert "name: middle" in res.stdout and "normal: {point: [0.0, 0.0, 0.0]}" in res.stdout  # the others as given
+    one_error_line(_contacts_cli(PINCH, example, "contacts[0].normal={axis: z}"), "contacts[0]", "not both")
