@@ -53,7 +53,7 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None)
         if done.wait(COMPILING_AFTER_S):
             return
         said.set()
-        notice("compiling the solver's kernels once (40-60 s on a 2-core machine, in two processes); "
+        notice("compiling the solver's kernels once (30-60 s on a 2-core machine, in two processes); "
                "numba caches them, so later runs start in about a second")
         while not done.wait(PROGRESS_EVERY_S):
             notice(f"  ... still compiling, {time.monotonic() - start:.0f} s")
