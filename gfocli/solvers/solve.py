@@ -24,7 +24,7 @@ from .projection import DecomposedProjector, FlowProjector
 from .self_evaluation import self_evaluate
 from .settings import ROUNDING_TOL, SolverSettings
 from .structure import Structure
-from .workspace import Workspace
+from .workspace import WarmArrays, Workspace
 
 T = TypeVar("T")
 
@@ -206,13 +206,9 @@ def warm_solve(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -
     candidates, and gives the result this path would have given.
     """
     t0 = time.perf_counter()
-    w = ws.ready(problem, settings)  # identity checks: the arrays of the last step serve this one
+    w = _warm_arrays_for(problem, settings, ws)
     if w is None:
-        if not ws.serves(problem):
-            return None
-        w = ws.warm_arrays(settings, _warm_options)
-        if w is None:
-            return None
+        return None
     J = problem.J
     nm, N = J.shape
     out = np.empty(nm + 3 * N)
@@ -249,13 +245,9 @@ def warm_block(template: GraspProblem, settings: SolverSettings, ws: Workspace, 
     """
     if settings.method != "newton":
         return start
-    w = ws.ready(template, settings)
+    w = _warm_arrays_for(template, settings, ws)
     if w is None:
-        if not ws.serves(template):
-            return start
-        w = ws.warm_arrays(settings, _warm_options)
-        if w is None:
-            return start
+        return start
     G, h_e, J, tau_e, tau_L, tau_H = steps
     stop, _ = WARM_BLOCK.call(w.config, w.ints, ws.state, G, h_e, J, tau_e, tau_L, tau_H, template.active, start,
                               out, stats)
@@ -269,6 +261,15 @@ def status_of(codes: Array) -> NDArray[np.int8]:
     for code, status in _STATUS.items():
         table[code] = int(status)
     return table[codes.astype(np.int64)]
+
+
+def _warm_arrays_for(problem: GraspProblem, settings: SolverSettings, ws: Workspace) -> WarmArrays | None:
+    """The workspace's warm-step arguments for ``problem``: the last step's when they serve it (identity
+    checks), else built anew for its structure; None when the warm path does not apply."""
+    w = ws.ready(problem, settings)
+    if w is None and ws.serves(problem):
+        w = ws.warm_arrays(settings, _warm_options)
+    return w
 
 
 class WarmStepCall:
