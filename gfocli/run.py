@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import inputs
 from .interrupts import deferred, interruptible
@@ -137,7 +138,9 @@ class RunStats:
         }
 
 
-StepCallback = Callable[[int, float, SolveResult], None]
+#: called with ``(k, t, result)`` after each step solved one by one and each step of a compiled block that
+#: did not end optimal, and with ``(k, t, None)`` at the last step of each compiled block (progress)
+StepCallback = Callable[[int, float, SolveResult | None], None]
 
 
 def run(
@@ -159,7 +162,7 @@ def run(
         scenario: the validated scenario (its text is stored in the file).
         settings: solver settings (the scenario's, with the CLI's overrides).
         options: output file, step cap, torque limits, storage.
-        on_step: called after each saved step with ``(k, t, result)`` (progress display).
+        on_step: progress: :data:`StepCallback`.
         on_start: called once with the number of steps, before the first solve.
         builder: the problem builder; default :func:`gfocli.inputs.make_builder` (``scenario``).
         notice: called with a line for the user while the kernels compile (:func:`gfocli.solvers.warm_up`).
@@ -181,7 +184,7 @@ def run(
     label = step_solver_label(settings)
     counts: dict[str, int] = {}
     bad: dict[str, list[int]] = {}
-    statuses: list[Status] = []
+    statuses: list[NDArray[np.int8]] = []  # the status codes of the steps written, a block at a time
     interrupted = False
     check_output(options.output, inputs.scenario_inputs(scenario))  # before the slow part; again under the lock
     with interruptible():
@@ -244,7 +247,28 @@ def run(
             if options.margins:  # imported once, not at each step
                 from .analysis.feasibility import load_margins
                 from .analysis.margins import margin_rows
-            for k in range(total):
+            runner = _block_runner(builder, sequence, label, options, geometry is not None)
+            k = 0
+            while k < total:
+                if runner is not None:  # the common case: a block of steps at a time (gfocli.run_blocks)
+                    done = runner.solve(k, total, on_step)
+                    build += done.build_time
+                    solve_t += done.solve_time
+                    if done.rows is not None:
+                        t2 = time.perf_counter()
+                        with deferred():  # a block is written whole, and a flush is never cut short
+                            try:
+                                writer.write_block(k, done.rows, runner.weights)
+                            except OSError as err:  # full disk, file size limit, I/O error
+                                raise _write_failed(writer, total, err) from err
+                            statuses.append(done.rows.status)
+                            k += done.rows.steps
+                            write += time.perf_counter() - t2
+                    if done.error is not None:
+                        raise done.error
+                    if done.interrupted:
+                        raise KeyboardInterrupt
+                    continue
                 t0 = time.perf_counter()
                 problem = builder.problem(k)
                 geo = None if geometry is None else geometry(k)
@@ -262,10 +286,11 @@ def run(
                         writer.write_step(k, float(times[k]), problem, result, geometry=geo, margins=margins)
                     except OSError as err:  # full disk, file size limit, I/O error
                         raise _write_failed(writer, total, err) from err
-                    statuses.append(Status(result.status))
+                    statuses.append(np.array([int(result.status)], dtype=np.int8))
                     write += time.perf_counter() - t2
                 if on_step is not None:
                     on_step(k, float(times[k]), result)
+                k += 1
         except KeyboardInterrupt:
             interrupted = True
         except BaseException:
@@ -295,12 +320,12 @@ def run(
                 raise _write_failed(writer, total, err) from err
         write += time.perf_counter() - t1
         done = writer.steps_flushed
-        del statuses[done:]
 
-    for k, status in enumerate(statuses):
-        counts[status.label] = counts.get(status.label, 0) + 1
-        if status != Status.OPTIMAL:
-            bad.setdefault(status.label, []).append(k)
+    codes = np.concatenate(statuses)[:done] if statuses else np.zeros(0, dtype=np.int8)
+    for code, count in zip(*np.unique(codes, return_counts=True), strict=True):
+        counts[Status(int(code)).label] = int(count)
+        if code != Status.OPTIMAL:
+            bad[Status(int(code)).label] = [int(k) for k in np.flatnonzero(codes == code)]
     not_optimal = {s: time_ranges(times, ks) for s, ks in bad.items()}
     bad_steps = tuple(sorted(k for ks in bad.values() for k in ks))
     return RunStats(
@@ -321,6 +346,21 @@ def run(
         replaced=bool(getattr(writer, "replaced", False)),
         warnings=tuple(w for w in (gaps.warning() if gaps is not None else None, drifts.warning()) if w),
     )
+
+
+def _block_runner(builder: Any, sequence: Any, label: str, options: RunOptions, geometry: bool) -> Any:
+    """The block path of the run (:mod:`gfocli.run_blocks`) where it applies: a builder of blocks
+    (:class:`~gfocli.build.builder.ProblemBuilder`), one sequence solver (not split across processes), no
+    exact margins per step (their conic solves take a problem each); None otherwise (the loop goes step
+    by step)."""
+    from .solvers.sequence import SequenceSolver
+
+    if options.margins or not hasattr(builder, "block") or type(sequence) is not SequenceSolver:
+        return None
+    from .run_blocks import BlockRunner
+
+    return BlockRunner(builder, sequence, label, torque_limits=options.torque_limits, geometry=geometry,
+                       max_steps=max(1, options.flush_every_steps // 2))
 
 
 def _gap_tracker(scenario: Scenario, names: tuple[str, ...]) -> Any:

@@ -92,10 +92,10 @@ def test_the_one_call_warm_step_gives_what_the_full_path_gives(method, monkeypat
                                                                       b.iterations_initial)
         assert a.info["initial_point"] == b.info["initial_point"]
         np.testing.assert_array_equal(lean.workspace.nu, full.workspace.nu)
-    # the first step has no history (nor a structure); step 7 and the step after it (from a far optimum)
-    # may fall back
-    assert len(shortcut) == len(problems) and not shortcut[0] and sum(shortcut) >= len(problems) - 3
-    assert not shortcut[7], "step 7 was expected to need the full path"
+    # the first step has no history (nor a structure): the shortcut is not tried; step 7 and the step
+    # after it (from a far optimum) may fall back
+    assert len(shortcut) == len(problems) - 1 and sum(shortcut) >= len(problems) - 3
+    assert not shortcut[7 - 1], "step 7 was expected to need the full path"
 
 
 def test_the_warm_step_without_type_dispatch_gives_what_numba_dispatch_gives(monkeypatch):

@@ -419,6 +419,7 @@ def test_a_failed_variant_keeps_its_completed_steps(tmp_path, monkeypatch):
         return solve(self, problem)
 
     monkeypatch.setattr(SequenceSolver, "solve", failing)
+    monkeypatch.setattr(SequenceSolver, "solve_block", lambda self, template, steps, start, out, stats: start)
     output = tmp_path / "v.h5"
     row = runner.run_variant(str(N6), variant.overrides, str(output), variant.name)
     assert row["state"] == "failed"

@@ -120,7 +120,7 @@ class ProblemBuilder:
             self._check_rank()
         # the fast path (problem()): per-run constants made on first use, problems made in blocks of steps
         self._run: _RunConstants | None = None
-        self._block: _Block | None = None
+        self._block: ProblemBlock | None = None
         self._template: GraspProblem | None = None
 
     # ------------------------------------------------------------------ set-up
@@ -398,6 +398,19 @@ class ProblemBuilder:
         self._cache[k] = prob
         return prob
 
+    def block(self, k: int) -> ProblemBlock:
+        """The block of steps that holds step k (``_BLOCK_STEPS`` steps from k when no block holds it yet),
+        computed once: G, J and tau_e of its steps stacked, with the world geometry (:meth:`problem` of its
+        steps then costs no kinematics). A caller that reads the steps in order takes the blocks in turn
+        (the next from the last's ``stop``); a step whose contact point is on its normal's target point
+        (``bad_point``) or with non-finite data (``finite``) gets its error from :meth:`problem`."""
+        if not 0 <= k < self.steps:
+            raise IndexError(f"step {k} out of range 0..{self.steps - 1}")
+        block = self._block
+        if block is None or not block.start <= k < block.stop:
+            block = self._block = self._compute_block(k, min(self.steps, k + _BLOCK_STEPS))
+        return block
+
     def problem_at(self, q: Array, qd: Array, qdd: Array, R_o: Array, p_o: Array, h_e: Array) -> GraspProblem:
         """The grasp problem of one robot state of the caller's (:class:`gfocli.ScenarioProblems`): the block
         path of :meth:`problem` for one step, from independent-joint positions, velocities and accelerations
@@ -455,7 +468,7 @@ class ProblemBuilder:
             )
         return self._run
 
-    def _compute_block(self, start: int, stop: int) -> _Block:
+    def _compute_block(self, start: int, stop: int) -> ProblemBlock:
         """G, J, tau_e of steps start..stop-1: the pinocchio pass step by step into preallocated arrays,
         the rest vectorised over the steps (the formulas of :meth:`_frames` and :meth:`_kinematics`).
 
@@ -468,7 +481,9 @@ class ProblemBuilder:
             self.object_rotation[start:stop], self.object_position[start:stop], self.h_e[start:stop],
         )
 
-    def _block_at(self, start: int, q: Array, qd: Array, qdd: Array, R_o: Array, p_o: Array, h_e: Array) -> _Block:
+    def _block_at(
+        self, start: int, q: Array, qd: Array, qdd: Array, R_o: Array, p_o: Array, h_e: Array
+    ) -> ProblemBlock:
         """The block of B steps from their independent-joint states (B, n_ind), object poses (B, 3, 3),
         (B, 3) and wrenches (B, 6), numbered from ``start`` (:meth:`_compute_block`, :meth:`problem_at`)."""
         rc = self._run_constants()
@@ -516,7 +531,9 @@ class ProblemBuilder:
             np.isfinite(G).all(axis=(1, 2)) & np.isfinite(J).all(axis=(1, 2))
             & np.isfinite(tau_e).all(axis=1) & np.isfinite(h_e).all(axis=1)
         )
-        return _Block(start, start + B, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
+        for a in (G, J, tau_e):  # the types of a problem's arrays, which the compiled block of warm steps takes
+            a.setflags(write=False)
+        return ProblemBlock(start, start + B, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
 
     def _frames_block(self, R_f: Array, p_f: Array, R_o: Array, p_o: Array) -> tuple[Array, Array, NDArray[np.int64]]:
         """:meth:`_frames` over a block of steps: contact points (B, n, 3), contact frames (B, n, 3, 3) and
@@ -618,8 +635,8 @@ class _RunConstants:
 
 
 @dataclass(frozen=True)
-class _Block:
-    """G (B, 6, nm), J (B, nm, N), tau_e (B, N) of steps start..stop-1; bad_point: see _frames_block;
+class ProblemBlock:
+    """G (B, 6, nm), J (B, nm, N), tau_e (B, N) of steps start..stop-1 (read-only); bad_point: see _frames_block;
     finite: per step, G, J, tau_e and h_e are finite; positions (B, n, 3), rotations (B, n, 3, 3): the
     contact points and frames in the object frame; points (B, n, 3), frames (B, n, 3, 3): in the world
     (what :meth:`ProblemBuilder.geometry` gives)."""

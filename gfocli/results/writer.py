@@ -22,18 +22,14 @@ from ..analysis.contact_gap import GapTracker
 from ..analysis.drift import DriftTracker
 from ..analysis.hands import (
     contact_hand_names,
-    hand_load_shares,
     hand_rows,
-    hand_wrenches,
     hands_by_name,
     joint_hand_labels,
-    joint_hands_from_rows,
-    torque_margin_shares,
 )
 from ..analysis.margins import MARGIN_STATUS
 from ..exceptions import ResultsFileError
 from ..model.contacts import ContactSet
-from ..model.geometry import StepGeometry, force_world
+from ..model.geometry import StepGeometry
 from ..model.problem import GraspProblem, Weights
 from ..model.solve_result import SolveResult, Status
 from ..text import one_line
@@ -55,8 +51,8 @@ from .layout import (
 )
 from .lock import OutputLock, check_output
 from .margins_file import fill_rows, margins_file_specs
-from .rows import fill_margins, fill_problem, stacked
 from .scales import attach_dimension_scales, attr_strings, fixed_strings, small_dataset
+from .step_rows import RowContext, StepRows, fill_run_rows
 from .validate import seal
 
 Array = NDArray[np.float64]
@@ -216,7 +212,13 @@ class ResultsWriter:
         if self.forces:  # only the real entries of each contact are ever written: PCWF padding stays 0
             self._buf["contact/wrench"][:] = 0.0
         self._steps: list[_Step] = []
+        self._pieces: list[StepRows] = []  # blocks of rows (write_block) before the steps of _steps
         self._drift_tracker = drift_tracker
+        self._row_context = RowContext(
+            contacts=contacts, wrench_index=self._wrench_index, hand_rows=self._hand_rows, by_name=self._by_name,
+            store_problem=self.store_problem, store_geometry=self.robot_joint_names is not None,
+            store_margins=self.margins, drift_tracker=drift_tracker, gap_tracker=self._gap_tracker,
+        )
         self._c_shape = (nm,)
         self._count = 0  # steps received
         self._submitted = 0  # steps handed to a flush block (the buffer holds steps _submitted.._count-1)
@@ -408,14 +410,55 @@ class ResultsWriter:
         elif result.c.shape != self._c_shape:
             raise ValueError(f"{self.path}: step {k}: wrenches of shape {result.c.shape}, expected {self._c_shape}")
         self._steps.append((time, problem, result, geometry, drift, margins))
-        weights = problem.weights
+        self._note_weights(problem.weights)
+        self._count += 1
+        self._maybe_submit()
+
+    def write_block(self, k: int, rows: StepRows, weights: Weights) -> None:
+        """Record steps ``k, k + 1, ...`` (in order, after the steps written before) as stacked ``rows``
+        (:class:`~gfocli.results.step_rows.StepRows`, with the geometry and the margins when the file stores
+        them), all of ``weights``: what :meth:`write_step` of each step would record. The arrays are kept
+        as they are until the block is handed over (they must not change afterwards). Not for a margins
+        file (``forces=False``)."""
+        if self._closed:
+            raise ValueError(f"{self.path}: results file is closed")
+        B = rows.steps
+        if k != self._count:
+            raise ValueError(f"steps must be written in order: expected step {self._count}, got {k}")
+        if k + B > self.steps_total:
+            raise ValueError(f"steps {k}..{k + B - 1} go beyond steps_total = {self.steps_total}")
+        if not self.forces:
+            raise ValueError(f"{self.path}: a margins file takes its steps by write_step")
+        if self.robot_joint_names is not None and rows.geometry is None:
+            raise ValueError(f"{self.path}: steps {k}..{k + B - 1}: this file stores the geometry; the rows have none")
+        if self.margins and rows.margins is None:
+            raise ValueError(f"{self.path}: steps {k}..{k + B - 1}: this file stores the margins; the rows have none")
+        if rows.c.shape != (B, *self._c_shape):
+            raise ValueError(f"{self.path}: steps {k}..{k + B - 1}: wrenches of shape {rows.c.shape}, expected "
+                             f"{(B, *self._c_shape)}")
+        self._note_weights(weights)
+        done = 0
+        while done < B:  # the buffer holds a flush block's steps: the rows go in as they fit
+            if self._steps:  # steps written one by one before: rows in order
+                self._pieces.append(StepRows.of_steps(self._steps))
+                self._steps = []
+            take = min(B - done, self._block_steps - (self._count - self._submitted))
+            self._pieces.append(rows[done : done + take] if take < B else rows)
+            self._count += take
+            done += take
+            self._maybe_submit()
+
+    def _note_weights(self, weights: Weights) -> None:
+        """The first step's weights are stored; later ones only tell whether they stayed the same."""
         if not self._weight_shapes:
             pass  # a margins file without the problem data: no weights
         elif self._weights is None:
             self._store_weights(weights)
         elif self._weights_constant and weights is not self._weights:
             self._weights_constant = _same_weights(weights, self._weights)
-        self._count += 1
+
+    def _maybe_submit(self) -> None:
+        """Hand the buffered steps over when a block is full or due; write the block before when due."""
         now = _time.monotonic()
         if self._count - self._submitted >= self._block_steps or now - self._last_flush >= self._block_seconds:
             self._write_pending()  # the previous block: deflated while these steps were computed
@@ -429,87 +472,32 @@ class ResultsWriter:
         Should a step not fit (an array of another shape), the steps since the last block are dropped
         (they are not counted, so no file ever claims rows that were not filled) and the error raised."""
         steps, self._steps = self._steps, []
-        if not steps:
-            return
+        pieces, self._pieces = self._pieces, []
         try:
-            self._fill_rows(steps)
+            at = 0
+            for rows in pieces:  # blocks of rows first: steps written one by one come after them
+                self._fill_block(rows, at)
+                at += rows.steps
+            if steps:
+                if at:
+                    self._fill_block(StepRows.of_steps(steps), at)
+                else:
+                    self._fill_rows(steps)
         except BaseException:
             self._count = self._submitted
             raise
 
     def _fill_rows(self, steps: list[_Step]) -> None:
-        B = len(steps)
         b = self._buf
         if not self.forces:
             self._joint_hands |= fill_rows(b, steps, store_problem=self.store_problem, hand_rows=self._hand_rows,
                                            by_name=self._by_name)
             return
-        times, problems, results, geometries, drifts, margins = zip(*steps, strict=True)
-        if self.margins:
-            fill_margins(b, margins)
-        infeasible = np.fromiter((r.status == Status.INFEASIBLE for r in results), dtype=bool, count=B)
-        b["time"][:B] = times
-        # contact/drift: as given with the step, else the tracker's (from G), else NaN
-        untracked = np.array([d is None for d in drifts])
-        tracker = self._drift_tracker if untracked.any() else None
-        G = stacked([p.G for p in problems])  # the hands' wrenches need it; the drift tracker and the file too
-        drift = b["contact/drift"]
-        if not untracked.all():
-            drift[:B][~untracked] = stacked([d for d in drifts if d is not None])
-        if tracker is not None:
-            assert G is not None
-            every = bool(untracked.all())  # the run's case: no copy of G
-            drift[:B][untracked] = tracker.update_block(
-                np.asarray(times, dtype=float)[untracked], G if every else G[untracked], self.contacts.offsets
-            )
-        else:
-            drift[:B][untracked] = np.nan
-        if self._gap_tracker is not None:
-            assert G is not None
-            b["contact/gap"][:B], b["contact/normal_angle"][:B] = self._gap_tracker.update_block(
-                np.asarray(times, dtype=float), G, self.contacts.offsets)
-        c = stacked([r.c for r in results])
-        tau = stacked([r.tau for r in results])
-        tau_R = stacked([r.tau_R for r in results])
-        if infeasible.any():
-            c[infeasible] = np.nan
-            tau[infeasible] = np.nan
-            tau_R[infeasible] = np.nan
-        b["contact/wrench"][:B].reshape(B, -1)[:, self._wrench_index] = c
-        b["joint/torque"][:B] = tau
-        b["joint/residual"][:B] = tau_R
-        J = stacked([p.J for p in problems])
-        fill_problem(b, problems, G, J, store_problem=self.store_problem)
-        if self.robot_joint_names is not None:
-            frames = stacked([g.contact_frame for g in geometries])
-            b["robot/q"][:B] = stacked([g.q for g in geometries])
-            b["contact/position_world"][:B] = stacked([g.contact_position for g in geometries])
-            b["contact/frame_world"][:B] = frames
-            b["contact/force_world"][:B] = force_world(frames, b["contact/wrench"][:B])
-            b["object/position"][:B] = stacked([g.object_position for g in geometries])
-            b["object/rotation"][:B] = stacked([g.object_rotation for g in geometries])
-        b["solver/status"][:B] = [int(r.status) for r in results]
-        b["solver/objective"][:B] = [r.objective for r in results]
-        b["solver/iterations"][:B] = [r.iterations for r in results]
-        b["solver/iterations_initial"][:B] = [r.iterations_initial for r in results]
-        b["solver/solve_time"][:B] = [r.solve_time for r in results]
-        b["solver/kkt_residual"][:B] = [r.kkt_residual for r in results]
-        b["solver/active_constraints"][:B] = [r.n_active for r in results]
-        b["solver/lambda_min"][:B] = [r.lambda_min for r in results]
-        hands = joint_hands_from_rows(J, self._hand_rows, self._by_name)  # (B, M, N)
-        self._joint_hands |= hands.any(axis=0)
-        b["hand/torque_margin_share"][:B] = torque_margin_shares(tau_R, hands)  # eq. (35)
-        wrenches = hand_wrenches(G, c, self._hand_rows)  # (B, M, 6); NaN on infeasible steps
-        b["hand/wrench"][:B] = wrenches
-        b["hand/load_share"][:B] = hand_load_shares(wrenches)
-        binding_c, binding_j = b["contact/binding"][:B], b["joint/binding"][:B]
-        binding_c[:] = False
-        binding_j[:] = False
-        for k, r in enumerate(results):  # what binds an infeasible step (empty on a solved one)
-            if r.limiting.contacts:
-                binding_c[k, list(r.limiting.contacts)] = True
-            if r.limiting.constraints:
-                binding_j[k, list(r.limiting.constraints)] = True
+        self._fill_block(StepRows.of_steps(steps), 0)
+
+    def _fill_block(self, rows: StepRows, at: int) -> None:
+        """Put ``rows`` into the buffers at row ``at`` (:func:`.step_rows.fill_run_rows`)."""
+        self._joint_hands |= fill_run_rows(self._buf, at, rows, self._row_context)
 
     def _store_weights(self, weights: Weights) -> None:
         self._weights = weights

@@ -103,10 +103,9 @@ class SequenceSolver:
         return stop
 
     def solve(self, problem: GraspProblem) -> SolveResult:
-        if self._warm_path:
+        if self._warm_path and self.workspace.has_history:
             # the common step: one kernel call from the history (the full path below gives the same
-            # result; this one skips what a warm step of an unchanged structure does not need; without a
-            # history the kernel says so at once)
+            # result; this one skips what a warm step of an unchanged structure does not need)
             result = warm_solve(problem, self.settings, self.workspace)
             if result is not None:
                 self._previous = problem

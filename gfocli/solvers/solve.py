@@ -249,9 +249,35 @@ def warm_block(template: GraspProblem, settings: SolverSettings, ws: Workspace, 
     if w is None:
         return start
     G, h_e, J, tau_e, tau_L, tau_H = steps
-    stop, _ = WARM_BLOCK.call(w.config, w.ints, ws.state, G, h_e, J, tau_e, tau_L, tau_H, template.active, start,
-                              out, stats)
-    return int(stop)
+    while True:
+        stop, used = WARM_BLOCK.call(w.config, w.ints, ws.state, G, h_e, J, tau_e, tau_L, tau_H, template.active,
+                                     start, out, stats)
+        if used != kernels.STALE_PINV:
+            return int(stop)
+        # G moved away from the cached pseudo-inverse's: refreshed as warm_solve refreshes it, and the block
+        # goes on from that step (once per step: a refreshed G^+ is not stale for its own G)
+        ws.refresh_pinv(G[stop])
+        w = ws.warm_arrays(settings, _warm_options)
+        if w is None:
+            return int(stop)
+        stop2, used2 = WARM_BLOCK.call(w.config, w.ints, ws.state, G[: stop + 1], h_e, J, tau_e, tau_L, tau_H,
+                                       template.active, stop, out, stats)
+        if stop2 == stop:  # that step is not a warm step after all: the per-step path takes it
+            return int(stop)
+        start = stop + 1
+
+
+def block_step_result(row: Array, stats: Array, nm: int, n_active: int, label: str,
+                      solve_time: float) -> SolveResult:
+    """The :class:`SolveResult` of a step :func:`warm_block` took, from its ``out`` row (nm + 3N,) and its
+    ``stats`` row (5,): the result :func:`warm_solve` gives for that step (but the solve time, which the
+    block's steps share)."""
+    N = (row.size - nm) // 3
+    code = int(stats[0])
+    return SolveResult.of_optimiser(
+        _STATUS[code], row[:nm], row[nm:nm + N], row[nm + N:], float(stats[2]), float(stats[3]), float(stats[4]),
+        int(stats[1]), solve_time, n_active, label, kernels.MESSAGES[code], "warm",
+    )
 
 
 def status_of(codes: Array) -> NDArray[np.int8]:

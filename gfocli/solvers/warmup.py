@@ -91,6 +91,7 @@ def _solve_a_pinch(method: str) -> None:
     seq = SequenceSolver(SolverSettings(method=method))
     for _ in range(2):
         seq.solve(problem)
+    _solve_a_block(seq, problem)
 
 
 #: how long the warm-up waits for the helper compiling phase I [s] before compiling it itself
@@ -125,6 +126,23 @@ def _compile_optimiser(problem: GraspProblem, method: str) -> None:
     seq.workspace.push(PINCH_START.copy())
     for _ in range(2):
         seq.solve(problem)
+    _solve_a_block(seq, problem)
+
+
+def _solve_a_block(seq: SequenceSolver, problem: GraspProblem) -> None:
+    """Two more warm steps of ``problem`` in one compiled block (Newton: ``gfo run``'s block of warm steps,
+    :meth:`SequenceSolver.solve_block`), with the argument types of a run's blocks."""
+    if seq.settings.method != "newton":
+        return
+    T = 2
+    steps = []
+    for a in (problem.G, problem.h_e, problem.J, problem.tau_e, problem.tau_L, problem.tau_H):
+        block = np.ascontiguousarray(np.broadcast_to(a, (T, *a.shape)), dtype=float).copy()
+        block.setflags(write=False)
+        steps.append(block)
+    out = np.empty((T, problem.nm + 3 * problem.N))
+    stats = np.empty((T, 5))
+    seq.solve_block(problem, tuple(steps), 0, out, stats)
 
 
 def compile_phase_one() -> None:
@@ -189,11 +207,12 @@ def _needs_compile(dispatcher: object) -> bool:
 
 
 def load_warm_kernel() -> None:
-    """Load (or compile) the warm-step kernel alone, with the argument types of a run's warm steps, by one
-    call without history that returns at once: what the first warm step of a run loads (``gfo bench run``
-    measures it as part of the start-up floor)."""
+    """Load (or compile) the kernel of ``gfo run``'s warm steps alone (the block of warm steps,
+    :func:`kernels.warm_block_newton`), with the argument types of a run's blocks, by one call without
+    history that returns at once: what the first block of a run loads (``gfo bench run`` measures it as
+    part of the start-up floor)."""
 
-    def frozen(a: np.ndarray) -> np.ndarray:  # the types of a problem's arrays (C-contiguous, read-only)
+    def frozen(a: np.ndarray) -> np.ndarray:  # the types of a block's arrays (C-contiguous, read-only)
         a = np.ascontiguousarray(a)
         a.setflags(write=False)
         return a
@@ -203,10 +222,11 @@ def load_warm_kernel() -> None:
                                  for name in (*kernels.layout.INT_FIELDS, *kernels.layout.FLOAT_FIELDS)})
     config = kernels.warm_config(np.zeros(kernels.N_OPTS), False, floats, np.zeros((6, nm)), np.zeros((nm, 6)))
     state = np.zeros(kernels.STATE_HEAD + 2 * nm)  # no past optimum: the kernel returns at once
-    used = kernels.warm_step_newton(
-        config, ints, state, frozen(np.zeros((6, nm))), frozen(np.zeros(6)), frozen(np.zeros((nm, N))),
-        frozen(np.zeros(N)), frozen(np.zeros(N)), frozen(np.zeros(N)), frozen(np.zeros(2 * N, dtype=bool)),
-        np.empty(nm + 3 * N),
-    )[0]
-    if used != kernels.NO_CANDIDATE:
-        raise RuntimeError(f"the warm step without history returned {used}, expected {kernels.NO_CANDIDATE}")
+    stop, used = kernels.warm_block_newton(
+        config, ints, state, frozen(np.zeros((1, 6, nm))), frozen(np.zeros((1, 6))), frozen(np.zeros((1, nm, N))),
+        frozen(np.zeros((1, N))), frozen(np.zeros((1, N))), frozen(np.zeros((1, N))),
+        frozen(np.zeros(2 * N, dtype=bool)), 0, np.empty((1, nm + 3 * N)), np.empty((1, 5)),
+    )
+    if stop != 0 or used != kernels.NO_CANDIDATE:
+        raise RuntimeError(f"the warm block without history returned ({stop}, {used}), expected (0, "
+                           f"{kernels.NO_CANDIDATE})")
