@@ -45,10 +45,12 @@ class GapTracker:
     tolerance: float
     _spans: dict[int, list[float]] = field(default_factory=dict, init=False, repr=False)
 
-    def update_block(self, times: Array, G: Array, offsets: NDArray[np.int64]) -> tuple[Array, Array]:
+    def update_block(self, times: Array, G: Array, offsets: NDArray[np.int64],
+                     geometry: tuple[Array, Array] | None = None) -> tuple[Array, Array]:
         """(gap (B, n) [m], normal angle (B, n) [rad]) of the steps at ``times`` (B,) with grasp maps G
-        (B, 6, nm)."""
-        points, normals = contact_geometry_block(G, offsets)
+        (B, 6, nm); ``geometry``: :func:`~gfocli.analysis.drift.contact_geometry_block` of G when the caller
+        has it."""
+        points, normals = contact_geometry_block(G, offsets) if geometry is None else geometry
         gap, inward = self.geometry.signed_distance(points)
         angle = normal_angle(normals, inward)
         over = np.abs(gap) > self.tolerance

@@ -62,10 +62,11 @@ class DriftTracker:
         """(n, 2): position drift [m] and normal drift [rad] of each contact at this step."""
         return self.update_block(np.array([t]), problem.G[None], problem.contacts.offsets)[0]
 
-    def update_block(self, times: Array, G: Array, offsets: NDArray[np.int64]) -> Array:
+    def update_block(self, times: Array, G: Array, offsets: NDArray[np.int64],
+                     geometry: tuple[Array, Array] | None = None) -> Array:
         """:meth:`update` for a block of consecutive steps at ``times`` (B,) with grasp maps G (B, 6, nm):
-        (B, n, 2)."""
-        points, normals = contact_geometry_block(G, offsets)
+        (B, n, 2). ``geometry``: :func:`contact_geometry_block` of G when the caller has it."""
+        points, normals = contact_geometry_block(G, offsets) if geometry is None else geometry
         if self._points0 is None or self._normals0 is None:
             self._points0, self._normals0 = points[0], normals[0]
         d = np.linalg.norm(points - self._points0, axis=2)

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..analysis.contact_gap import GapTracker
-from ..analysis.drift import DriftTracker
+from ..analysis.drift import DriftTracker, contact_geometry_block
 from ..analysis.hands import hand_load_shares, hand_wrenches, joint_hands_from_rows, torque_margin_shares
 from ..model.contacts import ContactSet
 from ..model.geometry import StepGeometry, force_world
@@ -169,16 +169,18 @@ def fill_run_rows(b: dict[str, NDArray[Any]], at: int, rows: StepRows, ctx: RowC
     if given.any():
         drift[given] = rows.drift[given]
     untracked = ~given
+    every = bool(untracked.all())  # the run's case: no copy of G, and the contacts' geometry read from G once
+    shared = (contact_geometry_block(G, ctx.contacts.offsets)
+              if every and ctx.drift_tracker is not None and ctx.gap_tracker is not None else None)
     if ctx.drift_tracker is not None and untracked.any():
-        every = bool(untracked.all())  # the run's case: no copy of G
         drift[untracked] = ctx.drift_tracker.update_block(
-            rows.times[untracked], G if every else G[untracked], ctx.contacts.offsets
+            rows.times[untracked], G if every else G[untracked], ctx.contacts.offsets, shared
         )
     else:
         drift[untracked] = np.nan
     if ctx.gap_tracker is not None:
         b["contact/gap"][s], b["contact/normal_angle"][s] = ctx.gap_tracker.update_block(
-            rows.times, G, ctx.contacts.offsets)
+            rows.times, G, ctx.contacts.offsets, shared)
     c, tau, tau_R = rows.c, rows.tau, rows.tau_R
     infeasible = rows.status == Status.INFEASIBLE
     if infeasible.any():  # never made-up numbers for a step without a solution
