@@ -188,12 +188,16 @@ def run(
     interrupted = False
     check_output(options.output, inputs.scenario_inputs(scenario))  # before the slow part; again under the lock
     with interruptible():
-        warm_up(settings.method, notice)  # the kernels' compilation (first run) or cache load is start-up, not step 0
+        # the kernels' compilation (first run) or cache load is start-up, not step 0; the blocks' geometry
+        # compiles in the helper of a first run
+        warm_up(settings.method, notice, also=("gfocli.build.state_kernel:compile_block",))
         t0 = time.perf_counter()
         startup = t0 - started
         try:
             if builder is None:
                 builder = inputs.make_builder(scenario)
+            if hasattr(builder, "compiled_geometry"):  # numba is loaded: the blocks' geometry compiled too
+                builder.compiled_geometry = True
             total = inputs.step_count(builder, options.steps)
             times = np.asarray(builder.times, dtype=float)
             contacts = builder.contact_set

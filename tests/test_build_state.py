@@ -123,3 +123,41 @@ def test_a_contact_on_its_normals_target_and_non_finite_results_are_problem_erro
     with pytest.raises(ProblemError, match=r"non-finite G, J or tau_e") as info:
         state.problem(q, qd, qdd, h_e, R, np.array([np.inf, 0.0, 0.0]))
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("name", [*SCENARIOS, "allegro-pinch", "alex-psyonic-pinch"])
+def test_the_compiled_block_equals_the_numpy_block(name):
+    """``gfo run``'s blocks by the compiled kernel (``state_kernel.contact_block``) and by the vectorised
+    NumPy form: G, J, tau_e, the world and object-frame contact points and frames, on the trajectory bitwise
+    but where BLAS sums in another order, off it a few units in the last place (1e-14 of the largest entry
+    at most); the verdicts
+    (a contact on its normal's target point, non-finite data) the same, also off the trajectory."""
+    from dataclasses import fields
+
+    b = ProblemBuilder(Scenario.load(ROOT / "scenarios" / f"{name}.yaml"))
+    t = b.trajectory
+    rng = np.random.default_rng(5)
+    for k0 in (0, max(0, b.steps - 40)):
+        k1 = min(b.steps, k0 + 128)
+        R_o, p_o = b.object_rotation[k0:k1].copy(), b.object_position[k0:k1].copy()
+        h_e = b.h_e[k0:k1].copy()
+        q = t.q[k0:k1] + 0.01 * rng.standard_normal(t.q[k0:k1].shape)
+        if name == "tri-allegro-ball" and k0 == 0:  # the normals point to the centre: put it on contact 0
+            geo = b._block_at(k0, q, b._qd[k0:k1], b._qdd[k0:k1], R_o, p_o, h_e, compiled=False)
+            vec = np.asarray(b.scenario.contacts[0].normal.vector)
+            p_o[3] = geo.points[3, 0] - R_o[3] @ vec
+            h_e[5, 2] = np.nan
+            p_o[7, 0] = np.inf
+        args = (k0, q, b._qd[k0:k1], b._qdd[k0:k1], R_o, p_o, h_e)
+        a, ref = b._block_at(*args, compiled=True), b._block_at(*args, compiled=False)
+        ok = ref.finite & (ref.bad_point < 0)
+        np.testing.assert_array_equal(a.bad_point, ref.bad_point)
+        np.testing.assert_array_equal(a.finite[ref.bad_point < 0], ref.finite[ref.bad_point < 0])
+        for f in fields(a):
+            x = getattr(a, f.name)
+            if isinstance(x, np.ndarray) and x.dtype.kind == "f":  # a few units in the last place at most
+                want = getattr(ref, f.name)[ok]
+                np.testing.assert_allclose(x[ok], want, rtol=0, atol=1e-14 * max(float(np.abs(want).max()), 1e-300),
+                                           err_msg=f"{f.name}, steps {k0}..")
+        if name == "tri-allegro-ball" and k0 == 0:
+            assert a.bad_point[3] == 0 and not a.finite[5] and not a.finite[7] and ok.sum() == ok.size - 3

@@ -69,16 +69,19 @@ def test_a_cold_cache_starts_a_helper_that_fills_it(monkeypatch, tmp_path):
     started = []
     real = warmup._start_helper
 
-    def start():
-        proc = real()
-        started.append(proc)
+    def start(work):
+        proc = real(work)
+        started.append((work, proc))
         return proc
 
     monkeypatch.setattr(warmup, "_needs_compile", lambda dispatcher: True)
     monkeypatch.setattr(warmup, "_start_helper", start)
-    warmup._solve_a_pinch("newton")
-    assert len(started) == 1 and started[0] is not None
-    assert started[0].returncode == 0
+    warmup._solve_a_pinch("newton", ("gfocli.build.state_kernel:compile_block",))
+    assert len(started) == 1 and started[0][1] is not None
+    assert started[0][1].returncode == 0
+    assert "compile_phase_one()" in started[0][0] and "compile_block()" in started[0][0]
+    with pytest.raises(ValueError, match="expected 'module:function'"):
+        warmup._helper_work(["os; import shutil:rmtree"])
 
 
 def test_the_cache_probe_tells_a_cold_cache_from_a_warm_one(tmp_path):
@@ -100,12 +103,14 @@ def test_a_run_compiles_only_its_own_kernels_once(method):
     out = _python(f"""
         from gfocli.solvers import kernels, warmup
         warmup.warm_up({method!r})
-        for name in ("solve_newton", "warm_step_newton", "solve_flow", "warm_step_flow", "phase_one_packed"):
+        for name in ("solve_newton", "warm_step_newton", "warm_block_newton", "solve_flow", "warm_step_flow",
+                     "phase_one_packed"):
             print(name, len(getattr(kernels, name).signatures))
     """)
     counts = dict(line.split() for line in out.splitlines())
     newton = method == "newton"
     expected = {"solve_newton": 1 if newton else 0, "warm_step_newton": 1 if newton else 0,
+                "warm_block_newton": 1 if newton else 0,
                 "solve_flow": 0 if newton else 1, "warm_step_flow": 0 if newton else 1, "phase_one_packed": 1}
     assert {k: int(v) for k, v in counts.items()} == expected
 

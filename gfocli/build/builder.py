@@ -71,6 +71,10 @@ class ProblemBuilder:
         object_position, object_rotation: object pose in the world at every step, (T, 3), (T, 3, 3).
     """
 
+    #: the blocks' geometry, J, G and tau_e by the compiled kernel (:func:`.state_kernel.contact_block`; the
+    #: same numbers as the NumPy form): ``gfo run`` sets it, as its process has numba loaded anyway
+    compiled_geometry: bool = False
+
     def __init__(self, scenario: Scenario, robot: RobotModel | None = None, check_rank: bool = True):
         self.scenario = scenario
         self.robot = robot if robot is not None else load_robot(scenario)
@@ -482,10 +486,16 @@ class ProblemBuilder:
         )
 
     def _block_at(
-        self, start: int, q: Array, qd: Array, qdd: Array, R_o: Array, p_o: Array, h_e: Array
+        self, start: int, q: Array, qd: Array, qdd: Array, R_o: Array, p_o: Array, h_e: Array,
+        compiled: bool | None = None,
     ) -> ProblemBlock:
         """The block of B steps from their independent-joint states (B, n_ind), object poses (B, 3, 3),
-        (B, 3) and wrenches (B, 6), numbered from ``start`` (:meth:`_compute_block`, :meth:`problem_at`)."""
+        (B, 3) and wrenches (B, 6), numbered from ``start`` (:meth:`_compute_block`, :meth:`problem_at`).
+
+        The pinocchio pass step by step; the contact geometry, J, G and tau_e by one compiled call
+        (:func:`.state_kernel.contact_block`) where ``compiled`` (None: :attr:`compiled_geometry`), else
+        by the vectorised NumPy below: the readable form, which the compiled one equals bitwise (tested on
+        the shipped scenarios)."""
         rc = self._run_constants()
         model, data, data_dyn = rc.model, rc.data, rc.data_dyn
         fids = rc.frame_ids
@@ -504,9 +514,11 @@ class ProblemBuilder:
             for i, f in enumerate(fids):
                 Hb[i] = placement(model, data, f).homogeneous
             tau_all[b] = rnea(model, data_dyn, q, V[b], A[b])
+        cs, N = self.contact_set, self.N
+        if self.compiled_geometry if compiled is None else compiled:
+            return self._compiled_block(start, rc, J_world, H, tau_all, R_o, p_o, h_e)
         R_f, p_f = H[:, :, :3, :3], H[:, :, :3, 3]
         points, frames, bad_point = self._frames_block(R_f, p_f, R_o, p_o)
-        cs, N = self.contact_set, self.N
         J = np.zeros((B, cs.nm, N))
         S_p = skew(points)
         for i, (rows, cols, S_i) in enumerate(rc.chains):
@@ -531,6 +543,29 @@ class ProblemBuilder:
             np.isfinite(G).all(axis=(1, 2)) & np.isfinite(J).all(axis=(1, 2))
             & np.isfinite(tau_e).all(axis=1) & np.isfinite(h_e).all(axis=1)
         )
+        for a in (G, J, tau_e):  # the types of a problem's arrays, which the compiled block of warm steps takes
+            a.setflags(write=False)
+        return ProblemBlock(start, start + B, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
+
+    def _compiled_block(self, start: int, rc: _RunConstants, J_world: Array, H: Array, tau_all: Array, R_o: Array,
+                        p_o: Array, h_e: Array) -> ProblemBlock:
+        """The rest of :meth:`_block_at` by :func:`.state_kernel.contact_block`: G, J, tau_e and the world
+        contact points and frames; their object-frame form as the NumPy path computes it."""
+        cs, N, B, n = self.contact_set, self.N, H.shape[0], H.shape[1]
+        G, J = np.zeros((B, 6, cs.nm)), np.zeros((B, cs.nm, N))
+        tau_e, points, frames = np.empty((B, N)), np.empty((B, n, 3)), np.empty((B, n, 3, 3))
+        codes = np.empty(B, dtype=np.int64)
+        R_o, p_o = _frozen(R_o), _frozen(p_o)  # one type of argument whoever calls
+        from . import state_kernel
+
+        ints, floats = rc.packed(self)
+        state_kernel.contact_block(J_world, H, R_o, p_o, tau_all, rc.S_cols, ints, floats, G, J, tau_e, points,
+                                   frames, codes)
+        bad_point = np.where(codes >= 0, codes, -1)
+        finite = (codes != state_kernel.NOT_FINITE) & np.isfinite(h_e).all(axis=1)
+        R_oT = np.swapaxes(R_o, 1, 2)[:, None]
+        positions = (R_oT @ (points - p_o[:, None, :])[..., None])[..., 0]  # R_o^T (p_i - p_o)
+        rotations = R_oT @ frames  # R_o^T R_ci
         for a in (G, J, tau_e):  # the types of a problem's arrays, which the compiled block of warm steps takes
             a.setflags(write=False)
         return ProblemBlock(start, start + B, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
@@ -622,7 +657,7 @@ class _RunConstants:
     """What the block path computes once per run: pinocchio data, contact frame ids, per contact its
     chain (the pinocchio velocity rows that move it, the hand-joint columns of J they reach, and the
     couplings between them), the hand-joint columns of the couplings (S_cols, (nv, N)), G's force and
-    torsion columns."""
+    torsion columns; :meth:`packed`: the arrays of the compiled geometry."""
 
     model: Any
     data: Any
@@ -632,6 +667,22 @@ class _RunConstants:
     S_cols: Array
     force_cols: NDArray[np.int64]
     sfc_cols: NDArray[np.int64]
+    _packed: tuple[NDArray[np.int64], Array] | None = None
+
+    def packed(self, builder: ProblemBuilder) -> tuple[NDArray[np.int64], Array]:
+        """The contacts' chains and normals packed for the compiled geometry (:func:`.state_kernel.pack`),
+        made once (imports numba: only the compiled paths ask)."""
+        if self._packed is None:
+            from . import state_kernel
+
+            axis, obj, _ = builder._normal_kinds
+            kinds = np.where(axis, state_kernel.AXIS, np.where(obj, state_kernel.OBJECT, state_kernel.POINT))
+            cs = builder.contact_set
+            packed = state_kernel.pack(kinds.astype(np.int64), builder._sfc, cs.offsets[:-1].astype(np.int64),
+                                       builder._offsets, builder._normal_vectors, self.chains)
+            object.__setattr__(self, "_packed", packed)
+        assert self._packed is not None
+        return self._packed
 
 
 @dataclass(frozen=True)
@@ -658,6 +709,13 @@ def _parent_joint(frame: Any) -> int:
     """The joint a pinocchio frame is attached to (``parentJoint`` in pinocchio 3, ``parent`` before)."""
     joint = getattr(frame, "parentJoint", None)
     return int(frame.parent if joint is None else joint)
+
+
+def _frozen(a: Array) -> Array:
+    """``a`` as a read-only C-contiguous float64 view (a copy only where it is not C-contiguous float64)."""
+    v = np.ascontiguousarray(a, dtype=np.float64).view()
+    v.setflags(write=False)
+    return v
 
 
 def _cross(a: Array, b: Array) -> Array:

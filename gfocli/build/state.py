@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 
 from ..exceptions import ProblemError
 from ..model.problem import GraspProblem
-from . import state_kernel
 from .state_kernel import NOT_FINITE, OK, contact_problem
 
 if TYPE_CHECKING:
@@ -44,14 +43,10 @@ class StateBuilder:
         self._data, self._data_dyn = model.createData(), model.createData()
         self._frame_ids = rc.frame_ids
         self._S_cols = rc.S_cols
-        axis, obj, pt = builder._normal_kinds
-        kinds = np.where(axis, state_kernel.AXIS, np.where(obj, state_kernel.OBJECT, state_kernel.POINT))
         cs = builder.contact_set
-        self._ints, self._floats = state_kernel.pack(
-            kinds.astype(np.int64), builder._sfc, cs.offsets[:-1].astype(np.int64), builder._offsets,
-            builder._normal_vectors, rc.chains,
-        )
+        self._ints, self._floats = rc.packed(builder)
         self._H = np.empty((len(self._frame_ids), 4, 4))
+        self._points, self._frames = np.empty((len(self._frame_ids), 3)), np.empty((len(self._frame_ids), 3, 3))
         self._shapes = (6, cs.nm), (cs.nm, builder.N)
         self._names = cs.names
         pose = builder.scenario.object.pose
@@ -84,7 +79,8 @@ class StateBuilder:
             R_o, p_o = self._frame_pose()
         tau_all = pin.rnea(model, self._data_dyn, Q, V, A)
         G, J, tau_e = np.zeros(self._shapes[0]), np.zeros(self._shapes[1]), np.empty(self._shapes[1][1])
-        code = contact_problem(Jw, H, R_o, p_o, tau_all, self._S_cols, self._ints, self._floats, G, J, tau_e)
+        code = contact_problem(Jw, H, R_o, p_o, tau_all, self._S_cols, self._ints, self._floats, G, J, tau_e,
+                               self._points, self._frames)
         if code != OK:
             self._refuse(code)
         if self._template is None:

@@ -88,11 +88,22 @@ def _gemm3(a0, a1, a2, x0, x1, x2):  # type: ignore[no-untyped-def]  # pragma: n
 
 
 @njit(cache=True, error_model="numpy")
-def contact_problem(Jw, H, R_o, p_o, tau_all, S_cols, ints, floats, G, J, tau_e):  # type: ignore[no-untyped-def]
+def contact_block(Jw, H, R_o, p_o, tau_all, S_cols, ints, floats, G, J, tau_e, points, frames, codes):  # type: ignore[no-untyped-def]  # noqa: E501
+    """:func:`contact_problem` of B states at once (``gfo run``'s blocks of steps): each argument but
+    ``S_cols``, ``ints`` and ``floats`` stacked along a first axis of length B (``G``, ``J`` zero on entry);
+    ``codes`` (B,) int64 gets each state's return value."""
+    for b in range(Jw.shape[0]):
+        codes[b] = contact_problem(Jw[b], H[b], R_o[b], p_o[b], tau_all[b], S_cols, ints, floats, G[b], J[b],
+                                   tau_e[b], points[b], frames[b])
+
+
+@njit(cache=True, error_model="numpy")
+def contact_problem(Jw, H, R_o, p_o, tau_all, S_cols, ints, floats, G, J, tau_e, points, frames):  # type: ignore[no-untyped-def]  # noqa: E501
     """G (6, nm) and J (nm, N), zero on entry, and tau_e (N,) of one state: ``Jw`` (6, nv) pinocchio's
     world joint Jacobians (linear velocity at the world origin, then angular), ``H`` (n, 4, 4) the contact
     frames' placements, ``R_o`` (3, 3), ``p_o`` (3,) the object pose, ``tau_all`` (nv,) pinocchio's RNEA
-    torques and ``S_cols`` (nv, N) the couplings of the hand joints. Returns :data:`OK`,
+    torques and ``S_cols`` (nv, N) the couplings of the hand joints; the contact points (n, 3) [m] and
+    frames (n, 3, 3) in the world go to ``points`` and ``frames``. Returns :data:`OK`,
     :data:`NOT_FINITE`, or the contact whose point is on its normal's target point (the nearest one).
 
     ``tau_e = S_cols^T tau_all`` is summed as BLAS's gemm sums ``gfo run``'s blocks of steps (in order,
@@ -105,8 +116,6 @@ def contact_problem(Jw, H, R_o, p_o, tau_all, S_cols, ints, floats, G, J, tau_e)
     n = H.shape[0]
     r_max = ints[0, 5]
     c_max = ints.shape[1] - 6 - r_max
-    frame = np.empty((3, 3))
-    point = np.empty(3)
     Jl = np.empty((3, c_max))
     Ja = np.empty((3, c_max))
     Jp = np.empty((3, c_max))
@@ -114,6 +123,7 @@ def contact_problem(Jw, H, R_o, p_o, tau_all, S_cols, ints, floats, G, J, tau_e)
     nearest_norm = np.inf
     for i in range(n):
         kind, sfc, o, n_rows, n_cols = ints[i, 0], ints[i, 1], ints[i, 2], ints[i, 3], ints[i, 4]
+        point, frame = points[i], frames[i]
         u0, u1, u2 = floats[i, 0], floats[i, 1], floats[i, 2]
         for a in range(3):  # the contact point p_f + R_f offset
             point[a] = H[i, a, 3] + _gemv3(H[i, a, 0], H[i, a, 1], H[i, a, 2], u0, u1, u2)
@@ -204,3 +214,24 @@ def contact_problem(Jw, H, R_o, p_o, tau_all, S_cols, ints, floats, G, J, tau_e)
     for a in range(tau_e.shape[0]):
         total += tau_e[a] * 0.0
     return OK if total == 0.0 else NOT_FINITE
+
+
+def compile_block() -> None:
+    """Compile (or load) :func:`contact_block` alone, with the argument types of ``gfo run``'s blocks
+    (:meth:`gfocli.build.builder.ProblemBuilder._compiled_block`), on a one-step block of one point contact:
+    what the warm-up's helper process does on a first run."""
+    ints, floats = pack(np.array([AXIS], dtype=np.int64), np.zeros(1, dtype=bool), np.zeros(1, dtype=np.int64),
+                        np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]),
+                        ((np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones((1, 1))),))
+    H = np.empty((1, 1, 4, 4))
+    H[0, 0] = np.eye(4)
+    R_o, p_o = np.eye(3)[None].copy(), np.zeros((1, 3))
+    for a in (R_o, p_o):
+        a.setflags(write=False)
+    codes = np.empty(1, dtype=np.int64)
+    contact_block(np.zeros((1, 6, 1)), H, R_o, p_o, np.zeros((1, 1)), np.zeros((1, 1)), ints, floats,
+                  np.zeros((1, 6, 3)), np.zeros((1, 3, 1)), np.empty((1, 1)), np.empty((1, 1, 3)),
+                  np.empty((1, 1, 3, 3)), codes)
+    if codes[0] != OK:
+        raise RuntimeError(f"the one-contact block returned {codes[0]}, expected {OK}")
+

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -30,7 +31,7 @@ COMPILING_AFTER_S = 2.0
 PROGRESS_EVERY_S = 15.0
 
 
-def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None) -> None:
+def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None, also: Sequence[str] = ()) -> None:
     """Compile, or load from numba's on-disk cache, the kernels a run uses, on a two-finger pinch: a cold
     step (phase I, then the optimiser) and a warm one; a first compile runs phase I's in a helper process
     on the second core (:func:`_solve_a_pinch`). ``gfo run`` calls it during start-up, so that the
@@ -39,11 +40,14 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None)
     ``notice`` (a line for the user) is called when the warm-up takes longer than a cache load, i.e. numba
     is compiling (the first run on a machine, or after gfocli's kernels changed): once at
     :data:`COMPILING_AFTER_S`, then every :data:`PROGRESS_EVERY_S` with the time so far, and at the end.
+    ``also``: more compile functions for the helper, after phase I, as ``"module:function"`` (``gfo run``
+    gives its blocks' compiled geometry, :func:`gfocli.build.state_kernel.compile_block`); without a helper
+    (phase I cached) they are left to their first call.
     """
     if method not in ("newton", "gradient-flow"):
         return
     if notice is None:
-        _solve_a_pinch(method)
+        _solve_a_pinch(method, also)
         return
     start = time.monotonic()
     done = threading.Event()
@@ -61,7 +65,7 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None)
     ticker = threading.Thread(target=tell, name="gfocli-compile-notice", daemon=True)
     ticker.start()
     try:
-        _solve_a_pinch(method)
+        _solve_a_pinch(method, also)
     finally:
         done.set()
         ticker.join()
@@ -69,7 +73,7 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None)
         notice(f"  compiled in {time.monotonic() - start:.0f} s")
 
 
-def _solve_a_pinch(method: str) -> None:
+def _solve_a_pinch(method: str, also: Sequence[str] = ()) -> None:
     """A cold and a warm step of a two-finger pinch with ``method``: every kernel such a run calls.
 
     When phase I is not in numba's cache (the first run), a second process compiles it
@@ -77,7 +81,7 @@ def _solve_a_pinch(method: str) -> None:
     feasible start (:func:`_compile_optimiser`); numba's cache files are shared on disk, so the steps
     below then load phase I from it. Should the helper fail, they compile it here: slower, not wrong."""
     problem = _pinch()
-    helper = _start_helper() if _needs_compile(kernels.phase_one_packed) else None
+    helper = _start_helper(_helper_work(also)) if _needs_compile(kernels.phase_one_packed) else None
     try:
         if helper is not None:
             _compile_optimiser(problem, method)
@@ -152,6 +156,17 @@ def compile_phase_one() -> None:
     ws = Workspace()
     ws.structure_for(problem)
     phase_one(problem, ws.G_pinv(problem.G) @ problem.h_e, ws, 1.0)
+
+
+def _helper_work(also: Sequence[str]) -> str:
+    """The helper's Python: phase I's compile, then each ``"module:function"`` of ``also``."""
+    calls = ["compile_phase_one()"]
+    for ref in also:
+        module, _, function = ref.partition(":")
+        if not (re.fullmatch(r"[A-Za-z_][\w.]*", module) and function.isidentifier()):
+            raise ValueError(f"{ref!r}: expected 'module:function'")
+        calls.append(f"__import__('importlib').import_module({module!r}).{function}()")
+    return "; ".join(calls)
 
 
 def _start_helper(work: str = "compile_phase_one()") -> subprocess.Popen[bytes] | None:
