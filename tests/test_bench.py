@@ -106,7 +106,10 @@ def test_bench_run_times_the_whole_run_and_the_kinematics(tmp_path: Path) -> Non
     # the start-up floor: a child that imports what a run imports and loads the warm kernel
     assert row["startup_floor_s"] > 0
     assert row["floor_ratio"] == pytest.approx((row["startup_floor_s"] + row["kinematics_s"]) / row["kinematics_s"])
-    assert "run/kin" in res.output and "floor/kin" in res.output and "n6" in res.output
+    # the marginal CPU time of a step: the whole run's less a 10-step run's, over the kinematics pass's
+    assert row["kinematics_cpu_us"] > 0 and row["marginal_us"] == row["marginal_us"]  # not NaN: 20 > 10 steps
+    assert row["marginal_ratio"] == pytest.approx(row["marginal_us"] / row["kinematics_cpu_us"])
+    assert "run/kin" in res.output and "floor/kin" in res.output and "marg/kin" in res.output and "n6" in res.output
     assert not list(tmp_path.glob("*.h5"))  # the run's file was temporary
 
 

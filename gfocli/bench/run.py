@@ -38,6 +38,11 @@ class RunRow:
             ``repeat``: the imports every run makes and the load of the warm kernel from its cache [s].
         floor_ratio: ``(startup_floor_s + kinematics_s) / kinematics_s``: the least ``ratio`` any run can
             have, with building, solving and writing free.
+        marginal_us: the marginal CPU time of a step of ``gfo run`` (user + system of the child, every
+            thread): ``(CPU of the whole run - CPU of a run of :data:`SHORT_STEPS` steps) / (steps -
+            SHORT_STEPS)``, each the least of ``repeat`` runs [us]; NaN for ``steps <= SHORT_STEPS``.
+        kinematics_cpu_us: the kinematics pass's CPU time per step (least of ``repeat``) [us].
+        marginal_ratio: ``marginal_us / kinematics_cpu_us`` (issue 22's target: <= 3).
     """
 
     scenario: str
@@ -56,12 +61,27 @@ class RunRow:
     status_optimal: int
     startup_floor_s: float = math.nan
     floor_ratio: float = math.nan
+    marginal_us: float = math.nan
+    kinematics_cpu_us: float = math.nan
+    marginal_ratio: float = math.nan
+
+
+#: the steps of the short run whose CPU time ``gfo bench run`` takes from the whole run's (its start-up,
+#: the first steps, the file's creation and closing): the rest is the marginal cost of the other steps
+SHORT_STEPS = 10
 
 
 def kinematics_pass(path: Path, steps: int | None = None, repeat: int = 3) -> tuple[float, int]:
     """The floor of building a scenario's problems: wall time [s] (best of ``repeat``) of a bare pinocchio
     pass over its first ``steps`` steps (forward kinematics, frame placements, joint Jacobians, the frame
     Jacobian of every contact frame, RNEA; nothing else), and the number of steps."""
+    wall, _, total = kinematics_times(path, steps, repeat)
+    return wall, total
+
+
+def kinematics_times(path: Path, steps: int | None = None, repeat: int = 3) -> tuple[float, float, int]:
+    """:func:`kinematics_pass` with its CPU time: (wall [s], CPU [s], each the least of ``repeat``,
+    steps)."""
     import time
 
     import pinocchio as pin
@@ -78,9 +98,9 @@ def kinematics_pass(path: Path, steps: int | None = None, repeat: int = 3) -> tu
     data = model.createData()
     frames = [robot.frame_id(c.frame) for c in builder.scenario.contacts]
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    best = math.inf
+    best = best_cpu = math.inf
     for _ in range(max(1, repeat)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for k in range(total):
             q = Q[k]
             pin.forwardKinematics(model, data, q)
@@ -90,27 +110,45 @@ def kinematics_pass(path: Path, steps: int | None = None, repeat: int = 3) -> tu
                 pin.getFrameJacobian(model, data, f, lwa)
             pin.rnea(model, data, q, V[k], A[k])
         best = min(best, time.perf_counter() - t0)
-    return best, total
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return best, best_cpu, total
 
 
 def whole_run(path: Path, output: Path, steps: int | None = None, method: str | None = None) -> float:
     """Wall time [s] of ``gfo run`` on a scenario in a child process (problem stored, quiet), from the
     child's start to its exit; the results file is ``output``. RuntimeError if the run fails."""
+    return whole_run_times(path, output, steps, method)[0]
+
+
+def whole_run_times(path: Path, output: Path, steps: int | None = None,
+                    method: str | None = None) -> tuple[float, float]:
+    """:func:`whole_run` with the child's CPU time (user + system, all its threads; NaN where the platform
+    does not tell): (wall [s], CPU [s])."""
     import subprocess
     import sys
     import time
+
+    try:
+        import resource
+    except ImportError:  # not POSIX
+        resource = None  # type: ignore[assignment]
 
     cmd = [sys.executable, "-m", GFO, "-q", "run", str(path), "-o", str(output)]
     if steps is not None:
         cmd += ["--steps", str(int(steps))]
     if method is not None:
         cmd += ["--solver", method]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN) if resource is not None else None
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    cpu = math.nan
+    if resource is not None and before is not None:
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if proc.returncode not in (0, 1):  # 1: some step not optimal, still a whole run
         raise RuntimeError(f"gfo run {path} failed (exit {proc.returncode}): {proc.stderr.strip()[-500:]}")
-    return wall
+    return wall, cpu
 
 
 def startup_floor() -> float:
@@ -160,14 +198,17 @@ def run_bench(
     with tempfile.TemporaryDirectory(prefix="gfo-bench-run-") as tmp:
         for name, path in paths.items():
             out = Path(tmp) / f"{name}.h5"
-            kin = wall = floor = math.inf
+            kin = kin_cpu = wall = floor = cpu = cpu_short = math.inf
             a: dict[str, Any] = {}
             optimal, solver, total = 0, "", 0
             for _ in range(max(1, repeat)):  # interleaved: the machine's load falls on all alike
-                kin_r, total = kinematics_pass(path, steps, 1)
-                kin = min(kin, kin_r)
+                kin_r, kin_cpu_r, total = kinematics_times(path, steps, 1)
+                kin, kin_cpu = min(kin, kin_r), min(kin_cpu, kin_cpu_r)
                 floor = min(floor, startup_floor())
-                wall_r = whole_run(path, out, steps, method)
+                if total > SHORT_STEPS:
+                    cpu_short = min(cpu_short, whole_run_times(path, out, SHORT_STEPS, method)[1])
+                wall_r, cpu_r = whole_run_times(path, out, steps, method)
+                cpu = min(cpu, cpu_r)
                 if wall_r < wall:  # the best run, with its own split
                     wall = wall_r
                     with open_results(out) as r:
@@ -182,6 +223,7 @@ def run_bench(
                 real_time_factor=float(a.get("real_time_factor", math.nan)),
                 kinematics_s=kin, ratio=wall / kin, build_ratio=float(a.get("time_build", math.nan)) / kin,
                 status_optimal=optimal, startup_floor_s=floor, floor_ratio=(floor + kin) / kin,
+                **_marginal(cpu, cpu_short, kin_cpu, total),
             )
             rows.append(row)
             out.unlink()
@@ -190,12 +232,21 @@ def run_bench(
     return rows
 
 
+def _marginal(cpu: float, cpu_short: float, kin_cpu: float, steps: int) -> dict[str, float]:
+    """The marginal CPU time of a step [us], the kinematics pass's per step [us] and their ratio."""
+    marginal = (cpu - cpu_short) / (steps - SHORT_STEPS) * 1e6 if steps > SHORT_STEPS else math.nan
+    kin = kin_cpu / max(steps, 1) * 1e6
+    if not (math.isfinite(marginal) and math.isfinite(kin) and kin > 0):
+        return {"marginal_us": marginal, "kinematics_cpu_us": kin, "marginal_ratio": math.nan}
+    return {"marginal_us": marginal, "kinematics_cpu_us": kin, "marginal_ratio": marginal / kin}
+
+
 def format_run_table(rows: Sequence[RunRow]) -> str:
     """``gfo bench run``'s table: the whole run, its split, the kinematics floor and their ratio."""
     lines = [
         f"  {'case':<6}{'steps':>7}  {'run s':>7}{'start':>7}{'build':>7}{'solve':>7}{'write':>7}{'other':>7}"
         f"{'RTF':>7}  {'kin. s':>7}{'us/step':>8}  {'run/kin':>7}{'build/kin':>10}  {'floor s':>7}"
-        f"{'floor/kin':>10}  solver",
+        f"{'floor/kin':>10}  {'marg us':>8}{'marg/kin':>9}  solver",
     ]
     for r in rows:
         per_step = r.kinematics_s / max(r.steps, 1) * 1e6
@@ -204,7 +255,8 @@ def format_run_table(rows: Sequence[RunRow]) -> str:
             f"{cell(r.solve_s, '.2f'):>7}{cell(r.write_s, '.2f'):>7}{cell(r.other_s, '.2f'):>7}"
             f"{cell(r.real_time_factor, '.3g'):>7}  {r.kinematics_s:>7.3f}{per_step:>8.1f}"
             f"  {r.ratio:>7.2f}{cell(r.build_ratio, '.2f'):>10}  {cell(r.startup_floor_s, '.2f'):>7}"
-            f"{cell(r.floor_ratio, '.2f'):>10}  {r.solver}"
+            f"{cell(r.floor_ratio, '.2f'):>10}  {cell(r.marginal_us, '.1f'):>8}{cell(r.marginal_ratio, '.2f'):>9}"
+            f"  {r.solver}"
         )
     lines.append(
         "  run: wall time of `gfo run` (a child process, problem stored) from its start to its exit; start .. other:"
@@ -213,11 +265,16 @@ def format_run_table(rows: Sequence[RunRow]) -> str:
         " Jacobians, one frame Jacobian per\n  contact, RNEA), best of the repeats; run/kin: the whole run"
         " over it (the issue's target: <= 4).\n  floor: the start-up no run can avoid (`python -m"
         f" {STARTUP_FLOOR}` in a child process: the imports every\n  run makes and the warm kernel's"
-        " load from numba's cache); floor/kin: (floor + kin.) / kin., the least run/kin of any run."
+        " load from numba's cache); floor/kin: (floor + kin.) / kin., the least run/kin of any run.\n"
+        f"  marg us: the marginal CPU time of a step of `gfo run` (user + system, every thread): the whole run's"
+        f" less a\n  {SHORT_STEPS}-step run's, over the other steps; marg/kin: over the kinematics pass's CPU"
+        " time per step (issue 22's\n  target: <= 3). Each the least of the repeats; the machine's load"
+        " moves both."
     )
     return "\n".join(lines)
 
 
 __all__ = [
-    "GFO", "STARTUP_FLOOR", "RunRow", "format_run_table", "kinematics_pass", "run_bench", "startup_floor", "whole_run",
+    "GFO", "SHORT_STEPS", "STARTUP_FLOOR", "RunRow", "format_run_table", "kinematics_pass", "kinematics_times",
+    "run_bench", "startup_floor", "whole_run", "whole_run_times",
 ]
