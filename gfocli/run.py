@@ -255,12 +255,14 @@ def run(
             k = 0
             while k < total:
                 if runner is not None:  # the common case: a block of steps at a time (gfocli.run_blocks)
-                    done = runner.solve(k, total, on_step)
-                    build += done.build_time
-                    solve_t += done.solve_time
-                    if done.rows is not None:
-                        t2 = time.perf_counter()
-                        with deferred():  # a block is written whole, and a flush is never cut short
+                    # a block is solved and written whole (128 steps at most: milliseconds), so a signal
+                    # lands after it, with every step it solved saved; a flush is never cut short
+                    with deferred():
+                        done = runner.solve(k, total, on_step)
+                        build += done.build_time
+                        solve_t += done.solve_time
+                        if done.rows is not None:
+                            t2 = time.perf_counter()
                             try:
                                 writer.write_block(k, done.rows, runner.weights)
                             except OSError as err:  # full disk, file size limit, I/O error
@@ -354,12 +356,13 @@ def run(
 
 def _block_runner(builder: Any, sequence: Any, label: str, options: RunOptions, geometry: bool) -> Any:
     """The block path of the run (:mod:`gfocli.run_blocks`) where it applies: a builder of blocks
-    (:class:`~gfocli.build.builder.ProblemBuilder`), one sequence solver (not split across processes), no
-    exact margins per step (their conic solves take a problem each); None otherwise (the loop goes step
-    by step)."""
+    (:class:`~gfocli.build.builder.ProblemBuilder`), one sequence solver (not split across processes) that
+    takes blocks of warm steps (Newton with warm starts, no ``sigma_tau``), no exact margins per step
+    (their conic solves take a problem each); None otherwise (the loop goes step by step)."""
     from .solvers.sequence import SequenceSolver
 
-    if options.margins or not hasattr(builder, "block") or type(sequence) is not SequenceSolver:
+    if (options.margins or not hasattr(builder, "block") or type(sequence) is not SequenceSolver
+            or not sequence.takes_blocks):  # the other methods solve each step by itself: step by step
         return None
     from .run_blocks import BlockRunner
 

@@ -9,7 +9,8 @@ a numerical failure) one by one by :meth:`~gfocli.solvers.sequence.SequenceSolve
 by step would; the writer gets the block's rows at once
 (:meth:`~gfocli.results.writer.ResultsWriter.write_block`). The file is the one a run step by step writes
 (tested bitwise but for the solve times): a step the compiled block takes is the step the per-step warm
-path would take. The steps of one compiled call share its solve time equally (``solver/solve_time``).
+path would take. A step of a compiled call gets its share of the call's wall time in proportion to the
+processor cycles the kernel counted around it (``solver/solve_time``).
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ class BlockRunner:
         trusted = bool(blk.finite[sl].all()) and bool((blk.bad_point[sl] < 0).all())
         nm, N = G.shape[2], J.shape[2]
         out = np.full((B, nm + 3 * N), np.nan)
-        stats = np.full((B, 5), np.nan)
+        stats = np.full((B, 6), np.nan)  # the block kernel's, with each step's cycles
         status = np.zeros(B, dtype=np.int8)
         solve_time = np.zeros(B)
         iterations_initial = np.zeros(B, dtype=np.int64)
@@ -121,7 +122,7 @@ class BlockRunner:
                         dt = time.perf_counter() - t1
                         solve += dt
                         status[i:j] = status_of(stats[i:j, 0])
-                        solve_time[i:j] = dt / (j - i)
+                        solve_time[i:j] = _shares(dt, stats[i:j, 5])
                         n_active[i:j] = template.n_active
                         active[i:j] = template.active
                         i, taken = j, i  # done before the callbacks: an interrupt there keeps the steps
@@ -143,7 +144,7 @@ class BlockRunner:
                 solve += t3 - t2
                 self._template = problem
                 out[i, :nm], out[i, nm:nm + N], out[i, nm + N:] = result.c, result.tau, result.tau_R
-                stats[i, 1:] = result.iterations, result.objective, result.kkt_residual, result.lambda_min
+                stats[i, 1:5] = result.iterations, result.objective, result.kkt_residual, result.lambda_min
                 status[i] = int(result.status)
                 solve_time[i] = result.solve_time
                 iterations_initial[i] = result.iterations_initial
@@ -179,6 +180,15 @@ class BlockRunner:
         )
         build += time.perf_counter() - t1
         return BlockRows(rows, build, solve, interrupted, error)
+
+
+def _shares(dt: float, ticks: Array) -> Array:
+    """A compiled call's wall time ``dt`` [s] split between its steps in proportion to their cycle counts
+    (the kernel's ``stats[:, 5]``); equal shares where the processor has no cycle counter."""
+    total = float(ticks.sum())
+    if not (total > 0.0 and np.isfinite(total) and (ticks >= 0).all()):
+        return np.full(ticks.size, dt / ticks.size)
+    return dt * (ticks / total)
 
 
 def _rows(v: Array, B: int) -> Array:

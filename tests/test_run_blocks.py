@@ -202,3 +202,20 @@ def test_a_short_flush_period_makes_short_blocks(tmp_path):
                  run_loop.RunOptions(tmp_path / "short.h5", steps=12, flush_every_steps=4),
                  on_step=lambda k, t, result: ends.append(k) if result is None else None)
     assert ends == [1, 3, 5, 7, 9, 11]  # 0-1 (step 0 by itself, a cold start), 2-3, 4-5, ...
+
+
+def test_the_steps_of_a_compiled_block_get_their_own_solve_times(tmp_path):
+    """``solver/solve_time`` of a block's warm steps: the call's wall time split by each step's cycles
+    (the kernel's counter), so they differ from step to step and add up to the run's solve time; equal
+    shares where there is no counter."""
+    from gfocli.run_blocks import _shares
+
+    out, stats = _run(tmp_path, "bottle-pouring-n10", "times", steps=600)
+    with h5py.File(out, "r") as f:
+        times = f["solver/solve_time"][()]
+    assert (times > 0).all()
+    assert times.sum() == pytest.approx(stats.solve_time, rel=0.05)  # (steps by themselves time inside solve)
+    block = times[1:128]  # the first compiled call: steps 1..127
+    assert np.unique(block).size > 64  # not one share for all
+    np.testing.assert_allclose(_shares(1.0, np.zeros(4)), 0.25)
+    np.testing.assert_allclose(_shares(2.0, np.array([1.0, 3.0])), [0.5, 1.5])

@@ -68,12 +68,16 @@ class Progress:
         )
         self._bar.__enter__()
 
-    def step(self, t: float) -> None:
-        """One step done, at time ``t`` [s] of the trajectory."""
+    def step(self, t: float, done: int | None = None) -> None:
+        """One step done, at time ``t`` [s] of the trajectory; ``done``: the steps done so far (a run's
+        blocks report once for many steps), else one more than before."""
         if self._bar is not None and self._eta is not None:
-            self._done += 1
+            new = self._done + 1 if done is None else max(self._done, int(done))
+            if new == self._done:
+                return
+            step, self._done = new - self._done, new
             left = self._eta.update(self._done)
-            self._bar.update(1, current_item=f"t = {t:.3f} s{eta_text(left)}")
+            self._bar.update(step, current_item=f"t = {t:.3f} s{eta_text(left)}")
 
     def finish(self) -> None:
         """Close the bar (it stays on screen)."""

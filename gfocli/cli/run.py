@@ -182,7 +182,7 @@ def run(
     progress = Progress(verbosity >= 1, sc.name)
 
     def on_step(k: int, t: float, result: SolveResult | None) -> None:
-        progress.step(t)
+        progress.step(t, done=k + 1)
         if verbosity >= 2 and result is not None and result.status != Status.OPTIMAL:
             msg = f": {result.message}" if result.message else ""
             click.echo(f"step {k} (t = {t:.4g} s): {Status(result.status).label}{msg}", err=True)

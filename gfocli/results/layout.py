@@ -400,8 +400,8 @@ def step_specs(
         "solver/objective": Spec((), f8, "-", description="Phi, eq. (18)"),
         "solver/iterations": Spec((), i8, "-", description="optimisation iterations"),
         "solver/iterations_initial": Spec((), i8, "-", description="initial-point iterations"),
-        "solver/solve_time": Spec((), f8, "s", description="wall time of the step's solve (steps solved in one "
-                                                       "compiled block share its time equally)"),
+        "solver/solve_time": Spec((), f8, "s", description="wall time of the step's solve (a step of a compiled "
+                                                       "block: its share of the block's, by its cycles)"),
         "solver/kkt_residual": Spec((), f8, "-", description="stopping measure of the solver"),
         "solver/active_constraints": Spec(
             (), i8, "-", description="number of active torque constraints"

@@ -69,6 +69,12 @@ class SequenceSolver:
         #: whether warm steps may take :func:`warm_solve`: no constraint selection, a method on the kernels
         self._warm_path = settings.warm_start and settings.sigma_tau is None and on_kernels
 
+    @property
+    def takes_blocks(self) -> bool:
+        """Whether :meth:`solve_block` can take steps: Newton's warm path (warm starts, no constraint
+        selection)."""
+        return self._warm_path and self.settings.method == "newton"
+
     def reset(self) -> None:
         """Forget the previous steps (the next step starts from the initial point, all limits active)."""
         self.workspace.forget()

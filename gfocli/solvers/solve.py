@@ -241,7 +241,7 @@ def warm_block(template: GraspProblem, settings: SolverSettings, ws: Workspace, 
     ``template``: a problem of the structure (its contacts, weights and active set; the limits and J's
     pattern are checked per step inside the kernel); ``steps = (G, h_e, J, tau_e, tau_L, tau_H)``, each
     stacked over the steps (T, ...), C-contiguous float64 and read-only (the types of a problem's
-    arrays); ``out`` (T, nm + 3N) and ``stats`` (T, 5) as the kernel fills them.
+    arrays); ``out`` (T, nm + 3N) and ``stats`` (T, 5), or (T, 6) with each step's cycles, as the kernel fills them.
     """
     if settings.method != "newton":
         return start
@@ -270,8 +270,8 @@ def warm_block(template: GraspProblem, settings: SolverSettings, ws: Workspace, 
 def block_step_result(row: Array, stats: Array, nm: int, n_active: int, label: str,
                       solve_time: float) -> SolveResult:
     """The :class:`SolveResult` of a step :func:`warm_block` took, from its ``out`` row (nm + 3N,) and its
-    ``stats`` row (5,): the result :func:`warm_solve` gives for that step (but the solve time, which the
-    block's steps share)."""
+    ``stats`` row (5 or 6,): the result :func:`warm_solve` gives for that step (but the solve time, the
+    step's share of the block's)."""
     N = (row.size - nm) // 3
     code = int(stats[0])
     return SolveResult.of_optimiser(

@@ -6,9 +6,27 @@ from __future__ import annotations
 
 import math
 
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+
 from .codes import NUMERICAL
 from .entry import warm_step_newton
 from .jit import kernel
+
+
+@intrinsic
+def cycles(typingctx):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """The processor's cycle counter (LLVM's ``llvm.readcyclecounter``: the time-stamp counter on x86, 0
+    where the target has none), to split a block's measured time between its steps."""
+    sig = types.int64()
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(64), []),
+                                            "llvm.readcyclecounter")
+        return builder.call(fn, [])
+
+    return sig, codegen
 
 
 @kernel
@@ -22,11 +40,14 @@ def warm_block_newton(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, activ
     call again from the next.
 
     ``out[k] = [c (nm), tau (N), tau_R (2N)]`` and ``stats[k] = [code, iterations, Phi, kkt, lambda_min]``
-    of every step taken. Returns (the index of the first step not taken, T when every one was; the warm
+    of every step taken, and with a sixth column the step's cycles (:func:`cycles`: what the caller splits
+    the block's time by). Returns (the index of the first step not taken, T when every one was; the warm
     step's candidate index or code < 0 there, 0 at T).
     """
     T = G.shape[0]
+    timed = stats.shape[1] > 5
     for k in range(start, T):
+        t0 = cycles()
         used, code, iters, phi, kkt, lam = warm_step_newton(config, ints, state, G[k], h_e[k], J[k], tau_e[k],
                                                             tau_L[k], tau_H[k], active, out[k])
         if used < 0 or code == NUMERICAL or not math.isfinite(phi):
@@ -37,4 +58,6 @@ def warm_block_newton(config, ints, state, G, h_e, J, tau_e, tau_L, tau_H, activ
         row[2] = phi
         row[3] = kkt
         row[4] = lam
+        if timed:
+            row[5] = cycles() - t0
     return T, 0
