@@ -5,8 +5,9 @@ step after step) at a fraction of its cost per step: the common steps, warm step
 structure, are taken in blocks by one compiled call each
 (:meth:`~gfocli.solvers.sequence.SequenceSolver.solve_block`, the warm starts chained inside the kernel);
 a step the block cannot take (the first, a cold start after an infeasible step, no strictly feasible
-warm start, a structure or a G that changed, a numerical failure) goes back to Python, to the optimizer,
-and the next block starts after it.
+warm start, a structure that changed, a numerical failure) goes back to Python, to the optimizer, and
+the next block starts after it (a G that moved from the cached pseudo-inverse's is refreshed inside
+:func:`~gfocli.solvers.solve.warm_block` and the block goes on).
 """
 
 from __future__ import annotations
