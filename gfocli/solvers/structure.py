@@ -80,79 +80,70 @@ class Structure:
 
     @classmethod
     def build(cls, problem: GraspProblem) -> Structure:
+        """The structure of ``problem``, in array operations (a cold solve builds one: no loop over
+        contacts or constraints in Python)."""
         cs = problem.contacts
         n, nm, N = cs.n, cs.nm, problem.N
+        J = problem.J
         pidx = np.where(cs.pauli_scale != 0, cs.pauli_index, -1).astype(np.int64)
         pscale = np.ascontiguousarray(cs.pauli_scale, dtype=float)
         w = problem.weights
         w_pf = np.ascontiguousarray(np.broadcast_to(np.asarray(w.w_pf, dtype=float), (n,)))
         w_b = np.ascontiguousarray(np.broadcast_to(np.asarray(w.w_bF, dtype=float), (n,)) * cs.mu)
         active = np.flatnonzero(problem.active)
+        n_act = active.size
         act_joint = np.where(active < N, active, active - N).astype(np.int64)
         act_sign = np.where(active < N, 1.0, -1.0)
         w_pt = np.ascontiguousarray(np.broadcast_to(np.asarray(w.w_pt, dtype=float), (2 * N,))[active])
         w_bT = np.broadcast_to(np.asarray(w.w_bT, dtype=float), (N,))
         wr = np.ascontiguousarray(w_bT[act_joint] * problem.tau_range[act_joint])
 
-        # clusters: contacts joined by an active constraint whose joint moves both (union-find)
+        # which contacts each joint moves (n, N), and each active constraint (n, n_act)
+        starts = cs.offsets[:-1]
         row_contact = np.repeat(np.arange(n), cs.m)
-        parent = np.arange(n)
-
-        def find(i: int) -> int:
-            while parent[i] != i:
-                parent[i] = parent[parent[i]]
-                i = int(parent[i])
-            return i
-
-        moved = problem.J[:, act_joint] != 0  # (nm, n_act)
-        con_contacts = [np.unique(row_contact[moved[:, k]]) for k in range(active.size)]
-        for members in con_contacts:
-            for other in members[1:]:
-                a, b = find(int(members[0])), find(int(other))
-                if a != b:
-                    parent[b] = a
-        roots = np.array([find(i) for i in range(n)], dtype=np.int64)
-        order = {r: k for k, r in enumerate(dict.fromkeys(roots.tolist()))}
-        ct_cluster = np.array([order[r] for r in roots.tolist()], dtype=np.int64)
-        nc = len(order)
-        cluster_members = [np.flatnonzero(ct_cluster == C) for C in range(nc)]
-        rows: list[IntArray] = []
-        cons: list[IntArray] = []
-        ct_local = np.full((n, 4), -1, dtype=np.int64)
-        con_cluster = np.full(active.size, -1, dtype=np.int64)
-        for k, cts in enumerate(con_contacts):
-            if cts.size:
-                con_cluster[k] = ct_cluster[cts[0]]
-        for C in range(nc):
-            local = 0
-            r_C: list[int] = []
-            for i in cluster_members[C]:
-                o = int(cs.offsets[i])
-                for s in range(4):
-                    if pidx[i, s] >= 0:
-                        ct_local[i, s] = local + int(pidx[i, s]) - o
-                r_C.extend(range(o, o + int(cs.m[i])))
-                local += int(cs.m[i])
-            rows.append(np.array(r_C, dtype=np.int64))
-            cons.append(np.flatnonzero(con_cluster == C).astype(np.int64))
-        m_C = np.array([r.size for r in rows], dtype=np.int64)
-        a_C = np.array([k.size for k in cons], dtype=np.int64)
+        contact_moved = np.logical_or.reduceat(J != 0, starts, axis=0)
+        con_moved = contact_moved[:, act_joint]
+        # clusters: contacts joined by an active constraint whose joint moves both, numbered by their
+        # first contact (the connected components of the contact graph, by repeated squaring of its
+        # reachability)
+        reach = (con_moved.astype(np.float64) @ con_moved.T.astype(np.float64)) > 0.0
+        reach |= np.eye(n, dtype=bool)
+        for _ in range(max(int(n - 1).bit_length(), 0)):
+            nxt = (reach.astype(np.float64) @ reach.astype(np.float64)) > 0.0
+            if np.array_equal(nxt, reach):
+                break
+            reach = nxt
+        first = np.argmax(reach, axis=1)  # the smallest contact of each contact's cluster
+        _, ct_cluster = np.unique(first, return_inverse=True)
+        ct_cluster = ct_cluster.astype(np.int64).reshape(n)
+        nc = int(ct_cluster.max()) + 1 if n else 0
+        # a constraint's cluster: that of the first contact it moves (-1: it moves none)
+        has = con_moved.any(axis=0)
+        con_cluster = np.where(has, ct_cluster[np.argmax(con_moved, axis=0)], -1).astype(np.int64)
+        # the rows of c by cluster, each cluster's contacts in order; the constraints likewise
+        row_cluster = ct_cluster[row_contact]
+        cl_rows = np.argsort(row_cluster, kind="stable").astype(np.int64)
+        m_C = np.bincount(row_cluster, minlength=nc).astype(np.int64)
         cl_ptr = np.concatenate([[0], np.cumsum(m_C)]).astype(np.int64)
+        grouped = np.flatnonzero(con_cluster >= 0)
+        cl_cons = grouped[np.argsort(con_cluster[grouped], kind="stable")].astype(np.int64)
+        a_C = np.bincount(con_cluster[grouped], minlength=nc).astype(np.int64)
         con_ptr = np.concatenate([[0], np.cumsum(a_C)]).astype(np.int64)
         kb_ptr = np.concatenate([[0], np.cumsum(m_C * a_C)]).astype(np.int64)
         hb_ptr = np.concatenate([[0], np.cumsum(m_C * m_C)]).astype(np.int64)
-        cl_rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
-        cl_cons = np.concatenate(cons) if cons else np.zeros(0, dtype=np.int64)
+        # each contact's Pauli slots in its cluster's rows
+        position = np.empty(nm, dtype=np.int64)
+        position[cl_rows] = np.arange(nm)
+        local_start = position[starts] - cl_ptr[ct_cluster] - starts  # + the slot's index in c
+        ct_local = np.where(pidx >= 0, local_start[:, None] + pidx, -1).astype(np.int64)
         # J entries outside the pattern must stay zero: for an active column, outside its constraint's
         # cluster rows; for every column, outside the contacts it moves now
-        inside = np.zeros((nm, N), dtype=bool)
-        for C in range(nc):
-            inside[np.ix_(rows[C], act_joint[cons[C]])] = True
-        contact_moved = np.zeros((n, N), dtype=bool)
-        np.logical_or.at(contact_moved, row_contact, problem.J != 0)
+        in_cluster = (row_cluster[:, None] == con_cluster[None, :]).astype(np.float64)  # (nm, n_act)
+        to_joint = np.zeros((n_act, N))
+        to_joint[np.arange(n_act), act_joint] = 1.0
+        inside = (in_cluster @ to_joint) > 0.0
         inside |= contact_moved[row_contact]
-        r_out, j_out = np.nonzero(~inside)
-        outside_flat = (r_out * N + j_out).astype(np.int64)
+        outside_flat = np.flatnonzero(~inside).astype(np.int64)
         # the same entries as runs [a, b) of the row-major J: a kernel checks them in order, reading J once
         # and a few dozen bounds (not an index per entry)
         flat = np.concatenate([[False], (~inside).ravel(), [False]])
