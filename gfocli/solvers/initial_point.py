@@ -26,6 +26,7 @@ from ..model.problem import GraspProblem
 from ..model.solve_result import Limiting
 from . import kernels
 from .projection import DecomposedProjector, FlowProjector
+from .structure import Structure
 from .workspace import Workspace
 
 Array = NDArray[np.float64]
@@ -273,9 +274,9 @@ def phase_one(
     )
     if verdict == kernels.FEASIBLE and s > 0:
         return InitialPoint(c, float(s), int(iters), "phase-one", Limiting())
-    cost = Cost(problem)
     if verdict == kernels.INFEASIBLE:
-        return InitialPoint(None, float(s), int(iters), "phase-one", binding(cost, c, float(s), 1e-4))
+        return InitialPoint(None, float(s), int(iters), "phase-one", _binding(problem, st, c, float(s), 1e-4))
+    cost = Cost(problem)
     m = feasibility_margin(problem, cap=s_cap)
     if m.c is not None and m.margin > 0:
         lam = cost.lambda_min(m.c)
@@ -283,6 +284,23 @@ def phase_one(
             return InitialPoint(m.c, lam, int(iters), "margin", Limiting())
     best = m.margin if (m.c is not None and math.isfinite(m.margin)) else float(s)
     return InitialPoint(None, best, int(iters), "margin", m.limiting, proved=_proved(m))
+
+
+def _binding(problem: GraspProblem, st: Structure, c: Array, level: float, tol: float) -> Limiting:
+    """:func:`gfocli.analysis.feasibility.binding` from the structure, without the dense :class:`Cost`
+    (whose construction cost a cold infeasible step a tenth of its time): the same values, computed the
+    same way (the Pauli coordinates of ``c``, ``K^T c + r0`` of the active constraints)."""
+    N = problem.N
+    p = np.append(c, 0.0)[problem.contacts.pauli_index] * problem.contacts.pauli_scale
+    eig = p[:, 0] - np.linalg.norm(p[:, 1:], axis=1)
+    joint, sign = st.act_joint, st.act_sign
+    upper = sign < 0.0
+    r0 = np.where(upper, problem.tau_H[joint] - problem.tau_e[joint], problem.tau_e[joint] - problem.tau_L[joint])
+    t = (problem.J[:, joint] * sign).T @ c + r0
+    eps = tol * max(1.0, abs(level))
+    torques = np.where(upper, joint + N, joint)[t <= level + eps]
+    return Limiting(contacts=tuple(int(i) for i in np.flatnonzero(eig <= level + eps)),
+                    constraints=tuple(int(k) for k in torques))
 
 
 def _proved(m: Margin) -> bool:
