@@ -11,7 +11,7 @@ import numpy as np
 from .barrier import assemble, coords, fill_blocks, k_times, lambda_min, residuals
 from .codes import FEASIBLE, INFEASIBLE, UNDECIDED
 from .jit import kernel
-from .linalg import cho_solve, factor_all, rebalance, rebalance_drift, small_solve
+from .linalg import factor_all, rebalance, rebalance_drift, small_solve
 from .line import BOUNDARY_FRACTION, alpha_max
 from .newton import ARMIJO
 
@@ -57,8 +57,10 @@ def phase_one(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_n
     coef = np.empty(n_act)
     coef2 = np.empty(n_act)
     Xg = np.empty((nm, 8))
+    B = np.empty((nm, 8))  # [G^T | h | g] by cluster row
+    S = np.empty((7, 7))
+    Sg = np.empty(6)
     dc = np.empty(nm)
-    col = np.empty(max(64, nm))
     fill_blocks(J, tau_e, tau_L, tau_H, lim, cl, kblk, r0)
     rebalance(c, G, G_pinv, h_e)  # a start off the balance (by rounding, or a caller's point) would stay off it
     coords(c, cones, p)
@@ -129,29 +131,54 @@ def phase_one(c, G, h_e, G_pinv, J, tau_e, tau_L, tau_H, lay, s_cap, rtol, max_n
                 return UNDECIDED, s, total
             # the balance multiplier nu and ds by the Schur complement of the c block: X = H^-1 [G^T | h | g]
             # per cluster
-            S = np.zeros((7, 7))
-            Sg = np.zeros(6)
             Shg = 0.0
             for C in range(cl_ptr.size - 1):
                 lo, hi = cl_ptr[C], cl_ptr[C + 1]
                 m = hi - lo
-                for q in range(8):
-                    for a in range(m):
-                        row = cl_rows[lo + a]
-                        col[a] = G[q, row] if q < 6 else (h[row] if q == 6 else g[row])
-                    cho_solve(hbuf, hb_ptr[C], m, col)
-                    for a in range(m):
-                        Xg[lo + a, q] = col[a]
-                for a in range(m):
+                off = hb_ptr[C]
+                for a in range(m):  # B = [G^T | h | g], the cluster's rows
                     row = cl_rows[lo + a]
-                    for r in range(7):
-                        vr = G[r, row] if r < 6 else h[row]
-                        for q in range(7):
-                            S[r, q] += vr * Xg[lo + a, q]
-                        if r < 6:
-                            Sg[r] += vr * Xg[lo + a, 7]
-                        else:
-                            Shg += vr * Xg[lo + a, 7]
+                    for q in range(6):
+                        B[lo + a, q] = G[q, row]
+                    B[lo + a, 6] = h[row]
+                    B[lo + a, 7] = g[row]
+                for q in range(8):  # X = H_C^-1 B, column by column (:func:`.linalg.cho_solve`, inlined)
+                    for i in range(m):
+                        acc = B[lo + i, q]
+                        for k in range(i):
+                            acc -= hbuf[off + i * m + k] * Xg[lo + k, q]
+                        Xg[lo + i, q] = acc / hbuf[off + i * m + i]
+                    for i in range(m - 1, -1, -1):
+                        acc = Xg[lo + i, q]
+                        for k in range(i + 1, m):
+                            acc -= hbuf[off + k * m + i] * Xg[lo + k, q]
+                        Xg[lo + i, q] = acc / hbuf[off + i * m + i]
+            # S = [G^T | h]^T X, Sg and Shg over the rows in cluster order: each entry the same terms summed in
+            # the same order as cluster by cluster, eight independent sums at a time (in registers: twice
+            # as fast as accumulating in S)
+            for r in range(7):
+                a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
+                for q in range(nm):
+                    v = B[q, r]
+                    a0 += v * Xg[q, 0]
+                    a1 += v * Xg[q, 1]
+                    a2 += v * Xg[q, 2]
+                    a3 += v * Xg[q, 3]
+                    a4 += v * Xg[q, 4]
+                    a5 += v * Xg[q, 5]
+                    a6 += v * Xg[q, 6]
+                    a7 += v * Xg[q, 7]
+                S[r, 0] = a0
+                S[r, 1] = a1
+                S[r, 2] = a2
+                S[r, 3] = a3
+                S[r, 4] = a4
+                S[r, 5] = a5
+                S[r, 6] = a6
+                if r < 6:
+                    Sg[r] = a7
+                else:
+                    Shg = a7
             # unknowns x = (nu (6), ds): dc = -X_g - X_G nu - X_h ds
             # G dc = 0 (the point is on the balance):  -S_GG nu - S_Gh ds = Sg
             # h.dc + hss ds = -gs:                      -S_hG nu + (hss - S_hh) ds = -gs + Shg
