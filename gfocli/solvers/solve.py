@@ -133,9 +133,7 @@ def solve(
             except ProblemError as err:
                 return _failed(problem, Status.NUMERICAL_ERROR, str(err), t0, label)
         else:
-            unloaded = float(np.median(np.sqrt(st.w_b / st.w_pf)))  # force_scale, without the dense cost
-            s_cap = 0.1 * max(unloaded, float(np.linalg.norm(problem.h_e[:3])) / problem.n)
-            ip = phase_one(problem, G_pinv @ problem.h_e, ws, s_cap)
+            ip = phase_one(problem, G_pinv @ problem.h_e, ws, _phase_one_cap(problem, st))
         init_iters, init_method = init_iters + ip.iterations, ip.method
         if ip.c is None:
             if not ip.proved:  # neither phase I nor the conic margin could decide: no verdict to give
@@ -402,6 +400,17 @@ def _optimise(
         _STATUS[code], out[:nm], out[nm:nm + N], out[nm + N:], phi, kkt, lam, iters, time.perf_counter() - t0,
         st.act_joint.size, label, kernels.MESSAGES[code], init_method, iterations_initial=init_iters,
     )
+
+
+def _phase_one_cap(problem: GraspProblem, st: Structure) -> float:
+    """Phase I's cap on the margin: a tenth of :func:`.initial_point.force_scale` (the median unloaded barrier
+    optimum ``sqrt(w_bF mu / w_pf)`` or the load per contact), without the dense cost, and in Python floats:
+    ``np.median`` of ten numbers costs a cold step more than the rest of this (the same value: a median is
+    the middle of the sorted values, or the mean of the middle two)."""
+    roots = sorted(math.sqrt(b / f) for b, f in zip(st.w_b.tolist(), st.w_pf.tolist(), strict=True))
+    k = len(roots) // 2
+    unloaded = roots[k] if len(roots) % 2 else (roots[k - 1] + roots[k]) / 2
+    return 0.1 * max(unloaded, float(np.linalg.norm(problem.h_e[:3])) / problem.n)
 
 
 def _failed(
