@@ -171,17 +171,8 @@ class Workspace:
         pair = self._pinv_pair
         if pair is None or pair[0].shape != G.shape or not _close(pair[0], G):
             G0 = np.array(G, dtype=float)
-            pair = self._pinv_pair = (G0, pinv(G0))
+            pair = self._pinv_pair = (G0, np.ascontiguousarray(np.linalg.pinv(G0)))
         return pair[1]
-
-
-def pinv(G: Array) -> Array:
-    """``np.linalg.pinv(G)`` (its default cutoff, 1e-15 of the largest singular value), C-contiguous: the
-    same operations without its generic wrapper (a cold step computes one)."""
-    u, s, vt = np.linalg.svd(G, full_matrices=False)
-    large = s > 1e-15 * s.max()
-    inv = np.divide(1.0, s, out=np.zeros_like(s), where=large)
-    return np.ascontiguousarray(vt.T @ (inv[:, None] * u.T))
 
 
 def _close(A: Array, B: Array, rtol: float = 1e-9) -> bool:
