@@ -289,18 +289,15 @@ def phase_one(
 def _binding(problem: GraspProblem, st: Structure, c: Array, level: float, tol: float) -> Limiting:
     """:func:`gfocli.analysis.feasibility.binding` from the structure, without the dense :class:`Cost`
     (whose construction cost a cold infeasible step a tenth of its time): the same values, computed the
-    same way (the Pauli coordinates of ``c``, ``K^T c + r0`` of the active constraints)."""
-    N = problem.N
-    p = np.append(c, 0.0)[problem.contacts.pauli_index] * problem.contacts.pauli_scale
-    eig = p[:, 0] - np.linalg.norm(p[:, 1:], axis=1)
-    joint, sign = st.act_joint, st.act_sign
-    upper = sign < 0.0
-    r0 = np.where(upper, problem.tau_H[joint] - problem.tau_e[joint], problem.tau_e[joint] - problem.tau_L[joint])
-    t = (problem.J[:, joint] * sign).T @ c + r0
+    same way (the Pauli coordinates of ``c``, ``K^T c + r0`` of the active constraints), in fewer calls."""
+    p = c[st.pidx] * st.pscale  # an unused slot (index -1, scale 0) gives +-0: its square is 0 all the same
+    u = p[:, 1:]
+    eig = p[:, 0] - np.sqrt(np.add.reduce(u * u, axis=1))  # np.linalg.norm(u, axis=1), as pauli.eig_min
+    r0 = np.concatenate((problem.tau_e - problem.tau_L, problem.tau_H - problem.tau_e))[problem.active]
+    t = (problem.J[:, st.act_joint] * st.act_sign).T @ c + r0
     eps = tol * max(1.0, abs(level))
-    torques = np.where(upper, joint + N, joint)[t <= level + eps]
-    return Limiting(contacts=tuple(int(i) for i in np.flatnonzero(eig <= level + eps)),
-                    constraints=tuple(int(k) for k in torques))
+    return Limiting(contacts=tuple(np.flatnonzero(eig <= level + eps).tolist()),
+                    constraints=tuple(np.flatnonzero(problem.active)[t <= level + eps].tolist()))
 
 
 def _proved(m: Margin) -> bool:
