@@ -148,6 +148,7 @@ def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
     assert {(r["scenario"], r["solver"], r["start"]) for r in rows} == {
         *((sc, m, s) for sc in ("n6", "random") for m in solvers.SOLVER_SETTINGS for s in ("cold", "warm")),
         *((f"{sc}-infeasible", m, "cold") for sc in ("n6", "random") for m in solvers.SOLVER_SETTINGS),
+        *((sc, "newton", "block") for sc in ("n6", "random")),  # the warm steps in compiled blocks, as gfo run
     }
     for r in rows:
         assert SOLVER_ROW_KEYS <= set(r), r
@@ -155,7 +156,7 @@ def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
         assert r["n_active"] == 2 * r["N"]
         assert 0 < r["median_us"] <= r["p90_us"] <= r["max_us"]
         if r["scenario"] in ("n6", "random"):
-            assert r["steps"] == (1 if r["start"] == "cold" else 2)  # warm: 3 steps less the first (cold) one
+            assert r["steps"] == (1 if r["start"] == "cold" else 2)  # warm, block: 3 steps less the first one
             assert r["optimal"] == r["steps"]
             assert r["max_rel_cost_gap"] is not None and 0.0 <= r["max_rel_cost_gap"] < 1e-8, r
         else:
@@ -163,7 +164,7 @@ def test_bench_solvers_cli_rows(tmp_path: Path) -> None:
             assert r["max_rel_cost_gap"] is None
     clarabel = [r for r in rows if r["solver"] == "clarabel"]
     assert all(r["core_median_us"] is not None and r["core_median_us"] <= r["median_us"] for r in clarabel)
-    assert "median CPU time / clarabel's median" in res.output
+    assert "median CPU time / clarabel's median" in res.output and "block" in res.output
     assert "random-infeasible" in res.output and "n6-infeasible" in res.output
 
 

@@ -233,11 +233,81 @@ def bench_solvers_on(
     first_call = _first_calls(problems[0], methods)
     timed = time_solvers(problems, methods, cold=cold_indices(len(problems), cold_steps))
     rows = _rows(scenario, problems[0], timed, first_call, blas_threads=blas_threads)
+    if "newton" in methods and len(problems) > 2:
+        rows.append(block_row(scenario, problems, methods["newton"], _best_costs(timed), blas_threads))
     if infeasible:
         bad = overloaded(problems[0])
         t_inf = time_solvers([bad] * repeats, methods, warm=False)
         rows += _rows(f"{scenario}-infeasible", bad, t_inf, {}, gaps=False, blas_threads=blas_threads)
     return rows
+
+
+#: passes over the steps of the ``block`` row (each from a fresh sequence)
+BLOCK_PASSES = 5
+
+
+def block_row(scenario: str, problems: Sequence[GraspProblem], settings: SolverSettings, best: dict[int, float],
+              blas_threads: int | None = None, passes: int = BLOCK_PASSES) -> SolverRow:
+    """Newton's warm steps as ``gfo run`` takes them, in compiled blocks (start ``block``): the steps stacked
+    once, then ``passes`` passes (after an untimed one), each from a fresh sequence whose first step (a cold start, untimed) is
+    solved by itself; a pass's CPU and wall time over its other steps (the compiled calls and the steps
+    they hand back) per step, its median, p90 and max over the passes. Compare with Clarabel's ``warm``
+    row of the same steps (:func:`solver_ratios`)."""
+    import time
+
+    from ..solvers.sequence import SequenceSolver
+    from ..solvers.solve import status_of
+
+    T = len(problems)
+    steps = []
+    for name in ("G", "h_e", "J", "tau_e", "tau_L", "tau_H"):
+        a = np.ascontiguousarray(np.stack([getattr(p, name) for p in problems]), dtype=float)
+        a.setflags(write=False)
+        steps.append(a)
+    stacked = tuple(steps)
+    cpu, wall = [], []
+    out = np.empty((T, problems[0].nm + 3 * problems[0].N))
+    stats = np.full((T, 5), np.nan)
+    for i in range(max(1, passes) + 1):  # the first pass untimed: it loads the block's kernel
+        seq = SequenceSolver(replace(settings, warm_start=True, sigma_tau=None, split=None))
+        template = replace(problems[0])
+        seq.solve(template)
+        stats[:] = np.nan
+        w0, c0 = time.perf_counter_ns(), time.process_time_ns()
+        k = 1
+        taken = []  # (first, stop) of each compiled call; the other steps by themselves (their results)
+        alone = {}
+        while k < T:
+            stop = seq.solve_block(template, stacked, k, out, stats)
+            if stop == k:  # the step the block cannot take: by itself, as gfo run takes it
+                template = replace(problems[k])
+                alone[k] = seq.solve(template)
+                stop = k + 1
+            else:
+                taken.append((k, stop))
+            k = stop
+        c1, w1 = time.process_time_ns(), time.perf_counter_ns()
+        if i:
+            cpu.append((c1 - c0) / (T - 1))
+            wall.append((w1 - w0) / (T - 1))
+    codes = np.zeros(T, dtype=np.int8)
+    for a, b in taken:
+        codes[a:b] = status_of(stats[a:b, 0])
+    for k, r in alone.items():
+        codes[k] = int(r.status)
+        stats[k, 1:] = r.iterations, r.objective, r.kkt_residual, r.lambda_min
+    codes = codes[1:]
+    gaps = [(stats[k, 2] - best[k]) / abs(best[k]) for k in range(1, T) if k in best and np.isfinite(stats[k, 2])]
+    c, w = _quantiles(cpu), _quantiles(wall)
+    first = problems[0]
+    return SolverRow(
+        scenario=scenario, n=first.n, N=first.N, n_active=first.n_active, solver="newton", start="block",
+        median_us=c[0], p90_us=c[1], max_us=c[2], wall_median_us=w[0], wall_p90_us=w[1], wall_max_us=w[2],
+        steps=T - 1, optimal=int(np.count_nonzero(codes == Status.OPTIMAL)),
+        infeasible=int(np.count_nonzero(codes == Status.INFEASIBLE)),
+        max_rel_cost_gap=max(gaps) if gaps else math.nan,
+        iterations_median=float(np.nanmedian(stats[1:, 1])), blas_threads=blas_threads,
+    )
 
 
 def _blas_limit(threads: int | None) -> Any:
@@ -332,13 +402,15 @@ def time_slope(rows: Sequence[SolverRow], solver: str = "newton", start: str = "
 
 def solver_ratios(rows: Sequence[SolverRow]) -> list[tuple[str, int, str, str, float, float]]:
     """``(scenario, n, solver, start, median / clarabel's median, median / Clarabel's own median)`` for
-    every non-baseline row, against the clarabel row of the same scenario, n and start."""
+    every non-baseline row, against the clarabel row of the same scenario, n and start (``warm`` for the
+    ``block`` row)."""
     out = []
     for r in rows:
         if r.solver == BASELINE:
             continue
+        start = "warm" if r.start == "block" else r.start  # a block of warm steps against Clarabel's steps
         base = next(
-            (b for b in rows if b.solver == BASELINE and (b.scenario, b.n, b.start) == (r.scenario, r.n, r.start)),
+            (b for b in rows if b.solver == BASELINE and (b.scenario, b.n, b.start) == (r.scenario, r.n, start)),
             None,
         )
         if base is None:
