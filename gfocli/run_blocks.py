@@ -16,22 +16,22 @@ processor cycles the kernel counted around it (``solver/solve_time``).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .model.problem import GraspProblem
-from .model.solve_result import Status
+from .model.solve_result import SolveResult, Status
 from .results.step_rows import RowsGeometry, StepRows
 from .solvers.sequence import SequenceSolver
 from .solvers.solve import block_step_result, status_of
 
-if TYPE_CHECKING:
-    from .run import StepCallback
-
 Array = NDArray[np.float64]
+#: :data:`gfocli.run.StepCallback` (spelled out here: the run loop imports this module, not the reverse)
+StepCallback = Callable[[int, float, "SolveResult | None"], None]
 
 
 

@@ -249,10 +249,10 @@ BLOCK_PASSES = 5
 def block_row(scenario: str, problems: Sequence[GraspProblem], settings: SolverSettings, best: dict[int, float],
               blas_threads: int | None = None, passes: int = BLOCK_PASSES) -> SolverRow:
     """Newton's warm steps as ``gfo run`` takes them, in compiled blocks (start ``block``): the steps stacked
-    once, then ``passes`` passes (after an untimed one), each from a fresh sequence whose first step (a cold start, untimed) is
-    solved by itself; a pass's CPU and wall time over its other steps (the compiled calls and the steps
-    they hand back) per step, its median, p90 and max over the passes. Compare with Clarabel's ``warm``
-    row of the same steps (:func:`solver_ratios`)."""
+    once, then ``passes`` passes (after an untimed one), each from a fresh sequence whose first step (a
+    cold start, untimed) is solved by itself; a pass's CPU and wall time over its other steps (the
+    compiled calls and the steps they hand back) per step, its median, p90 and max over the passes.
+    Compare with Clarabel's ``warm`` row of the same steps (:func:`solver_ratios`)."""
     import time
 
     from ..solvers.sequence import SequenceSolver

@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -33,6 +31,7 @@ from ..model.problem import GraspProblem, Weights
 from ..model.rotations import quaternion_to_matrix
 from ..scenario import Scenario
 from ..text import did_you_mean
+from .blocks import ProblemBlock, RunConstants, frozen, parent_joint
 from .compose import load_robot_spec
 from .hand_joints import HandJoints, joint_hint
 from .placement import Placement, place_contacts
@@ -123,7 +122,7 @@ class ProblemBuilder:
         if check_rank:  # off for gfo view, which shows a grasp's contacts whatever their rank
             self._check_rank()
         # the fast path (problem()): per-run constants made on first use, problems made in blocks of steps
-        self._run: _RunConstants | None = None
+        self._run: RunConstants | None = None
         self._block: ProblemBlock | None = None
         self._template: GraspProblem | None = None
 
@@ -446,7 +445,7 @@ class ProblemBuilder:
             tau_L=self._tau_L, tau_H=self._tau_H, weights=self.weights, joint_names=self.joint_names,
         )
 
-    def _run_constants(self) -> _RunConstants:
+    def _run_constants(self) -> RunConstants:
         if self._run is None:
             robot = self.robot
             model = robot.model
@@ -458,13 +457,13 @@ class ProblemBuilder:
             chains = []
             used = np.any(S_cols != 0, axis=1)
             for fid in frame_ids:
-                joint = _parent_joint(model.frames[fid])
+                joint = parent_joint(model.frames[fid])
                 support = [v for j in model.supports[joint] if j > 0
                            for v in range(model.joints[j].idx_v, model.joints[j].idx_v + model.joints[j].nv)]
                 rows = np.array([v for v in support if used[v]], dtype=np.int64)
                 cols = np.flatnonzero(np.any(S_cols[rows] != 0, axis=0)) if rows.size else np.zeros(0, np.int64)
                 chains.append((rows, cols, np.ascontiguousarray(S_cols[np.ix_(rows, cols)])))
-            self._run = _RunConstants(
+            self._run = RunConstants(
                 model=model, data=model.createData(), data_dyn=model.createData(), frame_ids=frame_ids,
                 chains=tuple(chains), S_cols=np.ascontiguousarray(S_cols),
                 force_cols=(cs.offsets[:-1, None] + np.arange(3)[None, :]).ravel(),
@@ -547,7 +546,7 @@ class ProblemBuilder:
             a.setflags(write=False)
         return ProblemBlock(start, start + B, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
 
-    def _compiled_block(self, start: int, rc: _RunConstants, J_world: Array, H: Array, tau_all: Array, R_o: Array,
+    def _compiled_block(self, start: int, rc: RunConstants, J_world: Array, H: Array, tau_all: Array, R_o: Array,
                         p_o: Array, h_e: Array) -> ProblemBlock:
         """The rest of :meth:`_block_at` by :func:`.state_kernel.contact_block`: G, J, tau_e and the world
         contact points and frames; their object-frame form as the NumPy path computes it."""
@@ -555,7 +554,7 @@ class ProblemBuilder:
         G, J = np.zeros((B, 6, cs.nm)), np.zeros((B, cs.nm, N))
         tau_e, points, frames = np.empty((B, N)), np.empty((B, n, 3)), np.empty((B, n, 3, 3))
         codes = np.empty(B, dtype=np.int64)
-        R_o, p_o = _frozen(R_o), _frozen(p_o)  # one type of argument whoever calls
+        R_o, p_o = frozen(R_o), frozen(p_o)  # one type of argument whoever calls
         from . import state_kernel
 
         ints, floats = rc.packed(self)
@@ -650,72 +649,6 @@ class ProblemBuilder:
 #: steps per block when problems are read in order, and when read out of order
 _BLOCK_STEPS = 128
 _RANDOM_BLOCK_STEPS = 4
-
-
-@dataclass(frozen=True)
-class _RunConstants:
-    """What the block path computes once per run: pinocchio data, contact frame ids, per contact its
-    chain (the pinocchio velocity rows that move it, the hand-joint columns of J they reach, and the
-    couplings between them), the hand-joint columns of the couplings (S_cols, (nv, N)), G's force and
-    torsion columns; :meth:`packed`: the arrays of the compiled geometry."""
-
-    model: Any
-    data: Any
-    data_dyn: Any
-    frame_ids: tuple[int, ...]
-    chains: tuple[tuple[NDArray[np.int64], NDArray[np.int64], Array], ...]
-    S_cols: Array
-    force_cols: NDArray[np.int64]
-    sfc_cols: NDArray[np.int64]
-    _packed: tuple[NDArray[np.int64], Array] | None = None
-
-    def packed(self, builder: ProblemBuilder) -> tuple[NDArray[np.int64], Array]:
-        """The contacts' chains and normals packed for the compiled geometry (:func:`.state_kernel.pack`),
-        made once (imports numba: only the compiled paths ask)."""
-        if self._packed is None:
-            from . import state_kernel
-
-            axis, obj, _ = builder._normal_kinds
-            kinds = np.where(axis, state_kernel.AXIS, np.where(obj, state_kernel.OBJECT, state_kernel.POINT))
-            cs = builder.contact_set
-            packed = state_kernel.pack(kinds.astype(np.int64), builder._sfc, cs.offsets[:-1].astype(np.int64),
-                                       builder._offsets, builder._normal_vectors, self.chains)
-            object.__setattr__(self, "_packed", packed)
-        assert self._packed is not None
-        return self._packed
-
-
-@dataclass(frozen=True)
-class ProblemBlock:
-    """G (B, 6, nm), J (B, nm, N), tau_e (B, N) of steps start..stop-1 (read-only); bad_point: see _frames_block;
-    finite: per step, G, J, tau_e and h_e are finite; positions (B, n, 3), rotations (B, n, 3, 3): the
-    contact points and frames in the object frame; points (B, n, 3), frames (B, n, 3, 3): in the world
-    (what :meth:`ProblemBuilder.geometry` gives)."""
-
-    start: int
-    stop: int
-    G: Array
-    J: Array
-    tau_e: Array
-    bad_point: NDArray[np.int64]
-    finite: NDArray[np.bool_]
-    positions: Array
-    rotations: Array
-    points: Array
-    frames: Array
-
-
-def _parent_joint(frame: Any) -> int:
-    """The joint a pinocchio frame is attached to (``parentJoint`` in pinocchio 3, ``parent`` before)."""
-    joint = getattr(frame, "parentJoint", None)
-    return int(frame.parent if joint is None else joint)
-
-
-def _frozen(a: Array) -> Array:
-    """``a`` as a read-only C-contiguous float64 view (a copy only where it is not C-contiguous float64)."""
-    v = np.ascontiguousarray(a, dtype=np.float64).view()
-    v.setflags(write=False)
-    return v
 
 
 def _cross(a: Array, b: Array) -> Array:
