@@ -378,3 +378,36 @@ def test_a_limit_that_touches_the_margin_but_does_not_bind_is_not_listed():
     assert m.torque.margin == pytest.approx(1.0 - 0.05 * 0.5 * GRAVITY, rel=1e-6)
     for lm in (m.force, m.torque):
         assert {b.constraint for b in lm.binding if b.constraint is not None} == {3, 4}  # the upper limits
+
+
+def test_a_numerical_failure_after_phase_one_says_how_thin_the_margin_is(monkeypatch):
+    """Newton failing numerically from phase I's point (as on a step at the edge of feasibility, a margin
+    of 1e-6 N: n10 with a 1.6 kg bottle, steps 838 and 1325) is a numerical-error step whose lambda_min is
+    the start's margin and whose message says the step is at the edge."""
+    import importlib
+
+    from gfocli.solvers import warmup
+
+    solve_module = importlib.import_module("gfocli.solvers.solve")  # the module (the package exports solve())
+
+    problem = warmup._pinch()
+    real = solve_module._optimise
+
+    def failing(problem, settings, cands, ws, st, t0, label, init_iters, init_method):
+        result = real(problem, settings, cands, ws, st, t0, label, init_iters, init_method)
+        if init_method != "phase-one":
+            return result
+        return solve_module._failed(problem, Status.NUMERICAL_ERROR, "numerical failure", t0, label)
+
+    monkeypatch.setattr(solve_module, "_optimise", failing)
+    r = solve_module.solve(problem, SolverSettings(method="newton"))
+    assert r.status == Status.NUMERICAL_ERROR and r.lambda_min > 1e-3
+    assert r.message == "numerical failure"  # the pinch's comfortable margin: nothing to add
+    from dataclasses import replace
+
+    phase_one = solve_module.phase_one
+    monkeypatch.setattr(solve_module, "phase_one", lambda *a, **k: replace(phase_one(*a, **k), lambda_min=1.2e-6))
+    r = solve_module.solve(problem, SolverSettings(method="newton"))
+    assert r.status == Status.NUMERICAL_ERROR and r.lambda_min == 1.2e-6
+    assert r.message.startswith("numerical failure, from a start with lambda_min(P) = 1.2e-06")
+    assert "edge of feasibility" in r.message

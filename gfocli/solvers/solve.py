@@ -125,6 +125,7 @@ def solve(
         init_iters += se.iterations
         if se.c is not None:
             c0, init_method = se.c, "self-evaluation"
+    start_margin = math.nan  # lambda_min(P) at the initial point found here (phase I's margin)
     if c0 is None:
         if settings.initial_point == "flow":
             try:
@@ -149,12 +150,17 @@ def solve(
                 t0, label, lambda_min=ip.lambda_min, limiting=ip.limiting, iterations_initial=init_iters,
                 info={"initial_point": init_method},
             )
-        c0 = ip.c
+        c0, start_margin = ip.c, float(ip.lambda_min)
     if on_kernels:
         result = _optimise(problem, settings, c0[None, :], ws, st, t0, label, init_iters, init_method)
         if result is None:  # rounding put the start on the boundary
             return _failed(problem, Status.NUMERICAL_ERROR, "the initial point is not strictly feasible", t0,
                            label, iterations_initial=init_iters)
+        if result.status == Status.NUMERICAL_ERROR and math.isfinite(start_margin):
+            # say how close to the edge of feasibility the step is: a thin margin is the usual cause
+            return replace(result, lambda_min=start_margin, message=(
+                f"{result.message}, from a start with lambda_min(P) = {start_margin:.3g} (the step is at the "
+                "edge of feasibility)" if start_margin < 1e-3 else result.message))
         return result
     it = decomposed_gradient_flow(
         dense_cost(), DecomposedProjector(problem, dense_cost()), c0, step_rule=settings.step_rule,
