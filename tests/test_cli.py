@@ -1187,13 +1187,13 @@ def test_a_slow_warm_up_says_it_is_compiling(monkeypatch):
     lines: list[str] = []
     monkeypatch.setattr(warmup, "COMPILING_AFTER_S", 0.05)
     monkeypatch.setattr(warmup, "PROGRESS_EVERY_S", 0.05)
-    monkeypatch.setattr(warmup, "_solve_a_pinch", lambda method, also=(): _time.sleep(0.3))
+    monkeypatch.setattr(warmup, "_solve_a_pinch", lambda method, also=(), blocks=True: _time.sleep(0.3))
     warmup.warm_up("newton", lines.append)
     assert lines[0].startswith("compiling the solver's kernels once")
     assert any("still compiling" in line for line in lines[1:-1])
     assert lines[-1].startswith("  compiled in")
     lines.clear()
     monkeypatch.setattr(warmup, "COMPILING_AFTER_S", 5.0)
-    monkeypatch.setattr(warmup, "_solve_a_pinch", lambda method, also=(): None)
+    monkeypatch.setattr(warmup, "_solve_a_pinch", lambda method, also=(), blocks=True: None)
     warmup.warm_up("newton", lines.append)
     assert lines == []

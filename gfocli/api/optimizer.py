@@ -168,7 +168,7 @@ class GraspOptimizer:
         touched."""
         from ..solvers.warmup import warm_up
 
-        warm_up(self.settings.method)
+        warm_up(self.settings.method, blocks=False)  # the blocks are solve_trajectory's and gfo run's
 
     def reset(self) -> None:
         """Forget the previous calls: the next one starts cold (phase I, every limit active)."""

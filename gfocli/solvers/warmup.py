@@ -31,7 +31,8 @@ COMPILING_AFTER_S = 2.0
 PROGRESS_EVERY_S = 15.0
 
 
-def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None, also: Sequence[str] = ()) -> None:
+def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None, also: Sequence[str] = (),
+            blocks: bool = True) -> None:
     """Compile, or load from numba's on-disk cache, the kernels a run uses, on a two-finger pinch: a cold
     step (phase I, then the optimiser) and a warm one; a first compile runs phase I's in a helper process
     on the second core (:func:`_solve_a_pinch`). ``gfo run`` calls it during start-up, so that the
@@ -40,6 +41,7 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None,
     ``notice`` (a line for the user) is called when the warm-up takes longer than a cache load, i.e. numba
     is compiling (the first run on a machine, or after gfocli's kernels changed): once at
     :data:`COMPILING_AFTER_S`, then every :data:`PROGRESS_EVERY_S` with the time so far, and at the end.
+    ``blocks``: also the kernel of a run's blocks of warm steps (Newton; not needed by the online API).
     ``also``: more compile functions for the helper, after phase I, as ``"module:function"`` (``gfo run``
     gives its blocks' compiled geometry, :func:`gfocli.build.state_kernel.compile_block`); without a helper
     (phase I cached) they are left to their first call.
@@ -47,7 +49,7 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None,
     if method not in ("newton", "gradient-flow"):
         return
     if notice is None:
-        _solve_a_pinch(method, also)
+        _solve_a_pinch(method, also, blocks)
         return
     start = time.monotonic()
     done = threading.Event()
@@ -65,7 +67,7 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None,
     ticker = threading.Thread(target=tell, name="gfocli-compile-notice", daemon=True)
     ticker.start()
     try:
-        _solve_a_pinch(method, also)
+        _solve_a_pinch(method, also, blocks)
     finally:
         done.set()
         ticker.join()
@@ -73,7 +75,7 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None,
         notice(f"  compiled in {time.monotonic() - start:.0f} s")
 
 
-def _solve_a_pinch(method: str, also: Sequence[str] = ()) -> None:
+def _solve_a_pinch(method: str, also: Sequence[str] = (), blocks: bool = True) -> None:
     """A cold and a warm step of a two-finger pinch with ``method``: every kernel such a run calls.
 
     When phase I is not in numba's cache (the first run), a second process compiles it
@@ -84,7 +86,7 @@ def _solve_a_pinch(method: str, also: Sequence[str] = ()) -> None:
     helper = _start_helper(_helper_work(also)) if _needs_compile(kernels.phase_one_packed) else None
     try:
         if helper is not None:
-            _compile_optimiser(problem, method)
+            _compile_optimiser(problem, method, blocks)
             helper.wait(timeout=HELPER_TIMEOUT_S)
     except subprocess.TimeoutExpired:
         pass
@@ -95,7 +97,8 @@ def _solve_a_pinch(method: str, also: Sequence[str] = ()) -> None:
     seq = SequenceSolver(SolverSettings(method=method))
     for _ in range(2):
         seq.solve(problem)
-    _solve_a_block(seq, problem)
+    if blocks:
+        _solve_a_block(seq, problem)
 
 
 #: how long the warm-up waits for the helper compiling phase I [s] before compiling it itself
@@ -122,7 +125,7 @@ def _pinch() -> GraspProblem:
 PINCH_START = np.array([2.45, 0.0, 10.0, 2.45, 0.0, 10.0])
 
 
-def _compile_optimiser(problem: GraspProblem, method: str) -> None:
+def _compile_optimiser(problem: GraspProblem, method: str, blocks: bool = True) -> None:
     """Compile the step and warm-step kernels of ``method`` without phase I: a sequence whose history holds
     a strictly feasible point takes the full path from it (the step kernel), then the warm path (the
     warm-step kernel), with the argument types of a run's steps."""
@@ -130,7 +133,8 @@ def _compile_optimiser(problem: GraspProblem, method: str) -> None:
     seq.workspace.push(PINCH_START.copy())
     for _ in range(2):
         seq.solve(problem)
-    _solve_a_block(seq, problem)
+    if blocks:
+        _solve_a_block(seq, problem)
 
 
 def _solve_a_block(seq: SequenceSolver, problem: GraspProblem) -> None:
