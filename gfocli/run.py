@@ -194,10 +194,11 @@ def run(
         t0 = time.perf_counter()
         startup = t0 - started
         try:
-            if builder is None:
+            if builder is None:  # (a builder the caller gives is left as it is)
                 builder = inputs.make_builder(scenario)
-            if hasattr(builder, "compiled_geometry"):  # numba is loaded: the blocks' geometry compiled too
-                builder.compiled_geometry = True
+                if settings.method != "clarabel" and hasattr(builder, "compiled_geometry"):
+                    builder.compiled_geometry = True  # numba is loaded: the blocks' geometry compiled too
+
             total = inputs.step_count(builder, options.steps)
             times = np.asarray(builder.times, dtype=float)
             contacts = builder.contact_set
@@ -270,8 +271,8 @@ def run(
                             statuses.append(done.rows.status)
                             k += done.rows.steps
                             write += time.perf_counter() - t2
-                    if done.error is not None:
-                        raise done.error
+                        if done.error is not None:  # inside: a signal held meanwhile does not replace it
+                            raise done.error
                     if done.interrupted:
                         raise KeyboardInterrupt
                     continue

@@ -148,6 +148,12 @@ def test_the_compiled_block_equals_the_numpy_block(name):
             p_o[3] = geo.points[3, 0] - R_o[3] @ vec
             h_e[5, 2] = np.nan
             p_o[7, 0] = np.inf
+            # and on contact 2 (hand h2) at a step where a joint of hand h1 is NaN: contact 2 is named, not
+            # the NaN contact 0 (argmin over NaN)
+            vec2 = np.asarray(b.scenario.contacts[2].normal.vector)
+            p_o[9] = geo.points[9, 2] - R_o[9] @ vec2
+            q = q.copy()
+            q[9, list(b.robot.joint_names).index("h1_joint_0.0")] = np.nan
         args = (k0, q, b._qd[k0:k1], b._qdd[k0:k1], R_o, p_o, h_e)
         a, ref = b._block_at(*args, compiled=True), b._block_at(*args, compiled=False)
         ok = ref.finite & (ref.bad_point < 0)
@@ -160,4 +166,5 @@ def test_the_compiled_block_equals_the_numpy_block(name):
                 np.testing.assert_allclose(x[ok], want, rtol=0, atol=1e-14 * max(float(np.abs(want).max()), 1e-300),
                                            err_msg=f"{f.name}, steps {k0}..")
         if name == "tri-allegro-ball" and k0 == 0:
-            assert a.bad_point[3] == 0 and not a.finite[5] and not a.finite[7] and ok.sum() == ok.size - 3
+            assert a.bad_point[3] == 0 and not a.finite[5] and not a.finite[7] and a.bad_point[9] == 2
+            assert ok.sum() == ok.size - 4

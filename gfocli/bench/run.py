@@ -198,6 +198,7 @@ def run_bench(
     with tempfile.TemporaryDirectory(prefix="gfo-bench-run-") as tmp:
         for name, path in paths.items():
             out = Path(tmp) / f"{name}.h5"
+            whole_run_times(path, out, 2, method)  # untimed: every kernel of a run compiled (a first run) or cached
             kin = kin_cpu = wall = floor = cpu = cpu_short = math.inf
             a: dict[str, Any] = {}
             optimal, solver, total = 0, "", 0

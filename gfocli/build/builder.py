@@ -312,7 +312,8 @@ class ProblemBuilder:
             d = p_o + self._normal_vectors[pt] @ R_o.T - points[pt]
             norm = np.linalg.norm(d, axis=1)
             if np.any(norm < 1e-12):
-                c = [c for c, m in zip(self.scenario.contacts, pt, strict=True) if m][int(np.argmin(norm))]
+                nearest = int(np.argmin(np.where(norm < 1e-12, norm, np.inf)))  # not a NaN's index
+                c = [c for c, m in zip(self.scenario.contacts, pt, strict=True) if m][nearest]
                 raise self.scenario.error(
                     f"{c.key}.normal", f"at step {k} the contact point is on the normal's target point"
                 )
@@ -493,8 +494,9 @@ class ProblemBuilder:
 
         The pinocchio pass step by step; the contact geometry, J, G and tau_e by one compiled call
         (:func:`.state_kernel.contact_block`) where ``compiled`` (None: :attr:`compiled_geometry`), else
-        by the vectorised NumPy below: the readable form, which the compiled one equals bitwise (tested on
-        the shipped scenarios)."""
+        by the vectorised NumPy below: the readable form, which the compiled one equals bitwise on the
+        shipped scenarios' trajectories but for a few units in the last place where BLAS sums tau_e in
+        another order (alex-psyonic-pinch: 1e-19 N m; tested)."""
         rc = self._run_constants()
         model, data, data_dyn = rc.model, rc.data, rc.data_dyn
         fids = rc.frame_ids
@@ -585,7 +587,7 @@ class ProblemBuilder:
             on = norm < 1e-12
             if on.any():
                 rows = np.flatnonzero(on.any(axis=1))
-                bad_point[rows] = np.flatnonzero(pt)[np.argmin(norm[rows], axis=1)]
+                bad_point[rows] = np.flatnonzero(pt)[np.argmin(np.where(on[rows], norm[rows], np.inf), axis=1)]
                 norm[on] = 1.0
             z[:, pt] = d / norm[:, :, None]
         in_object = obj | pt

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import signal
@@ -42,9 +43,9 @@ def warm_up(method: str = "newton", notice: Callable[[str], None] | None = None,
     is compiling (the first run on a machine, or after gfocli's kernels changed): once at
     :data:`COMPILING_AFTER_S`, then every :data:`PROGRESS_EVERY_S` with the time so far, and at the end.
     ``blocks``: also the kernel of a run's blocks of warm steps (Newton; not needed by the online API).
-    ``also``: more compile functions for the helper, after phase I, as ``"module:function"`` (``gfo run``
-    gives its blocks' compiled geometry, :func:`gfocli.build.state_kernel.compile_block`); without a helper
-    (phase I cached) they are left to their first call.
+    ``also``: more compile functions, as ``"module:function"`` (``gfo run`` gives its blocks' compiled
+    geometry, :func:`gfocli.build.state_kernel.compile_block`): run by the helper after phase I on a first
+    run, then here (a load from the cache it filled; a compile here when there was no helper).
     """
     if method not in ("newton", "gradient-flow"):
         return
@@ -99,6 +100,9 @@ def _solve_a_pinch(method: str, also: Sequence[str] = (), blocks: bool = True) -
         seq.solve(problem)
     if blocks:
         _solve_a_block(seq, problem)
+    for ref in also:  # loaded from the cache the helper filled, or compiled here (no helper: phase I cached)
+        module, _, function = ref.partition(":")
+        getattr(importlib.import_module(module), function)()
 
 
 #: how long the warm-up waits for the helper compiling phase I [s] before compiling it itself

@@ -5,6 +5,7 @@ first step the warm step cannot take."""
 from __future__ import annotations
 
 import math
+import platform
 
 from llvmlite import ir
 from numba.core import cgutils, types
@@ -14,14 +15,20 @@ from .codes import NUMERICAL
 from .entry import warm_step_newton
 from .jit import kernel
 
+#: x86's time-stamp counter is readable from user code; elsewhere LLVM's readcyclecounter may read a
+#: register user code may not (ARM's PMCCNTR_EL0 with older LLVMs: SIGILL), so the counter is x86 only
+HAS_CYCLE_COUNTER = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686", "x86")
+
 
 @intrinsic
 def cycles(typingctx):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """The processor's cycle counter (LLVM's ``llvm.readcyclecounter``: the time-stamp counter on x86, 0
-    where the target has none), to split a block's measured time between its steps."""
+    """The processor's cycle counter (LLVM's ``llvm.readcyclecounter``: the time-stamp counter on x86;
+    0 on other processors, :data:`HAS_CYCLE_COUNTER`), to split a block's measured time between its steps."""
     sig = types.int64()
 
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        if not HAS_CYCLE_COUNTER:
+            return context.get_constant(types.int64, 0)
         fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(64), []),
                                             "llvm.readcyclecounter")
         return builder.call(fn, [])
