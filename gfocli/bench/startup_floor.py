@@ -1,7 +1,8 @@
 """The start-up no ``gfo run`` can do without, as a program: ``python -m gfocli.bench.startup_floor``.
 
 It imports the libraries every run uses (numpy, pinocchio, h5py, PyYAML, click, numba) and loads the
-warm-step kernel from numba's disk cache (one call, with no history, that returns at once), then exits.
+kernel of the run's blocks of warm steps and the blocks' compiled geometry from numba's disk cache (one
+call each, on nothing, that returns at once), then exits.
 ``gfo bench run`` times it in a child process from its start to its exit, as it times ``gfo run``: the
 part of a run's wall time that no building, solving or writing can remove. With the bare pinocchio pass
 it is the least a whole run can take (docs/performance.md).
@@ -22,9 +23,11 @@ def load() -> None:
     import pinocchio  # noqa: F401
     import yaml  # noqa: F401
 
+    from ..build.state_kernel import compile_block
     from ..solvers.warmup import load_warm_kernel
 
     load_warm_kernel()
+    compile_block()  # the blocks' compiled geometry, which every run loads too
 
 
 if __name__ == "__main__":
