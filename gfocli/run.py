@@ -198,7 +198,6 @@ def run(
                 builder = inputs.make_builder(scenario)
                 if settings.method != "clarabel" and hasattr(builder, "compiled_geometry"):
                     builder.compiled_geometry = True  # numba is loaded: the blocks' geometry compiled too
-
             total = inputs.step_count(builder, options.steps)
             times = np.asarray(builder.times, dtype=float)
             contacts = builder.contact_set

@@ -34,7 +34,6 @@ Array = NDArray[np.float64]
 StepCallback = Callable[[int, float, "SolveResult | None"], None]
 
 
-
 @dataclass
 class BlockRows:
     """What :meth:`BlockRunner.solve` made of a block: the rows of its steps done (None: none), the wall
@@ -71,8 +70,8 @@ class BlockRunner:
         self.label = label
         self.torque_limits = torque_limits
         self.geometry = geometry
-        tau_L, tau_H = builder.tau_limits()
-        self._limits = (np.asarray(tau_L, dtype=float), np.asarray(tau_H, dtype=float))
+        self._limits = tuple(np.asarray(v, dtype=float) for v in builder.tau_limits())  # the same at every step
+        self._limit_rows: tuple[Array, ...] = ()  # stacked for the largest block so far (a block takes a slice)
         self._template: GraspProblem | None = None  # the last problem solved one by one
 
     @property
@@ -94,7 +93,9 @@ class BlockRunner:
         sl = slice(k0 - blk.start, stop - blk.start)
         G, J, tau_e = blk.G[sl], blk.J[sl], blk.tau_e[sl]
         h_e = b.h_e[k0:stop]
-        tau_L, tau_H = (_rows(v, B) for v in self._limits)
+        if not self._limit_rows or self._limit_rows[0].shape[0] < B:
+            self._limit_rows = tuple(_rows(v, B) for v in self._limits)
+        tau_L, tau_H = (v[:B] for v in self._limit_rows)
         trusted = bool(blk.finite[sl].all()) and bool((blk.bad_point[sl] < 0).all())
         nm, N = G.shape[2], J.shape[2]
         out = np.full((B, nm + 3 * N), np.nan)
@@ -193,7 +194,7 @@ def _shares(dt: float, ticks: Array) -> Array:
 
 def _rows(v: Array, B: int) -> Array:
     """(N,) limits as a read-only C-contiguous (B, N) array (the compiled block's argument types)."""
-    a = np.ascontiguousarray(np.broadcast_to(v, (B, v.size)), dtype=float).copy()
+    a = np.ascontiguousarray(np.broadcast_to(v, (B, v.size)), dtype=float)  # a copy: broadcast is strided
     a.setflags(write=False)
     return a
 

@@ -531,9 +531,7 @@ class ProblemBuilder:
             J[:, o : o + 3, cols] = np.swapaxes(frames[:, i], 1, 2) @ Jp
             if self._sfc[i]:
                 J[:, o + 3, cols] = (frames[:, i, None, :, 2] @ Jw)[:, 0]
-        R_oT = np.swapaxes(R_o, 1, 2)[:, None]
-        positions = (R_oT @ (points - p_o[:, None, :])[..., None])[..., 0]  # R_o^T (p_i - p_o)
-        rotations = R_oT @ frames  # R_o^T R_ci
+        positions, rotations = _in_object_frame(points, frames, R_o, p_o)
         G = np.zeros((B, 6, cs.nm))
         G[:, :3, rc.force_cols] = rotations.transpose(0, 2, 1, 3).reshape(B, 3, -1)
         G[:, 3:, rc.force_cols] = (skew(positions) @ rotations).transpose(0, 2, 1, 3).reshape(B, 3, -1)
@@ -544,9 +542,7 @@ class ProblemBuilder:
             np.isfinite(G).all(axis=(1, 2)) & np.isfinite(J).all(axis=(1, 2))
             & np.isfinite(tau_e).all(axis=1) & np.isfinite(h_e).all(axis=1)
         )
-        for a in (G, J, tau_e):  # the types of a problem's arrays, which the compiled block of warm steps takes
-            a.setflags(write=False)
-        return ProblemBlock(start, start + B, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
+        return _frozen_block(start, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
 
     def _compiled_block(self, start: int, rc: RunConstants, J_world: Array, H: Array, tau_all: Array, R_o: Array,
                         p_o: Array, h_e: Array) -> ProblemBlock:
@@ -564,12 +560,8 @@ class ProblemBuilder:
                                    frames, codes)
         bad_point = np.where(codes >= 0, codes, -1)
         finite = (codes != state_kernel.NOT_FINITE) & np.isfinite(h_e).all(axis=1)
-        R_oT = np.swapaxes(R_o, 1, 2)[:, None]
-        positions = (R_oT @ (points - p_o[:, None, :])[..., None])[..., 0]  # R_o^T (p_i - p_o)
-        rotations = R_oT @ frames  # R_o^T R_ci
-        for a in (G, J, tau_e):  # the types of a problem's arrays, which the compiled block of warm steps takes
-            a.setflags(write=False)
-        return ProblemBlock(start, start + B, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
+        positions, rotations = _in_object_frame(points, frames, R_o, p_o)
+        return _frozen_block(start, G, J, tau_e, bad_point, finite, positions, rotations, points, frames)
 
     def _frames_block(self, R_f: Array, p_f: Array, R_o: Array, p_o: Array) -> tuple[Array, Array, NDArray[np.int64]]:
         """:meth:`_frames` over a block of steps: contact points (B, n, 3), contact frames (B, n, 3, 3) and
@@ -651,6 +643,21 @@ class ProblemBuilder:
 #: steps per block when problems are read in order, and when read out of order
 _BLOCK_STEPS = 128
 _RANDOM_BLOCK_STEPS = 4
+
+
+def _in_object_frame(points: Array, frames: Array, R_o: Array, p_o: Array) -> tuple[Array, Array]:
+    """World contact points (B, n, 3) and frames (B, n, 3, 3) in the object frame: ``R_o^T (p_i - p_o)``
+    and ``R_o^T R_ci``."""
+    R_oT = np.swapaxes(R_o, 1, 2)[:, None]
+    return (R_oT @ (points - p_o[:, None, :])[..., None])[..., 0], R_oT @ frames
+
+
+def _frozen_block(start: int, G: Array, J: Array, tau_e: Array, *rest: Array) -> ProblemBlock:
+    """The block of steps from ``start``, its G, J and tau_e read-only: the types of a problem's arrays,
+    which the compiled block of warm steps takes (``rest``: the other fields of :class:`ProblemBlock`)."""
+    for a in (G, J, tau_e):
+        a.setflags(write=False)
+    return ProblemBlock(start, start + G.shape[0], G, J, tau_e, *rest)
 
 
 def _cross(a: Array, b: Array) -> Array:
