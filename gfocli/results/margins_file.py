@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from ..analysis.hands import joint_hands_from_rows
 from ..model.contacts import ContactSet
 from .layout import MARGINS_FILE_PROBLEM, Spec, margin_specs, step_specs
-from .rows import fill_margins, fill_problem, stacked
+from .rows import fill_margins, fill_problem, margin_arrays, problem_arrays, stacked
 
 
 def margins_file_specs(
@@ -40,11 +40,15 @@ def fill_rows(
     joints of each hand over the block (M, N), from the steps' Jacobians (``joint/hand``)."""
     B = len(steps)
     times, problems, _, _, _, margins = zip(*steps, strict=True)
-    b["time"][:B] = times
-    fill_margins(b, margins)
-    J = stacked([p.J for p in problems])
+    s = slice(0, B)
+    b["time"][s] = times
+    fill_margins(b, s, margin_arrays(margins))
     if store_problem:  # a margins file stores the limits and the active set with the problem data only
-        fill_problem(b, problems, stacked([p.G for p in problems]), J, store_problem=True)
+        arrays = problem_arrays(problems)
+        fill_problem(b, s, **arrays, store_problem=True)
+        J = arrays["J"]
+    else:
+        J = stacked([p.J for p in problems])
     return joint_hands_from_rows(J, hand_rows, by_name).any(axis=0)
 
 

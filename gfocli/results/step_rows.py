@@ -24,8 +24,7 @@ from ..model.contacts import ContactSet
 from ..model.geometry import StepGeometry, force_world
 from ..model.problem import GraspProblem
 from ..model.solve_result import Limiting, SolveResult, Status
-from .layout import MARGIN_DATASETS
-from .rows import stacked
+from .rows import fill_margins, fill_problem, margin_arrays, problem_arrays, stacked
 
 Array = NDArray[np.float64]
 
@@ -106,8 +105,7 @@ class StepRows:
             drift[given] = stacked([d for d in drifts if d is not None])
         return cls(
             times=np.asarray(times, dtype=float),
-            **{name: stacked([getattr(p, name) for p in problems])
-               for name in ("G", "J", "h_e", "tau_e", "tau_L", "tau_H", "active")},
+            **problem_arrays(problems),
             **{name: stacked([getattr(r, name) for r in results]) for name in ("c", "tau", "tau_R")},
             status=np.fromiter((int(r.status) for r in results), dtype=np.int8, count=len(steps)),
             **{name: np.array([getattr(r, name) for r in results], dtype=float)
@@ -118,8 +116,7 @@ class StepRows:
             geometry=None if geometries[0] is None else RowsGeometry.of_steps(geometries),
             drift=drift,
             drift_given=given if drift is not None else None,
-            margins=None if margins[0] is None else {name: stacked([m[name] for m in margins])
-                                                     for name in MARGIN_DATASETS},
+            margins=None if margins[0] is None else margin_arrays(margins),
         )
 
     def __getitem__(self, rows: slice) -> StepRows:
@@ -159,8 +156,7 @@ def fill_run_rows(b: dict[str, NDArray[Any]], at: int, rows: StepRows, ctx: RowC
     if ctx.store_margins:
         if rows.margins is None:
             raise ValueError("this file stores the margins; the rows have none")
-        for name in MARGIN_DATASETS:
-            b[name][s] = rows.margins[name]
+        fill_margins(b, s, rows.margins)
     b["time"][s] = rows.times
     G, J = rows.G, rows.J
     # contact/drift: as given with the step, else the tracker's (from G), else NaN
@@ -188,14 +184,8 @@ def fill_run_rows(b: dict[str, NDArray[Any]], at: int, rows: StepRows, ctx: RowC
     b["contact/wrench"][s].reshape(B, -1)[:, ctx.wrench_index] = c
     b["joint/torque"][s] = tau
     b["joint/residual"][s] = tau_R
-    b["joint/tau_lower"][s] = rows.tau_L
-    b["joint/tau_upper"][s] = rows.tau_H
-    b["problem/active"][s] = rows.active
-    if ctx.store_problem:
-        b["problem/grasp_matrix"][s] = G
-        b["problem/jacobian"][s] = J
-        b["problem/tau_external"][s] = rows.tau_e
-        b["problem/wrench"][s] = rows.h_e
+    fill_problem(b, s, tau_L=rows.tau_L, tau_H=rows.tau_H, active=rows.active, G=G, J=J, tau_e=rows.tau_e,
+                 h_e=rows.h_e, store_problem=ctx.store_problem)
     if ctx.store_geometry:
         g = rows.geometry
         if g is None:

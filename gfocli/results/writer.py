@@ -213,7 +213,6 @@ class ResultsWriter:
             self._buf["contact/wrench"][:] = 0.0
         self._steps: list[_Step] = []
         self._pieces: list[StepRows] = []  # blocks of rows (write_block) before the steps of _steps
-        self._drift_tracker = drift_tracker
         self._row_context = RowContext(
             contacts=contacts, wrench_index=self._wrench_index, hand_rows=self._hand_rows, by_name=self._by_name,
             store_problem=self.store_problem, store_geometry=self.robot_joint_names is not None,
