@@ -226,6 +226,17 @@ def _sizes(ctx: click.Context, param: click.Parameter, value: str) -> tuple[int,
         raise click.BadParameter(f"contact counts must be even and >= 4 (two hands), got {bad[0]}")
     return sizes
 
+#: ``--scenario`` of the commands that also time random grasps (``none``: the case studies left out)
+_case_studies_or_none = click.option(
+    "--scenario", "which", type=click.Choice(("n10", "n6", "both", "none")), default="both", show_default=True,
+    help="Case study: n = 10 or n = 6 contacts, both, or none.",
+)
+#: ``--blas-threads`` of the commands that time solves
+_blas_threads = click.option(
+    "--blas-threads", type=click.IntRange(min=0), default=1, show_default=True, metavar="T",
+    help="Limit BLAS threads while timing (needs threadpoolctl: pip install 'gfocli[bench]'); 0: leave them.",
+)
+
 
 @bench.command(
     "solvers",
@@ -235,10 +246,7 @@ Examples:
   gfo bench solvers --scenario n10 --random none
   gfo bench solvers --scenario none --random 10,20,40,80 --random-steps 30 -o solvers.json""",
 )
-@click.option(
-    "--scenario", "which", type=click.Choice(("n10", "n6", "both", "none")), default="both", show_default=True,
-    help="Case study: n = 10 or n = 6 contacts, both, or none.",
-)
+@_case_studies_or_none
 @click.option(
     "--random", "sizes", default="6,10,20,40,80", show_default=True, callback=_sizes, metavar="N,N,...",
     help="Contact counts of the random bottle grasps (N = 3n joints), or none.",
@@ -259,10 +267,7 @@ Examples:
     "--infeasible-repeats", type=click.IntRange(min=0), default=3, show_default=True, metavar="R",
     help="Solves of the infeasible step per method (0: none).",
 )
-@click.option(
-    "--blas-threads", type=click.IntRange(min=0), default=1, show_default=True, metavar="T",
-    help="Limit BLAS threads while timing (needs threadpoolctl: pip install 'gfocli[bench]'); 0: leave them.",
-)
+@_blas_threads
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random grasps.")
 @json_option
 @_output_option
@@ -332,10 +337,7 @@ Examples:
   gfo bench latency --scenario n10 --random none --steps 5000 -o latency.json
   gfo bench latency --scenario n10 --no-states""",
 )
-@click.option(
-    "--scenario", "which", type=click.Choice(("n10", "n6", "both", "none")), default="both", show_default=True,
-    help="Case study: n = 10 or n = 6 contacts, both, or none.",
-)
+@_case_studies_or_none
 @click.option(
     "--random", "random_n", default="10", show_default=True, callback=_random_n, metavar="N",
     help="Contact count of the random bottle grasp (N = 3n joints), or none.",
@@ -348,10 +350,7 @@ Examples:
     "--random-steps", type=click.IntRange(min=2), default=1000, show_default=True, metavar="K",
     help="Steps of the random grasp (its load turns 1 mrad per step).",
 )
-@click.option(
-    "--blas-threads", type=click.IntRange(min=0), default=1, show_default=True, metavar="T",
-    help="Limit BLAS threads while timing (needs threadpoolctl: pip install 'gfocli[bench]'); 0: leave them.",
-)
+@_blas_threads
 @click.option(
     "--states/--no-states", default=True, show_default=True,
     help="Also time each case study from its robot states (rows <case>-state): problem(q, qd, qdd, ...) and "
