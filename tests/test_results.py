@@ -488,6 +488,64 @@ except ResultsFileError as err:
     assert f"another gfo run (process {os.getpid()}) is writing" in proc.stdout
 
 
+def _reader_lock(path: Path) -> int:
+    """A reader's HDF5 file lock on ``path``, as h5py takes it on open (a shared ``flock``)."""
+    import fcntl
+
+    fd = os.open(path, os.O_RDONLY)
+    fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    return fd
+
+
+def test_a_reader_polling_the_file_does_not_stop_the_writer(tmp_path: Path) -> None:
+    """A reader that opens the path for a moment (a watcher polling for the new file) is waited for; one
+    that keeps it open is named in one line. (CI saw a poller's open between the space probe and HDF5's
+    create fail the run.)"""
+    import threading
+
+    path = write_synthetic(tmp_path / "watched.h5", 3)
+    fd = _reader_lock(path)
+    threading.Timer(0.3, os.close, args=(fd,)).start()  # the reader lets go after 0.3 s
+    write_synthetic(path, 5)
+    with open_results(path) as r:
+        assert r.complete and r.steps_done == 5
+
+    fd = _reader_lock(path)
+    try:
+        with pytest.raises(ResultsFileError) as err:
+            write_synthetic(path, 5)
+    finally:
+        os.close(fd)
+    assert str(err.value) == (
+        f"{path}: another process has this file open (HDF5's file lock); close it there or choose another -o"
+    )
+    assert not (tmp_path / "watched.h5.lock").exists()  # our own lock released
+    with open_results(path) as r:  # the earlier file is as it was: HDF5's create never touched it
+        assert r.complete and r.steps_done == 5
+    write_synthetic(path, 2)  # free again
+
+
+def test_a_file_being_written_reads_in_the_writers_own_process(tmp_path: Path) -> None:
+    """The writer does without HDF5's file lock; a reader in its process (open_results, the sweep's and
+    the output policy's probes) opens the file all the same, and another process as a SWMR reader."""
+    path = tmp_path / "live.h5"
+    writer = synthetic_writer(path, 10, flush_every_steps=4, flush_every_seconds=1e9)
+    try:
+        for k in range(6):
+            writer.write_step(k, 0.01 * k, *synthetic_step(k))
+        assert writer.steps_flushed == 4
+        with open_results(path) as r:
+            assert r.steps_done == 4 and not r.complete
+        code = (
+            "from gfocli.results import open_results\n"
+            f"with open_results({str(path)!r}) as r: print(r.steps_done, r.opened_swmr)"
+        )
+        other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+        assert other.stdout.split() == ["4", "True"], other.stderr
+    finally:
+        writer.close(complete=False)
+
+
 def test_full_disk_keeps_the_flushed_steps(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A flush the disk has no room for fails before HDF5 writes anything: the file stays as it was at
     the last flush (the real file-size limit is exercised in test_cli)."""

@@ -4,8 +4,10 @@ results file, and one writer at a time (a lock held for the whole run)."""
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from ..exceptions import ResultsFileError
 from .probe import results_file_problem
@@ -99,6 +101,59 @@ class OutputLock:
         os.close(fd)
 
 
+#: how long :func:`create_hdf5` waits for a reader's HDF5 file lock to go away
+READER_LOCK_WAIT_S = 2.0
+
+
+def create_hdf5(h5py: Any, path: Path, **kwargs: Any) -> Any:
+    """``h5py.File(path, "w", locking=False, **kwargs)`` once no other process has ``path`` open, waiting
+    up to :data:`READER_LOCK_WAIT_S` for it.
+
+    A reader holds HDF5's file lock (``flock`` on the file) for as long as it has the file open: a reader
+    polling the path (a watcher, ``gfo report`` on the file a run is about to replace) for a moment, one
+    with the file open in a notebook for good. HDF5's own locking in the writer meets such a reader
+    twice: its create truncates the file *before* it takes the lock (a failed create leaves the earlier
+    file empty), and starting SWMR mode unlocks and locks again (a reader in between fails the run). So
+    the writer does not use HDF5's lock: our writers are kept apart by :class:`OutputLock`, and readers
+    by the superblock's written-by-a-writer flag, which HDF5 sets in every file opened for writing
+    (readers other than SWMR ones refuse such a file). Readers that have the file open are waited
+    for before the create truncates it; one that keeps it open gets a one-line
+    :class:`ResultsFileError` saying so, and the earlier file is left as it was.
+    """
+    deadline = time.monotonic() + READER_LOCK_WAIT_S
+    pause = 0.005
+    while _opened_elsewhere(path):
+        if time.monotonic() >= deadline:
+            raise ResultsFileError(
+                f"{path}: another process has this file open (HDF5's file lock); close it there or "
+                "choose another -o"
+            )
+        time.sleep(pause)
+        pause = min(2 * pause, 0.1)
+    return h5py.File(path, "w", locking=False, **kwargs)
+
+
+def _opened_elsewhere(path: Path) -> bool:
+    """True while a process holds an HDF5 file lock (``flock``) on ``path``."""
+    try:
+        import fcntl
+    except ImportError:
+        return False
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return False  # not there (yet): the create says what is wrong
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False  # no flock on this file system: HDF5 will not lock either
+    finally:
+        os.close(fd)  # releases the test lock
+    return False
+
+
 def _read_pid(fd: int) -> str:
     try:
         text = os.pread(fd, 32, 0).decode().strip()
@@ -107,4 +162,4 @@ def _read_pid(fd: int) -> str:
     return f" (process {text})" if text.isdigit() else ""
 
 
-__all__ = ["OutputLock", "check_output"]
+__all__ = ["READER_LOCK_WAIT_S", "OutputLock", "check_output", "create_hdf5"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import struct
 from pathlib import Path
+from typing import Any
 
 from ..text import one_line
 
@@ -101,10 +102,7 @@ def results_file_problem(path: str | Path) -> str | None:
     if why is not None:
         return f"is not a gfocli results file ({why})"
     try:
-        try:
-            f = h5py.File(p, "r", locking=False)
-        except OSError:  # a killed writer's file keeps its SWMR-writer flag
-            f = h5py.File(p, "r", locking=False, swmr=True)
+        f, _ = open_read(h5py, p)
         with f:
             ok = "gfocli_version" in f.attrs and "steps_done" in f.attrs
     except (OSError, ValueError, KeyError) as err:
@@ -112,4 +110,24 @@ def results_file_problem(path: str | Path) -> str | None:
     return None if ok else "is an HDF5 file but not a gfocli results file (no 'gfocli_version' attribute)"
 
 
-__all__ = ["HDF5_SIGNATURE", "hdf5_end", "hdf5_problem", "is_hdf5", "results_file_problem"]
+def open_read(h5py: Any, path: str | Path) -> tuple[Any, bool]:
+    """The HDF5 file at ``path`` opened read-only, and whether as a SWMR reader (h5py's errors as raised).
+
+    A file whose writer is running or was killed keeps its SWMR-writer flag: it is opened as a SWMR
+    reader. A file a writer of this process has open (without HDF5's file lock,
+    :func:`gfocli.results.lock.create_hdf5`) is opened without it too, as HDF5 requires.
+    """
+    kwargs: dict[str, Any] = {}
+    while True:
+        try:
+            return h5py.File(path, "r", **kwargs), False
+        except OSError as err:
+            if "locking flag values don't match" in str(err) and not kwargs:
+                kwargs = {"locking": False}
+                continue
+            if "already open for write" not in str(err):
+                raise
+        return h5py.File(path, "r", swmr=True, **kwargs), True
+
+
+__all__ = ["HDF5_SIGNATURE", "hdf5_end", "hdf5_problem", "is_hdf5", "open_read", "results_file_problem"]

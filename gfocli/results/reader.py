@@ -21,11 +21,12 @@ from ..model.solve_result import Limiting
 from ..text import one_line
 from ..units import JOINT_TYPES, effort_unit, joint_types_or_default
 from .layout import GEOMETRY_DATASETS, HAND_DATASET, PROBLEM_DATASETS, STEP_DATASETS, WEIGHT_NAMES
-from .probe import hdf5_problem
+from .probe import hdf5_problem, open_read
 from .tables import LabelledData
 from .validate import check_file, constant_limits, dataset_paths, dims_of, file_contents, py_value, read_data
 
 Array = NDArray[np.float64]
+
 
 
 class ResultsFile(LabelledData):
@@ -52,17 +53,8 @@ class ResultsFile(LabelledData):
         #: file keeps HDF5's "open for write" flag; docs/results.md, "Opening a killed run's file")
         self.opened_swmr = False
         try:
-            self._file = h5py.File(self.path, "r")
-        except OSError as err:
-            if "already open for write" not in str(err):
-                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({one_line(err)})") from err
-            # a file whose writer is running or was killed keeps its SWMR-writer flag: open it as a SWMR reader
-            try:
-                self._file = h5py.File(self.path, "r", swmr=True)
-            except OSError as err2:
-                raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({one_line(err2)})") from err2
-            self.opened_swmr = True
-        except (RuntimeError, ValueError) as err:
+            self._file, self.opened_swmr = open_read(h5py, self.path)
+        except (OSError, RuntimeError, ValueError) as err:
             raise ResultsFileError(f"{where}: not an HDF5 file or unreadable ({one_line(err)})") from err
         try:
             check_file(self._file, where)

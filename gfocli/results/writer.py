@@ -49,7 +49,7 @@ from .layout import (
     margin_specs,
     step_specs,
 )
-from .lock import OutputLock, check_output
+from .lock import OutputLock, check_output, create_hdf5
 from .margins_file import fill_rows, margins_file_specs
 from .scales import attach_dimension_scales, attr_strings, fixed_strings, small_dataset
 from .step_rows import RowContext, StepRows, fill_run_rows
@@ -236,7 +236,7 @@ class ResultsWriter:
         try:
             self.replaced = self._check_target(inputs)
             probe_space(self.path, (1 << 16) + 2048 * len(self._specs), existed=self.replaced)
-            self._file = h5py.File(self.path, "w", libver=_LIBVER, rdcc_nbytes=64 << 20)
+            self._file = create_hdf5(h5py, self.path, libver=_LIBVER, rdcc_nbytes=64 << 20)
         except OSError as err:
             self._lock.release()
             raise ResultsFileError(f"{self.path}: cannot create results file: {one_line(err)}") from err

@@ -26,6 +26,7 @@ import yaml
 
 from ..exceptions import GfoError
 from ..interrupts import interruptible
+from ..results.probe import open_read
 from ..scenario import Override, format_value
 from ..text import install_hint, one_line
 from .spec import SweepSpec, Variant
@@ -136,10 +137,7 @@ def existing(path: Path, scenario_text: str) -> str:
     try:
         import h5py
 
-        try:
-            f = h5py.File(path, "r")
-        except OSError:  # a writer killed outright leaves its SWMR flag: open it as a SWMR reader
-            f = h5py.File(path, "r", swmr=True)
+        f, _ = open_read(h5py, path)  # a writer killed outright leaves its SWMR flag: a SWMR reader
         with f:
             text = f.attrs.get("scenario_yaml")
             complete = bool(f.attrs.get("complete", False))
