@@ -195,6 +195,61 @@ def test_decimate_caps_faces_and_keeps_the_shape():
     np.testing.assert_allclose(np.linalg.norm(v, axis=1), 0.05, rtol=0.1)  # still a 50 mm sphere
 
 
+def _decimate_by_rows(v, f, max_faces):
+    """The clustering of :func:`decimate` with NumPy's row-wise unique (its form before the flat keys)."""
+    lo, extent, cells = v.min(axis=0), float(np.max(v.max(axis=0) - v.min(axis=0))), 256
+    while cells >= 2:
+        keys = np.floor((v - lo) / (extent / cells)).astype(np.int64)
+        inverse = np.unique(keys, axis=0, return_inverse=True)[1].reshape(-1)
+        nf = inverse[f]
+        keep = (nf[:, 0] != nf[:, 1]) & (nf[:, 1] != nf[:, 2]) & (nf[:, 0] != nf[:, 2])
+        first = np.unique(np.sort(nf[keep], axis=1), axis=0, return_index=True)[1]
+        if len(first) <= max_faces:
+            break
+        cells = int(cells * 0.8)
+    faces = inverse[f][keep][np.sort(first)]
+    counts = np.bincount(inverse).astype(float)
+    merged = np.stack([np.bincount(inverse, weights=v[:, i]) for i in range(3)], axis=1) / counts[:, None]
+    used, remap = np.unique(faces, return_inverse=True)
+    return merged[used], remap.reshape(-1, 3)
+
+
+@pytest.mark.parametrize("max_faces", [50, 800, 5000])
+def test_decimate_with_flat_keys_is_the_row_wise_clustering(max_faces):
+    import trimesh
+
+    rng = np.random.default_rng(3)
+    mesh = trimesh.creation.icosphere(subdivisions=5, radius=0.05)
+    v = np.asarray(mesh.vertices) * rng.uniform(0.5, 2.0, 3) + rng.normal(0, 1e-3, (len(mesh.vertices), 3))
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    got, want = decimate(v, f, max_faces), _decimate_by_rows(v, f, max_faces)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+
+
+def test_row_keys_order_rows_as_lexicographic_sort_does():
+    from gfocli.view.mesh import _row_keys
+
+    rows = np.random.default_rng(0).integers(0, 7, (500, 3))
+    want_first = np.unique(rows, axis=0, return_index=True)[1]
+    flat = _row_keys(rows, 7)  # one int64 per row, in the rows' lexicographic order
+    assert flat.dtype == np.int64 and np.array_equal(np.unique(flat, return_index=True)[1], want_first)
+    records = _row_keys(rows, 2**21)  # base**3 does not fit: records, equal exactly when the rows are
+    assert records.dtype.kind == "V"
+    assert np.array_equal(np.sort(np.unique(records, return_index=True)[1]), np.sort(want_first))
+
+
+def test_a_mesh_file_is_loaded_and_decimated_once_per_file():
+    """Two copies of a robot (the two Pandas) share their link meshes: the second is the first's arrays."""
+    from gfocli.view import robot_visuals
+
+    robot_visuals._decimated_mesh.cache_clear()
+    robot = load_robot(Scenario.load(SCENARIOS / "dual-panda-box.yaml"))
+    meshes = load_visuals(robot, max_faces=600)
+    info = robot_visuals._decimated_mesh.cache_info()
+    assert len(meshes) == 22 and info.misses == 10 and info.hits == 12  # 22 visuals of 10 mesh files
+    assert all(len(m.faces) <= 600 for m in meshes)
+
+
 @pytest.mark.parametrize("scenario, kinds", [
     ("allegro-pinch.yaml", "meshes"),  # example-robot-data, package:// STL meshes
     ("bottle-pouring-n6.yaml", "shapes"),  # boxes, cylinders, spheres

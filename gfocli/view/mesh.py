@@ -26,13 +26,13 @@ def decimate(
     cells = 256
     while cells >= 2:
         size = extent / cells
-        keys = np.floor((v - lo) / size).astype(np.int64)
-        _, inverse = np.unique(keys, axis=0, return_inverse=True)
+        keys = np.floor((v - lo) / size).astype(np.int64)  # each in 0..cells
+        _, inverse = np.unique(_row_keys(keys, int(keys.max()) + 1), return_inverse=True)
         inverse = inverse.reshape(-1)
         nf = inverse[f]
         keep = (nf[:, 0] != nf[:, 1]) & (nf[:, 1] != nf[:, 2]) & (nf[:, 0] != nf[:, 2])
         nf = nf[keep]
-        nf = np.unique(np.sort(nf, axis=1), axis=0, return_index=True)[1]
+        nf = np.unique(_row_keys(np.sort(nf, axis=1), int(inverse.max()) + 1), return_index=True)[1]
         if len(nf) <= max_faces:
             break
         cells = int(cells * 0.8)
@@ -42,3 +42,14 @@ def decimate(
     merged = np.stack([np.bincount(inverse, weights=v[:, i]) for i in range(3)], axis=1) / counts[:, None]
     used, remap = np.unique(faces_new, return_inverse=True)
     return merged[used], remap.reshape(-1, 3)
+
+
+def _row_keys(rows: NDArray[np.int64], base: int) -> NDArray[np.int64] | NDArray[np.void]:
+    """One key per row of three integers in ``0..base-1``, equal exactly when the rows are: one int64 in
+    the rows' lexicographic order when ``base**3`` fits (np.unique of those is a flat sort, about ten
+    times faster than ``np.unique(rows, axis=0)``, with the same inverse), else the rows as opaque records
+    (unordered: used only for the faces' first occurrences, which do not depend on the order)."""
+    if base**3 < 2**62:
+        return (rows[:, 0] * base + rows[:, 1]) * base + rows[:, 2]
+    rows = np.ascontiguousarray(rows)
+    return rows.view(np.dtype((np.void, rows.dtype.itemsize * 3))).reshape(-1)

@@ -11,6 +11,7 @@ forward kinematics of the same model the run used.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -105,16 +106,15 @@ def _mjcf_visuals(robot: RobotModel, prefix: str, part: RobotModel, max_faces: i
         elif kind == "Capsule":
             m = tm.creation.capsule(radius=float(g.radius), height=2.0 * float(g.halfLength), count=[12, 12])
         elif obj.meshPath and Path(obj.meshPath).is_file():
-            try:
-                m = tm.load(obj.meshPath, force="mesh")
-            except Exception as err:
-                raise RobotModelError(f"{part.path}: cannot load the visual mesh {obj.meshPath}: {err}") from err
-            m.apply_scale(np.asarray(obj.meshScale, dtype=float))
+            m = None
         else:
             continue
-        vertices, faces = np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
-        if faces.shape[0] > max_faces:
-            vertices, faces = decimate(vertices, faces, max_faces)
+        if m is None:
+            vertices, faces = _mesh_file(part, obj.meshPath, np.asarray(obj.meshScale, dtype=float), max_faces)
+        else:
+            vertices, faces = np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+            if faces.shape[0] > max_faces:
+                vertices, faces = decimate(vertices, faces, max_faces)
         placement = frame.placement.inverse() * obj.placement  # the shape in its body's frame
         vertices = vertices @ placement.rotation.T + placement.translation
         out.append(VisualMesh(name, _moving_joint(robot, name), vertices.astype(np.float32), faces.astype(np.uint32)))
@@ -135,17 +135,44 @@ def _shape(robot: RobotModel, g: Any, max_faces: int) -> tuple[Array, NDArray[np
         m = tm.creation.icosphere(subdivisions=2, radius=float(g.sphere.radius))
     elif getattr(g, "mesh", None) is not None:
         spec = g.mesh
-        path = robot.resolve_uri(spec.filename)
-        try:
-            m = tm.load(str(path), force="mesh")
-        except Exception as err:
-            raise RobotModelError(f"{robot.path}: cannot load the visual mesh {path}: {err}") from err
-        if spec.scale is not None:
-            m.apply_scale(np.broadcast_to(np.asarray(spec.scale, dtype=float), (3,)))
-        return decimate(np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces), max_faces)
+        scale = None if spec.scale is None else np.broadcast_to(np.asarray(spec.scale, dtype=float), (3,))
+        return _mesh_file(robot, robot.resolve_uri(spec.filename), scale, max_faces)
     else:
         return None
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+def _mesh_file(
+    owner: RobotModel, path: str | Path, scale: Array | None, max_faces: int
+) -> tuple[Array, NDArray[np.int64]]:
+    """A mesh file's triangles, scaled and decimated to ``max_faces``: loaded once per file, scale and
+    size (two copies of a robot, or the same link mesh on both hands, load and decimate it once).
+    The arrays are shared: read-only."""
+    p = Path(path)
+    try:
+        stamp = p.stat().st_mtime_ns
+    except OSError:
+        stamp = -1  # trimesh says what is wrong
+    key = (str(p), stamp, None if scale is None else tuple(float(x) for x in scale), int(max_faces))
+    try:
+        return _decimated_mesh(*key)
+    except Exception as err:  # trimesh raises many kinds on a file it cannot read
+        raise RobotModelError(f"{owner.path}: cannot load the visual mesh {p}: {err}") from err
+
+
+@functools.lru_cache(maxsize=128)
+def _decimated_mesh(
+    path: str, stamp: int, scale: tuple[float, ...] | None, max_faces: int
+) -> tuple[Array, NDArray[np.int64]]:
+    import trimesh as tm
+
+    m = tm.load(path, force="mesh")
+    if scale is not None:
+        m.apply_scale(np.asarray(scale, dtype=float))
+    vertices, faces = decimate(np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64), max_faces)
+    vertices.setflags(write=False)
+    faces.setflags(write=False)
+    return vertices, faces
 
 
 def _moving_joint(robot: RobotModel, link: str) -> int:
