@@ -20,6 +20,9 @@ Every copy goes through every reader: ``gfo report FILE -o DIR --json``, ``gfo e
 
 - exit 0 with output identical to its output on the pristine file (stdout, the CSV bytes, the HTML page,
   the report's JSON summary and HTML page; the copy's folder stands for the pristine one), or
+- (``gfo report`` and ``gfo export``, for a dataset they do not use) exit 0 with that same output but
+  for warnings, each ``gfo: warning: ...`` on stderr naming the file and the dataset at fault (and, in
+  the report, in its JSON ``warnings`` and its page's "Corrupt data" banner), or
 - exit 2 with one line on stderr, ``gfo: error: ...``, naming the file and the dataset or attribute at
   fault (for a flipped superblock or metadata byte, or a truncation, the file);
 - never exit 3, never a traceback, never a crash or a hang;
@@ -493,11 +496,50 @@ def _names_culprit(message: str, case: Case) -> bool:
     return not case.culprits or any(c in message for c in case.culprits)
 
 
+_CORRUPT_BANNER = re.compile(rb"<div class=\"banner corrupt\">.*?</div>\n", re.S)  # a line of the page
+
+
+def without_warnings(reader: str, got: Outcome, p: Path, case: Case) -> Outcome | str | None:
+    """``got`` with its warnings about corrupt datasets taken out (None when it has none), or how they
+    break the contract: only report and export warn, each warning on one line naming the file and the
+    dataset at fault, and nothing else on stderr."""
+    warnings = [line for line in got.stderr.splitlines() if line.startswith("gfo: warning: ")]
+    if not warnings:
+        return None
+    if reader not in ("report", "export"):
+        return f"exit 0 with a warning from {reader}: {warnings[0][:200]}"
+    if len(warnings) != len(got.stderr.strip().splitlines()):
+        return f"exit 0 with warnings and other lines on stderr: {_first_line(got.stderr)}"
+    for line in warnings:
+        if str(p) not in line.replace(DIR_MARK, str(p.parent)) or "corrupt" not in line:
+            return f"exit 0, a warning that does not name the file as corrupt: {line[:200]}"
+        if not _names_culprit(line, case):
+            return f"exit 0, a warning that does not name {' or '.join(case.culprits)}: {line[:200]}"
+    stdout, output = got.stdout, got.output
+    if reader == "report":
+        doc = json.loads(stdout)
+        if len(doc.get("warnings", [])) != len(warnings):
+            return f"exit 0, {len(warnings)} warnings on stderr but {len(doc.get('warnings', []))} in the JSON"
+        doc["warnings"] = []
+        stdout = json.dumps(doc)
+        if output is None or len(_CORRUPT_BANNER.findall(output)) != 1:
+            return "exit 0 with warnings, but the page has no Corrupt data banner"
+        output = _CORRUPT_BANNER.sub(b"", output)
+    return Outcome(0, stdout, "", got.error, output)
+
+
 def check_cli(reader: str, got: Outcome, want: Outcome, p: Path, case: Case) -> str | None:
     """None when ``got`` keeps the contract, else how it does not."""
     if got.error or "Traceback" in got.stderr or "Traceback" in got.stdout:
         return f"exit {got.exit_code}: uncaught {got.error or 'traceback'}"[:300]
     if got.exit_code == 0:
+        bare = without_warnings(reader, got, p, case)
+        if isinstance(bare, str):
+            return bare
+        if bare is not None:  # compared without its warnings
+            got = bare
+            if reader == "report":
+                want = Outcome(0, json.dumps(json.loads(want.stdout)), want.stderr, want.error, want.output)
         diffs = [what for what, a, b in (
             ("stdout", got.stdout, want.stdout), ("stderr", got.stderr, want.stderr),
             ("output file", got.output, want.output),
@@ -553,8 +595,9 @@ def _same(a: Any, b: Any) -> bool:
 
 def run_case(case: Case, base: Baseline, case_dir: Path) -> list[dict[str, Any]]:
     """The corrupted copy in ``case_dir`` through every reader: the violations of the contract (and, in
-    ``_TALLY``, what each reader did: ``identical``, exit 0 / values as the pristine file's; ``refused``,
-    exit 2 / ResultsFileError naming the file and the culprit; ``other``, a violation)."""
+    ``_TALLY``, what each reader did: ``identical``, exit 0 / values as the pristine file's; ``warned``,
+    exit 0 with the pristine output and warnings naming the culprit; ``refused``, exit 2 /
+    ResultsFileError naming the file and the culprit; ``other``, a violation)."""
     case_dir.mkdir(parents=True)
     p = case_dir / FILE_NAME
     shutil.copyfile(base.path, p)
@@ -562,7 +605,7 @@ def run_case(case: Case, base: Baseline, case_dir: Path) -> list[dict[str, Any]]
     out = []
     for reader in READERS:
         t0 = time.process_time()
-        refused = False
+        refused = warned = False
         try:
             if reader == "python":
                 got_py = run_python(p)
@@ -574,11 +617,14 @@ def run_case(case: Case, base: Baseline, case_dir: Path) -> list[dict[str, Any]]
                 how = check_cli(reader, got, base.cli[reader], p, case)
                 code = f"exit {got.exit_code}"
                 refused = got.exit_code != 0
+                warned = got.exit_code == 0 and "gfo: warning: " in got.stderr
         except Exception as err:  # noqa: BLE001 - the harness's own error, reported with the case
             how, code = f"fuzzer error: {type(err).__name__}: {err} {traceback.format_exc()[-300:]}", "?"
         if how is not None:
             out.append({"reader": reader, "exit": code, "how": how})
-        _TALLY[reader] = "other" if how is not None else ("refused" if refused else "identical")
+        _TALLY[reader] = (
+            "other" if how is not None else "refused" if refused else "warned" if warned else "identical"
+        )
         _CPU[reader] = time.process_time() - t0
     return out
 
@@ -632,7 +678,7 @@ def fork_map(cases: list[Case], base: Baseline, tag: str) -> list[list[dict[str,
                         spent[reader] = spent.get(reader, 0.0) + seconds
                     tally = TALLY_BY_CLASS.setdefault(tag, {})
                     for reader, what in doc["tally"].items():
-                        counts = tally.setdefault(reader, {"identical": 0, "refused": 0, "other": 0})
+                        counts = tally.setdefault(reader, {"identical": 0, "warned": 0, "refused": 0, "other": 0})
                         counts[what] += 1
             else:
                 wall = time.monotonic() - started
@@ -794,7 +840,7 @@ def fuzz(cls: str, baseline: Baseline, full: bool) -> None:
     results = fork_map(cases, baseline, tag)
     tally = TALLY_BY_CLASS.get(tag, {})
     line = f"{tag}: {len(cases)} cases; " + "; ".join(
-        f"{r}: {c['identical']} identical, {c['refused']} refused, {c['other']} other"
+        f"{r}: {c['identical']} identical, {c['warned']} warned, {c['refused']} refused, {c['other']} other"
         for r, c in sorted(tally.items())
     )
     print(f"\n{line}")
@@ -813,3 +859,6 @@ def fuzz(cls: str, baseline: Baseline, full: bool) -> None:
         lines += [f"  {case.cls} | {case.detail} | {v['reader']} | {v['exit']} | {v['how']}"
                   for case, v in failures]
         pytest.fail("\n".join(lines), pytrace=False)
+    if cls == "chunk-flip":  # every flipped chunk byte fails a checksum: report and export say so, always
+        for reader in ("report", "export"):
+            assert tally[reader]["identical"] == 0 and tally[reader]["warned"] > 0, line

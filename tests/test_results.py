@@ -933,7 +933,7 @@ def test_fletcher32_is_hdf5s(tmp_path: Path) -> None:
 def test_every_dataset_is_checksummed_and_a_flipped_byte_is_a_read_error(run_file: Path, tmp_path: Path) -> None:
     """Every dataset of a written file carries Fletcher-32 (deflate first where compressed); plain h5py
     reads the values back, and a byte flipped in any chunk is a read error (h5py), a ResultsFileError
-    naming the dataset (gfocli), never a value."""
+    naming the dataset (gfocli), never a value; ``unreadable()`` names that dataset alone."""
     import shutil
 
     with h5py.File(run_file, "r") as f:
@@ -968,6 +968,14 @@ def test_every_dataset_is_checksummed_and_a_flipped_byte_is_a_read_error(run_fil
             assert n in str(err) and "\n" not in str(err)
         else:
             raise AssertionError(f"{n}: a flipped byte read without error")
+        try:  # the read-through of gfo report / export finds it, whatever else is read first
+            with open_results(p) as r:
+                problems = r.unreadable(block_rows=3)
+        except ResultsFileError as err:  # checked when the file is opened
+            problems = [str(err)]
+        assert len(problems) == 1 and n in problems[0] and str(p) in problems[0], (n, problems)
+    with open_results(run_file) as r:
+        assert r.unreadable(block_rows=3) == []
 
 
 def test_text_attributes_and_dimensions_are_checksummed(run_file: Path) -> None:

@@ -81,9 +81,11 @@ def report(
     # reading errors are ResultsFileError (naming the file and dataset); make_report turns the errors of
     # writing the figures and the page (a read-only folder, a full disk) into GfoError naming the output
     made = make_report(list(results), out, labels=list(labels) if labels else None, fmt=fmt)
+    for warning in made.warnings:
+        click.echo(f"gfo: warning: {warning}", err=True)
     if as_json:
         echo_json({"summaries": [s.to_dict() for s in made.summaries], "figures": made.figures,
-                   "html": made.html, "notes": made.notes})
+                   "html": made.html, "notes": made.notes, "warnings": made.warnings})
     elif verbosity >= 1:
         for summary in made.summaries:
             click.echo(format_summary(summary))
@@ -122,13 +124,17 @@ def export(ctx: click.Context, results: Path, fmt: str, output: Path | None, for
     Parquet needs pyarrow: pip install 'gfocli[parquet]'.
     """
     from ..results import open_results
-    from ..results.export import default_export_path
+    from ..results.export import default_export_path, table_parts
     from ..results.export import export as export_table
 
     out = output if output is not None else default_export_path(results, fmt)
     with open_results(results) as r:
         path, rows, columns = export_table(r, out, fmt, force=force)
         partial = r.partial
+        # what the table leaves out (G, J, the static data) must still be sound, or the user hears of it
+        exported = {p.path for p in table_parts(r)}
+        for warning in r.unreadable(skip=exported):
+            click.echo(f"gfo: warning: {warning}; the table does not include it", err=True)
     if as_json:
         echo_json({"output": path, "format": fmt, "rows": rows, "columns": columns, "partial": partial})
     elif verbosity_of(ctx) >= 1:

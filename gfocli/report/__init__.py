@@ -29,6 +29,8 @@ class ReportOutput:
     summaries: list[Summary]
     #: one line per figure left out (nothing to show) or fact said instead of a figure
     notes: list[str] = field(default_factory=list)
+    #: one line per dataset of a file that cannot be read and that the report does without
+    warnings: list[str] = field(default_factory=list)
 
 
 def _labels(paths: Sequence[Path], labels: Sequence[str] | None) -> list[str]:
@@ -80,10 +82,16 @@ def make_report(
         html_path = out / HTML_NAME
         try:  # the files' reads raise ResultsFileError: an OSError here is one of writing the output
             figures, notes = make_figures(runs, out, fmt)
-            html_path.write_text(render(summaries, [r.scenario_yaml for r in files], figures, notes=notes),
-                                 encoding="utf-8")
+            # what the report did not read must still be sound, or the user hears of it
+            warnings = [f"{w}; the report does not use it" for r in files for w in r.unreadable()]
+            html_path.write_text(
+                render(summaries, [r.scenario_yaml for r in files], figures, notes=notes, warnings=warnings),
+                encoding="utf-8",
+            )
         except OSError as err:  # a read-only or missing folder, a full disk: the user's to fix
             raise GfoError(
                 f"{err.filename or out}: cannot write the report: {err.strerror or one_line(err)}"
             ) from err
-    return ReportOutput(figures=[f.path for f in figures], html=html_path, summaries=summaries, notes=notes)
+    return ReportOutput(
+        figures=[f.path for f in figures], html=html_path, summaries=summaries, notes=notes, warnings=warnings
+    )

@@ -51,15 +51,18 @@ def render(
     figures: Sequence[FigureOutput],
     title: str = "gfocli report",
     notes: Sequence[str] = (),
+    warnings: Sequence[str] = (),
 ) -> str:
     """The HTML text. ``scenarios`` holds each run's scenario YAML; ``notes`` the lines said instead of a
-    figure."""
+    figure; ``warnings`` the datasets of a file that cannot be read (one banner, before everything)."""
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
         f"<title>{_e(title)}</title><style>{_STYLE}</style></head><body>",
         f"<h1>{_e(title)}</h1>",
     ]
+    if warnings:
+        parts.append('<div class="banner corrupt">Corrupt data: ' + "; ".join(_e(w) for w in warnings) + ".</div>")
     for s in summaries:
         if s.partial:
             parts.append(

@@ -6,6 +6,7 @@ A file is checked when it is opened (:mod:`gfocli.results.validate`); per-step a
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -183,6 +184,29 @@ class ResultsFile(LabelledData):
         if self._file[name].dtype.kind == "O" or _is_string(self._file[name]):
             return np.array(self.read(name)[start:stop], dtype=object)
         return read_data(self._file, name, str(self.path), slice(start, stop))
+
+    def unreadable(self, skip: Iterable[str] = (), block_rows: int = 8192) -> list[str]:
+        """Every dataset but ``skip`` read through once (per-step ones ``block_rows`` rows at a time, so
+        memory stays bounded): one line per dataset that cannot be read (a chunk failing its checksum, a
+        corrupt header), as :meth:`read` would raise it; ``[]`` for a sound file. Datasets this object
+        has already read and kept are not read again. About 1 s for a 10,001-step n = 10 run with its
+        problem stored (127 MB inflated)."""
+        done = set(self.__dict__.get("_arrays", {})) | set(skip)
+        problems: list[str] = []
+        for name in self.dataset_names():
+            if name in done:
+                continue
+            try:
+                if self.is_per_step(name) and not _is_string(self._file[name]):
+                    for start in range(0, max(self.steps_done, 1), block_rows):
+                        self.read_rows(name, start, start + block_rows)
+                else:
+                    self.read(name)
+            except ResultsFileError as err:
+                problems.append(str(err))
+            except (OSError, RuntimeError, KeyError, ValueError, TypeError) as err:  # the header itself
+                problems.append(f"{self.path}: corrupt: cannot read {name} ({one_line(err)})")
+        return problems
 
     def shape(self, name: str) -> tuple[int, ...]:
         """A dataset's shape as :meth:`read` returns it (per-step datasets: ``steps_done`` rows), not read."""
