@@ -517,7 +517,8 @@ def test_a_reader_polling_the_file_does_not_stop_the_writer(tmp_path: Path) -> N
     finally:
         os.close(fd)
     assert str(err.value) == (
-        f"{path}: another process has this file open (HDF5's file lock); close it there or choose another -o"
+        f"{path}: a reader has this file open (HDF5's file lock, in this process or another); close it there or "
+        "choose another -o"
     )
     assert not (tmp_path / "watched.h5.lock").exists()  # our own lock released
     with open_results(path) as r:  # the earlier file is as it was: HDF5's create never touched it

@@ -125,8 +125,8 @@ def create_hdf5(h5py: Any, path: Path, **kwargs: Any) -> Any:
     while _opened_elsewhere(path):
         if time.monotonic() >= deadline:
             raise ResultsFileError(
-                f"{path}: another process has this file open (HDF5's file lock); close it there or "
-                "choose another -o"
+                f"{path}: a reader has this file open (HDF5's file lock, in this process or another); close "
+                "it there or choose another -o"
             )
         time.sleep(pause)
         pause = min(2 * pause, 0.1)
