@@ -29,7 +29,6 @@ from .validate import check_file, constant_limits, dataset_paths, dims_of, file_
 Array = NDArray[np.float64]
 
 
-
 class ResultsFile(LabelledData):
     """A results file opened for reading; per-step arrays are truncated to ``steps_done``.
 

@@ -96,25 +96,23 @@ def _mjcf_visuals(robot: RobotModel, prefix: str, part: RobotModel, max_faces: i
         if not robot.has_frame(name):
             continue
         g, kind = obj.geometry, type(obj.geometry).__name__
-        m: Any
         if kind == "Box":
-            m = tm.creation.box(extents=2.0 * np.asarray(g.halfSide, dtype=float))
+            shape = _triangles(tm.creation.box(extents=2.0 * np.asarray(g.halfSide, dtype=float)))
         elif kind == "Sphere":
-            m = tm.creation.icosphere(subdivisions=2, radius=float(g.radius))
+            shape = _triangles(tm.creation.icosphere(subdivisions=2, radius=float(g.radius)))
         elif kind == "Cylinder":
-            m = tm.creation.cylinder(radius=float(g.radius), height=2.0 * float(g.halfLength), sections=24)
+            shape = _triangles(
+                tm.creation.cylinder(radius=float(g.radius), height=2.0 * float(g.halfLength), sections=24)
+            )
         elif kind == "Capsule":
-            m = tm.creation.capsule(radius=float(g.radius), height=2.0 * float(g.halfLength), count=[12, 12])
+            shape = _triangles(
+                tm.creation.capsule(radius=float(g.radius), height=2.0 * float(g.halfLength), count=[12, 12])
+            )
         elif obj.meshPath and Path(obj.meshPath).is_file():
-            m = None
+            shape = _mesh_file(part, obj.meshPath, np.asarray(obj.meshScale, dtype=float), max_faces)
         else:
             continue
-        if m is None:
-            vertices, faces = _mesh_file(part, obj.meshPath, np.asarray(obj.meshScale, dtype=float), max_faces)
-        else:
-            vertices, faces = np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
-            if faces.shape[0] > max_faces:
-                vertices, faces = decimate(vertices, faces, max_faces)
+        vertices, faces = decimate(*shape, max_faces)  # a shape already small is kept as it is
         placement = frame.placement.inverse() * obj.placement  # the shape in its body's frame
         vertices = vertices @ placement.rotation.T + placement.translation
         out.append(VisualMesh(name, _moving_joint(robot, name), vertices.astype(np.float32), faces.astype(np.uint32)))
@@ -139,6 +137,11 @@ def _shape(robot: RobotModel, g: Any, max_faces: int) -> tuple[Array, NDArray[np
         return _mesh_file(robot, robot.resolve_uri(spec.filename), scale, max_faces)
     else:
         return None
+    return _triangles(m)
+
+
+def _triangles(m: Any) -> tuple[Array, NDArray[np.int64]]:
+    """A trimesh mesh's (vertices, faces) as float64 and int64 arrays."""
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
@@ -169,7 +172,7 @@ def _decimated_mesh(
     m = tm.load(path, force="mesh")
     if scale is not None:
         m.apply_scale(np.asarray(scale, dtype=float))
-    vertices, faces = decimate(np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64), max_faces)
+    vertices, faces = decimate(*_triangles(m), max_faces)
     vertices.setflags(write=False)
     faces.setflags(write=False)
     return vertices, faces
